@@ -1,0 +1,61 @@
+# Every target bootstraps .venv on first use: a fresh clone needs only
+# Python 3.11+, make and gcc.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+# The first qLogNEHVI call compiles a C++ extension; keep it in the project.
+export TORCH_EXTENSIONS_DIR := $(CURDIR)/.cache/torch_extensions
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
+
+STUDY_GRID ?= runs/grid
+STUDY_MOBO ?= runs/mobo
+WORKERS    ?= 1
+
+.PHONY: help venv test test-fast lint twin sweep-grid sweep-mobo compare report benchmark bench clean
+
+help:
+	@echo "make twin         build + validate the FMU, run the 80 s validation profile under PID, plot"
+	@echo "make sweep-grid   the paper's 11-point grid over alpha (real PPO)"
+	@echo "make sweep-mobo   the paper's MOBO sweep: 5 Sobol + 6 qLogNEHVI trials (real PPO)"
+	@echo "make compare      report (Table 1 + figures) from the grid and MOBO studies"
+	@echo "make test         the whole test suite (slow end-to-end tests included)"
+	@echo "make test-fast    the test suite without the slow tests"
+	@echo "make bench        benchmark scripts (figures go to benchmarks/results/)"
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q -U pip
+	# CPU build of torch first, so nothing pulls the CUDA build (see constraints.txt).
+	$(BIN)/pip install -q -c constraints.txt torch
+	$(BIN)/pip install -q -c constraints.txt -e '.[dev,ray]'
+	touch $@
+
+venv: $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
+lint: $(STAMP)
+	$(BIN)/ruff check twin rl mobo tests benchmarks
+
+twin: $(STAMP)
+	$(BIN)/python -m twin run --out runs/twin
+
+sweep-grid: $(STAMP)
+	$(BIN)/python -m mobo sweep --strategy grid --study $(STUDY_GRID) --workers $(WORKERS)
+
+sweep-mobo: $(STAMP)
+	$(BIN)/python -m mobo sweep --strategy mobo --study $(STUDY_MOBO) --workers $(WORKERS)
+
+compare report: $(STAMP)
+	$(BIN)/python -m mobo compare $(STUDY_GRID) $(STUDY_MOBO) --out runs/report
+
+bench benchmark: $(STAMP)
+	$(BIN)/python benchmarks/bench_twin.py
+
+clean:
+	rm -rf fmus/build runs/twin .pytest_cache

@@ -1,0 +1,115 @@
+"""The error hierarchy of :mod:`twin`: typed, carrying data, with clear messages."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = [
+    "FMUCallError",
+    "FMUError",
+    "ModelDescriptionError",
+    "NotAnFMUError",
+    "PlatformError",
+    "TwinError",
+    "UnsupportedFMUError",
+    "VariableKindError",
+    "VariableMapError",
+    "VariableNotFoundError",
+]
+
+
+class TwinError(Exception):
+    """Base class of every error raised by :mod:`twin`."""
+
+
+class FMUError(TwinError):
+    """Something is wrong with an FMU file. ``path`` names it."""
+
+    def __init__(self, path: str | Path, message: str):
+        self.path = Path(path)
+        super().__init__(f"{self.path}: {message}")
+
+
+class NotAnFMUError(FMUError):
+    """The file does not exist or is not an FMU (zip) archive."""
+
+
+class ModelDescriptionError(FMUError):
+    """``modelDescription.xml`` is missing or cannot be parsed."""
+
+
+class UnsupportedFMUError(FMUError):
+    """The FMU is of a kind the adapter does not run (model exchange only, FMI 1.0)."""
+
+
+class PlatformError(FMUError):
+    """The FMU has no binary for this platform; ``available`` lists what it has."""
+
+    def __init__(self, path: str | Path, platform: str, available: list[str]):
+        self.platform = platform
+        self.available = available
+        have = ", ".join(available) or "none"
+        super().__init__(path, f"no binary for platform '{platform}' (the FMU has: {have})")
+
+
+class VariableNotFoundError(TwinError, KeyError):
+    """A variable name is not in the FMU.
+
+    Attributes:
+        name: the name asked for.
+        available: ``(name, causality)`` of every variable of the FMU.
+    """
+
+    def __init__(self, fmu: str, name: str, available: list[tuple[str, str]]):
+        self.fmu = fmu
+        self.name = name
+        self.available = available
+        listing = ", ".join(f"{n} ({c})" for n, c in available[:60])
+        if len(available) > 60:
+            listing += f", ... ({len(available) - 60} more)"
+        super().__init__(f"{fmu}: no variable named '{name}'. Available: {listing}")
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return self.args[0]
+
+
+class VariableKindError(TwinError):
+    """A variable exists but has the wrong causality or type for its use."""
+
+    def __init__(self, fmu: str, name: str, message: str):
+        self.fmu = fmu
+        self.name = name
+        super().__init__(f"{fmu}: variable '{name}' {message}")
+
+
+class VariableMapError(TwinError):
+    """A variable map (TOML) is malformed. ``path`` and ``key`` say where."""
+
+    def __init__(self, path: str | Path | None, message: str, key: str | None = None):
+        self.path = Path(path) if path is not None else None
+        self.key = key
+        where = str(self.path) if self.path else "variable map"
+        if key:
+            where += f" [{key}]"
+        super().__init__(f"{where}: {message}")
+
+
+class FMUCallError(TwinError):
+    """An FMI call failed.
+
+    Attributes:
+        fmu: model name (and file) of the FMU.
+        call: the FMI function, e.g. ``fmi2DoStep``.
+        time: simulation time [s] of the call.
+        status: the FMI status code (3 = error, 4 = fatal), if known.
+    """
+
+    def __init__(self, fmu: str, call: str, time: float, status: int | None = None, detail: str = ""):
+        self.fmu = fmu
+        self.call = call
+        self.time = time
+        self.status = status
+        labels = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+        stat = f" with status {status} ({labels.get(status, '?')})" if status is not None else ""
+        more = f": {detail}" if detail else ""
+        super().__init__(f"{fmu}: {call} failed{stat} at t = {time:.6g} s{more}")

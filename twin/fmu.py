@@ -1,0 +1,415 @@
+"""The FMU adapter: the only module of the project that touches fmpy.
+
+:class:`FMU` loads any FMI 2.0 or 3.0 co-simulation FMU, resolves variable
+names to value references once, and offers ``initialize`` / ``reset`` /
+``set`` / ``get`` / ``step`` / ``close`` and a ``with`` block that always
+frees the instance. :meth:`FMU.binding` gives a fast path for the hot loop
+(set inputs, ``doStep``, get outputs) with preallocated ctypes arrays.
+
+The FMU is extracted once; ``reset`` uses ``fmi2Reset`` / ``fmi3Reset``
+instead of re-instantiating, since re-instantiating every episode is known to
+crash fmpy after about a thousand instances (fmpy issues 110 and 608).
+
+Every failure is a typed :class:`twin.errors.TwinError` that names the FMU,
+never a bare traceback from inside fmpy.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+import weakref
+import zipfile
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import (
+    FMUCallError,
+    ModelDescriptionError,
+    NotAnFMUError,
+    PlatformError,
+    UnsupportedFMUError,
+    VariableKindError,
+    VariableNotFoundError,
+)
+
+__all__ = ["FMU", "Binding", "Variable", "fmpy_version", "validate_fmu"]
+
+_REAL_TYPES = {"Real", "Float64", "Float32"}
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One model variable as the model description declares it."""
+
+    name: str
+    value_reference: int
+    type: str
+    causality: str
+    variability: str | None
+    unit: str | None
+    description: str | None
+    start: Any
+
+    @property
+    def is_real(self) -> bool:
+        return self.type in _REAL_TYPES
+
+
+def fmpy_version() -> str:
+    """fmpy's version string."""
+    import fmpy
+
+    return fmpy.__version__
+
+
+def validate_fmu(path: str | Path) -> list[str]:
+    """fmpy's validation of an FMU: a list of problems (empty = valid)."""
+    from fmpy.validation import validate_fmu as _validate
+
+    return list(_validate(str(path)))
+
+
+def _cleanup(slave: Any, state: list[str], unzip_dir: str) -> None:
+    """Free the instance and delete the extraction (also run by the finalizer)."""
+    try:
+        if slave is not None and state and state[0] != "freed":
+            if state[0] == "initialized":
+                try:
+                    slave.terminate()
+                except Exception:
+                    pass
+            try:
+                slave.freeInstance()
+            except Exception:
+                pass
+            state[0] = "freed"
+    finally:
+        shutil.rmtree(unzip_dir, ignore_errors=True)
+
+
+class FMU:
+    """A co-simulation FMU instance driven through fmpy.
+
+    Args:
+        path: the ``.fmu`` file.
+        instance_name: name given to the instance (default: the model name).
+
+    Raises:
+        NotAnFMUError: missing file, or not a zip archive.
+        ModelDescriptionError: no or unreadable ``modelDescription.xml``.
+        UnsupportedFMUError: FMI 1.0, or no co-simulation interface.
+        PlatformError: no binary for this platform.
+        FMUCallError: instantiation failed.
+
+    Example::
+
+        with FMU("fmus/build/Aero2Pitch.fmu") as fmu:
+            fmu.initialize({"theta0": 0.1})
+            io = fmu.binding(inputs=["u"], outputs=["theta", "omega"])
+            theta, omega = io.step([5.0], 0.1)
+    """
+
+    def __init__(self, path: str | Path, instance_name: str | None = None):
+        import fmpy
+
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise NotAnFMUError(self.path, "file not found")
+        if not zipfile.is_zipfile(self.path):
+            raise NotAnFMUError(self.path, "not a zip archive, so not an FMU")
+        with zipfile.ZipFile(self.path) as z:
+            if "modelDescription.xml" not in z.namelist():
+                raise ModelDescriptionError(self.path, "the archive has no modelDescription.xml")
+        try:
+            md = fmpy.read_model_description(str(self.path), validate=False)
+        except Exception as exc:
+            raise ModelDescriptionError(self.path, f"cannot read modelDescription.xml: {exc}") from exc
+        self.model_description = md
+        self.fmi_version: str = md.fmiVersion
+        if not (self.fmi_version.startswith("2.") or self.fmi_version.startswith("3.")):
+            raise UnsupportedFMUError(self.path, f"FMI {self.fmi_version} is not supported (use FMI 2.0 or 3.0)")
+        if md.coSimulation is None:
+            kinds = [k for k in ("modelExchange", "scheduledExecution") if getattr(md, k, None) is not None]
+            raise UnsupportedFMUError(
+                self.path,
+                f"no co-simulation interface (the FMU offers: {', '.join(kinds) or 'nothing'}); "
+                "export it as a co-simulation FMU",
+            )
+        platforms = fmpy.supported_platforms(str(self.path))
+        this = fmpy.platform if self.fmi_version.startswith("2.") else fmpy.platform_tuple
+        if this not in platforms:
+            raise PlatformError(self.path, this, [p for p in platforms if p not in ("c-code",)])
+        self.model_name: str = md.modelName
+        self.generation_tool: str | None = md.generationTool
+        self.variables: dict[str, Variable] = {
+            v.name: Variable(
+                name=v.name,
+                value_reference=int(v.valueReference),
+                type=v.type,
+                causality=v.causality,
+                variability=v.variability,
+                unit=v.unit if v.unit is not None else getattr(v.declaredType, "unit", None),
+                description=v.description,
+                start=v.start,
+            )
+            for v in md.modelVariables
+        }
+        self._label = f"{self.model_name} ({self.path.name})"
+        self._unzip_dir = tempfile.mkdtemp(prefix=f"fmu_{self.model_name}_")
+        self.time = 0.0
+        self._state = ["none"]
+        self._slave = None
+        try:
+            fmpy.extract(str(self.path), unzipdir=self._unzip_dir)
+            cls = fmpy.fmi2.FMU2Slave if self.fmi_version.startswith("2.") else fmpy.fmi3.FMU3Slave
+            self._slave = cls(
+                guid=md.guid,
+                unzipDirectory=self._unzip_dir,
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName=instance_name or self.model_name,
+            )
+            self._slave.instantiate()
+        except Exception as exc:
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            raise FMUCallError(self._label, "instantiate", 0.0, detail=str(exc)) from exc
+        self._state[0] = "instantiated"
+        self._finalizer = weakref.finalize(self, _cleanup, self._slave, self._state, self._unzip_dir)
+
+    # -- context manager ---------------------------------------------------
+    def __enter__(self) -> FMU:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Terminate and free the instance, delete the extracted files. Idempotent."""
+        self._finalizer()
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive
+
+    @property
+    def is_fmi3(self) -> bool:
+        return self.fmi_version.startswith("3.")
+
+    def __repr__(self) -> str:
+        return f"FMU({str(self.path)!r}, fmi={self.fmi_version}, model={self.model_name!r})"
+
+    # -- variables -----------------------------------------------------------
+    def variable(self, name: str) -> Variable:
+        """The variable ``name``; unknown names list the available ones."""
+        try:
+            return self.variables[name]
+        except KeyError:
+            available = [(v.name, v.causality) for v in self.variables.values()]
+            raise VariableNotFoundError(self._label, name, available) from None
+
+    def require(self, name: str, causalities: Iterable[str], real: bool = True) -> Variable:
+        """``variable(name)``, checked for causality and (optionally) real type.
+
+        Raises:
+            VariableNotFoundError: no such variable.
+            VariableKindError: wrong causality or type.
+        """
+        var = self.variable(name)
+        allowed = tuple(causalities)
+        if var.causality not in allowed:
+            raise VariableKindError(
+                self._label, name, f"has causality '{var.causality}', expected {' or '.join(allowed)}"
+            )
+        if real and not var.is_real:
+            raise VariableKindError(self._label, name, f"is of type {var.type}, expected a real (float) variable")
+        return var
+
+    def _check_alive(self, call: str) -> None:
+        if self.closed:
+            raise FMUCallError(self._label, call, self.time, detail="the FMU instance is closed")
+
+    def _wrap(self, call: str, exc: Exception) -> FMUCallError:
+        status = getattr(exc, "status", None)
+        return FMUCallError(self._label, call, self.time, status=status, detail=str(exc))
+
+    # -- lifecycle -----------------------------------------------------------
+    def initialize(self, start_values: Mapping[str, float] | None = None, start_time: float = 0.0) -> None:
+        """(Re)initialize: reset if needed, set start values, run initialization mode.
+
+        Args:
+            start_values: ``{name: value}`` of parameters and inputs to set before
+                initialization (e.g. initial state, plant parameters).
+            start_time: simulation start time [s].
+        """
+        self._check_alive("initialize")
+        s = self._slave
+        if self._state[0] == "initialized":
+            self._call("reset", s.reset)
+            self._state[0] = "instantiated"
+        self.time = float(start_time)
+        if start_values:
+            self.set_many(start_values)
+        if self.is_fmi3:
+            self._call("enterInitializationMode", lambda: s.enterInitializationMode(startTime=self.time))
+        else:
+            self._call("setupExperiment", lambda: s.setupExperiment(startTime=self.time))
+            self._call("enterInitializationMode", s.enterInitializationMode)
+        self._call("exitInitializationMode", s.exitInitializationMode)
+        self._state[0] = "initialized"
+
+    reset = initialize
+
+    def _call(self, name: str, fn, *args):
+        try:
+            return fn(*args)
+        except Exception as exc:
+            prefix = "fmi3" if self.is_fmi3 else "fmi2"
+            call = name if name.startswith("fmi") else prefix + name[0].upper() + name[1:]
+            raise self._wrap(getattr(exc, "function", call), exc) from exc
+
+    def step(self, dt: float) -> None:
+        """Advance the FMU by one communication step ``dt`` [s]."""
+        self._check_alive("doStep")
+        if self._state[0] != "initialized":
+            raise FMUCallError(self._label, "doStep", self.time, detail="call initialize() first")
+        if self.is_fmi3:
+            _, terminate, _, _ = self._call("doStep", self._slave.doStep, self.time, dt)
+            if terminate:
+                raise FMUCallError(self._label, "fmi3DoStep", self.time, detail="the FMU asked to terminate")
+        else:
+            self._call("doStep", self._slave.doStep, self.time, dt)
+        self.time += dt
+
+    # -- values --------------------------------------------------------------
+    def set(self, name: str, value: float | int | bool) -> None:
+        """Set one variable by name."""
+        self.set_many({name: value})
+
+    def set_many(self, values: Mapping[str, float | int | bool]) -> None:
+        """Set several variables by name (parameters, inputs, tunable locals)."""
+        self._check_alive("set")
+        for name, value in values.items():
+            var = self.variable(name)
+            if var.causality not in ("parameter", "input", "local", "calculatedParameter", "structuralParameter"):
+                raise VariableKindError(self._label, name, f"has causality '{var.causality}' and cannot be set")
+            setter = self._setter(var.type)
+            self._call("set" + var.type, setter, [var.value_reference], [value])
+
+    def get(self, name: str) -> float | int | bool:
+        """Get one variable by name."""
+        return self.get_many([name])[0]
+
+    def get_many(self, names: Sequence[str]) -> list[Any]:
+        """Get several variables by name, in order."""
+        self._check_alive("get")
+        out = []
+        for name in names:
+            var = self.variable(name)
+            getter = self._getter(var.type)
+            out.append(self._call("get" + var.type, getter, [var.value_reference])[0])
+        return out
+
+    def _setter(self, typ: str):
+        s = self._slave
+        if self.is_fmi3:
+            return getattr(s, f"set{typ}")
+        return {"Real": s.setReal, "Integer": s.setInteger, "Enumeration": s.setInteger,
+                "Boolean": s.setBoolean, "String": s.setString}[typ]
+
+    def _getter(self, typ: str):
+        s = self._slave
+        if self.is_fmi3:
+            return getattr(s, f"get{typ}")
+        return {"Real": s.getReal, "Integer": s.getInteger, "Enumeration": s.getInteger,
+                "Boolean": s.getBoolean, "String": s.getString}[typ]
+
+    def binding(self, inputs: Sequence[str], outputs: Sequence[str]) -> Binding:
+        """A fast set-inputs / doStep / get-outputs path for real variables.
+
+        Names are resolved and checked once: inputs must be real inputs,
+        outputs real outputs or locals.
+        """
+        ins = [self.require(n, ("input",)) for n in inputs]
+        outs = [self.require(n, ("output", "local")) for n in outputs]
+        return Binding(self, ins, outs)
+
+
+class Binding:
+    """Set fixed real inputs, step, read fixed real outputs: the hot loop.
+
+    Calls the FMI functions directly with ctypes arrays allocated once; every
+    FMI status is still checked (fmpy raises on error, turned into
+    :class:`FMUCallError` with the simulation time).
+    """
+
+    def __init__(self, fmu: FMU, inputs: Sequence[Variable], outputs: Sequence[Variable]):
+        self._fmu = fmu
+        self.inputs = [v.name for v in inputs]
+        self.outputs = [v.name for v in outputs]
+        n_in, n_out = len(inputs), len(outputs)
+        self._n_in, self._n_out = n_in, n_out
+        self._vr_in = (ctypes.c_uint * n_in)(*[v.value_reference for v in inputs])
+        self._vr_out = (ctypes.c_uint * n_out)(*[v.value_reference for v in outputs])
+        self._val_in = (ctypes.c_double * n_in)()
+        self._val_out = (ctypes.c_double * n_out)()
+        s = fmu._slave
+        if fmu.is_fmi3:
+            self._set = s.fmi3SetFloat64
+            self._get = s.fmi3GetFloat64
+            self._do = self._do3
+        else:
+            self._set = s.fmi2SetReal
+            self._get = s.fmi2GetReal
+            self._do = s.fmi2DoStep
+
+    def _do3(self, c, t, dt, no_set):
+        f = self._fmu._slave
+        ev, term, early, last = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()
+        f.fmi3DoStep(c, t, dt, no_set, ctypes.byref(ev), ctypes.byref(term), ctypes.byref(early), ctypes.byref(last))
+        if term.value:
+            raise RuntimeError("the FMU asked to terminate")
+
+    def read(self) -> tuple[float, ...]:
+        """Current values of the bound outputs."""
+        fmu = self._fmu
+        fmu._check_alive("get")
+        try:
+            if fmu.is_fmi3:
+                self._get(fmu._slave.component, self._vr_out, self._n_out, self._val_out, self._n_out)
+            else:
+                self._get(fmu._slave.component, self._vr_out, self._n_out, self._val_out)
+        except Exception as exc:
+            raise fmu._wrap("fmi3GetFloat64" if fmu.is_fmi3 else "fmi2GetReal", exc) from exc
+        return tuple(self._val_out)
+
+    def step(self, values: Sequence[float], dt: float) -> tuple[float, ...]:
+        """Set the inputs to ``values``, advance ``dt`` [s], return the outputs."""
+        fmu = self._fmu
+        if fmu._state[0] != "initialized":
+            fmu._check_alive("doStep")
+            raise FMUCallError(fmu._label, "doStep", fmu.time, detail="call initialize() first")
+        c = fmu._slave.component
+        val_in = self._val_in
+        for i in range(self._n_in):
+            val_in[i] = values[i]
+        fmi3 = fmu.is_fmi3
+        call = "fmi3SetFloat64" if fmi3 else "fmi2SetReal"
+        try:
+            if fmi3:
+                self._set(c, self._vr_in, self._n_in, val_in, self._n_in)
+            else:
+                self._set(c, self._vr_in, self._n_in, val_in)
+            call = "fmi3DoStep" if fmi3 else "fmi2DoStep"
+            self._do(c, fmu.time, dt, 1)
+            fmu.time += dt
+            call = "fmi3GetFloat64" if fmi3 else "fmi2GetReal"
+            if fmi3:
+                self._get(c, self._vr_out, self._n_out, self._val_out, self._n_out)
+            else:
+                self._get(c, self._vr_out, self._n_out, self._val_out)
+        except Exception as exc:
+            raise fmu._wrap(call, exc) from exc
+        return tuple(self._val_out)

@@ -1,0 +1,168 @@
+"""The Quanser Aero 2 pitch axis (yaw locked) as plain Python.
+
+This is the single Python statement of the plant equations of
+``shared/plant.md``; ``fmus/Aero2Pitch.mo`` states the same equations in
+Modelica with the same parameter names and defaults. The pythonfmu fallback
+builder ships this very file inside the FMU, so it must stay free of
+third-party imports (only :mod:`math` and :mod:`dataclasses`).
+
+State ``x = (theta, omega, w0, w1)``:
+
+* ``theta`` pitch angle [rad], positive = front rotor up,
+* ``omega`` pitch rate [rad/s],
+* ``w0``, ``w1`` rotor speeds [rad/s].
+
+Input ``u`` [V] drives rotor 0 with ``u`` and rotor 1 with ``-u``, both clipped
+to ``[-u_max, u_max]``.
+
+Scalars are plain floats on purpose: for a 4-state model, Python floats are
+about 10x faster than numpy scalars, and the FMU steps one sample at a time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+__all__ = ["Aero2Params", "Aero2Plant", "PARAMETER_DOC", "derivatives", "outputs"]
+
+#: name -> (unit, description) of every parameter, shared by the FMU builder.
+PARAMETER_DOC: dict[str, tuple[str, str]] = {
+    "J_p": ("kg.m2", "pitch moment of inertia"),
+    "D_p": ("N.m.s/rad", "pitch viscous damping"),
+    "K_sp": ("N.m/rad", "gravity (restoring) stiffness"),
+    "D_t": ("m", "thrust arm: pivot to rotor axis"),
+    "R_m": ("Ohm", "armature resistance"),
+    "k_t": ("N.m/A", "motor torque constant"),
+    "k_m": ("V.s/rad", "motor back-EMF constant"),
+    "J_r": ("kg.m2", "rotor + propeller + hub inertia"),
+    "k_d": ("N.m.s/rad", "rotor viscous drag"),
+    "k_f": ("N.s2/rad2", "propeller thrust coefficient"),
+    "i_max": ("A", "amplifier current limit"),
+    "u_max": ("V", "amplifier voltage limit"),
+}
+
+
+@dataclass(frozen=True)
+class Aero2Params:
+    """Physical parameters, defaults from ``shared/plant.md`` (Quanser data)."""
+
+    J_p: float = 0.0232
+    D_p: float = 0.00104
+    K_sp: float = 0.0204
+    D_t: float = 0.168
+    R_m: float = 8.4
+    k_t: float = 0.042
+    k_m: float = 0.042
+    J_r: float = 4.4e-5
+    k_d: float = 8e-5
+    k_f: float = 2.1e-6
+    i_max: float = 2.0
+    u_max: float = 24.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise ValueError(f"Aero2Params.{f.name} must be a finite positive number, got {value!r}")
+
+    def as_dict(self) -> dict[str, float]:
+        """The parameters as ``{name: value}``."""
+        return asdict(self)
+
+    def with_values(self, **values: float) -> Aero2Params:
+        """A copy with some parameters changed; unknown names raise ``TypeError``."""
+        return replace(self, **values)
+
+
+def _currents(p: Aero2Params, u: float, w0: float, w1: float) -> tuple[float, float, float]:
+    """Clipped input and the two saturated armature currents [V, A, A]."""
+    u = min(max(u, -p.u_max), p.u_max)
+    i0 = min(max((u - p.k_m * w0) / p.R_m, -p.i_max), p.i_max)
+    i1 = min(max((-u - p.k_m * w1) / p.R_m, -p.i_max), p.i_max)
+    return u, i0, i1
+
+
+def derivatives(
+    p: Aero2Params, theta: float, omega: float, w0: float, w1: float, u: float
+) -> tuple[float, float, float, float]:
+    """Time derivative of the state ``(theta, omega, w0, w1)`` for input ``u`` [V]."""
+    _, i0, i1 = _currents(p, u, w0, w1)
+    f0 = p.k_f * w0 * abs(w0)
+    f1 = p.k_f * w1 * abs(w1)
+    domega = (p.D_t * (f0 - f1) - p.D_p * omega - p.K_sp * math.sin(theta)) / p.J_p
+    dw0 = (p.k_t * i0 - p.k_d * w0) / p.J_r
+    dw1 = (p.k_t * i1 - p.k_d * w1) / p.J_r
+    return omega, domega, dw0, dw1
+
+
+def outputs(p: Aero2Params, w0: float, w1: float, u: float) -> tuple[float, float, float]:
+    """Electrical power [W] and the two armature currents [A] for input ``u``."""
+    u, i0, i1 = _currents(p, u, w0, w1)
+    return abs(u * i0) + abs(u * i1), i0, i1
+
+
+class Aero2Plant:
+    """The plant integrated with fixed-step classical RK4.
+
+    Args:
+        params: physical parameters.
+        inner_step: integration step [s]; a communication step ``dt`` is split
+            into ``ceil(dt / inner_step)`` equal RK4 steps, so any ``dt`` is
+            honoured exactly.
+        theta0: initial pitch [rad].
+        omega0: initial pitch rate [rad/s].
+
+    The input is held constant over a step (zero-order hold), as in FMI
+    co-simulation. ``power``, ``i0`` and ``i1`` are evaluated at the end of
+    each step with the input just applied.
+    """
+
+    def __init__(
+        self,
+        params: Aero2Params | None = None,
+        inner_step: float = 0.01,
+        theta0: float = 0.0,
+        omega0: float = 0.0,
+    ) -> None:
+        if not (inner_step > 0 and math.isfinite(inner_step)):
+            raise ValueError(f"inner_step must be a positive number of seconds, got {inner_step!r}")
+        self.params = params or Aero2Params()
+        self.inner_step = float(inner_step)
+        self.reset(theta0, omega0)
+
+    def reset(self, theta0: float = 0.0, omega0: float = 0.0, w0: float = 0.0, w1: float = 0.0) -> None:
+        """Set the state; rotors at rest by default."""
+        self.time = 0.0
+        self.theta, self.omega, self.w0, self.w1 = float(theta0), float(omega0), float(w0), float(w1)
+        self.u = 0.0
+        self.power, self.i0, self.i1 = outputs(self.params, self.w0, self.w1, 0.0)
+
+    @property
+    def state(self) -> tuple[float, float, float, float]:
+        """``(theta, omega, w0, w1)``."""
+        return self.theta, self.omega, self.w0, self.w1
+
+    def step(self, u: float, dt: float) -> None:
+        """Advance ``dt`` seconds holding input ``u`` [V]."""
+        if not dt > 0:
+            raise ValueError(f"step size must be positive, got {dt!r}")
+        p = self.params
+        n = max(1, math.ceil(dt / self.inner_step - 1e-9))
+        h = dt / n
+        x0, x1, x2, x3 = self.theta, self.omega, self.w0, self.w1
+        f = derivatives
+        for _ in range(n):
+            a0, a1, a2, a3 = f(p, x0, x1, x2, x3, u)
+            b0, b1, b2, b3 = f(p, x0 + 0.5 * h * a0, x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, x3 + 0.5 * h * a3, u)
+            c0, c1, c2, c3 = f(p, x0 + 0.5 * h * b0, x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, x3 + 0.5 * h * b3, u)
+            d0, d1, d2, d3 = f(p, x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, u)
+            k = h / 6.0
+            x0 += k * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+            x1 += k * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+            x2 += k * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+            x3 += k * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        self.theta, self.omega, self.w0, self.w1 = x0, x1, x2, x3
+        self.time += dt
+        self.u = u
+        self.power, self.i0, self.i1 = outputs(p, x2, x3, u)

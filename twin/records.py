@@ -1,0 +1,244 @@
+"""Trial records: the versioned contract between ``mobo/`` and ``rl/``.
+
+A study is a folder, a trial is a subfolder holding two JSON records:
+
+* ``request.json`` (:class:`TrialRequest`), written by the sweep,
+* ``result.json`` (:class:`TrialResult`), written by the trial command.
+
+Both sides read and write them only through this module, so the contract
+lives in one place; ``docs/records.md`` documents every field. Records are
+validated on read (pydantic) and an error names the file and the bad field.
+Every write is atomic: temp file in the same folder, fsync, ``os.replace``,
+fsync of the folder. A reader therefore sees either the old or the new
+record, never half of one.
+
+This module imports only the standard library and pydantic, so the sweep can
+use it without importing torch or stable-baselines3.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+__all__ = [
+    "REQUEST_FILE",
+    "RESULT_FILE",
+    "REQUEST_SCHEMA",
+    "RESULT_SCHEMA",
+    "Objectives",
+    "RecordError",
+    "TrialError",
+    "TrialRequest",
+    "TrialResult",
+    "read_json",
+    "read_request",
+    "read_result",
+    "write_json_atomic",
+    "write_request",
+    "write_result",
+]
+
+REQUEST_FILE = "request.json"
+RESULT_FILE = "result.json"
+REQUEST_SCHEMA = "aero2-trial-request/1"
+RESULT_SCHEMA = "aero2-trial-result/1"
+_TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+
+
+class RecordError(ValueError):
+    """A record file is missing, not JSON, or does not match its schema.
+
+    Attributes:
+        path: the file.
+        field: dotted name of the offending field, or ``None``.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], message: str, field: str | None = None):
+        self.path = Path(path)
+        self.field = field
+        where = f" (field '{field}')" if field else ""
+        super().__init__(f"{self.path}{where}: {message}")
+
+
+class _Record(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Objectives(_Record):
+    """The two minimized objectives, from the raw validation trace."""
+
+    tracking_error_deg: float = Field(description="mean |theta - theta_ref| [deg] on the validation profile")
+    power_w: float = Field(description="mean electrical power [W] on the validation profile")
+
+    @field_validator("tracking_error_deg", "power_w")
+    @classmethod
+    def _finite_nonneg(cls, v: float) -> float:
+        if not math.isfinite(v) or v < 0:
+            raise ValueError(f"must be a finite non-negative number, got {v!r}")
+        return v
+
+    def as_tuple(self) -> tuple[float, float]:
+        """``(tracking_error_deg, power_w)``."""
+        return self.tracking_error_deg, self.power_w
+
+
+class TrialRequest(_Record):
+    """What the sweep asks one trial to do."""
+
+    schema_: Literal["aero2-trial-request/1"] = Field(REQUEST_SCHEMA, alias="schema")
+    trial_id: str = Field(description="folder-safe id, e.g. '0003'")
+    alpha: float = Field(ge=0.0, le=1.0, description="reward weight: 0 = tracking only, 1 = energy only")
+    seed: int = Field(ge=0, description="seed of training and of the training references")
+    fmu: str | None = Field(None, description="FMU path; None = the built-in twin (built on demand)")
+    fmu_sha256: str | None = Field(None, description="sha256 of the FMU file, checked by the trial")
+    variable_map: str | None = Field(None, description="variable-map TOML beside a vendor FMU")
+    train: dict[str, Any] = Field(default_factory=dict, description="training config (rl.TrainConfig fields)")
+    env: dict[str, Any] = Field(default_factory=dict, description="env config (twin.EnvConfig fields)")
+    study: str | None = Field(None, description="name of the study the trial belongs to")
+
+    model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+    @field_validator("trial_id")
+    @classmethod
+    def _safe_id(cls, v: str) -> str:
+        if not _TRIAL_ID.match(v):
+            raise ValueError(f"must match {_TRIAL_ID.pattern} (it names a folder), got {v!r}")
+        return v
+
+    @field_validator("alpha")
+    @classmethod
+    def _finite_alpha(cls, v: float) -> float:
+        if not math.isfinite(v):
+            raise ValueError("must be finite")
+        return v
+
+
+class TrialError(_Record):
+    """Why a trial did not complete."""
+
+    type: str
+    message: str
+    traceback: str | None = None
+
+
+class TrialResult(_Record):
+    """What a trial reports. ``objectives`` is set exactly when completed."""
+
+    schema_: Literal["aero2-trial-result/1"] = Field(RESULT_SCHEMA, alias="schema")
+    trial_id: str
+    status: Literal["completed", "failed", "interrupted"]
+    alpha: float = Field(ge=0.0, le=1.0)
+    seed: int = Field(ge=0)
+    objectives: Objectives | None = None
+    training_steps: int = Field(0, ge=0)
+    train_seconds: float = Field(0.0, ge=0.0)
+    eval_seconds: float = Field(0.0, ge=0.0)
+    wall_seconds: float = Field(0.0, ge=0.0, description="whole trial process, start to record")
+    started_at: str | None = Field(None, description="ISO 8601, UTC")
+    finished_at: str | None = Field(None, description="ISO 8601, UTC")
+    fmu_sha256: str | None = None
+    versions: dict[str, str] = Field(default_factory=dict)
+    artifacts: dict[str, str] = Field(default_factory=dict, description="name -> file in the trial folder")
+    error: TrialError | None = None
+    extra: dict[str, Any] = Field(default_factory=dict, description="free-form, e.g. re-evaluations")
+
+    model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+    def model_post_init(self, __context: Any) -> None:
+        if self.status == "completed" and self.objectives is None:
+            raise ValueError("a completed result needs objectives")
+        if self.status != "completed" and self.error is None:
+            raise ValueError(f"a {self.status} result needs an error")
+
+
+def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
+    """Write ``data`` as JSON to ``path`` atomically and durably.
+
+    Raises:
+        ValueError: ``data`` holds NaN or infinity (JSON has no such values).
+    """
+    path = Path(path)
+    text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def read_json(path: str | os.PathLike[str]) -> Any:
+    """Read a JSON file; errors name the file (and the line for bad JSON)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RecordError(path, "file not found") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise RecordError(path, f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from None
+
+
+def _validate(model: type[_Record], data: Any, path: Path) -> Any:
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join(str(p) for p in err["loc"]) or None
+        if field == "schema_":
+            field = "schema"
+        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+        raise RecordError(path, f"{err['msg']}{more}", field=field) from None
+
+
+def _dir_or_file(path: str | os.PathLike[str], name: str) -> Path:
+    path = Path(path)
+    return path / name if path.is_dir() else path
+
+
+def read_request(path: str | os.PathLike[str]) -> TrialRequest:
+    """Read and validate a request (``path`` is the file or the trial folder)."""
+    path = _dir_or_file(path, REQUEST_FILE)
+    return _validate(TrialRequest, read_json(path), path)
+
+
+def read_result(path: str | os.PathLike[str]) -> TrialResult:
+    """Read and validate a result (``path`` is the file or the trial folder)."""
+    path = _dir_or_file(path, RESULT_FILE)
+    return _validate(TrialResult, read_json(path), path)
+
+
+def write_request(trial_dir: str | os.PathLike[str], request: TrialRequest) -> Path:
+    """Write ``request.json`` into ``trial_dir`` atomically; returns its path."""
+    path = Path(trial_dir) / REQUEST_FILE
+    write_json_atomic(path, request.model_dump(mode="json", by_alias=True))
+    return path
+
+
+def write_result(trial_dir: str | os.PathLike[str], result: TrialResult) -> Path:
+    """Write ``result.json`` into ``trial_dir`` atomically; returns its path."""
+    path = Path(trial_dir) / RESULT_FILE
+    write_json_atomic(path, result.model_dump(mode="json", by_alias=True))
+    return path
