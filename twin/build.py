@@ -22,6 +22,8 @@ import os
 import shutil
 import subprocess
 import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -31,6 +33,7 @@ __all__ = [
     "BuildResult",
     "DEFAULT_BUILD_DIR",
     "MODELICA_SOURCE",
+    "add_initial_unknowns",
     "build_fmu",
     "default_fmu_path",
     "omc_script",
@@ -47,6 +50,9 @@ DEFAULT_BUILD_DIR = _ROOT / "fmus" / "build"
 _PLANT = _HERE / "plant.py"
 _SLAVE = _HERE / "_fmu" / "aero2pitch_fmu_slave.py"
 MODEL_NAME = "Aero2Pitch"
+#: Bump when the post-processing of the built FMU changes: it is part of the
+#: fingerprint, so FMUs built by an older builder are rebuilt.
+_POSTPROCESS_VERSION = "initial-unknowns-1"
 
 
 class BuildError(RuntimeError):
@@ -114,7 +120,67 @@ def _fingerprint(exporter: Exporter) -> str:
         import pythonfmu
 
         h.update(pythonfmu.__version__.encode())
+        h.update(_POSTPROCESS_VERSION.encode())
     return h.hexdigest()
+
+
+def _initial_unknown_indices(root: ET.Element) -> list[int]:
+    """1-based indices of the variables FMI 2.0 requires in ``InitialUnknowns``.
+
+    FMI 2.0 (section 2.2.8): every output whose ``initial`` is ``approx`` or
+    ``calculated`` (the default for a non-constant output) and every
+    ``calculatedParameter``. A co-simulation FMU from pythonfmu has no
+    continuous-state derivatives, so nothing else is required.
+    """
+    indices = []
+    for k, var in enumerate(root.iter("ScalarVariable"), start=1):
+        causality = var.get("causality", "local")
+        initial = var.get("initial")
+        if causality == "output" and var.get("variability") != "constant" and initial in (None, "approx", "calculated"):
+            indices.append(k)
+        elif causality == "calculatedParameter":
+            indices.append(k)
+    return indices
+
+
+def add_initial_unknowns(fmu: Path) -> bool:
+    """Declare ``ModelStructure/InitialUnknowns`` in an FMI 2.0 FMU, in place.
+
+    pythonfmu 0.7 writes ``ModelStructure/Outputs`` but no
+    ``InitialUnknowns``, so fmpy's validation (and strict importers) reject
+    the FMU: "ModelStructure/InitialUnknowns does not contain the expected
+    set of variables". The outputs are computed during initialization
+    (``exit_initialization_mode`` publishes them), so listing them there is
+    the truth, with no ``dependencies`` (= may depend on everything).
+
+    Returns:
+        Whether the model description was changed.
+    """
+    with zipfile.ZipFile(fmu) as z:
+        infos = z.infolist()
+        blobs = {i.filename: z.read(i.filename) for i in infos}
+    root = ET.fromstring(blobs["modelDescription.xml"])
+    structure = root.find("ModelStructure")
+    if structure is None:
+        structure = ET.SubElement(root, "ModelStructure")
+    if structure.find("InitialUnknowns") is not None:
+        return False
+    wanted = _initial_unknown_indices(root)
+    if not wanted:
+        return False
+    block = ET.Element("InitialUnknowns")
+    for k in wanted:
+        ET.SubElement(block, "Unknown", index=str(k))
+    # Schema order: Outputs, Derivatives, InitialUnknowns.
+    structure.append(block)
+    ET.indent(root, space="\t")
+    blobs["modelDescription.xml"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    tmp = fmu.with_name(fmu.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for info in infos:  # same ZipInfo: keeps names, dates and permissions
+            z.writestr(info, blobs[info.filename])
+    os.replace(tmp, fmu)
+    return True
 
 
 def _build_pythonfmu(dest: Path) -> None:
@@ -140,6 +206,7 @@ def _build_pythonfmu(dest: Path) -> None:
                 sys.modules.pop(mod, None)
             while str(tmp) in sys.path:
                 sys.path.remove(str(tmp))
+        add_initial_unknowns(Path(built))
         shutil.move(str(built), dest)
 
 
