@@ -1,0 +1,180 @@
+"""``python -m twin``: build the FMU, or run the validation profile under PID.
+
+::
+
+    python -m twin build [--exporter auto|pythonfmu|openmodelica] [--force]
+    python -m twin run --out runs/twin [--fmu F --map M] [--skip-validation]
+
+``run`` builds (or reuses) the built-in FMU unless ``--fmu`` names another
+one, checks it with fmpy's validation, drives the 80 s validation profile
+under :class:`twin.control.PitchPID` and writes ``summary.json``,
+``trace.csv`` and ``twin.png`` into ``--out``. Heavy modules (fmpy,
+matplotlib, numpy) are imported only inside the commands, so ``--help``
+answers at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main"]
+
+SUMMARY_FILE = "summary.json"
+TRACE_FILE = "trace.csv"
+PLOT_FILE = "twin.png"
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m twin", description="The Aero 2 pitch digital twin.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    b = sub.add_parser("build", help="build fmus/build/Aero2Pitch.fmu (or reuse it if up to date)")
+    b.add_argument("--exporter", choices=("auto", "pythonfmu", "openmodelica"), default="auto",
+                   help="auto = OpenModelica if 'omc' is on PATH, else pythonfmu (default: auto)")
+    b.add_argument("--force", action="store_true", help="rebuild even if the sources are unchanged")
+    b.add_argument("--build-dir", type=Path, default=None, help="output folder (default: fmus/build)")
+    r = sub.add_parser("run", help="run the 80 s validation profile under PID; plot and summary")
+    r.add_argument("--out", type=Path, default=Path("runs/twin"), help="output folder (default: runs/twin)")
+    r.add_argument("--fmu", type=Path, default=None, help="an FMU to run instead of the built-in twin")
+    r.add_argument("--map", type=Path, default=None,
+                   help="variable map (TOML) of --fmu (default: the .toml beside it, else built-in names)")
+    r.add_argument("--exporter", choices=("auto", "pythonfmu", "openmodelica"), default="auto",
+                   help="exporter for the built-in twin (default: auto)")
+    r.add_argument("--dt", type=float, default=0.1, help="communication step [s] (default: 0.1)")
+    r.add_argument("--skip-validation", action="store_true",
+                   help="run even if fmpy's validation reports problems")
+    return ap
+
+
+def _build(args: argparse.Namespace) -> int:
+    from .build import DEFAULT_BUILD_DIR, build_fmu
+
+    result = build_fmu(args.build_dir or DEFAULT_BUILD_DIR, exporter=args.exporter, force=args.force)
+    print(f"FMU: {result.describe()}")
+    return 0
+
+
+def _variables(fmu, vmap) -> dict[str, Any]:
+    roles = {role: getattr(vmap, role) for role in ("input", "theta", "omega", "power", "current0", "current1")}
+    mapped = {role: {"name": s.name, "scale": s.scale} for role, s in roles.items() if s is not None}
+    by_causality: dict[str, list[str]] = {}
+    for v in fmu.variables.values():
+        by_causality.setdefault(v.causality, []).append(v.name)
+    return {"mapped": mapped, "by_causality": by_causality}
+
+
+def _plot(trace, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    t = np.concatenate([[0.0], trace.time])
+    fig, ax = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True, constrained_layout=True)
+    ax[0].step(t, np.degrees(np.concatenate([trace.theta_ref[:1], trace.theta_ref])), where="pre",
+               color="k", ls="--", lw=1.2, label="reference")
+    ax[0].plot(trace.time, np.degrees(trace.theta), color="tab:blue", lw=1.5, label="pitch")
+    ax[0].set_ylabel("pitch [deg]")
+    ax[0].legend(loc="upper right")
+    ax[0].set_title(title)
+    ax[1].step(t, np.concatenate([trace.u[:1], trace.u]), where="pre", color="tab:orange", lw=1.2)
+    ax[1].axhline(0.0, color="0.7", lw=0.8)
+    ax[1].set_ylabel("voltage u [V]")
+    ax[2].plot(trace.time, trace.power, color="tab:red", lw=1.2)
+    ax[2].set_ylabel("electrical power [W]")
+    ax[2].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .build import build_fmu
+    from .closed_loop import run_profile
+    from .control import PitchPID
+    from .errors import TwinError
+    from .fmu import validate_fmu
+    from .records import write_json_atomic
+    from .references import validation_profile
+    from .simulator import FMUPlant
+
+    if args.fmu is None:
+        built = build_fmu(exporter=args.exporter)
+        fmu_path, exporter = built.path, built.exporter
+        print(f"FMU: {built.describe()}")
+    else:
+        fmu_path, exporter = args.fmu, "external"
+    problems = validate_fmu(fmu_path)
+    for p in problems:
+        print(f"fmpy validation: {p}", file=sys.stderr)
+    if problems and not args.skip_validation:
+        raise TwinError(f"{fmu_path}: fmpy's validation found {len(problems)} problem(s) (--skip-validation to run anyway)")
+    print(f"fmpy validation: {'passed' if not problems else f'{len(problems)} problem(s), skipped'}")
+    reference = validation_profile(args.dt)
+    with FMUPlant(fmu_path, args.map, dt=args.dt) as plant:
+        trace = run_profile(plant, PitchPID(args.dt), reference)
+        fmu = plant.fmu
+        summary = {
+            "fmu": str(Path(fmu_path).resolve()),
+            "fmi_version": fmu.fmi_version,
+            "model_name": fmu.model_name,
+            "exporter": exporter,
+            "generation_tool": fmu.generation_tool,
+            "variable_map": str(plant.vmap.source) if plant.vmap.source else None,
+            "variables": _variables(fmu, plant.vmap),
+            "fmpy_validation": problems,
+            "controller": "PitchPID (torque-space PID + gravity feed-forward, anti-windup, +-24 V)",
+            "dt_s": args.dt,
+            "steps": len(trace.time),
+            "duration_s": float(trace.time[-1]),
+            "mean_abs_error_deg": trace.mean_abs_error_deg,
+            "mean_power_w": trace.mean_power_w,
+            "cost_per_step_us": trace.cost_per_step_us,
+        }
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    np.savetxt(out / TRACE_FILE, np.column_stack([trace.time, trace.theta, trace.theta_ref, trace.u, trace.power]),
+               delimiter=",", header="time_s,theta_rad,theta_ref_rad,u_V,power_W", comments="", fmt="%.9g")
+    title = (f"{fmu.model_name} ({exporter}, FMI {summary['fmi_version']}): "
+             f"mean |error| {summary['mean_abs_error_deg']:.2f} deg, mean power {summary['mean_power_w']:.2f} W")
+    _plot(trace, out / PLOT_FILE, title)
+    write_json_atomic(out / SUMMARY_FILE, summary)
+    _print_summary(summary, out)
+    return 0
+
+
+def _print_summary(s: dict[str, Any], out: Path) -> None:
+    mapped = ", ".join(f"{role}={v['name']}" for role, v in s["variables"]["mapped"].items())
+    print(f"FMU:               {s['fmu']}")
+    print(f"FMI version:       {s['fmi_version']}  (exporter: {s['exporter']}, tool: {s['generation_tool']})")
+    print(f"variables:         {mapped}")
+    print(f"profile:           {s['steps']} steps of {s['dt_s']} s ({s['duration_s']:.0f} s)")
+    print(f"mean |error|:      {s['mean_abs_error_deg']:.3f} deg")
+    print(f"mean power:        {s['mean_power_w']:.3f} W")
+    print(f"cost per step:     {s['cost_per_step_us']:.1f} us")
+    print(f"wrote:             {out / SUMMARY_FILE}, {out / TRACE_FILE}, {out / PLOT_FILE}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit code (2 on a twin error, with its message)."""
+    args = _parser().parse_args(argv)
+    from .build import BuildError
+    from .errors import TwinError
+
+    try:
+        return _build(args) if args.command == "build" else _run(args)
+    except (TwinError, BuildError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,90 @@
+"""Run a reference profile in closed loop and measure it.
+
+:func:`run_profile` drives any plant with the :class:`twin.simulator.FMUPlant`
+interface (``reset() / step(u)``) under a controller ``u = c(theta, omega,
+theta_ref)`` and records the raw signals; :class:`Trace` computes the two
+objectives of plant.md from them (mean ``|theta - theta_ref|`` in degrees,
+mean electrical power in W), never from a reward.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Trace", "run_profile"]
+
+Controller = Callable[[float, float, float], float]
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Signals of one closed-loop run, sample ``k`` at the end of step ``k``.
+
+    All arrays have length ``n`` (number of steps); SI units.
+    """
+
+    time: np.ndarray
+    """end time of each step [s]"""
+    theta: np.ndarray
+    """pitch at the end of each step [rad]"""
+    theta_ref: np.ndarray
+    """reference in force during each step [rad]"""
+    u: np.ndarray
+    """voltage held during each step [V]"""
+    power: np.ndarray
+    """electrical power at the end of each step [W]"""
+    step_seconds: float
+    """wall-clock time spent in ``plant.step`` [s], all steps together"""
+
+    @property
+    def mean_abs_error_deg(self) -> float:
+        """Objective f1: mean ``|theta - theta_ref|`` [deg]."""
+        return float(np.degrees(np.mean(np.abs(self.theta - self.theta_ref))))
+
+    @property
+    def mean_power_w(self) -> float:
+        """Objective f2: mean electrical power [W] (NaN if the plant reports none)."""
+        return float(np.mean(self.power))
+
+    @property
+    def cost_per_step_us(self) -> float:
+        """Measured wall-clock cost of one plant step [µs]."""
+        return 1e6 * self.step_seconds / max(1, len(self.time))
+
+
+def run_profile(plant, controller: Controller, reference: Sequence[float], theta0: float = 0.0) -> Trace:
+    """Track ``reference`` (one value per step of ``plant.dt``) from rest at ``theta0``.
+
+    Args:
+        plant: an object with ``reset(theta0=...) -> Signals``, ``step(u) -> Signals``.
+        controller: ``u = controller(theta, omega, theta_ref)`` [V]; if it has a
+            ``reset()`` method it is called first.
+        reference: ``n`` references [rad].
+        theta0: initial pitch [rad].
+    """
+    ref = np.asarray(reference, dtype=float)
+    if ref.ndim != 1 or len(ref) == 0:
+        raise ValueError(f"reference must be a non-empty 1-D sequence, got shape {ref.shape}")
+    n = len(ref)
+    out = np.empty((4, n))
+    if hasattr(controller, "reset"):
+        controller.reset()
+    s = plant.reset(theta0=theta0)
+    theta, omega = s.theta, s.omega
+    spent = 0.0
+    clock = time.perf_counter
+    for k in range(n):
+        u = float(controller(theta, omega, float(ref[k])))
+        if not math.isfinite(u):
+            raise ValueError(f"controller returned a non-finite voltage {u!r} at step {k}")
+        t0 = clock()
+        s = plant.step(u)
+        spent += clock() - t0
+        theta, omega = s.theta, s.omega
+        out[:, k] = (s.time, theta, u, s.power)
+    return Trace(out[0], out[1], ref, out[2], out[3], spent)
