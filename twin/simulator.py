@@ -103,7 +103,7 @@ class FMUPlant:
             outs = [m.theta, m.omega] + [s for s in (m.power, m.current0, m.current1) if s is not None]
             self._out_scales = [s.scale for s in outs]
             self._binding = self.fmu.binding([m.input.name], [s.name for s in outs])
-            for ours, theirs in m.parameters.items():
+            for theirs in m.parameters.values():
                 self.fmu.require(theirs, ("parameter", "input", "local", "structuralParameter"))
             self._base_params = dict(params or {})
             self._check_params(self._base_params)
