@@ -1,0 +1,281 @@
+"""The gymnasium environment: Aero 2 pitch tracking with an energy penalty weighted by alpha.
+
+::
+
+    import gymnasium, twin.env
+    env = gymnasium.make(twin.env.ENV_ID, alpha=0.5)          # or Aero2PitchEnv(EnvConfig(alpha=0.5))
+    eval_env = Aero2PitchEnv(EnvConfig.validation(alpha=0.5))  # the 800-step validation episode
+
+Importing this module registers :data:`ENV_ID` with gymnasium (it imports
+gymnasium and numpy, not torch). ``gymnasium.make("twin.env:twin/Aero2Pitch-v0")``
+also works without importing it first.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+
+from .env_config import P_MAX_W, THETA_SCALE_RAD, U_MAX_V, EnvConfig, EnvConfigError
+from .errors import TwinError, VariableMapError
+from .plant import Aero2Params
+from .references import make_reference
+from .simulator import FMUPlant, PythonPlant, Signals
+
+__all__ = ["ENV_ID", "Aero2PitchEnv", "EnvConfig", "EnvConfigError", "NonFiniteStateError"]
+
+#: The gymnasium id: ``gymnasium.make(ENV_ID, alpha=...)``.
+ENV_ID = "twin/Aero2Pitch-v0"
+
+_RESET_OPTIONS = ("theta0_deg",)
+_DEG = 180.0 / math.pi
+
+
+class NonFiniteStateError(TwinError, RuntimeError):
+    """The plant returned a NaN or infinite pitch; ``time`` says when."""
+
+    def __init__(self, time: float, theta: float, omega: float):
+        self.time, self.theta, self.omega = time, theta, omega
+        super().__init__(f"non-finite plant state at t = {time:.6g} s: theta = {theta!r}, omega = {omega!r}")
+
+
+class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Track a pitch reference on the Aero 2 twin; reward = -(1-alpha) error - alpha power.
+
+    Built from an :class:`EnvConfig` (``Aero2PitchEnv(cfg)``), from its fields
+    as keywords (``Aero2PitchEnv(alpha=0.3, reference="sine")``), or both
+    (keywords override ``cfg``). Each instance creates its own FMU instance
+    (fmpy objects cannot be pickled: vector-env workers build their own env)
+    and frees it in :meth:`close`.
+
+    Action (``Box(-1, 1, (1,), float32)``; out-of-range values are clipped):
+
+    ===  ============================  ======  ============================
+    idx  meaning                       unit    scaling
+    ===  ============================  ======  ============================
+    0    motor voltage ``u``           V       ``u = 24 a``; rotor 0 gets u, rotor 1 gets -u
+    ===  ============================  ======  ============================
+
+    Observation (``Box(-1, 1, (3,), float32)``, each entry clipped to [-1, 1]):
+
+    ===  ============================  ======  ============================
+    idx  meaning                       unit    scaling
+    ===  ============================  ======  ============================
+    0    pitch ``theta``               rad     ``theta / (pi/2)``  (+-90 deg)
+    1    pitch rate ``omega``          rad/s   ``omega / omega_max`` (default 2 pi)
+    2    reference ``theta_ref``       rad     ``theta_ref / (pi/2)``
+    ===  ============================  ======  ============================
+
+    Reward, in [-1, 0] for every alpha:
+
+    =============  ==========================================  ======
+    term           definition                                  range
+    =============  ==========================================  ======
+    ``e``          ``min(|theta - theta_ref| / (pi/2), 1)``    [0, 1]
+    ``p``          ``min(P / 96 W, 1)``, ``P_max = 2 u_max i_max``  [0, 1]
+    reward         ``-(1 - alpha) e - alpha p``                [-1, 0]
+    =============  ==========================================  ======
+
+    ``P`` [W] is ``|u0 i0| + |u1 i1|`` measured by the FMU
+    (``power_model="measured"``) or the stall bound ``(u0^2 + u1^2) / R_m``
+    (``"stall"``; it exceeds 96 W above 20.1 V, where ``p`` saturates at 1).
+
+    Timing: the observation after reset shows ``theta(0)`` and ``theta_ref[0]``;
+    step ``k`` holds ``u`` on ``[k dt, (k+1) dt)`` and scores
+    ``theta((k+1) dt)`` against ``theta_ref[k]``, the reference the action was
+    chosen for. Its ``info`` reports the same pair, so objectives computed
+    from ``info`` over an episode and the reward agree.
+
+    ``info`` (every step; the same keys after reset, at ``t = 0``, plus
+    ``"plant_params"``): ``time_s``, ``theta_deg``, ``theta_ref_deg``,
+    ``omega_rad_s``, ``u_v``, ``power_w`` (raw, unclipped), ``e_norm``, ``p_norm``.
+
+    Episode end: truncation after ``config.n_steps`` steps (the env's own, as
+    the length is a config field: registration sets no ``max_episode_steps``);
+    stepping on afterwards raises ``ResetNeeded``. The episode never
+    terminates. Full thrust drives the beam past 90 deg, where ``e`` is
+    already at its maximum 1 and the pitch observation saturates at +-1; the
+    episode simply continues, so the agent keeps paying the worst tracking
+    cost until it brings the beam back. Terminating there instead would be
+    *rewarded*, since every reward is negative (ending early stops the
+    losses), unless paid with the worst-case reward of all remaining steps,
+    a single reward of up to -2000 that wrecks value learning. Not
+    terminating also keeps every validation episode exactly 800 steps long,
+    so f1 and f2 are means over the same 80 s for every policy.
+
+    Seeding: ``reset(seed=s)`` draws the reference, the initial pitch and the
+    plant parameters (in that order) from ``self.np_random`` only, so the
+    same seed gives the same episode bit for bit. ``reset(options={"theta0_deg":
+    x})`` overrides the initial pitch.
+    """
+
+    metadata = {"render_modes": [], "render_fps": 10}
+
+    def __init__(self, config: EnvConfig | Mapping[str, Any] | None = None, *, render_mode: str | None = None,
+                 **overrides: Any):
+        if render_mode is not None:
+            raise EnvConfigError("render_mode", f"this environment does not render, got {render_mode!r}")
+        if config is None:
+            config = EnvConfig.from_dict(overrides)
+        elif isinstance(config, Mapping):
+            config = EnvConfig.from_dict({**config, **overrides})
+        elif isinstance(config, EnvConfig):
+            if overrides:
+                config = EnvConfig.from_dict({**config.to_dict(), **overrides})
+        else:
+            raise EnvConfigError("<config>", f"expected an EnvConfig or a mapping, got {type(config).__name__}")
+        self.config: EnvConfig = config
+        self.render_mode = None
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self._alpha = config.alpha
+        self._omega_max = config.omega_max
+        self._n = config.n_steps
+        self._dt = config.dt
+        self._stall = config.power_model == "stall"
+        self._ranges = sorted((config.param_ranges or {}).items())
+        self._fixed = dict(config.params or {})
+        self._k: int | None = None
+        self._ref = np.zeros(self._n)
+        self._ref_list: list[float] = []
+        self.plant_params: dict[str, float] = {}
+        self._r_m = Aero2Params().R_m
+        self._plant = self._make_plant(config)
+
+    def _make_plant(self, cfg: EnvConfig) -> FMUPlant | PythonPlant:
+        if cfg.backend == "python":
+            return PythonPlant(dt=cfg.dt, params=self._fixed)
+        plant = FMUPlant(cfg.fmu, cfg.variable_map, dt=cfg.dt, params=self._fixed)
+        try:
+            missing = [name for name, _ in self._ranges if name not in plant.vmap.parameters]
+            if missing:
+                raise VariableMapError(
+                    plant.vmap.source,
+                    f"param_ranges needs {missing} mapped in [parameters] of the variable map",
+                    key="parameters",
+                )
+            if cfg.init_theta_deg > 0 and not plant.supports_initial_state:
+                raise EnvConfigError(
+                    "init_theta_deg",
+                    f"{plant.path.name}: a random initial pitch needs theta0 and omega0 mapped in the "
+                    "variable map's [parameters]; use init_theta_deg=0.0",
+                )
+            if not self._stall and not plant.power_available:
+                raise EnvConfigError(
+                    "power_model",
+                    f"{plant.path.name}: the variable map names neither power nor both currents, so power "
+                    "cannot be measured; map them or use power_model='stall'",
+                )
+        except Exception:
+            plant.close()
+            raise
+        return plant
+
+    # -- gymnasium API --------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        cfg = self.config
+        rng = self.np_random
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(_RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; known: {', '.join(_RESET_OPTIONS)}")
+        self._ref = make_reference(cfg.reference, rng, cfg.episode_seconds, cfg.dt)
+        self._ref_list = self._ref.tolist()
+        theta0 = math.radians(rng.uniform(-cfg.init_theta_deg, cfg.init_theta_deg)) if cfg.init_theta_deg else 0.0
+        drawn = {name: float(rng.uniform(lo, hi)) for name, (lo, hi) in self._ranges}
+        if "theta0_deg" in options:
+            theta0 = math.radians(float(options["theta0_deg"]))
+        self.plant_params = {**self._fixed, **drawn}
+        self._r_m = self.plant_params.get("R_m", Aero2Params().R_m)
+        sig = self._plant.reset(theta0, 0.0, drawn)
+        self._k = 0
+        info = self._info(sig, self._ref_list[0])
+        info["plant_params"] = dict(self.plant_params)
+        return self._obs(sig.theta, sig.omega, self._ref_list[0]), info
+
+    def step(self, action):
+        k = self._k
+        if k is None:
+            raise ResetNeeded("call reset() before step()")
+        if k >= self._n:
+            raise ResetNeeded(f"the episode ended after {self._n} steps (truncated); call reset()")
+        try:
+            a = float(action[0])
+        except (TypeError, IndexError):
+            a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        if a != a:
+            raise ValueError(f"action is NaN at step {k}")
+        a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+        sig = self._plant.step(a * U_MAX_V)
+        ref = self._ref_list[k]
+        info = self._info(sig, ref)
+        info["time_s"] = round((k + 1) * self._dt, 9)
+        reward = -(1.0 - self._alpha) * info["e_norm"] - self._alpha * info["p_norm"]
+        self._k = k = k + 1
+        truncated = k >= self._n
+        next_ref = self._ref_list[k if not truncated else k - 1]
+        return self._obs(sig.theta, sig.omega, next_ref), reward, False, truncated, info
+
+    def close(self) -> None:
+        """Free the FMU instance. Idempotent."""
+        plant = getattr(self, "_plant", None)
+        if plant is not None:
+            plant.close()
+
+    # -- helpers ---------------------------------------------------------------
+    @property
+    def reference_rad(self) -> np.ndarray:
+        """The current episode's reference [rad], one sample per step (a copy)."""
+        return self._ref.copy()
+
+    @property
+    def elapsed_steps(self) -> int:
+        """Steps taken in the current episode."""
+        return self._k or 0
+
+    def _power(self, sig: Signals) -> float:
+        if self._stall:
+            return 2.0 * sig.u * sig.u / self._r_m
+        return sig.power
+
+    def _info(self, sig: Signals, ref: float) -> dict[str, Any]:
+        theta = sig.theta
+        if not (math.isfinite(theta) and math.isfinite(sig.omega)):
+            raise NonFiniteStateError(sig.time, theta, sig.omega)
+        e = abs(theta - ref) / THETA_SCALE_RAD
+        power = self._power(sig)
+        p = power / P_MAX_W
+        return {
+            "time_s": sig.time,
+            "theta_deg": theta * _DEG,
+            "theta_ref_deg": ref * _DEG,
+            "omega_rad_s": sig.omega,
+            "u_v": sig.u,
+            "power_w": power,
+            "e_norm": e if e < 1.0 else 1.0,
+            "p_norm": p if p < 1.0 else 1.0,
+        }
+
+    def _obs(self, theta: float, omega: float, ref: float) -> np.ndarray:
+        x = theta / THETA_SCALE_RAD
+        w = omega / self._omega_max
+        r = ref / THETA_SCALE_RAD
+        return np.array(
+            [
+                -1.0 if x < -1.0 else (1.0 if x > 1.0 else x),
+                -1.0 if w < -1.0 else (1.0 if w > 1.0 else w),
+                -1.0 if r < -1.0 else (1.0 if r > 1.0 else r),
+            ],
+            dtype=np.float32,
+        )
+
+
+if ENV_ID not in gym.registry:
+    gym.register(id=ENV_ID, entry_point="twin.env:Aero2PitchEnv")
