@@ -16,7 +16,9 @@ never a bare traceback from inside fmpy.
 
 from __future__ import annotations
 
+import collections
 import ctypes
+import logging
 import shutil
 import tempfile
 import weakref
@@ -39,6 +41,59 @@ from .errors import (
 __all__ = ["FMU", "Binding", "Variable", "fmpy_version", "validate_fmu"]
 
 _REAL_TYPES = {"Real", "Float64", "Float32"}
+_STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+log = logging.getLogger(__name__)
+
+
+def _log_sink(label: str) -> tuple[collections.deque[str], Any]:
+    """A bounded buffer of the FMU's log messages and the Python callback filling it.
+
+    The messages go to :mod:`logging` (warnings as warnings, the rest as
+    debug) instead of stdout; the last errors and discards are attached to
+    the :class:`FMUCallError` of the failing call.
+    """
+    messages: collections.deque[str] = collections.deque(maxlen=8)
+
+    def sink(status: int, category: bytes | None, message: bytes | None) -> None:
+        text = (message or b"").decode("utf-8", errors="replace").strip()
+        name = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        # Errors travel in the FMUCallError that follows; only warnings need a log line.
+        log.log(logging.WARNING if status == 1 else logging.DEBUG, "%s [%s] %s", label, name, text)
+        if status >= 2:
+            messages.append(f"[{name}] {text}")
+
+    return messages, sink
+
+
+def _instantiate(slave: Any, fmi3: bool, sink: Any) -> None:
+    """Instantiate ``slave`` with ``sink(status, category, message)`` as its logger."""
+    if fmi3:
+        slave.instantiate(loggingOn=True,
+                          logMessage=lambda env, status, category, message: sink(status, category, message))
+        return
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+    )
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(
+        lambda env, instance, status, category, message: sink(status, category, message)
+    )
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:  # formats printf-style arguments in C before calling the Python logger
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(ctypes.byref(callbacks))
+    except Exception:  # pragma: no cover - unformatted messages still arrive
+        pass
+    # pythonfmu's FMI 2 export reports a slave's Python exception only with
+    # logging on; measured: no cost per step (63 vs 62 us through Binding).
+    slave.instantiate(callbacks=callbacks, loggingOn=True)
 
 
 @dataclass(frozen=True)
@@ -139,10 +194,16 @@ class FMU:
                 f"no co-simulation interface (the FMU offers: {', '.join(kinds) or 'nothing'}); "
                 "export it as a co-simulation FMU",
             )
-        platforms = fmpy.supported_platforms(str(self.path))
+        # FMI 2 names platform folders "linux64", FMI 3 "x86_64-linux";
+        # fmpy.supported_platforms() folds both into FMI 2 names, so look
+        # for the very binary fmpy's FMU2Slave / FMU3Slave will load.
         this = fmpy.platform if self.fmi_version.startswith("2.") else fmpy.platform_tuple
-        if this not in platforms:
-            raise PlatformError(self.path, this, [p for p in platforms if p not in ("c-code",)])
+        binary = f"binaries/{this}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+        with zipfile.ZipFile(self.path) as z:
+            names = z.namelist()
+        if binary not in names:
+            folders = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            raise PlatformError(self.path, this, folders)
         self.model_name: str = md.modelName
         self.generation_tool: str | None = md.generationTool
         self.variables: dict[str, Variable] = {
@@ -172,7 +233,8 @@ class FMU:
                 modelIdentifier=md.coSimulation.modelIdentifier,
                 instanceName=instance_name or self.model_name,
             )
-            self._slave.instantiate()
+            self._messages, sink = _log_sink(self._label)
+            _instantiate(self._slave, not self.fmi_version.startswith("2."), sink)
         except Exception as exc:
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
             raise FMUCallError(self._label, "instantiate", 0.0, detail=str(exc)) from exc
@@ -230,10 +292,24 @@ class FMU:
     def _check_alive(self, call: str) -> None:
         if self.closed:
             raise FMUCallError(self._label, call, self.time, detail="the FMU instance is closed")
+        if self._state[0] == "fatal":
+            raise FMUCallError(
+                self._label, call, self.time,
+                detail="an earlier call failed with status fatal; the instance is unusable (create a new FMU)",
+            )
 
     def _wrap(self, call: str, exc: Exception) -> FMUCallError:
         status = getattr(exc, "status", None)
-        return FMUCallError(self._label, call, self.time, status=status, detail=str(exc))
+        # fmpy's FMICallException only repeats call and status; the FMU's own
+        # log messages (e.g. the Python exception of a pythonfmu slave) say why.
+        detail = "" if status is not None else str(exc)
+        said = "; ".join(self._messages)
+        self._messages.clear()
+        if said:
+            detail = f"{detail}; the FMU said: {said}" if detail else f"the FMU said: {said}"
+        if status == 4:  # fmi2Fatal / fmi3Fatal: FMI forbids any further call but freeInstance
+            self._state[0] = "fatal"
+        return FMUCallError(self._label, call, self.time, status=status, detail=detail)
 
     # -- lifecycle -----------------------------------------------------------
     def initialize(self, start_values: Mapping[str, float] | None = None, start_time: float = 0.0) -> None:
@@ -389,7 +465,7 @@ class Binding:
         """Set the inputs to ``values``, advance ``dt`` [s], return the outputs."""
         fmu = self._fmu
         if fmu._state[0] != "initialized":
-            fmu._check_alive("doStep")
+            fmu._check_alive("fmi3DoStep" if fmu.is_fmi3 else "fmi2DoStep")
             raise FMUCallError(fmu._label, "doStep", fmu.time, detail="call initialize() first")
         c = fmu._slave.component
         val_in = self._val_in
