@@ -1,0 +1,64 @@
+"""Fixtures of the twin tests: an FMI 3.0 "vendor" FMU and FMU-copy surgery."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).resolve().parent / "data"
+ROOT = Path(__file__).resolve().parents[2]
+PITCHDEG_MAP = DATA / "pitchdeg.toml"
+
+
+@pytest.fixture(scope="session")
+def fmi3_fmu(tmp_path_factory) -> Path:
+    """``PitchDeg.fmu``: FMI 3.0 co-simulation built by pythonfmu3 (another exporter).
+
+    Same physics as the built-in twin (a copy of ``twin/plant.py`` under
+    another module name), other variable names and units; see
+    ``data/pitchdeg_fmi3_slave.py`` and its map ``data/pitchdeg.toml``.
+    """
+    from pythonfmu3 import FmuBuilder
+
+    src = tmp_path_factory.mktemp("fmi3_src")
+    script = src / "pitchdeg_fmi3_slave.py"
+    shutil.copy2(DATA / script.name, script)
+    plant = src / "pitchdeg_plant.py"
+    shutil.copy2(ROOT / "twin" / "plant.py", plant)
+    try:
+        built = FmuBuilder.build_FMU(script, dest=tmp_path_factory.mktemp("fmi3"), project_files=[plant])
+    finally:  # the builder imports the script; keep the test process clean
+        for mod in ("pitchdeg_fmi3_slave", "pitchdeg_plant"):
+            sys.modules.pop(mod, None)
+        while str(src) in sys.path:
+            sys.path.remove(str(src))
+    return Path(built)
+
+
+@pytest.fixture
+def edit_fmu(tmp_path) -> Callable[..., Path]:
+    """Copy an FMU, dropping members and/or rewriting its model description.
+
+    ``edit_fmu(src, drop=prefix_or_None, xml=fn_or_None) -> path`` where
+    ``xml(text) -> text`` edits ``modelDescription.xml``.
+    """
+    counter = iter(range(1000))
+
+    def edit(src: Path, drop: str | None = None, xml: Callable[[str], str] | None = None) -> Path:
+        dest = tmp_path / f"edited{next(counter)}.fmu"
+        with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+            for info in zin.infolist():
+                if drop is not None and info.filename.startswith(drop):
+                    continue
+                data = zin.read(info.filename)
+                if xml is not None and info.filename == "modelDescription.xml":
+                    data = xml(data.decode("utf-8")).encode("utf-8")
+                zout.writestr(info, data)
+        return dest
+
+    return edit
