@@ -483,6 +483,26 @@ def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_f
         assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
 
 
+def test_fmi3_vendor_fmu_drives_the_same_env(make, fmi3_fmu):
+    """The twin engineer's FMI 3.0 FMU (pythonfmu3; degrees, normalized drive, power output)."""
+    vmap = Path(__file__).resolve().parent / "data" / "pitchdeg.toml"
+    kw = dict(alpha=0.3, episode_seconds=10.0, param_ranges={"K_sp": (0.013, 0.025)})
+    vendor = make(fmu=str(fmi3_fmu), variable_map=str(vmap), **kw)
+    ours = make(backend="python", **kw)
+    vendor.reset(seed=8)
+    ours.reset(seed=8)
+    assert vendor.plant_params == ours.plant_params
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        a = rng.uniform(-1, 1, 1).astype(np.float32)
+        ov, rv, _, tv, iv = vendor.step(a)
+        oo, ro, _, to, io = ours.step(a)
+        np.testing.assert_allclose(ov, oo, rtol=1e-5, atol=1e-6)
+        assert iv["power_w"] == pytest.approx(io["power_w"], rel=1e-9, abs=1e-12)
+        assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
+    assert tv and to
+
+
 def test_fmu_without_power_signals_needs_the_stall_model(make, fmu, tmp_path):
     vmap = tmp_path / "bare.toml"
     vmap.write_text('[signals]\ninput = "u"\ntheta = "theta"\nomega = "omega"\n')
