@@ -1,0 +1,188 @@
+"""The study config: a frozen dataclass read from TOML, with the paper's defaults.
+
+A config file holds the study's own fields at top level and two tables passed
+verbatim to every trial request::
+
+    strategy = "mobo"        # or "grid"
+    budget = 11
+    n_sobol = 5
+    seed = 0
+    reference_point = [22.0, 105.6]   # optional; default: derived from the plant
+    trial_command = ["{python}", "-m", "rl", "train", "{trial_dir}"]
+
+    [train]                  # rl's training config (rl.TrainConfig fields)
+    total_timesteps = 150000
+
+    [env]                    # the environment config (twin.EnvConfig fields)
+
+Bad values raise :class:`mobo.errors.ConfigError` naming the field and the file.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ConfigError
+
+__all__ = ["DEFAULT_TRIAL_COMMAND", "IDENTITY_FIELDS", "STRATEGIES", "StudyConfig"]
+
+#: The trial command; ``{python}`` is this interpreter, ``{trial_dir}`` the trial folder.
+DEFAULT_TRIAL_COMMAND: tuple[str, ...] = ("{python}", "-m", "rl", "train", "{trial_dir}")
+STRATEGIES = ("grid", "mobo")
+#: Fields that define a study's results; resuming with other values is refused.
+#: The rest (workers, trial command, timeout, retries) only say how to run it.
+IDENTITY_FIELDS = (
+    "strategy", "budget", "n_sobol", "seed", "seed_per_trial",
+    "reference_point", "reference_margin", "fmu", "variable_map", "train", "env",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """One sweep over alpha. Defaults are the paper's experiment (Sect. 4.3)."""
+
+    strategy: str = "mobo"
+    """``"grid"`` (``budget`` equally spaced alpha in [0, 1]) or ``"mobo"`` (Ax, qLogNEHVI)."""
+    budget: int = 11
+    """Trials with a final record (completed or failed); interrupted trials are re-run, not counted."""
+    n_sobol: int = 5
+    """MOBO only: quasi-random Sobol trials before the qLogNEHVI trials."""
+    seed: int = 0
+    """Seed of the Sobol sequence, of the BO, and of each trial's training."""
+    seed_per_trial: bool = False
+    """``False``: every trial trains with ``seed`` (alpha is all that differs); ``True``: ``seed + trial number``."""
+    workers: int = 1
+    """Trials running at once; with ``n`` workers MOBO asks for up to ``n`` candidates at a time."""
+    trial_command: tuple[str, ...] = DEFAULT_TRIAL_COMMAND
+    """argv of one trial, with ``{python}`` and ``{trial_dir}`` placeholders."""
+    trial_timeout_s: float | None = None
+    """Kill a trial after this many seconds and record it failed; ``None`` = no limit."""
+    max_lost_retries: int = 2
+    """How often a trial whose worker was lost (crash, node lost) is re-run before it is recorded failed."""
+    reference_point: tuple[float, float] | None = None
+    """Hypervolume reference ``(tracking_error_deg, power_w)``; ``None`` = derive from the plant."""
+    reference_margin: float = 0.1
+    """Relative margin added to a derived reference point."""
+    fmu: str | None = None
+    """FMU of the plant; ``None`` = the built-in twin (built on demand)."""
+    variable_map: str | None = None
+    """Variable-map TOML of a vendor FMU; ``None`` = the one beside the FMU."""
+    train: dict[str, Any] = field(default_factory=dict)
+    """Training config passed verbatim to each trial (empty = rl's defaults, the paper's PPO)."""
+    env: dict[str, Any] = field(default_factory=dict)
+    """Environment config passed verbatim to each trial."""
+    source: str | None = field(default=None, compare=False)
+    """The file the config was read from (for error messages); not part of the config."""
+
+    def __post_init__(self) -> None:
+        self._validate()
+
+    # -- construction -------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str | Path | None = None) -> StudyConfig:
+        """A config from a mapping (e.g. parsed TOML); unknown keys are errors."""
+        names = {f.name for f in dataclasses.fields(cls)} - {"source"}
+        for key in data:
+            if key not in names:
+                raise ConfigError(key, f"unknown field (known: {', '.join(sorted(names))})", source)
+        values = dict(data)
+        if "trial_command" in values and isinstance(values["trial_command"], list):
+            values["trial_command"] = tuple(values["trial_command"])
+        if isinstance(values.get("reference_point"), list):
+            values["reference_point"] = tuple(values["reference_point"])
+        return cls(**values, source=str(source) if source is not None else None)
+
+    @classmethod
+    def from_toml(cls, path: str | Path, **overrides: Any) -> StudyConfig:
+        """Read a TOML config; ``overrides`` (not ``None``) win over the file."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError("<file>", "config file not found", path) from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError("<file>", f"not valid TOML: {exc}", path) from None
+        data.update({k: v for k, v in overrides.items() if v is not None})
+        return cls.from_dict(data, source=path)
+
+    def replace(self, **changes: Any) -> StudyConfig:
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    # -- derived ------------------------------------------------------------------
+    def trial_seed(self, number: int) -> int:
+        """The training seed of trial ``number`` (0-based)."""
+        return self.seed + number if self.seed_per_trial else self.seed
+
+    def identity(self) -> dict[str, Any]:
+        """The fields that define the study's results, JSON-ready (see :data:`IDENTITY_FIELDS`)."""
+        out = {name: copy.deepcopy(getattr(self, name)) for name in IDENTITY_FIELDS}
+        if out["reference_point"] is not None:
+            out["reference_point"] = list(out["reference_point"])
+        if self.strategy == "grid":
+            out.pop("n_sobol")
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """All fields, JSON-ready (what ``study.json`` stores under ``config``)."""
+        out = {f.name: copy.deepcopy(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        out.pop("source")
+        out["trial_command"] = list(self.trial_command)
+        if self.reference_point is not None:
+            out["reference_point"] = list(self.reference_point)
+        return out
+
+    # -- validation -----------------------------------------------------------------
+    def _validate(self) -> None:
+        src = self.source
+
+        def bad(name: str, msg: str) -> None:
+            raise ConfigError(name, msg, src)
+
+        def integer(name: str, lo: int) -> None:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                bad(name, f"must be an integer >= {lo}, got {v!r}")
+
+        if self.strategy not in STRATEGIES:
+            bad("strategy", f"must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+        integer("budget", 1)
+        integer("n_sobol", 1)
+        integer("seed", 0)
+        integer("workers", 1)
+        integer("max_lost_retries", 0)
+        if self.strategy == "mobo" and self.n_sobol > self.budget:
+            bad("n_sobol", f"must not exceed budget ({self.budget}), got {self.n_sobol}")
+        if not isinstance(self.seed_per_trial, bool):
+            bad("seed_per_trial", f"must be true or false, got {self.seed_per_trial!r}")
+        cmd = self.trial_command
+        if not isinstance(cmd, tuple) or not cmd or not all(isinstance(a, str) and a for a in cmd):
+            bad("trial_command", f"must be a non-empty list of non-empty strings, got {cmd!r}")
+        if not any("{trial_dir}" in a for a in cmd):
+            bad("trial_command", "must contain the placeholder {trial_dir}")
+        t = self.trial_timeout_s
+        if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0 or not math.isfinite(t)):
+            bad("trial_timeout_s", f"must be a positive number of seconds, got {t!r}")
+        r = self.reference_point
+        if r is not None:
+            ok = isinstance(r, tuple) and len(r) == 2 and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0 for x in r
+            )
+            if not ok:
+                bad("reference_point", f"must be [tracking_error_deg, power_w], two positive numbers, got {r!r}")
+        m = self.reference_margin
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not (0 <= m <= 10):
+            bad("reference_margin", f"must be a number in [0, 10], got {m!r}")
+        for name in ("fmu", "variable_map"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, str) or not v):
+                bad(name, f"must be a path string, got {v!r}")
+        for name in ("train", "env"):
+            if not isinstance(getattr(self, name), dict):
+                bad(name, f"must be a table, got {getattr(self, name)!r}")

@@ -1,0 +1,82 @@
+"""The error hierarchy of :mod:`mobo`: typed, carrying data, with clear messages."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = [
+    "ConfigError",
+    "MoboError",
+    "StudyError",
+    "StudyLockedError",
+    "StudyMismatchError",
+    "SweepError",
+    "SweepInterrupted",
+]
+
+
+class MoboError(Exception):
+    """Base class of every error raised by :mod:`mobo`."""
+
+
+class ConfigError(MoboError, ValueError):
+    """A study config value is missing or bad.
+
+    Attributes:
+        field: dotted name of the offending field, e.g. ``study.budget``.
+        path: the config file, or ``None`` for values given in code.
+    """
+
+    def __init__(self, field: str, message: str, path: str | Path | None = None):
+        self.field = field
+        self.path = Path(path) if path is not None else None
+        where = f"{self.path}: " if self.path else ""
+        super().__init__(f"{where}field '{field}': {message}")
+
+
+class StudyError(MoboError):
+    """A study folder is unusable (bad ``study.json``, foreign files, ...). ``path`` names it."""
+
+    def __init__(self, path: str | Path, message: str):
+        self.path = Path(path)
+        super().__init__(f"{self.path}: {message}")
+
+
+class StudyMismatchError(StudyError):
+    """Resuming a study with a config that differs from the one it was started with.
+
+    Attributes:
+        differences: ``{field: (stored, requested)}``.
+    """
+
+    def __init__(self, path: str | Path, differences: dict[str, tuple[object, object]]):
+        self.differences = differences
+        lines = "\n".join(f"  {k}: study has {a!r}, now asked {b!r}" for k, (a, b) in differences.items())
+        super().__init__(
+            path,
+            "refusing to resume: the study was started with a different config "
+            f"(its trials would not be comparable):\n{lines}\n"
+            "Use the original config to resume, another --study folder, or --fresh to "
+            "discard this study (it is moved aside, not deleted).",
+        )
+
+
+class StudyLockedError(StudyError):
+    """Another sweep process holds the study's lock."""
+
+
+class SweepError(MoboError):
+    """The sweep cannot go on (e.g. the strategy has nothing to suggest and nothing runs)."""
+
+
+class SweepInterrupted(MoboError):
+    """The sweep got SIGTERM / SIGINT / SIGHUP; its running trials were stopped and stay pending."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        import signal
+
+        super().__init__(
+            f"sweep interrupted by {signal.Signals(signum).name}; running trials were stopped "
+            "and will be re-run when the same sweep command is run again"
+        )

@@ -1,0 +1,55 @@
+"""The fixed hypervolume reference point, derived once from the plant.
+
+``r = ((1 + margin) * e0, (1 + margin) * P_max)`` where
+
+* ``e0`` is the tracking error [deg] of the zero-voltage policy (``u = 0``)
+  on the validation profile, simulated with :class:`twin.simulator.PythonPlant`
+  (a policy that does nothing is the worst useful one: any learned policy worth
+  its name tracks better),
+* ``P_max = 2 u_max i_max`` [W] (96 W), the most electrical power the two
+  current-limited motors can draw.
+
+The sweep stores the point in ``study.json``; both strategies of a comparison
+derive the same point from the same plant, and the report refuses studies with
+different points.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+__all__ = ["derive_reference_point", "zero_voltage_error_deg"]
+
+
+def zero_voltage_error_deg(dt: float = 0.1) -> float:
+    """Mean ``|theta - theta_ref|`` [deg] of ``u = 0`` on the validation profile, from rest."""
+    from twin.references import validation_profile
+    from twin.simulator import PythonPlant
+
+    ref = validation_profile(dt)
+    plant = PythonPlant(dt=dt)
+    s = plant.reset(theta0=0.0, omega0=0.0)
+    total = 0.0
+    for r in ref:
+        total += abs(s.theta - float(r))  # error over the sample, as the trial measures it
+        s = plant.step(0.0)
+    return math.degrees(total / len(ref))
+
+
+def derive_reference_point(margin: float = 0.1, dt: float = 0.1) -> dict[str, Any]:
+    """The reference point as stored in ``study.json`` (values and how they were derived)."""
+    from twin.plant import Aero2Params
+
+    p = Aero2Params()
+    e0 = zero_voltage_error_deg(dt)
+    p_max = 2.0 * p.u_max * p.i_max
+    return {
+        "tracking_error_deg": round((1.0 + margin) * e0, 6),
+        "power_w": round((1.0 + margin) * p_max, 6),
+        "source": "derived",
+        "derivation": (
+            f"(1 + {margin}) x (zero-voltage tracking error on the validation profile = {e0:.4f} deg, "
+            f"2 u_max i_max = {p_max:.1f} W), dt = {dt} s, twin.simulator.PythonPlant defaults"
+        ),
+    }

@@ -1,0 +1,273 @@
+"""The study folder: ``study.json``, one folder per trial, a lock, resume checks.
+
+Layout (names are the constants below)::
+
+    runs/<study>/study.json           config, identity, reference point, FMU, versions
+    runs/<study>/.lock                held (flock) by the sweep that runs the study
+    runs/<study>/trials/0003/suggestion.json   mobo: which generator chose alpha
+    runs/<study>/trials/0003/request.json      mobo (twin.records.TrialRequest)
+    runs/<study>/trials/0003/result.json       the trial (twin.records.TrialResult)
+    runs/<study>/trials/0003/trial.log         the trial command's stdout + stderr
+
+The trial records are the truth. A trial exists once its ``request.json``
+exists (``suggestion.json`` is written first, so a folder without a request
+is a suggestion cut short by a kill, and is reused). A trial is *final* when
+its result is ``completed`` or ``failed``; otherwise (no result, or
+``interrupted``) it is *pending* and is run again on resume.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import os
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from twin.records import (
+    REQUEST_FILE,
+    RESULT_FILE,
+    RecordError,
+    TrialRequest,
+    TrialResult,
+    read_json,
+    read_request,
+    read_result,
+    write_json_atomic,
+    write_request,
+)
+
+from .config import StudyConfig
+from .errors import StudyError, StudyLockedError, StudyMismatchError
+
+__all__ = [
+    "LOCK_FILE",
+    "LOG_FILE",
+    "OBJECTIVES",
+    "STUDY_FILE",
+    "STUDY_SCHEMA",
+    "SUGGESTION_FILE",
+    "TRIALS_DIR",
+    "Study",
+    "TrialRecord",
+    "sha256_file",
+    "utc_now",
+]
+
+STUDY_FILE = "study.json"
+STUDY_SCHEMA = "aero2-study/1"
+TRIALS_DIR = "trials"
+SUGGESTION_FILE = "suggestion.json"
+LOCK_FILE = ".lock"
+LOG_FILE = "trial.log"
+#: The two minimized objectives, in the order of every objective vector.
+OBJECTIVES: tuple[dict[str, str], ...] = (
+    {"name": "tracking_error_deg", "unit": "deg", "goal": "minimize",
+     "definition": "mean |theta - theta_ref| on the validation profile"},
+    {"name": "power_w", "unit": "W", "goal": "minimize",
+     "definition": "mean electrical power on the validation profile"},
+)  # fmt: skip
+
+
+def utc_now() -> str:
+    """ISO 8601 UTC timestamp, seconds precision."""
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def sha256_file(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """One trial folder as read from disk."""
+
+    number: int
+    path: Path
+    request: TrialRequest
+    result: TrialResult | None
+    suggestion: dict[str, Any]
+
+    @property
+    def trial_id(self) -> str:
+        return self.request.trial_id
+
+    @property
+    def alpha(self) -> float:
+        return self.request.alpha
+
+    @property
+    def generator(self) -> str:
+        """Who chose alpha: ``grid``, ``Sobol``, ``BoTorch`` (or ``unknown``)."""
+        return str(self.suggestion.get("generator", "unknown"))
+
+    @property
+    def final(self) -> bool:
+        return self.result is not None and self.result.status in ("completed", "failed")
+
+    @property
+    def completed(self) -> bool:
+        return self.result is not None and self.result.status == "completed"
+
+    @property
+    def objectives(self) -> tuple[float, float] | None:
+        """``(tracking_error_deg, power_w)`` of a completed trial, else ``None``."""
+        if self.completed and self.result is not None and self.result.objectives is not None:
+            return self.result.objectives.as_tuple()
+        return None
+
+
+class Study:
+    """A study folder. Use :meth:`create_or_resume` for a sweep, :meth:`load` to read one."""
+
+    def __init__(self, path: str | Path, meta: dict[str, Any]):
+        self.path = Path(path)
+        self.meta = meta
+        self._lock_fd: int | None = None
+
+    # -- opening ----------------------------------------------------------------------
+    @classmethod
+    def load(cls, path: str | Path) -> Study:
+        """Open an existing study read-only (no lock)."""
+        path = Path(path)
+        file = path / STUDY_FILE
+        if not file.exists():
+            raise StudyError(path, f"not a study folder (no {STUDY_FILE})")
+        try:
+            meta = read_json(file)
+        except RecordError as exc:
+            raise StudyError(file, str(exc)) from None
+        if not isinstance(meta, dict) or meta.get("schema") != STUDY_SCHEMA:
+            raise StudyError(file, f"not a study record (schema must be {STUDY_SCHEMA!r})")
+        return cls(path, meta)
+
+    @classmethod
+    def create_or_resume(
+        cls, path: str | Path, meta: dict[str, Any], fresh: bool = False, lock_wait_s: float = 30.0
+    ) -> Study:
+        """Lock the study folder and create it, or resume it if ``meta['identity']`` matches.
+
+        Args:
+            path: the study folder.
+            meta: what ``study.json`` would hold for a new study (see
+                :func:`mobo.sweep.study_meta`); its ``identity`` is compared
+                with the stored one on resume.
+            fresh: move an existing study aside (``<name>.discarded-<time>``) first.
+            lock_wait_s: how long to wait for the lock (trials of a killed sweep
+                hold it until they have exited).
+
+        Raises:
+            StudyLockedError: another sweep runs this study.
+            StudyMismatchError: the study exists with another identity.
+        """
+        path = Path(path)
+        if fresh and path.exists():
+            aside = path.with_name(f"{path.name}.discarded-{time.strftime('%Y%m%d-%H%M%S')}")
+            os.replace(path, aside)
+        path.mkdir(parents=True, exist_ok=True)
+        study = cls(path, meta)
+        study._lock(lock_wait_s)
+        try:
+            if (path / STUDY_FILE).exists():
+                stored = cls.load(path).meta
+                diff = _differences(stored.get("identity", {}), meta["identity"])
+                if diff:
+                    raise StudyMismatchError(path, diff)
+                study.meta = stored
+            elif any((path / TRIALS_DIR).glob("*/" + REQUEST_FILE)):
+                raise StudyError(path, f"has trial folders but no {STUDY_FILE}: not resuming a foreign folder")
+            else:
+                write_json_atomic(path / STUDY_FILE, meta)
+        except BaseException:
+            study.close()
+            raise
+        return study
+
+    def _lock(self, wait_s: float) -> None:
+        fd = os.open(self.path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    os.close(fd)
+                    raise StudyLockedError(
+                        self.path, "another sweep (or a trial of a killed one) holds the study lock"
+                    ) from None
+                time.sleep(0.1)
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self._lock_fd = fd
+
+    @property
+    def lock_fd(self) -> int | None:
+        """The lock's file descriptor (local trials inherit it, see :class:`mobo.executors.LocalExecutor`)."""
+        return self._lock_fd
+
+    def close(self) -> None:
+        """Release the lock (also released by the OS if the process dies)."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    # -- reading ------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return str(self.meta.get("name", self.path.name))
+
+    @property
+    def config(self) -> StudyConfig:
+        return StudyConfig.from_dict(self.meta["config"], source=self.path / STUDY_FILE)
+
+    @property
+    def reference_point(self) -> tuple[float, float]:
+        r = self.meta["reference_point"]
+        return float(r["tracking_error_deg"]), float(r["power_w"])
+
+    def trial_dir(self, number: int) -> Path:
+        return self.path / TRIALS_DIR / f"{number:04d}"
+
+    def records(self) -> list[TrialRecord]:
+        """All trials (folders with a request), by number. Bad records raise :class:`RecordError`."""
+        out = []
+        root = self.path / TRIALS_DIR
+        for d in sorted(root.iterdir()) if root.exists() else []:
+            if not (d.is_dir() and d.name.isdigit() and (d / REQUEST_FILE).exists()):
+                continue
+            request = read_request(d / REQUEST_FILE)
+            result = read_result(d / RESULT_FILE) if (d / RESULT_FILE).exists() else None
+            sugg = read_json(d / SUGGESTION_FILE) if (d / SUGGESTION_FILE).exists() else {}
+            out.append(TrialRecord(int(d.name), d, request, result, sugg))
+        numbers = [r.number for r in out]
+        if numbers != list(range(len(numbers))):
+            raise StudyError(root, f"trial folders must be numbered 0000.. without gaps, found {numbers}")
+        return out
+
+    # -- writing ------------------------------------------------------------------------
+    def new_trial(self, number: int, request: TrialRequest, suggestion: dict[str, Any]) -> TrialRecord:
+        """Create trial ``number``: ``suggestion.json`` first, then ``request.json`` (atomic)."""
+        d = self.trial_dir(number)
+        if (d / REQUEST_FILE).exists():
+            raise StudyError(d, "trial already exists")
+        d.mkdir(parents=True, exist_ok=True)
+        for stale in (RESULT_FILE,):  # a folder cut short before its request holds nothing final
+            if (d / stale).exists():
+                os.replace(d / stale, d / f"{stale}.stale")
+        suggestion = {**suggestion, "suggested_at": utc_now()}
+        write_json_atomic(d / SUGGESTION_FILE, suggestion)
+        write_request(d, request)
+        return TrialRecord(number, d, request, None, suggestion)
+
+
+def _differences(stored: dict[str, Any], new: dict[str, Any]) -> dict[str, tuple[object, object]]:
+    keys = sorted(set(stored) | set(new))
+    return {k: (stored.get(k), new.get(k)) for k in keys if stored.get(k) != new.get(k)}

@@ -1,0 +1,349 @@
+"""The sweep driver: suggest alpha, write requests, run trials, read results, resume.
+
+:func:`run_sweep` runs one study to its budget. It is a loop over the trial
+records on disk, so it can be killed at any moment and run again:
+
+1. pending trials (a request without a final result: the sweep died, the
+   trial was interrupted, or its worker was lost) are re-run first, in the
+   same folder with the same request;
+2. free workers get new trials from the strategy until the folders number
+   ``budget``;
+3. each ended trial is finalized: its ``result.json`` is read and checked;
+   a trial that crashed without one, timed out, or wrote an invalid one gets
+   a ``failed`` result written by the sweep (its error says why).
+
+Budget: ``budget`` trials with a final record, completed *or failed* (a
+failed trial cost its compute, as a failed grid point does). Interrupted and
+lost trials are re-run and not counted; a trial lost more than
+``max_lost_retries`` times is recorded failed.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+from collections import Counter
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from twin.records import (
+    RESULT_FILE,
+    RecordError,
+    TrialError,
+    TrialRequest,
+    TrialResult,
+    read_result,
+    write_json_atomic,
+    write_result,
+)
+
+from .config import StudyConfig
+from .errors import SweepError, SweepInterrupted
+from .executors import Completion, Executor, LocalExecutor, TrialSpec
+from .metrics import hypervolume
+from .reference import derive_reference_point
+from .strategies import make_strategy
+from .study import LOG_FILE, OBJECTIVES, STUDY_SCHEMA, Study, TrialRecord, sha256_file, utc_now
+
+__all__ = ["SweepSummary", "materialize_files", "resolve_fmu", "run_sweep", "study_meta"]
+
+
+@dataclass(frozen=True)
+class SweepSummary:
+    """What a finished sweep reports."""
+
+    study: Path
+    completed: int
+    failed: int
+    hypervolume: float
+    wall_seconds: float
+    trial_seconds: float  # sum of the trials' own wall times in this run
+
+
+def resolve_fmu(config: StudyConfig) -> tuple[str, str]:
+    """The absolute FMU path (built-in twin built on demand) and its sha256."""
+    if config.fmu is None:
+        from twin.build import default_fmu_path
+
+        path = default_fmu_path()
+    else:
+        path = Path(config.fmu)
+        if not path.is_file():
+            from .errors import ConfigError
+
+            raise ConfigError("fmu", f"FMU file not found: {path}", config.source)
+    path = path.resolve()
+    return str(path), sha256_file(path)
+
+
+def _versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {"python": sys.version.split()[0]}
+    for dist in ("aero2-mobo-rl", "ax-platform", "botorch", "torch", "numpy"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def study_meta(config: StudyConfig, name: str, reference: dict[str, Any], fmu: str, fmu_sha256: str) -> dict[str, Any]:
+    """What ``study.json`` holds for a new study."""
+    identity = {**config.identity(), "fmu_sha256": fmu_sha256}
+    return {
+        "schema": STUDY_SCHEMA,
+        "name": name,
+        "created_at": utc_now(),
+        "strategy": config.strategy,
+        "budget": config.budget,
+        "budget_counts": "trials with a final record (completed or failed); interrupted/lost trials are re-run",
+        "seed": config.seed,
+        "objectives": list(OBJECTIVES),
+        "reference_point": reference,
+        "fmu": fmu,
+        "fmu_sha256": fmu_sha256,
+        "config": config.to_dict(),
+        "identity": identity,
+        "versions": _versions(),
+    }
+
+
+def materialize_files(trial_dir: Path, files: dict[str, bytes]) -> None:
+    """Write a remote trial folder's content into ``trial_dir``; ``result.json`` last, atomically."""
+    import json
+
+    trial_dir = Path(trial_dir)
+    for rel in sorted(files, key=lambda r: r == RESULT_FILE):
+        p = Path(rel)
+        if p.is_absolute() or ".." in p.parts:
+            raise SweepError(f"{trial_dir}: refusing to write file outside the trial folder: {rel!r}")
+        dest = trial_dir / p
+        if rel == RESULT_FILE:
+            write_json_atomic(dest, json.loads(files[rel]))
+            continue
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = dest.with_name(f".{dest.name}.tmp")
+        tmp.write_bytes(files[rel])
+        os.replace(tmp, dest)
+
+
+class _Progress:
+    """One line per event: trial k of n, alpha, elapsed / remaining time, current hypervolume."""
+
+    def __init__(self, study: Study, config: StudyConfig, out: TextIO | None):
+        self.out, self.budget, self.workers = out, config.budget, config.workers
+        self.tag = f"[{config.strategy} {study.path.name}]"
+        self.ref = study.reference_point
+        self.t0 = time.monotonic()
+        self.walls: list[float] = []
+
+    def _status(self, records: list[TrialRecord]) -> str:
+        elapsed = time.monotonic() - self.t0
+        left = self.budget - sum(r.final for r in records)
+        walls = self.walls or [r.result.wall_seconds for r in records if r.final and r.result.wall_seconds > 0]
+        remaining = f"~{_hms(left * (sum(walls) / len(walls)) / self.workers)}" if walls and left else "?" if left else "0:00:00"
+        pts = [r.objectives for r in records if r.objectives is not None]
+        return f"elapsed {_hms(elapsed)}, remaining {remaining} | HV {hypervolume(pts, self.ref):.2f}"
+
+    def say(self, text: str) -> None:
+        if self.out is not None:
+            print(f"{self.tag} {text}", file=self.out, flush=True)
+
+    def started(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
+        what = "re-run" if rerun else "started"
+        self.say(f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} ({rec.generator}) {what} | {self._status(records)}")
+
+    def finished(self, rec: TrialRecord, records: list[TrialRecord], wall: float) -> None:
+        self.walls.append(wall)
+        res = rec.result
+        if rec.objectives is not None:
+            e, p = rec.objectives
+            what = f"completed in {_hms(wall)}: error {e:.3f} deg, power {p:.3f} W"
+        else:
+            msg = res.error.message.splitlines()[0] if res and res.error and res.error.message else ""
+            what = f"{res.status if res else '?'} in {_hms(wall)}: {msg}"
+        self.say(f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} {what} | {self._status(records)}")
+
+
+def _hms(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+@contextmanager
+def _signals_raise() -> Iterator[None]:
+    """Turn SIGTERM / SIGINT / SIGHUP into :class:`SweepInterrupted` (once)."""
+    fired: list[int] = []
+
+    def handler(signum: int, frame: object) -> None:
+        if not fired:
+            fired.append(signum)
+            raise SweepInterrupted(signum)
+
+    sigs = [signal.SIGTERM, signal.SIGINT, signal.SIGHUP]
+    old = {s: signal.signal(s, handler) for s in sigs}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _failed(req: TrialRequest, kind: str, message: str, c: Completion | None) -> TrialResult:
+    return TrialResult(
+        trial_id=req.trial_id, status="failed", alpha=req.alpha, seed=req.seed,
+        wall_seconds=c.wall_seconds if c else 0.0, started_at=c.handle.started_at if c else None,
+        finished_at=utc_now(), fmu_sha256=req.fmu_sha256,
+        error=TrialError(type=kind, message=message), extra={"written_by": "mobo.sweep"},
+    )  # fmt: skip
+
+
+def _log_tail(trial_dir: Path, n: int = 15) -> str:
+    try:
+        lines = (trial_dir / LOG_FILE).read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    return "\n".join(lines[-n:])
+
+
+class _Driver:
+    def __init__(self, study: Study, config: StudyConfig, executor: Executor, out: TextIO | None):
+        self.study, self.config, self.executor = study, config, executor
+        self.strategy = make_strategy(config, study.reference_point, study.path)
+        self.progress = _Progress(study, config, out)
+        self.retries: Counter[str] = Counter()
+        self.trial_seconds = 0.0
+
+    def _submit(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
+        if rec.result is not None:  # interrupted: keep the old record beside, run again
+            n = len(list(rec.path.glob(f"{RESULT_FILE}.interrupted*")))
+            os.replace(rec.path / RESULT_FILE, rec.path / f"{RESULT_FILE}.interrupted{n}")
+        spec = TrialSpec(rec.trial_id, rec.path.resolve(), tuple(self.config.trial_command), self.config.trial_timeout_s)
+        self.executor.submit(spec)
+        self.progress.started(rec, records, rerun)
+
+    def step(self) -> bool:
+        """Fill free workers, wait for ended trials; ``False`` when the study is done."""
+        records = self.study.records()
+        running = {h.spec.trial_id for h in self.executor.running()}
+        waiting = [r for r in records if not r.final and r.trial_id not in running]
+        for rec in waiting[: self.executor.free]:
+            self._submit(rec, records, rerun=True)
+            running.add(rec.trial_id)
+        room = self.config.budget - len(records)
+        suggested = 0
+        if self.executor.free > 0 and room > 0 and all(r.trial_id in running for r in waiting):
+            for s in self.strategy.suggest(records, min(self.executor.free, room)):
+                suggested += 1
+                number = len(records)
+                req = TrialRequest(
+                    trial_id=f"{number:04d}", alpha=min(1.0, max(0.0, s.alpha)), seed=self.config.trial_seed(number),
+                    fmu=self.study.meta["fmu"], fmu_sha256=self.study.meta["fmu_sha256"],
+                    variable_map=self.config.variable_map, train=self.config.train, env=self.config.env,
+                    study=self.study.name,
+                )  # fmt: skip
+                rec = self.study.new_trial(number, req, {"generator": s.generator, **s.extra})
+                records.append(rec)
+                self._submit(rec, records, rerun=False)
+        if suggested and self.executor.free > 0 and len(records) < self.config.budget:
+            return True  # Ax may give fewer candidates than asked (e.g. at the Sobol -> BO switch): ask again
+        if not self.executor.running():
+            if all(r.final for r in records) and len(records) >= self.config.budget:
+                return False
+            raise SweepError(f"{self.study.path}: the strategy suggested no trial and none is running")
+        for c in self.executor.wait(timeout=60.0):
+            self._finish(c)
+        return True
+
+    def _finish(self, c: Completion) -> None:
+        d = c.spec.trial_dir
+        if c.files is not None:
+            materialize_files(d, c.files)
+        rec = next(r for r in self.study.records() if r.trial_id == c.spec.trial_id)
+        req = rec.request
+        self.trial_seconds += c.wall_seconds
+        result: TrialResult | None = None
+        if (d / RESULT_FILE).exists():
+            try:
+                result = read_result(d)
+                if result.trial_id != req.trial_id or abs(result.alpha - req.alpha) > 1e-12:
+                    raise RecordError(d / RESULT_FILE, f"result is for trial {result.trial_id} alpha {result.alpha}, not this request")
+            except RecordError as exc:
+                os.replace(d / RESULT_FILE, d / f"{RESULT_FILE}.invalid")
+                result = _failed(req, "InvalidResult", f"{exc} (kept as {RESULT_FILE}.invalid)", c)
+                write_result(d, result)
+        retry = c.outcome == "lost" or (result is not None and result.status == "interrupted")
+        if retry:
+            self.retries[req.trial_id] += 1
+            why = c.message or "trial reported interrupted"
+            if self.retries[req.trial_id] <= self.config.max_lost_retries:
+                self.progress.say(f"trial {rec.number + 1} ({req.trial_id}) {why}: re-running it")
+                return
+            if result is not None:
+                os.replace(d / RESULT_FILE, d / f"{RESULT_FILE}.interrupted-last")
+            result = _failed(req, "TrialLost", f"{why}, {self.retries[req.trial_id]} times", c)
+            write_result(d, result)
+        elif c.outcome == "timeout" and (result is None or result.status != "completed"):
+            result = _failed(req, "TrialTimeout", f"trial ran longer than {c.spec.timeout_s} s and was killed", c)
+            write_result(d, result)
+        elif result is None:
+            tail = _log_tail(d)
+            msg = f"trial command exited with code {c.returncode} without writing {RESULT_FILE}"
+            result = _failed(req, "TrialCommandError", msg + (f"; end of {LOG_FILE}:\n{tail}" if tail else ""), c)
+            write_result(d, result)
+        records = self.study.records()
+        self.progress.finished(records[rec.number], records, c.wall_seconds)
+
+
+def run_sweep(
+    study_dir: str | Path,
+    config: StudyConfig,
+    *,
+    fresh: bool = False,
+    executor: Executor | None = None,
+    out: TextIO | None = sys.stderr,
+) -> SweepSummary:
+    """Run (or resume) the study in ``study_dir`` until ``config.budget`` trials are final.
+
+    Raises:
+        StudyMismatchError: the study exists with another config (use ``fresh``).
+        StudyLockedError: another sweep runs the study.
+        SweepInterrupted: SIGTERM / SIGINT / SIGHUP; trials were stopped and stay pending.
+    """
+    t0 = time.monotonic()
+    study_dir = Path(study_dir)
+    fmu, sha = resolve_fmu(config)
+    if config.reference_point is not None:
+        e, p = config.reference_point
+        reference = {"tracking_error_deg": float(e), "power_w": float(p), "source": "config"}
+    else:
+        reference = derive_reference_point(config.reference_margin, float(config.env.get("dt", 0.1)))
+    meta = study_meta(config, study_dir.name, reference, fmu, sha)
+    study = Study.create_or_resume(study_dir, meta, fresh=fresh)
+    if executor is None:
+        executor = LocalExecutor(config.workers, inherit_fds=(study.lock_fd,) if study.lock_fd is not None else ())
+    try:
+        driver = _Driver(study, config, executor, out)
+        with _signals_raise():
+            while driver.step():
+                pass
+        records = study.records()
+        pts = [r.objectives for r in records if r.objectives is not None]
+        summary = SweepSummary(
+            study.path, len(pts), sum(r.final and not r.completed for r in records),
+            hypervolume(pts, study.reference_point), time.monotonic() - t0, driver.trial_seconds,
+        )  # fmt: skip
+        driver.progress.say(
+            f"done: {summary.completed} completed, {summary.failed} failed, HV {summary.hypervolume:.2f}, "
+            f"wall {_hms(summary.wall_seconds)}"
+        )
+        return summary
+    finally:
+        executor.shutdown(cancel=True)
+        study.close()

@@ -1,0 +1,77 @@
+"""A fake trial command for the sweep tests: ``python fake_trial.py <trial_dir>``.
+
+It reads ``request.json`` through :mod:`twin.records` like ``rl`` does, and
+writes ``result.json`` with objectives from a known function of alpha::
+
+    tracking_error_deg = 2 + 16 * alpha**2
+    power_w            = 3 + 60 * (1 - alpha)**2
+
+Behaviour is set by ``request.train["fake"]`` (a dict, default ``{}``):
+
+* ``sleep_s``: seconds to sleep before writing the result (default 0),
+* ``fail_ids``: trial ids that write a ``failed`` result,
+* ``crash_ids``: trial ids that exit with code 3 and no result,
+* ``invalid_ids``: trial ids that write a result that is not a valid record,
+* ``calls_log``: file to which ``start <id>`` and ``done <id>`` lines are appended.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from twin.records import Objectives, TrialError, TrialResult, read_request, write_result  # noqa: E402
+
+
+def objectives(alpha: float) -> tuple[float, float]:
+    return 2.0 + 16.0 * alpha**2, 3.0 + 60.0 * (1.0 - alpha) ** 2
+
+
+def _log(path: str | None, text: str) -> None:
+    if path:
+        with open(path, "a") as f:
+            f.write(text + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def main(trial_dir: str) -> int:
+    t0 = time.time()
+    d = Path(trial_dir)
+    req = read_request(d)
+    fake = dict(req.train.get("fake", {}))
+    _log(fake.get("calls_log"), f"start {req.trial_id} {os.getpid()}")
+    time.sleep(float(fake.get("sleep_s", 0.0)))
+    tid = req.trial_id
+    if tid in fake.get("crash_ids", []):
+        print("fake trial: crashing on purpose", file=sys.stderr)
+        return 3
+    if tid in fake.get("invalid_ids", []):
+        (d / "result.json").write_text('{"schema": "aero2-trial-result/1", "status": "completed"}\n')
+        return 0
+    common = dict(trial_id=tid, alpha=req.alpha, seed=req.seed, wall_seconds=time.time() - t0,
+                  train_seconds=time.time() - t0)  # fmt: skip
+    if tid in fake.get("fail_ids", []):
+        res = TrialResult(status="failed", error=TrialError(type="FakeError", message="failed on purpose"), **common)
+    else:
+        e, p = objectives(req.alpha)
+        trace = d / "validation.csv"
+        with open(trace, "w") as f:
+            f.write("time,theta,theta_ref,u,power\n")
+            for k in range(50):
+                f.write(f"{k * 0.1:.1f},{0.1 * (1 - req.alpha) * k / 50:.5f},0.1,{12 * (1 - req.alpha):.3f},{p:.3f}\n")
+        res = TrialResult(
+            status="completed", objectives=Objectives(tracking_error_deg=e, power_w=p),
+            artifacts={"validation_trace": "validation.csv"}, **common,
+        )  # fmt: skip
+    write_result(d, res)
+    _log(fake.get("calls_log"), f"done {tid}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1]))
