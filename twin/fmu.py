@@ -129,9 +129,18 @@ def validate_fmu(path: str | Path) -> list[str]:
 
 
 def _cleanup(slave: Any, state: list[str], unzip_dir: str) -> None:
-    """Free the instance and delete the extraction (also run by the finalizer)."""
+    """Free the instance and delete the extraction (also run by the finalizer).
+
+    After a fatal status the instance is *not* freed: FMI forbids any further
+    call, and pythonfmu's ``freeInstance`` after a fatal Python exception in
+    the slave corrupts the host interpreter (measured: a segfault in a later
+    garbage collection). The instance leaks; a fatal error is rare and ends
+    an experiment anyway.
+    """
     try:
-        if slave is not None and state and state[0] != "freed":
+        if slave is not None and state and state[0] == "fatal":
+            state[0] = "freed"
+        elif slave is not None and state and state[0] != "freed":
             if state[0] == "initialized":
                 try:
                     slave.terminate()

@@ -40,6 +40,12 @@ def fmi3_fmu(tmp_path_factory) -> Path:
     return Path(built)
 
 
+@pytest.fixture(scope="session")
+def pitchdeg_map() -> Path:
+    """The variable map (TOML) of :func:`fmi3_fmu`."""
+    return PITCHDEG_MAP
+
+
 @pytest.fixture
 def edit_fmu(tmp_path) -> Callable[..., Path]:
     """Copy an FMU, dropping members and/or rewriting its model description.
