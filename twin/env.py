@@ -223,6 +223,12 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         next_ref = self._ref_list[k if not truncated else k - 1]
         return self._obs(sig.theta, sig.omega, next_ref), reward, False, truncated, info
 
+    def __getstate__(self):
+        raise TypeError(
+            "an Aero2PitchEnv holds an FMU instance and cannot be pickled; build the env inside each "
+            "worker, e.g. SubprocVecEnv([lambda: Aero2PitchEnv(cfg) for _ in range(n)])"
+        )
+
     def close(self) -> None:
         """Free the FMU instance. Idempotent."""
         plant = getattr(self, "_plant", None)

@@ -380,6 +380,31 @@ def test_close_is_idempotent_and_stepping_a_closed_env_fails(make):
         env.step(np.zeros(1, np.float32))
 
 
+def test_pickling_says_to_build_the_env_in_the_worker(make):
+    import pickle
+
+    with pytest.raises(TypeError, match="inside each worker"):
+        pickle.dumps(make(alpha=0.5))
+
+
+@pytest.mark.slow
+def test_thousands_of_resets_reuse_one_fmu_instance_without_growing(make):
+    import psutil
+
+    env = make(alpha=0.5, episode_seconds=0.1)
+    proc = psutil.Process()
+    env.reset(seed=0)
+    for _ in range(500):
+        env.reset()
+        env.step(np.zeros(1, np.float32))
+    rss = proc.memory_info().rss
+    for _ in range(2500):
+        env.reset()
+        _, _, _, trunc, _ = env.step(np.zeros(1, np.float32))
+        assert trunc
+    assert proc.memory_info().rss - rss < 8e6  # bytes: no per-episode leak
+
+
 def test_step_before_reset_fails(make):
     with pytest.raises(ResetNeeded):
         make(alpha=0.5).step(np.zeros(1, np.float32))
