@@ -1,0 +1,84 @@
+"""Variable maps: parsing, defaults, and errors that name the file and the key."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from twin.errors import VariableMapError
+from twin.fmu import FMU
+from twin.plant import PARAMETER_DOC
+from twin.varmap import DEFAULT_MAP_PATH, Signal, VariableMap, map_path_for
+
+
+def _write(tmp_path, text, name="m.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_default_map_names_the_builtin_fmu_variables(twin_fmu):
+    m = VariableMap.default()
+    assert m.source == DEFAULT_MAP_PATH
+    assert (m.input, m.theta, m.omega, m.power) == (Signal("u"), Signal("theta"), Signal("omega"), Signal("power"))
+    assert m.has_power and m.has_currents
+    assert set(m.parameters) == set(PARAMETER_DOC) | {"theta0", "omega0"}
+    with FMU(twin_fmu) as fmu:  # every mapped name exists with the right causality
+        for s in (m.input, m.theta, m.omega, m.power, m.current0, m.current1):
+            fmu.require(s.name, ("input", "output"))
+        for name in m.parameters.values():
+            fmu.require(name, ("parameter",))
+
+
+def test_names_and_scales(tmp_path, pitchdeg_map):
+    m = VariableMap.from_toml(pitchdeg_map)
+    assert m.input == Signal("drive", 24.0)
+    assert m.theta.name == "pitch_deg" and m.theta.scale == pytest.approx(math.pi / 180, rel=1e-15)
+    assert m.power == Signal("P_el") and m.current0 is None and not m.has_currents
+    assert m.parameters == {"theta0": "pitch0_deg", "omega0": "rate0_deg", "K_sp": "stiffness"}
+    minimal = VariableMap.from_toml(_write(tmp_path, '[signals]\ninput="a"\ntheta="b"\nomega="c"\n'))
+    assert minimal.power is None and not minimal.has_power and minimal.parameters == {}
+
+
+def test_map_beside_an_fmu(tmp_path):
+    fmu = tmp_path / "vendor.fmu"
+    fmu.write_bytes(b"")
+    assert map_path_for(fmu) is None
+    beside = _write(tmp_path, "", "vendor.toml")
+    assert map_path_for(fmu) == beside
+
+
+@pytest.mark.parametrize(
+    "text, key, message",
+    [
+        ('[signals]\ntheta="b"\nomega="c"\n', "signals.input", "required signal 'input' is missing"),
+        ('[signal]\ninput="a"\n', None, "unknown section(s) ['signal']"),
+        ("[parameters]\n", "signals", "missing [signals] table"),
+        ('[signals]\ninput="a"\ntheta="b"\nomega="c"\nvoltage="d"\n', "signals", "unknown signal(s) ['voltage']"),
+        ('[signals]\ninput="a"\ntheta={name="b", scale=0}\nomega="c"\n', "signals.theta", "finite non-zero number, got 0"),
+        ('[signals]\ninput="a"\ntheta={name="b", scale=true}\nomega="c"\n', "signals.theta", "finite non-zero"),
+        ('[signals]\ninput="a"\ntheta={name="b", scale="2"}\nomega="c"\n', "signals.theta", "finite non-zero"),
+        ('[signals]\ninput="a"\ntheta={scale=2.0}\nomega="c"\n', "signals.theta", "must be a name or"),
+        ('[signals]\ninput="a"\ntheta={name="b", unit="deg"}\nomega="c"\n', "signals.theta", "must be a name or"),
+        ('[signals]\ninput=3\ntheta="b"\nomega="c"\n', "signals.input", "must be a name or"),
+        ('[signals]\ninput=""\ntheta="b"\nomega="c"\n', "signals.input", "non-empty string"),
+        ('[signals]\ninput="a"\ntheta="b"\nomega="c"\n[parameters]\nmass="m"\n', "parameters.mass",
+         "unknown plant parameter 'mass'"),
+        ('[signals]\ninput="a"\ntheta="b"\nomega="c"\n[parameters]\nK_sp=1.0\n', "parameters.K_sp",
+         "must be an FMU variable name"),
+    ],
+)
+def test_malformed_maps_name_file_and_key(tmp_path, text, key, message):
+    path = _write(tmp_path, text)
+    with pytest.raises(VariableMapError) as err:
+        VariableMap.from_toml(path)
+    assert err.value.path == path and err.value.key == key
+    assert message in str(err.value) and str(path) in str(err.value)
+
+
+def test_missing_or_invalid_toml(tmp_path):
+    with pytest.raises(VariableMapError, match="file not found"):
+        VariableMap.from_toml(tmp_path / "none.toml")
+    with pytest.raises(VariableMapError, match="not valid TOML"):
+        VariableMap.from_toml(_write(tmp_path, "[signals\ninput = "))
