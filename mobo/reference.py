@@ -16,7 +16,6 @@ different points.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 __all__ = ["derive_reference_point", "zero_voltage_error_deg"]
@@ -24,17 +23,12 @@ __all__ = ["derive_reference_point", "zero_voltage_error_deg"]
 
 def zero_voltage_error_deg(dt: float = 0.1) -> float:
     """Mean ``|theta - theta_ref|`` [deg] of ``u = 0`` on the validation profile, from rest."""
+    from twin.closed_loop import run_profile
     from twin.references import validation_profile
     from twin.simulator import PythonPlant
 
-    ref = validation_profile(dt)
-    plant = PythonPlant(dt=dt)
-    s = plant.reset(theta0=0.0, omega0=0.0)
-    total = 0.0
-    for r in ref:
-        total += abs(s.theta - float(r))  # error over the sample, as the trial measures it
-        s = plant.step(0.0)
-    return math.degrees(total / len(ref))
+    trace = run_profile(PythonPlant(dt=dt), lambda theta, omega, theta_ref: 0.0, validation_profile(dt))
+    return trace.mean_abs_error_deg
 
 
 def derive_reference_point(margin: float = 0.1, dt: float = 0.1) -> dict[str, Any]:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import os
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -141,7 +142,7 @@ class MoboStrategy(Strategy):
         )
         client.set_generation_strategy(gs)
         for rec in records:
-            index = client.attach_trial({"alpha": float(rec.alpha)}, arm_name=f"trial_{rec.trial_id}")
+            index = client.attach_trial({"alpha": float(rec.alpha)})  # same alpha twice = same arm
             obj = rec.objectives
             if obj is not None:
                 client.complete_trial(index, {_E: float(obj[0]), _P: float(obj[1])})
@@ -159,7 +160,9 @@ class MoboStrategy(Strategy):
 
         client = self.build_client(records)
         try:
-            trials = client.get_next_trials(max_trials=n)
+            with warnings.catch_warnings():  # botorch's optimizer restarts warn; the result is still valid
+                warnings.simplefilter("ignore")
+                trials = client.get_next_trials(max_trials=n)
         except (DataRequiredError, MaxParallelismReachedException):
             trials = {}
         out = []

@@ -339,6 +339,12 @@ def run_sweep(
             study.path, len(pts), sum(r.final and not r.completed for r in records),
             hypervolume(pts, study.reference_point), time.monotonic() - t0, driver.trial_seconds,
         )  # fmt: skip
+        try:
+            from .report import load_study_data, summary_rows, write_summary_csv
+
+            write_summary_csv(summary_rows(load_study_data(study.path)), study.path / "summary.csv")
+        except Exception as exc:  # a convenience copy: the records are already safe
+            driver.progress.say(f"could not write summary.csv: {exc}")
         driver.progress.say(
             f"done: {summary.completed} completed, {summary.failed} failed, HV {summary.hypervolume:.2f}, "
             f"wall {_hms(summary.wall_seconds)}"

@@ -59,14 +59,14 @@ def main(trial_dir: str) -> int:
         res = TrialResult(status="failed", error=TrialError(type="FakeError", message="failed on purpose"), **common)
     else:
         e, p = objectives(req.alpha)
-        trace = d / "validation.csv"
+        trace = d / "validation_trace.csv"
         with open(trace, "w") as f:
-            f.write("time,theta,theta_ref,u,power\n")
+            f.write("time_s,theta_deg,theta_ref_deg,u_v,power_w\n")
             for k in range(50):
-                f.write(f"{k * 0.1:.1f},{0.1 * (1 - req.alpha) * k / 50:.5f},0.1,{12 * (1 - req.alpha):.3f},{p:.3f}\n")
+                f.write(f"{k * 0.1:.1f},{10 * (1 - req.alpha) * k / 50:.4f},10.0,{12 * (1 - req.alpha):.3f},{p:.3f}\n")
         res = TrialResult(
             status="completed", objectives=Objectives(tracking_error_deg=e, power_w=p),
-            artifacts={"validation_trace": "validation.csv"}, **common,
+            artifacts={"validation_trace": "validation_trace.csv"}, **common,
         )  # fmt: skip
     write_result(d, res)
     _log(fake.get("calls_log"), f"done {tid}")
