@@ -111,14 +111,16 @@ def _run(args: argparse.Namespace) -> int:
         print(f"FMU: {built.describe()}")
     else:
         fmu_path, exporter = args.fmu, "external"
-    problems = validate_fmu(fmu_path)
-    for p in problems:
-        print(f"fmpy validation: {p}", file=sys.stderr)
-    if problems and not args.skip_validation:
-        raise TwinError(f"{fmu_path}: fmpy's validation found {len(problems)} problem(s) (--skip-validation to run anyway)")
-    print(f"fmpy validation: {'passed' if not problems else f'{len(problems)} problem(s), skipped'}")
     reference = validation_profile(args.dt)
-    with FMUPlant(fmu_path, args.map, dt=args.dt) as plant:
+    with FMUPlant(fmu_path, args.map, dt=args.dt) as plant:  # typed errors for a bad FMU or map first
+        problems = validate_fmu(fmu_path)
+        for p in problems:
+            print(f"fmpy validation: {p}", file=sys.stderr)
+        if problems and not args.skip_validation:
+            raise TwinError(
+                f"{fmu_path}: fmpy's validation found {len(problems)} problem(s) (--skip-validation to run anyway)"
+            )
+        print(f"fmpy validation: {'passed' if not problems else f'{len(problems)} problem(s), skipped'}")
         trace = run_profile(plant, PitchPID(args.dt), reference)
         fmu = plant.fmu
         summary = {
