@@ -147,6 +147,8 @@ class TrialResult(_Record):
     fmu_sha256: str | None = None
     versions: dict[str, str] = Field(default_factory=dict)
     artifacts: dict[str, str] = Field(default_factory=dict, description="name -> file in the trial folder")
+    train_config: dict[str, Any] = Field(default_factory=dict, description="the resolved rl.TrainConfig, every field")
+    env_config: dict[str, Any] = Field(default_factory=dict, description="the resolved twin.env.EnvConfig, every field")
     error: TrialError | None = None
     extra: dict[str, Any] = Field(default_factory=dict, description="free-form, e.g. re-evaluations")
 

@@ -1,0 +1,45 @@
+"""rl: one trial — train PPO for one alpha on the twin, evaluate it, write the trial record.
+
+``import rl`` is light (no torch, no stable-baselines3); the names below load
+on first use. Knows nothing of sweeps: it reads ``request.json`` and writes
+``result.json`` (:mod:`twin.records`).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__all__ = [
+    "ConfigError",
+    "FMUChecksumError",
+    "NonFiniteError",
+    "PolicyNotFoundError",
+    "RLError",
+    "TrainConfig",
+    "TrainingTimeoutError",
+    "TrialInterrupted",
+    "ValidationTrace",
+    "evaluate_trial",
+    "rollout",
+    "run_trial",
+]
+
+_WHERE = {
+    "TrainConfig": "config",
+    "ValidationTrace": "evaluate",
+    "rollout": "evaluate",
+    "run_trial": "trial",
+    "evaluate_trial": "reevaluate",
+    **{name: "errors" for name in __all__ if name.endswith(("Error", "Interrupted"))},
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module 'rl' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

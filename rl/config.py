@@ -1,0 +1,175 @@
+"""The training configuration of one trial: :class:`TrainConfig`.
+
+A request's ``train`` object holds :class:`TrainConfig` fields (any subset;
+missing fields take the defaults below) and the resolved config goes verbatim
+into the result record (``result.train_config``). The defaults are the
+*measured* budget and PPO settings (see ``docs/rl.md``);
+:meth:`TrainConfig.authors` is the authors' setup (stable-baselines3's PPO
+defaults, 150k steps) kept for comparison.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from .errors import ConfigError
+
+__all__ = ["TrainConfig"]
+
+Progress = Literal["auto", "bar", "log", "none"]
+_PROGRESS = ("auto", "bar", "log", "none")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How one PPO policy is trained (stable-baselines3 ``PPO``, ``MlpPolicy``)."""
+
+    total_timesteps: int = 60_000
+    """Environment steps of training (rounded up to whole rollouts of ``n_envs * n_steps``)."""
+    n_envs: int = 4
+    """Parallel training environments (``DummyVecEnv``, one process); env ``i`` is seeded ``seed + i``."""
+    n_steps: int = 256
+    """Steps per environment per rollout; a rollout holds ``n_envs * n_steps`` samples."""
+    batch_size: int = 256
+    """Minibatch size of the PPO update; must not exceed the rollout size."""
+    n_epochs: int = 10
+    """Passes over each rollout in the PPO update."""
+    learning_rate: float = 1e-3
+    """Adam step size (constant)."""
+    gamma: float = 0.99
+    """Discount factor per 0.1 s step."""
+    gae_lambda: float = 0.95
+    """GAE bias/variance trade-off."""
+    clip_range: float = 0.2
+    """PPO's policy-ratio clipping."""
+    ent_coef: float = 0.0
+    """Entropy bonus coefficient."""
+    vf_coef: float = 0.5
+    """Value-loss coefficient."""
+    max_grad_norm: float = 0.5
+    """Gradient-norm clipping."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of the actor and of the critic (separate networks)."""
+    normalize: bool = False
+    """Wrap the training envs in ``VecNormalize`` (observations and rewards); its statistics are saved."""
+    eval_every: int = 0
+    """Validation objectives every this many steps into ``validation_curve.csv`` (0 = only at the end)."""
+    torch_threads: int = 1
+    """``torch.set_num_threads``; one thread is fastest for a 64x64 MLP on these machines."""
+    max_train_seconds: float | None = None
+    """Wall-time bound of training [s]; exceeding it fails the trial. ``None`` = bounded by steps only."""
+    progress: Progress = "auto"
+    """``"bar"`` (tqdm), ``"log"`` (a log line every 10 %), ``"none"``; ``"auto"`` = bar on a TTY, else log."""
+
+    def __post_init__(self) -> None:
+        positive_int = ("total_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs", "torch_threads")
+        for name in positive_int:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(name, f"must be a positive integer, got {v!r}")
+        if isinstance(self.eval_every, bool) or not isinstance(self.eval_every, int) or self.eval_every < 0:
+            raise ConfigError("eval_every", f"must be a non-negative integer, got {self.eval_every!r}")
+        floats = {
+            "learning_rate": (0.0, math.inf, False),
+            "gamma": (0.0, 1.0, True),
+            "gae_lambda": (0.0, 1.0, True),
+            "clip_range": (0.0, math.inf, False),
+            "ent_coef": (0.0, math.inf, True),
+            "vf_coef": (0.0, math.inf, True),
+            "max_grad_norm": (0.0, math.inf, False),
+        }
+        for name, (lo, hi, lo_ok) in floats.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ConfigError(name, f"must be a finite number, got {v!r}")
+            if v > hi or v < lo or (v == lo and not lo_ok):
+                bound = f"[{lo:g}, {hi:g}]" if lo_ok else f"({lo:g}, {hi:g}]"
+                raise ConfigError(name, f"must lie in {bound}, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        arch = self.net_arch
+        if isinstance(arch, list):
+            arch = tuple(arch)
+        if (
+            not isinstance(arch, tuple)
+            or not arch
+            or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in arch)
+        ):
+            raise ConfigError("net_arch", f"must be a non-empty list of positive integers, got {self.net_arch!r}")
+        object.__setattr__(self, "net_arch", arch)
+        if not isinstance(self.normalize, bool):
+            raise ConfigError("normalize", f"must be true or false, got {self.normalize!r}")
+        m = self.max_train_seconds
+        if m is not None and (isinstance(m, bool) or not isinstance(m, int | float) or not m > 0 or not math.isfinite(m)):
+            raise ConfigError("max_train_seconds", f"must be a positive number of seconds or null, got {m!r}")
+        if m is not None:
+            object.__setattr__(self, "max_train_seconds", float(m))
+        if self.progress not in _PROGRESS:
+            raise ConfigError("progress", f"must be one of {', '.join(_PROGRESS)}, got {self.progress!r}")
+        if self.batch_size > self.rollout_size:
+            raise ConfigError(
+                "batch_size",
+                f"{self.batch_size} exceeds the rollout size n_envs * n_steps = {self.rollout_size}",
+            )
+        if self.rollout_size < 2:
+            raise ConfigError("n_steps", "n_envs * n_steps must be at least 2 (advantage normalization)")
+
+    @property
+    def rollout_size(self) -> int:
+        """Samples per PPO iteration, ``n_envs * n_steps``."""
+        return self.n_envs * self.n_steps
+
+    @property
+    def trained_timesteps(self) -> int:
+        """Steps actually trained: ``total_timesteps`` rounded up to whole rollouts."""
+        return -(-self.total_timesteps // self.rollout_size) * self.rollout_size
+
+    @classmethod
+    def authors(cls, **overrides: Any) -> TrainConfig:
+        """The authors' setup: stable-baselines3 PPO defaults, one env, 150k steps."""
+        base = dict(
+            total_timesteps=150_000,
+            n_envs=1,
+            n_steps=2048,
+            batch_size=64,
+            n_epochs=10,
+            learning_rate=3e-4,
+        )
+        base.update(overrides)
+        return cls(**base)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], prefix: str = "") -> TrainConfig:
+        """Build from a mapping (e.g. a request's ``train`` object).
+
+        Args:
+            data: any subset of the fields; the rest take their defaults.
+            prefix: prepended to field names in errors (e.g. ``"train."``).
+
+        Raises:
+            ConfigError: unknown field, wrong type or out of range; ``field``
+                names it.
+        """
+        if not isinstance(data, Mapping):
+            raise ConfigError(prefix.rstrip(".") or "train", f"must be an object, got {type(data).__name__}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        for key in data:
+            if key not in names:
+                raise ConfigError(f"{prefix}{key}", f"unknown field (known: {', '.join(sorted(names))})")
+        try:
+            return cls(**dict(data))
+        except ConfigError as exc:
+            raise ConfigError(f"{prefix}{exc.field}", str(exc).split(": ", 1)[1]) from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping of every field (``from_dict`` inverts it)."""
+        d = dataclasses.asdict(self)
+        d["net_arch"] = list(self.net_arch)
+        return d
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,80 @@
+"""The error hierarchy of :mod:`rl`: typed, carrying data, with clear messages."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = [
+    "ConfigError",
+    "FMUChecksumError",
+    "NonFiniteError",
+    "PolicyNotFoundError",
+    "RLError",
+    "TrainingTimeoutError",
+    "TrialInterrupted",
+]
+
+
+class RLError(Exception):
+    """Base class of every error raised by :mod:`rl`."""
+
+
+class ConfigError(RLError, ValueError):
+    """A training or env configuration is invalid.
+
+    Attributes:
+        field: dotted name of the bad field, e.g. ``"train.batch_size"``.
+    """
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        super().__init__(f"field '{field}': {message}")
+
+
+class FMUChecksumError(RLError):
+    """The FMU file's sha256 differs from the one the request names."""
+
+    def __init__(self, path: str | Path, expected: str, actual: str):
+        self.path = Path(path)
+        self.expected = expected
+        self.actual = actual
+        super().__init__(f"{self.path}: sha256 is {actual}, the request expects {expected}")
+
+
+class NonFiniteError(RLError):
+    """Training or evaluation produced NaN or infinity.
+
+    Attributes:
+        what: which quantity (``"reward"``, ``"observation"``, ``"power_w"``...).
+        step: the environment step (training timesteps or validation step).
+    """
+
+    def __init__(self, what: str, step: int):
+        self.what = what
+        self.step = step
+        super().__init__(f"non-finite {what} at step {step}")
+
+
+class TrainingTimeoutError(RLError):
+    """Training exceeded ``TrainConfig.max_train_seconds``."""
+
+    def __init__(self, limit_s: float, steps: int):
+        self.limit_s = limit_s
+        self.steps = steps
+        super().__init__(f"training exceeded its {limit_s:g} s wall-time limit after {steps} steps")
+
+
+class TrialInterrupted(RLError):
+    """The trial received SIGTERM or SIGINT. ``signal_name`` says which."""
+
+    def __init__(self, signal_name: str):
+        self.signal_name = signal_name
+        super().__init__(f"interrupted by {signal_name}")
+
+
+class PolicyNotFoundError(RLError):
+    """``rl evaluate`` found no saved policy in the trial folder."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        super().__init__(f"{self.path}: no saved policy (train the trial first)")

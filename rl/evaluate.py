@@ -1,0 +1,151 @@
+"""Policy evaluation: the deterministic validation rollout and its objectives.
+
+The objectives come from the raw signals of the validation trace, never from
+the reward:
+
+* ``tracking_error_deg`` = mean over the profile's steps of
+  ``|theta_deg - theta_ref_deg|``,
+* ``power_w`` = mean over the profile's steps of the electrical power.
+
+The validation env is ``EnvConfig(reference="validation",
+init_theta_deg=0.0, episode_seconds=80.0)`` with the trial's alpha, FMU and
+plant: 800 steps of 0.1 s from rest.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import NonFiniteError, TrialInterrupted
+
+__all__ = [
+    "TRACE_COLUMNS",
+    "ValidationTrace",
+    "read_trace",
+    "rollout",
+    "validation_env_config",
+]
+
+#: Columns of the validation-trace CSV: ``info`` keys of the env, one row per step.
+TRACE_COLUMNS: tuple[str, ...] = ("time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w")
+
+#: The validation episode (plant.md): 80 s from rest on the fixed profile.
+_VALIDATION = {"reference": "validation", "init_theta_deg": 0.0, "episode_seconds": 80.0}
+
+
+def validation_env_config(train_env_config: Any) -> Any:
+    """The validation twin of a training :class:`twin.env.EnvConfig` (same alpha, FMU, plant)."""
+    from twin.env import EnvConfig
+
+    d = train_env_config.to_dict()
+    d.update(_VALIDATION)
+    d["param_ranges"] = None  # the nominal plant: objectives are comparable across trials
+    return EnvConfig.from_dict(d)
+
+
+@dataclass(frozen=True)
+class ValidationTrace:
+    """One validation rollout: ``n`` steps, each column an ``n`` float64 array."""
+
+    time_s: np.ndarray
+    theta_deg: np.ndarray
+    theta_ref_deg: np.ndarray
+    u_v: np.ndarray
+    power_w: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.time_s)
+
+    @property
+    def tracking_error_deg(self) -> float:
+        """Mean ``|theta - theta_ref|`` [deg]."""
+        return float(np.mean(np.abs(self.theta_deg - self.theta_ref_deg)))
+
+    @property
+    def mean_power_w(self) -> float:
+        """Mean electrical power [W]."""
+        return float(np.mean(self.power_w))
+
+    def objectives(self) -> dict[str, float]:
+        """``{"tracking_error_deg": f1, "power_w": f2}``, both minimized.
+
+        Raises:
+            NonFiniteError: a signal of the trace is NaN or infinite.
+        """
+        for col in TRACE_COLUMNS:
+            bad = np.flatnonzero(~np.isfinite(getattr(self, col)))
+            if bad.size:
+                raise NonFiniteError(f"validation {col}", int(bad[0]))
+        return {"tracking_error_deg": self.tracking_error_deg, "power_w": self.mean_power_w}
+
+    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Write the trace as CSV (header :data:`TRACE_COLUMNS`) atomically."""
+        path = Path(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w", newline="", encoding="utf-8") as f:
+                w = csv.writer(f)
+                w.writerow(TRACE_COLUMNS)
+                cols = [getattr(self, c) for c in TRACE_COLUMNS]
+                for row in zip(*cols, strict=True):
+                    w.writerow([repr(float(x)) for x in row])
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+
+def read_trace(path: str | os.PathLike[str]) -> ValidationTrace:
+    """Read a trace written by :meth:`ValidationTrace.to_csv`."""
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    return ValidationTrace(**{c: np.array([float(r[c]) for r in rows]) for c in TRACE_COLUMNS})
+
+
+def rollout(
+    model: Any,
+    env: Any,
+    normalize_obs: Callable[[np.ndarray], np.ndarray] | None = None,
+    should_stop: Callable[[], str | None] | None = None,
+) -> ValidationTrace:
+    """Run the deterministic policy for one episode of ``env``.
+
+    Args:
+        model: a stable-baselines3 model (``predict``).
+        env: a gymnasium env (the validation :class:`twin.env.Aero2PitchEnv`);
+            reset here, not closed.
+        normalize_obs: ``VecNormalize.normalize_obs`` when training used it.
+        should_stop: returns a signal name when the trial must stop.
+
+    Raises:
+        TrialInterrupted: ``should_stop`` said so.
+        NonFiniteError: the env returned a non-finite observation.
+    """
+    obs, _ = env.reset(seed=0)
+    rows: dict[str, list[float]] = {c: [] for c in TRACE_COLUMNS}
+    k = 0
+    while True:
+        if should_stop is not None and (sig := should_stop()):
+            raise TrialInterrupted(sig)
+        if not np.all(np.isfinite(obs)):
+            raise NonFiniteError("validation observation", k)
+        x = normalize_obs(obs) if normalize_obs is not None else obs
+        action, _ = model.predict(x, deterministic=True)
+        obs, _, terminated, truncated, info = env.step(action)
+        for c in TRACE_COLUMNS:
+            rows[c].append(float(info[c]))
+        k += 1
+        if terminated or truncated:
+            break
+    return ValidationTrace(**{c: np.asarray(v, dtype=np.float64) for c, v in rows.items()})

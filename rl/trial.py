@@ -1,0 +1,278 @@
+"""One trial: read the request, train, evaluate, write the result record.
+
+:func:`run_trial` is what ``python -m rl train <trial_dir>`` runs. The result record is
+written last and atomically, also when the trial fails (``failed``, with the
+error and its traceback) or receives SIGTERM/SIGINT (``interrupted``). A
+completed trial is not run again unless ``force=True``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import logging
+import os
+import platform
+import resource
+import signal
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Iterator
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from twin.records import (
+    RecordError,
+    TrialError,
+    TrialRequest,
+    TrialResult,
+    read_request,
+    read_result,
+    write_result,
+)
+
+from .config import TrainConfig
+from .errors import ConfigError, FMUChecksumError, TrialInterrupted
+
+__all__ = [
+    "TRACE_FILE",
+    "build_env_config",
+    "exit_code",
+    "file_sha256",
+    "package_versions",
+    "run_trial",
+]
+
+log = logging.getLogger("rl")
+
+TRACE_FILE = "validation_trace.csv"
+_PACKAGES = ("aero2-mobo-rl", "stable-baselines3", "torch", "gymnasium", "numpy", "fmpy", "pythonfmu", "pydantic")
+_ENV_OWNED = ("alpha", "fmu", "variable_map")
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """Hex sha256 of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages a trial's numbers depend on."""
+    out = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _peak_rss_mb() -> float:
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)  # Linux: KiB
+
+
+def build_env_config(request: TrialRequest, fmu: str | None = None, variable_map: str | None = None) -> Any:
+    """The training :class:`twin.env.EnvConfig` of a request.
+
+    ``request.env`` holds EnvConfig fields; ``alpha``, ``fmu`` and
+    ``variable_map`` come from the request's top level (``fmu`` /
+    ``variable_map`` arguments override them, for re-evaluation).
+
+    Raises:
+        ConfigError: a bad env field (``field`` is ``"env.<name>"``), or
+            ``env`` repeats a top-level field with another value.
+    """
+    from twin.env import EnvConfig
+
+    d = dict(request.env)
+    top = {"alpha": request.alpha, "fmu": fmu or request.fmu, "variable_map": variable_map or request.variable_map}
+    for key in _ENV_OWNED:
+        if key in d and d[key] != top[key] and not (fmu or variable_map):
+            raise ConfigError(f"env.{key}", f"{d[key]!r} conflicts with the request's top-level {key} {top[key]!r}")
+        d[key] = top[key]
+    try:
+        return EnvConfig.from_dict(d)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError) as exc:
+        name = getattr(exc, "field", None) or getattr(exc, "key", None)
+        raise ConfigError(f"env.{name}" if name else "env", str(exc)) from exc
+
+
+def _fmu_file(env_cfg: Any) -> Path | None:
+    """The FMU the env will load (``None`` for the pure-Python backend)."""
+    if getattr(env_cfg, "backend", "fmu") != "fmu":
+        return None
+    if env_cfg.fmu is not None:
+        return Path(env_cfg.fmu)
+    from twin.build import default_fmu_path
+
+    return default_fmu_path()
+
+
+class _StopFlag:
+    """SIGTERM/SIGINT -> a flag training polls; a second signal raises KeyboardInterrupt."""
+
+    def __init__(self) -> None:
+        self.signal_name: str | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __call__(self) -> str | None:
+        return self.signal_name
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.signal_name is not None:
+            raise KeyboardInterrupt(self.signal_name)
+        self.signal_name = signal.Signals(signum).name
+        log.warning("%s received: stopping the trial", self.signal_name)
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[_StopFlag]:
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        for s in (signal.SIGTERM, signal.SIGINT):
+            self._previous[s] = signal.signal(s, self._handle)
+        try:
+            yield self
+        finally:
+            for s, h in self._previous.items():
+                signal.signal(s, h)
+
+
+def _error(exc: BaseException) -> TrialError:
+    return TrialError(
+        type=type(exc).__name__,
+        message=str(exc) or type(exc).__name__,
+        traceback="".join(traceback.format_exception(exc)),
+    )
+
+
+def _existing_result(trial_dir: Path) -> TrialResult | None:
+    if not (trial_dir / "result.json").exists():
+        return None
+    try:
+        return read_result(trial_dir)
+    except RecordError as exc:
+        log.warning("ignoring an unreadable result record: %s", exc)
+        return None
+
+
+def run_trial(trial_dir: str | os.PathLike[str], force: bool = False, show_bar: bool | None = None) -> TrialResult:
+    """Run the trial in ``trial_dir`` and write its ``result.json``.
+
+    Args:
+        trial_dir: folder holding ``request.json``.
+        force: run even if a completed result exists (it is replaced).
+        show_bar: progress bar instead of log lines; default: stderr is a TTY.
+
+    Returns:
+        The result written (or the existing completed one).
+
+    Raises:
+        RecordError: the request is missing or invalid (no result can be
+            written without its trial id, alpha and seed).
+    """
+    t_start = time.perf_counter()
+    started_at = _now()
+    d = Path(trial_dir)
+    request = read_request(d)
+    existing = _existing_result(d)
+    if existing is not None and existing.status == "completed" and not force:
+        log.info("%s: already completed, nothing to do (use --force to re-run)", d)
+        return existing
+    if show_bar is None:
+        show_bar = sys.stderr.isatty()
+    base: dict[str, Any] = dict(
+        trial_id=request.trial_id, alpha=request.alpha, seed=request.seed, started_at=started_at,
+        versions=package_versions(), fmu_sha256=None,
+    )
+    stop = _StopFlag()
+    with stop.installed():
+        try:
+            from .evaluate import rollout, validation_env_config
+            from .train import CURVE_FILE, LOG_DIR, load_policy, save_policy, train_policy
+
+            cfg = TrainConfig.from_dict(request.train, prefix="train.")
+            base["train_config"] = cfg.to_dict()
+            env_cfg = build_env_config(request)
+            base["env_config"] = env_cfg.to_dict()
+            fmu = _fmu_file(env_cfg)
+            if fmu is not None:
+                if not fmu.is_file():
+                    raise FileNotFoundError(f"FMU not found: {fmu}")
+                base["fmu_sha256"] = file_sha256(fmu)
+                if request.fmu_sha256 and request.fmu_sha256.lower() != base["fmu_sha256"]:
+                    raise FMUChecksumError(fmu, request.fmu_sha256, base["fmu_sha256"])
+            log.info("%s: alpha=%g seed=%d, %d steps (%d envs x %d)", d, request.alpha, request.seed,
+                     cfg.trained_timesteps, cfg.n_envs, cfg.n_steps)
+            outcome = train_policy(cfg, env_cfg, request.seed, d, stop, show_bar=show_bar)
+            base["training_steps"] = outcome.timesteps
+            base["train_seconds"] = round(outcome.train_seconds, 3)
+            if stop():
+                raise TrialInterrupted(stop() or "signal")
+            artifacts = save_policy(outcome, d)
+            t_eval = time.perf_counter()
+            from twin.env import Aero2PitchEnv
+
+            val_env = Aero2PitchEnv(validation_env_config(env_cfg))
+            try:
+                model, normalizer = load_policy(d, val_env)  # evaluate what was saved
+                trace = rollout(model, val_env, normalizer, stop)
+            finally:
+                val_env.close()
+            objectives = trace.objectives()
+            trace.to_csv(d / TRACE_FILE)
+            base["eval_seconds"] = round(time.perf_counter() - t_eval, 3)
+            artifacts.update(validation_trace=TRACE_FILE, learning_curve=f"{LOG_DIR}/progress.csv")
+            if cfg.eval_every > 0:
+                with open(d / CURVE_FILE, "a", encoding="utf-8") as f:
+                    f.write(f"{outcome.timesteps},{outcome.train_seconds:.3f},"
+                            f"{objectives['tracking_error_deg']!r},{objectives['power_w']!r}\n")
+                artifacts["validation_curve"] = CURVE_FILE
+            result = TrialResult(
+                status="completed", objectives=objectives, artifacts=artifacts, finished_at=_now(),
+                wall_seconds=round(time.perf_counter() - t_start, 3),
+                extra={"peak_rss_mb": _peak_rss_mb(), "curve_eval_seconds": round(outcome.curve_eval_seconds, 3)},
+                **base,
+            )
+            log.info("%s: completed: tracking %.3f deg, power %.3f W (train %.1f s, eval %.1f s)", d,
+                     objectives["tracking_error_deg"], objectives["power_w"], base["train_seconds"],
+                     base["eval_seconds"])
+        except BaseException as exc:  # noqa: BLE001 - every failure becomes a record
+            interrupted = stop() is not None or isinstance(exc, TrialInterrupted | KeyboardInterrupt)
+            if interrupted and not isinstance(exc, TrialInterrupted):
+                exc = TrialInterrupted(stop() or "SIGINT")
+            status = "interrupted" if interrupted else "failed"
+            result = TrialResult(
+                status=status, error=_error(exc), finished_at=_now(),
+                wall_seconds=round(time.perf_counter() - t_start, 3),
+                extra={"peak_rss_mb": _peak_rss_mb()}, **base,
+            )
+            (log.warning if interrupted else log.error)("%s: %s: %s: %s", d, status, type(exc).__name__, exc)
+            if not isinstance(exc, Exception | TrialInterrupted):
+                write_result(d, result)
+                raise
+        write_result(d, result)
+    return result
+
+
+def exit_code(result: TrialResult) -> int:
+    """Process exit status for a result: 0 completed, 1 failed, 128 + signal when interrupted."""
+    if result.status == "completed":
+        return 0
+    if result.status == "interrupted":
+        msg = result.error.message if result.error else ""
+        return 128 + (signal.SIGTERM if "SIGTERM" in msg else signal.SIGINT)
+    return 1

@@ -1,0 +1,70 @@
+"""``python -m rl`` as a real subprocess: --help, exit codes, SIGTERM/SIGINT mid-training."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from rl_helpers import ROOT, TINY, rl_command
+
+from twin.records import read_result
+
+
+def test_help_is_fast_and_imports_nothing_heavy():
+    code = ("import sys, time; t = time.perf_counter(); from rl.cli import main\n"
+            "try:\n    main(['--help'])\nexcept SystemExit: pass\n"
+            "print(time.perf_counter() - t, 'torch' in sys.modules, 'stable_baselines3' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    seconds, torch, sb3 = out.stdout.split()[-3:]
+    assert "train" in out.stdout and torch == "False" and sb3 == "False"
+    assert float(seconds) < 0.5
+
+
+def test_defaults_command_prints_the_config():
+    out = subprocess.run([sys.executable, "-m", "rl", "defaults", "--authors"], cwd=ROOT, capture_output=True,
+                         text=True, check=True)
+    assert json.loads(out.stdout)["total_timesteps"] == 150_000
+
+
+def test_bad_request_exits_2_naming_the_field(tmp_path):
+    (tmp_path / "request.json").write_text('{"trial_id": "1", "alpha": 2.0, "seed": 0}')
+    p = rl_command("train", str(tmp_path))
+    out, _ = p.communicate(timeout=60)
+    assert p.returncode == 2 and "alpha" in out and not (tmp_path / "result.json").exists()
+
+
+def test_broken_fmu_exits_1_with_failed_record(make_trial, tmp_path):
+    bad = tmp_path / "broken.fmu"
+    bad.write_bytes(b"\x00" * 100)
+    d = make_trial(fmu=str(bad))
+    p = rl_command("train", str(d))
+    p.communicate(timeout=120)
+    assert p.returncode == 1 and read_result(d).status == "failed"
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_signal_mid_training_writes_interrupted_record(make_trial, tmp_path, sig, code):
+    d = make_trial(train={**TINY, "total_timesteps": 10_000_000, "max_train_seconds": 120, "progress": "log"})
+    p = rl_command("train", str(d), tmpdir=tmp_path)
+    try:
+        progress = d / "logs" / "progress.csv"
+        deadline = time.monotonic() + 90
+        while not (progress.exists() and len(progress.read_text().splitlines()) >= 3):  # 2 PPO iterations done
+            assert p.poll() is None, p.stdout.read()
+            assert time.monotonic() < deadline, "training did not start"
+            time.sleep(0.1)
+        p.send_signal(sig)
+        out, _ = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == code, out
+    r = read_result(d)
+    assert r.status == "interrupted" and r.error.type == "TrialInterrupted"
+    assert sig.name in r.error.message
+    assert 0 < r.training_steps < 10_000_000 and r.objectives is None

@@ -1,0 +1,62 @@
+"""rl.config.TrainConfig: defaults, validation naming the field, round trip."""
+
+from __future__ import annotations
+
+import inspect
+import json
+
+import pytest
+
+from rl.config import TrainConfig
+from rl.errors import ConfigError
+
+
+def test_defaults_are_valid_and_round_trip_through_json():
+    cfg = TrainConfig()
+    back = TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
+    assert back == cfg
+    assert back.net_arch == cfg.net_arch and isinstance(back.net_arch, tuple)
+
+
+def test_authors_setup_is_sb3_ppo_defaults():
+    from stable_baselines3 import PPO
+
+    sig = inspect.signature(PPO.__init__).parameters
+    a = TrainConfig.authors()
+    for name in ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda", "clip_range",
+                 "ent_coef", "vf_coef", "max_grad_norm"):
+        assert getattr(a, name) == sig[name].default, name
+    assert a.total_timesteps == 150_000 and a.n_envs == 1
+
+
+@pytest.mark.parametrize(
+    ("data", "field"),
+    [
+        ({"batch_size": "64"}, "train.batch_size"),
+        ({"n_envs": 0}, "train.n_envs"),
+        ({"total_timesteps": True}, "train.total_timesteps"),
+        ({"learning_rate": float("nan")}, "train.learning_rate"),
+        ({"gamma": 1.5}, "train.gamma"),
+        ({"net_arch": [64, 0]}, "train.net_arch"),
+        ({"progress": "loud"}, "train.progress"),
+        ({"max_train_seconds": -1}, "train.max_train_seconds"),
+        ({"batch_size": 4096, "n_envs": 1, "n_steps": 2048}, "train.batch_size"),
+        ({"n_step": 128}, "train.n_step"),
+    ],
+)
+def test_bad_fields_are_named(data, field):
+    with pytest.raises(ConfigError) as err:
+        TrainConfig.from_dict(data, prefix="train.")
+    assert err.value.field == field
+    assert field in str(err.value)
+
+
+def test_trained_timesteps_rounds_up_to_whole_rollouts():
+    cfg = TrainConfig(total_timesteps=1000, n_envs=2, n_steps=128, batch_size=64)
+    assert cfg.rollout_size == 256
+    assert cfg.trained_timesteps == 1024
+
+
+def test_frozen():
+    with pytest.raises(AttributeError):
+        TrainConfig().n_envs = 3  # type: ignore[misc]

@@ -1,0 +1,110 @@
+"""End to end (slow): ``python -m rl train`` on a few thousand steps, then ``rl evaluate``."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+
+import numpy as np
+import pytest
+from conftest import PITCHDEG_MAP
+from rl_helpers import rl_command
+
+from rl.trial import file_sha256
+from twin.records import read_result
+
+SMALL = {"total_timesteps": 4096, "n_envs": 2, "n_steps": 512, "batch_size": 128, "n_epochs": 4,
+         "eval_every": 2048, "progress": "log"}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, twin_fmu):
+    from twin.records import TrialRequest, write_request
+
+    d = tmp_path_factory.mktemp("e2e") / "0001"
+    tmp = tmp_path_factory.mktemp("tmpdir")
+    write_request(d, TrialRequest(trial_id="0001", alpha=0.5, seed=1, fmu=str(twin_fmu),
+                                  fmu_sha256=file_sha256(twin_fmu), train=SMALL))
+    p = rl_command("train", str(d), tmpdir=tmp)
+    out, _ = p.communicate(timeout=300)
+    assert p.returncode == 0, out
+    return d, tmp, out
+
+
+@pytest.mark.slow
+def test_train_writes_every_artifact(trained):
+    d, tmp, out = trained
+    r = read_result(d)
+    assert r.status == "completed" and r.training_steps == 4096
+    assert set(r.artifacts) >= {"policy", "validation_trace", "learning_curve", "validation_curve"}
+    for f in r.artifacts.values():
+        assert (d / f).is_file(), f
+    trace = np.genfromtxt(d / r.artifacts["validation_trace"], delimiter=",", names=True)
+    assert trace.dtype.names == ("time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w")
+    assert len(trace) == 800 and trace["time_s"][-1] == pytest.approx(80.0)
+    assert r.objectives.tracking_error_deg == pytest.approx(np.abs(trace["theta_deg"] - trace["theta_ref_deg"]).mean())
+    assert r.objectives.power_w == pytest.approx(trace["power_w"].mean())
+    with open(d / "logs" / "progress.csv") as f:
+        progress = list(csv.DictReader(f))
+    assert len(progress) == 4 and "train/value_loss" in progress[0]  # 4 PPO iterations of 1024
+    assert [int(r["time/total_timesteps"]) for r in progress] == [1024, 2048, 3072, 4096]
+    assert list(d.joinpath("logs").glob("events.out.tfevents.*"))
+    curve = np.genfromtxt(d / "validation_curve.csv", delimiter=",", names=True)
+    assert list(curve["timesteps"]) == [0, 2048, 4096]
+    assert curve["power_w"][-1] == pytest.approx(r.objectives.power_w)
+    assert not list(tmp.glob("SB3-*")), "SB3 left a temp folder"
+    assert "steps/s" in out  # plain progress lines when not on a TTY
+    assert r.extra["peak_rss_mb"] < 1500
+
+
+@pytest.mark.slow
+def test_rerun_is_a_no_op_and_force_reruns(trained):
+    d, tmp, _ = trained
+    before = (d / "result.json").read_bytes()
+    p = rl_command("train", str(d), tmpdir=tmp)
+    out, _ = p.communicate(timeout=120)
+    assert p.returncode == 0 and "already completed" in out
+    assert (d / "result.json").read_bytes() == before
+
+
+@pytest.mark.slow
+def test_evaluate_on_a_copy_of_the_twin_reproduces_the_objectives(trained, tmp_path):
+    d, _, _ = trained
+    original = read_result(d)
+    copy = tmp_path / "same_twin.fmu"
+    shutil.copy2(original.env_config["fmu"], copy)
+    p = rl_command("evaluate", str(d), "--fmu", str(copy))
+    out, _ = p.communicate(timeout=120)
+    assert p.returncode == 0, out
+    r = read_result(d)
+    assert r.objectives == original.objectives  # original objectives untouched
+    (entry,) = [e for e in r.extra["evaluations"] if e["label"] == "same_twin"]
+    assert entry["objectives"]["tracking_error_deg"] == pytest.approx(original.objectives.tracking_error_deg, rel=1e-9)
+    assert entry["objectives"]["power_w"] == pytest.approx(original.objectives.power_w, rel=1e-9)
+    assert entry["fmu_sha256"] == original.fmu_sha256 and (d / entry["trace"]).is_file()
+
+
+@pytest.mark.slow
+def test_evaluate_on_a_vendor_fmi3_fmu(trained, fmi3_fmu):
+    """Another exporter, names and units (FMI 3.0, degrees): same physics, same objectives."""
+    d, _, _ = trained
+    original = read_result(d)
+    p = rl_command("evaluate", str(d), "--fmu", str(fmi3_fmu), "--map", str(PITCHDEG_MAP), "--label", "vendor")
+    out, _ = p.communicate(timeout=120)
+    assert p.returncode == 0, out
+    (entry,) = [e for e in read_result(d).extra["evaluations"] if e["label"] == "vendor"]
+    assert entry["fmu_sha256"] == file_sha256(fmi3_fmu) != original.fmu_sha256
+    assert entry["objectives"]["tracking_error_deg"] == pytest.approx(original.objectives.tracking_error_deg, rel=1e-3)
+    assert entry["objectives"]["power_w"] == pytest.approx(original.objectives.power_w, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_evaluate_without_policy_fails_cleanly(make_trial):
+    from twin.records import TrialResult, write_result
+
+    d = make_trial()
+    write_result(d, TrialResult(trial_id="x", status="completed", alpha=0.5, seed=0,
+                                objectives={"tracking_error_deg": 1.0, "power_w": 1.0}))
+    p = rl_command("evaluate", str(d))
+    out, _ = p.communicate(timeout=120)
+    assert p.returncode == 1 and "PolicyNotFoundError" in out

@@ -1,0 +1,148 @@
+"""rl.trial.run_trial in-process: completed, failed, no-op, --force, schema errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rl.trial import TRACE_FILE, file_sha256, run_trial
+from twin.records import RecordError, TrialResult, read_result, write_result
+
+
+def test_tiny_trial_completes_and_objectives_match_its_trace(make_trial):
+    d = make_trial(alpha=0.3, seed=2)
+    r = run_trial(d)
+    assert r.status == "completed" and read_result(d) == r
+    assert r.training_steps == 256 and r.train_config["n_envs"] == 2 and r.env_config["alpha"] == 0.3
+    trace = np.genfromtxt(d / TRACE_FILE, delimiter=",", names=True)
+    assert len(trace) == 800
+    assert r.objectives.tracking_error_deg == pytest.approx(np.mean(np.abs(trace["theta_deg"] - trace["theta_ref_deg"])))
+    assert r.objectives.power_w == pytest.approx(np.mean(trace["power_w"]))
+    assert (d / "policy.zip").is_file() and (d / "logs" / "progress.csv").is_file()
+    assert r.fmu_sha256 == file_sha256(r.env_config["fmu"])
+    assert r.versions["stable-baselines3"] and r.wall_seconds >= r.train_seconds + r.eval_seconds
+
+
+def test_broken_fmu_gives_failed_record(make_trial, tmp_path):
+    bad = tmp_path / "broken.fmu"
+    bad.write_bytes(b"this is not a zip archive")
+    d = make_trial(fmu=str(bad))
+    r = run_trial(d)
+    assert r.status == "failed" and read_result(d) == r
+    assert r.error.type == "NotAnFMUError" and "broken.fmu" in r.error.message
+    assert "Traceback" in r.error.traceback
+    assert r.objectives is None and not (d / "policy.zip").exists()
+
+
+def test_missing_fmu_gives_failed_record(make_trial, tmp_path):
+    r = run_trial(make_trial(fmu=str(tmp_path / "nowhere.fmu")))
+    assert r.status == "failed" and "nowhere.fmu" in r.error.message
+
+
+def test_sha256_mismatch_fails_before_training(make_trial, twin_fmu):
+    d = make_trial(fmu_sha256="0" * 64)
+    r = run_trial(d)
+    assert r.status == "failed" and r.error.type == "FMUChecksumError"
+    assert r.fmu_sha256 == file_sha256(twin_fmu) and not (d / "policy.zip").exists()
+
+
+def test_matching_sha256_is_accepted(make_trial, twin_fmu):
+    r = run_trial(make_trial(fmu_sha256=file_sha256(twin_fmu).upper()))
+    assert r.status == "completed"
+
+
+@pytest.mark.parametrize(
+    ("where", "train", "env", "field"),
+    [
+        ("train", {"batch_size": "big"}, {}, "train.batch_size"),
+        ("train", {"epochs": 3}, {}, "train.epochs"),
+        ("env", {}, {"dt": -0.1}, "env.dt"),
+        ("env", {}, {"alpha": 0.9}, "env.alpha"),
+    ],
+)
+def test_bad_config_gives_failed_record_naming_the_field(make_trial, where, train, env, field):
+    r = run_trial(make_trial(train=train, env=env))
+    assert r.status == "failed" and r.error.type == "ConfigError"
+    assert field in r.error.message
+
+
+def test_invalid_request_raises_record_error_naming_the_field(tmp_path):
+    d = tmp_path / "t"
+    d.mkdir()
+    (d / "request.json").write_text('{"schema": "aero2-trial-request/1", "trial_id": "1", "alpha": "x", "seed": 0}')
+    with pytest.raises(RecordError) as err:
+        run_trial(d)
+    assert err.value.field == "alpha" and not (d / "result.json").exists()
+
+
+def test_nan_reward_during_training_gives_failed_record(make_trial, monkeypatch):
+    from twin.env import Aero2PitchEnv
+
+    real = Aero2PitchEnv.step
+
+    def step(self, action):
+        obs, rew, term, trunc, info = real(self, action)
+        return obs, (math.nan if self.elapsed_steps == 40 else rew), term, trunc, info
+
+    monkeypatch.setattr(Aero2PitchEnv, "step", step)
+    r = run_trial(make_trial())
+    assert r.status == "failed" and r.error.type == "NonFiniteError" and "reward" in r.error.message
+
+
+def test_nan_power_in_validation_gives_failed_record(make_trial, monkeypatch):
+    from twin.env import Aero2PitchEnv
+
+    real = Aero2PitchEnv.step
+
+    def step(self, action):
+        out = real(self, action)
+        if self.config.reference == "validation" and self.elapsed_steps == 500:
+            out[4]["power_w"] = math.nan
+        return out
+
+    monkeypatch.setattr(Aero2PitchEnv, "step", step)
+    d = make_trial()
+    r = run_trial(d)
+    assert r.status == "failed" and r.error.type == "NonFiniteError"
+    assert "power_w" in r.error.message and "499" in r.error.message
+    assert not (d / TRACE_FILE).exists()
+
+
+def _fake_completed(d, request_alpha: float) -> TrialResult:
+    fake = TrialResult(trial_id=d.name, status="completed", alpha=request_alpha, seed=0,
+                       objectives={"tracking_error_deg": 1.0, "power_w": 2.0})
+    write_result(d, fake)
+    return fake
+
+
+def test_completed_trial_is_a_no_op(make_trial):
+    d = make_trial(alpha=0.5)
+    fake = _fake_completed(d, 0.5)
+    before = (d / "result.json").stat().st_mtime_ns
+    assert run_trial(d) == fake
+    assert (d / "result.json").stat().st_mtime_ns == before
+    assert not (d / "policy.zip").exists()
+
+
+def test_force_reruns_a_completed_trial(make_trial):
+    d = make_trial(alpha=0.5)
+    fake = _fake_completed(d, 0.5)
+    r = run_trial(d, force=True)
+    assert r.status == "completed" and r != fake and r.objectives != fake.objectives
+    assert read_result(d) == r and (d / "policy.zip").is_file()
+
+
+@pytest.mark.parametrize("status", ["failed", "interrupted"])
+def test_failed_or_interrupted_trial_runs_again(make_trial, status):
+    d = make_trial()
+    write_result(d, TrialResult(trial_id="x", status=status, alpha=0.5, seed=0,
+                                error={"type": "E", "message": "m"}))
+    assert run_trial(d).status == "completed"
+
+
+def test_unreadable_result_is_replaced(make_trial):
+    d = make_trial()
+    (d / "result.json").write_text("{ half a rec")
+    assert run_trial(d).status == "completed" and read_result(d).status == "completed"
