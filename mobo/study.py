@@ -94,6 +94,8 @@ class TrialRecord:
     request: TrialRequest
     result: TrialResult | None
     suggestion: dict[str, Any]
+    result_error: str | None = None
+    """Why ``result.json`` exists but could not be read (the trial is then pending)."""
 
     @property
     def trial_id(self) -> str:
@@ -237,16 +239,25 @@ class Study:
         return self.path / TRIALS_DIR / f"{number:04d}"
 
     def records(self) -> list[TrialRecord]:
-        """All trials (folders with a request), by number. Bad records raise :class:`RecordError`."""
+        """All trials (folders with a request), by number.
+
+        An unreadable ``result.json`` leaves the trial pending (``result_error``
+        says why); a bad ``request.json`` raises :class:`RecordError`.
+        """
         out = []
         root = self.path / TRIALS_DIR
         for d in sorted(root.iterdir()) if root.exists() else []:
             if not (d.is_dir() and d.name.isdigit() and (d / REQUEST_FILE).exists()):
                 continue
             request = read_request(d / REQUEST_FILE)
-            result = read_result(d / RESULT_FILE) if (d / RESULT_FILE).exists() else None
+            result, bad = None, None
+            if (d / RESULT_FILE).exists():
+                try:
+                    result = read_result(d / RESULT_FILE)
+                except RecordError as exc:  # e.g. a trial wrote junk and the sweep died before checking it
+                    bad = str(exc)
             sugg = read_json(d / SUGGESTION_FILE) if (d / SUGGESTION_FILE).exists() else {}
-            out.append(TrialRecord(int(d.name), d, request, result, sugg))
+            out.append(TrialRecord(int(d.name), d, request, result, sugg, bad))
         numbers = [r.number for r in out]
         if numbers != list(range(len(numbers))):
             raise StudyError(root, f"trial folders must be numbered 0000.. without gaps, found {numbers}")

@@ -37,6 +37,7 @@ from twin.records import (
     TrialError,
     TrialRequest,
     TrialResult,
+    read_request,
     read_result,
     write_json_atomic,
     write_result,
@@ -221,9 +222,9 @@ class _Driver:
         self.trial_seconds = 0.0
 
     def _submit(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
-        if rec.result is not None:  # interrupted: keep the old record beside, run again
-            n = len(list(rec.path.glob(f"{RESULT_FILE}.interrupted*")))
-            os.replace(rec.path / RESULT_FILE, rec.path / f"{RESULT_FILE}.interrupted{n}")
+        if (rec.path / RESULT_FILE).exists():  # interrupted or unreadable: keep it beside, run again
+            n = len(list(rec.path.glob(f"{RESULT_FILE}.attempt*")))
+            os.replace(rec.path / RESULT_FILE, rec.path / f"{RESULT_FILE}.attempt{n}")
         spec = TrialSpec(rec.trial_id, rec.path.resolve(), tuple(self.config.trial_command), self.config.trial_timeout_s)
         self.executor.submit(spec)
         self.progress.started(rec, records, rerun)
@@ -265,8 +266,8 @@ class _Driver:
         d = c.spec.trial_dir
         if c.files is not None:
             materialize_files(d, c.files)
-        rec = next(r for r in self.study.records() if r.trial_id == c.spec.trial_id)
-        req = rec.request
+        req = read_request(d)
+        number = int(d.name)
         self.trial_seconds += c.wall_seconds
         result: TrialResult | None = None
         if (d / RESULT_FILE).exists():
@@ -283,7 +284,7 @@ class _Driver:
             self.retries[req.trial_id] += 1
             why = c.message or "trial reported interrupted"
             if self.retries[req.trial_id] <= self.config.max_lost_retries:
-                self.progress.say(f"trial {rec.number + 1} ({req.trial_id}) {why}: re-running it")
+                self.progress.say(f"trial {number + 1} ({req.trial_id}) {why}: re-running it")
                 return
             if result is not None:
                 os.replace(d / RESULT_FILE, d / f"{RESULT_FILE}.interrupted-last")
@@ -298,7 +299,7 @@ class _Driver:
             result = _failed(req, "TrialCommandError", msg + (f"; end of {LOG_FILE}:\n{tail}" if tail else ""), c)
             write_result(d, result)
         records = self.study.records()
-        self.progress.finished(records[rec.number], records, c.wall_seconds)
+        self.progress.finished(records[number], records, c.wall_seconds)
 
 
 def run_sweep(

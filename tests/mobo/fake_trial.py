@@ -12,6 +12,7 @@ Behaviour is set by ``request.train["fake"]`` (a dict, default ``{}``):
 * ``fail_ids``: trial ids that write a ``failed`` result,
 * ``crash_ids``: trial ids that exit with code 3 and no result,
 * ``invalid_ids``: trial ids that write a result that is not a valid record,
+* ``selfkill_ids``: trial ids that SIGKILL themselves (a lost worker),
 * ``calls_log``: file to which ``start <id>`` and ``done <id>`` lines are appended.
 """
 
@@ -50,6 +51,8 @@ def main(trial_dir: str) -> int:
     if tid in fake.get("crash_ids", []):
         print("fake trial: crashing on purpose", file=sys.stderr)
         return 3
+    if tid in fake.get("selfkill_ids", []):
+        os.kill(os.getpid(), 9)
     if tid in fake.get("invalid_ids", []):
         (d / "result.json").write_text('{"schema": "aero2-trial-result/1", "status": "completed"}\n')
         return 0

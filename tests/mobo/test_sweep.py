@@ -1,0 +1,169 @@
+"""The sweep with a fake trial command: records, failures, budget, resume after a kill, refusals."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mobo_helpers import calls, fake_objectives
+
+from mobo.errors import StudyLockedError, StudyMismatchError
+from mobo.study import Study
+from mobo.sweep import run_sweep
+from twin.records import read_request, read_result
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_grid_sweep_writes_the_records(tmp_path, fake_config):
+    config = fake_config("grid", budget=5)
+    summary = run_sweep(tmp_path / "grid", config, out=None)
+    recs = Study.load(tmp_path / "grid").records()
+    assert [r.alpha for r in recs] == [0.0, 0.25, 0.5, 0.75, 1.0]
+    for r in recs:
+        req = read_request(r.path)
+        assert (req.trial_id, req.seed, req.study) == (f"{r.number:04d}", 0, "grid")
+        assert req.train == config.train and req.fmu == str(Path(config.fmu).resolve()) and len(req.fmu_sha256) == 64
+        assert r.objectives == pytest.approx(fake_objectives(r.alpha))
+        assert r.generator == "grid"
+    assert summary.completed == 5 and summary.failed == 0
+    # fronts of f(alpha) = (2 + 16 a^2, 3 + 60 (1-a)^2) at a = 0, .25, .5, .75, 1 -> HV to (22, 105.6), by hand:
+    # points (2,63) (3,36.75) (6,18) (11,6.75) (18,3): 1*42.6 + 3*68.85 + 5*87.6 + 7*98.85 + 4*102.6
+    assert summary.hypervolume == pytest.approx(42.6 + 206.55 + 438.0 + 691.95 + 410.4)
+    meta = json.loads((tmp_path / "grid" / "study.json").read_text())
+    assert meta["reference_point"]["tracking_error_deg"] == 22.0 and meta["budget"] == 5
+    assert (tmp_path / "grid" / "summary.csv").read_text().count("\n") == 6
+
+
+def test_failed_trials_are_records_and_count_against_the_budget(tmp_path, fake_config):
+    config = fake_config("grid", budget=6, fail_ids=["0001"], crash_ids=["0002"], invalid_ids=["0003"])
+    summary = run_sweep(tmp_path / "s", config, out=None)
+    recs = Study.load(tmp_path / "s").records()
+    assert len(recs) == 6 and all(r.final for r in recs)
+    assert (summary.completed, summary.failed) == (3, 3)
+    types = {r.trial_id: r.result.error.type for r in recs if r.result.status == "failed"}
+    assert types == {"0001": "FakeError", "0002": "TrialCommandError", "0003": "InvalidResult"}
+    crash = read_result(recs[2].path).error.message
+    assert "code 3" in crash and "crashing on purpose" in crash
+    assert (recs[3].path / "result.json.invalid").exists()
+    # resuming a finished study runs nothing
+    n_calls = len(calls(tmp_path))
+    run_sweep(tmp_path / "s", config, out=None)
+    assert len(calls(tmp_path)) == n_calls
+
+
+def test_timeout_and_lost_worker(tmp_path, fake_config):
+    config = fake_config("grid", budget=2, timeout=1.5, sleep_s=0.0, selfkill_ids=["0001"]).replace(max_lost_retries=1)
+    slow = config.replace(train={"fake": {**config.train["fake"], "sleep_s": 30}})
+    run_sweep(tmp_path / "t", slow.replace(budget=1), out=None)
+    r = Study.load(tmp_path / "t").records()[0]
+    assert r.result.status == "failed" and r.result.error.type == "TrialTimeout"
+    run_sweep(tmp_path / "l", config, out=None)
+    recs = Study.load(tmp_path / "l").records()
+    assert recs[0].completed and recs[1].result.error.type == "TrialLost"
+    assert [c for c in calls(tmp_path) if c == ("start", "0001")] == [("start", "0001")] * 2  # 1 + 1 retry
+
+
+def test_resume_with_other_config_is_refused_unless_fresh(tmp_path, fake_config):
+    run_sweep(tmp_path / "s", fake_config("grid", budget=2), out=None)
+    with pytest.raises(StudyMismatchError) as info:
+        run_sweep(tmp_path / "s", fake_config("grid", budget=3), out=None)
+    assert set(info.value.differences) == {"budget"} and "refusing to resume" in str(info.value)
+    with pytest.raises(StudyMismatchError, match="strategy"):
+        run_sweep(tmp_path / "s", fake_config("mobo", budget=2), out=None)
+    run_sweep(tmp_path / "s", fake_config("grid", budget=3), fresh=True, out=None)
+    assert len(Study.load(tmp_path / "s").records()) == 3
+    aside = [p for p in tmp_path.iterdir() if p.name.startswith("s.discarded-")]
+    assert len(aside) == 1 and len(Study.load(aside[0]).records()) == 2  # moved aside, not deleted
+    # the CLI explains the refusal
+    out = subprocess.run([sys.executable, "-m", "mobo", "sweep", "--strategy", "mobo", "--study", str(tmp_path / "s")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert out.returncode == 1 and "refusing to resume" in out.stderr
+
+
+def test_a_study_is_locked_while_a_sweep_runs(tmp_path, fake_config):
+    meta = {"identity": {}, "schema": "aero2-study/1"}
+    s = Study.create_or_resume(tmp_path / "s", meta)
+    try:
+        with pytest.raises(StudyLockedError):
+            Study.create_or_resume(tmp_path / "s", meta, lock_wait_s=0.2)
+    finally:
+        s.close()
+    Study.create_or_resume(tmp_path / "s", meta).close()
+
+
+def _start_sweep(tmp_path: Path, config, study: Path) -> subprocess.Popen:
+    cfg = tmp_path / "study.toml"
+    d = config.to_dict()
+    lines = [f"{k} = {json.dumps(v)}" for k, v in d.items() if v is not None and not isinstance(v, dict)]
+    lines += ["[train.fake]"] + [f"{k} = {json.dumps(v)}" for k, v in d["train"]["fake"].items()]
+    cfg.write_text("\n".join(lines) + "\n")
+    return subprocess.Popen([sys.executable, "-m", "mobo", "sweep", "--study", str(study), "--config", str(cfg)],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+
+
+def _wait_for(tmp_path: Path, event: tuple[str, str], proc: subprocess.Popen, timeout: float = 60) -> int:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        for line in (tmp_path / "calls.log").read_text().splitlines() if (tmp_path / "calls.log").exists() else []:
+            if tuple(line.split()[:2]) == event:
+                return int(line.split()[2]) if event[0] == "start" else 0
+        assert proc.poll() is None, proc.stderr.read().decode()
+        time.sleep(0.05)
+    raise AssertionError(f"no {event} within {timeout} s")
+
+
+def _gone(pid: int, timeout: float = 10) -> bool:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_sigkill_mid_trial_then_resume_repeats_nothing_and_loses_nothing(tmp_path, fake_config):
+    config = fake_config("grid", budget=4, sleep_s=1.0)
+    proc = _start_sweep(tmp_path, config, tmp_path / "g")
+    try:
+        _wait_for(tmp_path, ("done", "0000"), proc)
+        child = _wait_for(tmp_path, ("start", "0001"), proc)
+        proc.kill()  # SIGKILL the sweep while trial 0001 runs
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert _gone(child), "the orphaned trial must die with the sweep"
+    recs = Study.load(tmp_path / "g").records()
+    assert recs[0].completed and not recs[1].final  # request without result: pending
+    run_sweep(tmp_path / "g", config, out=None)
+    recs = Study.load(tmp_path / "g").records()
+    assert [r.trial_id for r in recs] == ["0000", "0001", "0002", "0003"] and all(r.completed for r in recs)
+    done = [tid for ev, tid in calls(tmp_path) if ev == "done"]
+    assert sorted(done) == ["0000", "0001", "0002", "0003"]  # each completed exactly once
+    assert [tid for ev, tid in calls(tmp_path) if ev == "start"].count("0001") == 2  # re-run, same folder
+
+
+def test_sigterm_stops_the_sweep_and_its_trials(tmp_path, fake_config):
+    config = fake_config("grid", budget=3, sleep_s=30)
+    proc = _start_sweep(tmp_path, config, tmp_path / "g")
+    try:
+        child = _wait_for(tmp_path, ("start", "0000"), proc)
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(30) == 128 + signal.SIGTERM
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert b"re-run" in proc.stderr.read()
+    assert _gone(child, timeout=2)
+    rec = Study.load(tmp_path / "g").records()[0]
+    assert not rec.final  # pending: re-run on resume
