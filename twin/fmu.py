@@ -128,6 +128,21 @@ def validate_fmu(path: str | Path) -> list[str]:
     return list(_validate(str(path)))
 
 
+def _declared_fmi_version(path: Path, xml: bytes) -> str:
+    """``fmiVersion`` of a model description, before fmpy parses it (fmpy's
+    errors on an FMI 1.0 or malformed description say nothing useful)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as exc:
+        raise ModelDescriptionError(path, f"modelDescription.xml is not well-formed XML: {exc}") from None
+    version = root.get("fmiVersion")
+    if root.tag != "fmiModelDescription" or not version:
+        raise ModelDescriptionError(path, "modelDescription.xml has no <fmiModelDescription fmiVersion=...> root")
+    return version
+
+
 def _cleanup(slave: Any, state: list[str], unzip_dir: str) -> None:
     """Free the instance and delete the extraction (also run by the finalizer).
 
@@ -188,6 +203,9 @@ class FMU:
         with zipfile.ZipFile(self.path) as z:
             if "modelDescription.xml" not in z.namelist():
                 raise ModelDescriptionError(self.path, "the archive has no modelDescription.xml")
+            version = _declared_fmi_version(self.path, z.read("modelDescription.xml"))
+        if not (version.startswith("2.") or version.startswith("3.")):
+            raise UnsupportedFMUError(self.path, f"FMI {version} is not supported (use FMI 2.0 or 3.0)")
         try:
             md = fmpy.read_model_description(str(self.path), validate=False)
         except Exception as exc:

@@ -45,9 +45,18 @@ def test_zip_without_model_description(twin_fmu, edit_fmu):
 
 def test_broken_xml(twin_fmu, edit_fmu):
     broken = edit_fmu(twin_fmu, xml=lambda x: x[: len(x) // 2])
-    with pytest.raises(ModelDescriptionError, match="cannot read modelDescription.xml") as err:
+    with pytest.raises(ModelDescriptionError, match="modelDescription.xml is not well-formed XML") as err:
         FMU(broken)
     assert err.value.path == broken
+    not_fmi = edit_fmu(twin_fmu, xml=lambda x: "<?xml version='1.0'?><html/>")
+    with pytest.raises(ModelDescriptionError, match="no <fmiModelDescription fmiVersion=...> root"):
+        FMU(not_fmi)
+
+
+def test_fmi1_is_unsupported(twin_fmu, edit_fmu):
+    old = edit_fmu(twin_fmu, xml=lambda x: x.replace('fmiVersion="2.0"', 'fmiVersion="1.0"'))
+    with pytest.raises(UnsupportedFMUError, match=r"FMI 1\.0 is not supported \(use FMI 2\.0 or 3\.0\)"):
+        FMU(old)
 
 
 def test_model_exchange_only(twin_fmu, edit_fmu):
