@@ -108,7 +108,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.fmu is None:
         built = build_fmu(exporter=args.exporter)
         fmu_path, exporter = built.path, built.exporter
-        print(f"FMU: {built.describe()}")
+        print(f"build:             {built.describe()}")
     else:
         fmu_path, exporter = args.fmu, "external"
     reference = validation_profile(args.dt)
