@@ -177,3 +177,13 @@ def test_initial_unknowns_fix(twin_fmu, edit_fmu):
         fmu.set("u", 5.0)
         fmu.step(0.1)
         assert fmu.get("w0") > 0
+
+
+def test_cli_build_fallback_then_reuse(tmp_path, capsys):
+    args = ["build", "--exporter", "pythonfmu", "--build-dir", str(tmp_path)]
+    assert main(args) == 0
+    assert "[pythonfmu, built]" in capsys.readouterr().out
+    assert main(args) == 0
+    assert "[pythonfmu, reused (sources unchanged)]" in capsys.readouterr().out
+    assert main([*args, "--force"]) == 0
+    assert "[pythonfmu, built]" in capsys.readouterr().out
