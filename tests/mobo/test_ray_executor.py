@@ -1,0 +1,183 @@
+"""RayExecutor on a real local Ray instance (one per module), with a fake trial command."""
+
+from __future__ import annotations
+
+import io
+import os
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mobo.config import StudyConfig
+from mobo.executors import TrialSpec
+from mobo.ray_executor import RayExecutor, RayUnavailableError, _scratch_request, import_ray
+from mobo.study import sha256_file
+from mobo.sweep import run_sweep
+from twin.records import TrialRequest, read_result, write_request
+
+ray = pytest.importorskip("ray")
+psutil = pytest.importorskip("psutil")
+
+HERE = Path(__file__).resolve().parent
+FAKE = HERE / "ray_fake_trial.py"
+REF = (20.0, 70.0)
+# fake_trial.objectives(alpha) = (2 + 16 alpha^2, 3 + 60 (1 - alpha)^2), by hand for the 3-point grid:
+EXPECTED = {"0000": (2.0, 63.0), "0001": (6.0, 18.0), "0002": (18.0, 3.0)}
+# HV of those against (20, 70): 4 * 7 + 12 * 52 + 2 * 67
+EXPECTED_HV = 786.0
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """A local Ray instance with 2 CPUs for this module; checks that none of its processes outlive it."""
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    procs = psutil.Process().children(recursive=True)
+    assert procs, "ray.init started no processes?"
+    yield ray
+    ray.shutdown()
+    gone, alive = psutil.wait_procs(procs, timeout=20)
+    alive = [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    assert not alive, f"Ray processes left behind: {[(p.pid, p.name()) for p in alive]}"
+
+
+def _config(tmp_path: Path, **fake) -> StudyConfig:
+    plant = tmp_path / "plant.fmu"
+    plant.write_bytes(b"not a real FMU: the fake trial never opens it")
+    fake.setdefault("calls_log", str(tmp_path / "calls.log"))
+    return StudyConfig(
+        strategy="grid", budget=3, workers=2, reference_point=REF, fmu=str(plant),
+        trial_command=("{python}", str(FAKE), "{trial_dir}"), train={"fake": fake},
+    )  # fmt: skip
+
+
+def _calls(tmp_path: Path) -> list[list[str]]:
+    return [line.split() for line in (tmp_path / "calls.log").read_text().splitlines()]
+
+
+def _check_study(study: Path) -> None:
+    for tid, (e, p) in EXPECTED.items():
+        res = read_result(study / "trials" / tid)
+        assert res.status == "completed"
+        assert res.objectives.as_tuple() == pytest.approx((e, p), abs=1e-12)
+        assert (study / "trials" / tid / "validation_trace.csv").is_file()
+        assert not list((study / "trials" / tid).glob("result.json.*"))  # no interrupted / invalid leftovers
+
+
+def test_tiny_sweep_through_ray(local_ray, tmp_path):
+    study = tmp_path / "grid"
+    summary = run_sweep(study, _config(tmp_path), executor=RayExecutor(address=None, workers=2), out=None)
+    assert summary.completed == 3 and summary.failed == 0
+    assert summary.hypervolume == pytest.approx(EXPECTED_HV, rel=1e-12)
+    _check_study(study)
+    # No shared filesystem needed: each trial ran in a worker scratch folder (removed after), and its
+    # files came back to the study's trial folder through Completion.files.
+    dirs = {c[1]: Path(c[2]) for c in _calls(tmp_path) if c[0] == "dir"}
+    assert sorted(dirs) == sorted(EXPECTED)
+    for tid, d in dirs.items():
+        assert d != (study / "trials" / tid).resolve()
+        assert not d.exists()
+        log = (study / "trials" / tid / "trial.log").read_text()
+        assert "(Ray task)" in log and str(d) in log
+    assert [c[0] for c in _calls(tmp_path)].count("done") == 3
+
+
+@pytest.mark.parametrize("max_retries", [3, 0], ids=["ray-retries", "driver-reruns"])
+def test_worker_death_is_retried_and_completes_once(local_ray, tmp_path, max_retries):
+    """The trial kills its Ray worker on the first attempt; it is re-run (by Ray, or by the driver
+    from outcome "lost") and completes exactly once."""
+    marker = tmp_path / "killed-once"
+    study = tmp_path / "grid"
+    out = io.StringIO()
+    cfg = _config(tmp_path, kill_worker_once={"0001": str(marker)})
+    summary = run_sweep(study, cfg, executor=RayExecutor(address=None, workers=2, max_retries=max_retries), out=out)
+    assert marker.exists()
+    assert summary.completed == 3 and summary.failed == 0
+    _check_study(study)
+    calls = _calls(tmp_path)
+    killed = [c for c in calls if c[0] == "killworker"]
+    assert len(killed) == 1 and killed[0][1] == "0001"
+    assert not psutil.pid_exists(int(killed[0][2])) or psutil.Process(int(killed[0][2])).status() == psutil.STATUS_ZOMBIE
+    assert [c[1] for c in calls if c[0] == "dir"].count("0001") == 2  # two attempts
+    assert [c[1] for c in calls if c[0] == "done"].count("0001") == 1  # one completion
+    assert sorted(c[1] for c in calls if c[0] == "done") == sorted(EXPECTED)
+    assert ("re-running it" in out.getvalue()) == (max_retries == 0)
+
+
+def test_timeout_kills_the_trial_and_records_it_failed(local_ray, tmp_path):
+    cfg = _config(tmp_path, sleep_s=60).replace(budget=1, trial_timeout_s=1.0)
+    t0 = time.monotonic()
+    summary = run_sweep(tmp_path / "s", cfg, executor=RayExecutor(address=None), out=None)
+    assert time.monotonic() - t0 < 30
+    assert summary.failed == 1
+    res = read_result(tmp_path / "s" / "trials" / "0000")
+    assert res.status == "failed" and res.error.type == "TrialTimeout"
+    start = [c for c in _calls(tmp_path) if c[0] == "start"]
+    assert len(start) == 1 and not psutil.pid_exists(int(start[0][2]))
+
+
+def test_shutdown_cancels_running_trials_and_their_processes(local_ray, tmp_path):
+    cfg = _config(tmp_path, sleep_s=60)
+    d = tmp_path / "trials" / "0000"
+    write_request(d, TrialRequest(trial_id="0000", alpha=0.5, seed=0, train=cfg.train))
+    ex = RayExecutor(address=None)
+    ex.submit(TrialSpec("0000", d, cfg.trial_command))
+    assert ex.wait(timeout=0.1) == [] and len(ex.running()) == 1 and ex.free == 0
+    deadline = time.monotonic() + 30
+    while not (tmp_path / "calls.log").exists() or not any(c[0] == "start" for c in _calls(tmp_path)):
+        assert time.monotonic() < deadline, "the trial never started"
+        time.sleep(0.1)
+    pid = int(next(c for c in _calls(tmp_path) if c[0] == "start")[2])
+    ex.shutdown(cancel=True)
+    assert ex.running() == [] and ray.is_initialized()  # the executor did not start Ray: it leaves it up
+    gone, alive = psutil.wait_procs([psutil.Process(pid)], timeout=15)
+    assert not alive, "the cancelled trial's process still runs"
+
+
+def test_request_is_repointed_at_shipped_fmu_when_the_worker_lacks_it(local_ray, tmp_path):
+    fmu_bytes, map_bytes = b"FMU bytes", b"[map]\n"
+    fmu_sha = sha256_file(_write(tmp_path / "src.fmu", fmu_bytes))
+    map_sha = sha256_file(_write(tmp_path / "src.toml", map_bytes))
+    shipped = {"fmu": ("plant.fmu", fmu_sha, ray.put(fmu_bytes)), "variable_map": ("plant.toml", map_sha, ray.put(map_bytes))}
+    req = TrialRequest(trial_id="0000", alpha=0.5, seed=0, fmu="/nowhere/plant.fmu", fmu_sha256=fmu_sha)
+    raw = (req.model_dump_json(by_alias=True)).encode()
+    new = TrialRequest.model_validate_json(_scratch_request(raw, shipped, False, tmp_path / "cache"))
+    assert new.fmu == str(tmp_path / "cache" / fmu_sha / "plant.fmu") and new.fmu_sha256 == fmu_sha
+    assert Path(new.fmu).read_bytes() == fmu_bytes
+    assert Path(new.fmu).with_suffix(".toml").read_bytes() == map_bytes  # the map beside the FMU
+    assert new.model_dump(exclude={"fmu"}) == req.model_dump(exclude={"fmu"})
+    # The worker has the very file: the request is passed through byte for byte.
+    here = req.model_copy(update={"fmu": str(tmp_path / "src.fmu")})
+    raw = here.model_dump_json(by_alias=True).encode()
+    assert _scratch_request(raw, shipped, False, tmp_path / "cache") == raw
+    # An explicit variable map the worker lacks is shipped and re-pointed too.
+    explicit = here.model_copy(update={"variable_map": "/nowhere/vendor.toml"})
+    new = TrialRequest.model_validate_json(_scratch_request(explicit.model_dump_json(by_alias=True).encode(), shipped, True, tmp_path / "cache"))
+    assert new.fmu == str(tmp_path / "src.fmu") and Path(new.variable_map).read_bytes() == map_bytes
+
+
+def _write(p: Path, data: bytes) -> Path:
+    p.write_bytes(data)
+    return p
+
+
+def test_missing_ray_says_how_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(RayUnavailableError, match=r"pip install '\.\[ray\]'"):
+        import_ray()
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="workers"):
+        RayExecutor(workers=0)
+    with pytest.raises(ValueError, match="num_cpus"):
+        RayExecutor(num_cpus=0)
+
+
+def test_import_is_lazy():
+    import subprocess
+
+    code = "import sys, mobo.ray_executor, mobo.cli; print('ray' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env={**os.environ})
+    assert out.stdout.strip() == "False"
