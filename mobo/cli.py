@@ -13,6 +13,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from .launch import COMMANDS, add_commands, add_executor_args, executor_from_args
+
 __all__ = ["main"]
 
 
@@ -28,12 +30,14 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, help="seed (overrides the config)")
     s.add_argument("--fresh", action="store_true", help="move an existing study aside and start over")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_executor_args(s)
     c = sub.add_parser("compare", help="report comparing a grid study and a MOBO study")
     c.add_argument("grid", help="grid study folder")
     c.add_argument("mobo", help="MOBO study folder")
     c.add_argument("--out", default="runs/report", help="report folder (default runs/report)")
     st = sub.add_parser("status", help="print a study's trials and metrics")
     st.add_argument("study")
+    add_commands(sub)
     return p
 
 
@@ -46,7 +50,8 @@ def _sweep(args: argparse.Namespace) -> int:
         config = StudyConfig.from_toml(args.config, **overrides)
     else:
         config = StudyConfig.from_dict({k: v for k, v in overrides.items() if v is not None}, source="command line")
-    run_sweep(args.study, config, fresh=args.fresh, out=None if args.quiet else sys.stderr)
+    executor = executor_from_args(args, config)
+    run_sweep(args.study, config, fresh=args.fresh, executor=executor, out=None if args.quiet else sys.stderr)
     return 0
 
 
@@ -70,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .errors import MoboError, SweepInterrupted
 
     try:
-        return {"sweep": _sweep, "compare": _compare, "status": _status}[args.command](args)
+        return {"sweep": _sweep, "compare": _compare, "status": _status, **COMMANDS}[args.command](args)
     except SweepInterrupted as exc:
         print(f"mobo: {exc}", file=sys.stderr)
         return 128 + exc.signum
