@@ -54,6 +54,8 @@ class TrainConfig:
     """Gradient-norm clipping."""
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden layer widths of the actor and of the critic (separate networks)."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of the Gaussian policy (SB3 default 0: std 1 = +-24 V of noise)."""
     normalize: bool = False
     """Wrap the training envs in ``VecNormalize`` (observations and rewards); its statistics are saved."""
     eval_every: int = 0
@@ -81,6 +83,7 @@ class TrainConfig:
             "ent_coef": (0.0, math.inf, True),
             "vf_coef": (0.0, math.inf, True),
             "max_grad_norm": (0.0, math.inf, False),
+            "log_std_init": (-20.0, 2.0, True),
         }
         for name, (lo, hi, lo_ok) in floats.items():
             v = getattr(self, name)

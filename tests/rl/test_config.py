@@ -26,7 +26,10 @@ def test_authors_setup_is_sb3_ppo_defaults():
     for name in ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda", "clip_range",
                  "ent_coef", "vf_coef", "max_grad_norm"):
         assert getattr(a, name) == sig[name].default, name
-    assert a.total_timesteps == 150_000 and a.n_envs == 1
+    assert a.total_timesteps == 150_000 and a.n_envs == 1 and a.net_arch == (64, 64) and not a.normalize
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    assert a.log_std_init == inspect.signature(ActorCriticPolicy.__init__).parameters["log_std_init"].default
 
 
 @pytest.mark.parametrize(

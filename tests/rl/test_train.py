@@ -1,0 +1,64 @@
+"""rl.train and rl.callbacks: the learning curve's policy is the budget's policy; alpha reaches the agent."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+from rl_helpers import TINY
+
+from rl.trial import run_trial
+
+
+def _curve(d):
+    with open(d / "validation_curve.csv") as f:
+        return {int(r["timesteps"]): (float(r["tracking_error_deg"]), float(r["power_w"])) for r in csv.DictReader(f)}
+
+
+def test_curve_point_equals_a_run_with_that_budget(make_trial):
+    """The claim the budget study rests on: the policy after B steps of a longer run is the B-step policy."""
+    short = run_trial(make_trial(train={**TINY, "total_timesteps": 256}))
+    long_dir = make_trial(train={**TINY, "total_timesteps": 512, "eval_every": 128})
+    long = run_trial(long_dir)
+    curve = _curve(long_dir)
+    assert sorted(curve) == [0, 128, 256, 384, 512]
+    assert curve[256] == short.objectives.as_tuple()
+    assert curve[512] == long.objectives.as_tuple()
+    assert curve[256] != curve[512]  # the policy did change: the comparison means something
+
+
+def test_same_seed_same_policy_other_seed_other_policy(make_trial):
+    a = run_trial(make_trial(seed=5)).objectives
+    b = run_trial(make_trial(seed=5)).objectives
+    c = run_trial(make_trial(seed=6)).objectives
+    assert a == b and a != c
+
+
+def test_normalize_saves_and_uses_the_statistics(make_trial):
+    d = make_trial(train={**TINY, "normalize": True})
+    r = run_trial(d)
+    assert r.status == "completed" and r.artifacts["vecnormalize"] == "vecnormalize.pkl"
+    assert (d / "vecnormalize.pkl").is_file()
+
+
+def test_wall_time_bound_fails_the_trial(make_trial):
+    r = run_trial(make_trial(train={**TINY, "total_timesteps": 10_000_000, "max_train_seconds": 1.0}))
+    assert r.status == "failed" and r.error.type == "TrainingTimeoutError"
+    assert "1 s wall-time limit" in r.error.message
+
+
+#: Short training for the alpha test: enough for alpha = 0 to learn to track.
+ALPHA_TRAIN = {"total_timesteps": 40_960, "n_envs": 8, "n_steps": 256, "batch_size": 256, "n_epochs": 10,
+               "learning_rate": 1e-3, "log_std_init": -1.0, "progress": "none"}
+
+
+@pytest.mark.slow
+def test_energy_weight_reaches_the_agent(make_trial):
+    """alpha = 1 (pure energy) draws markedly less power than alpha = 0 (pure tracking), which tracks."""
+    track = run_trial(make_trial(alpha=0.0, seed=0, train=ALPHA_TRAIN))
+    energy = run_trial(make_trial(alpha=1.0, seed=0, train=ALPHA_TRAIN))
+    assert track.status == energy.status == "completed"
+    e0, p0 = track.objectives.as_tuple()
+    e1, p1 = energy.objectives.as_tuple()
+    assert p1 < 0.2 * p0, (track.objectives, energy.objectives)
+    assert e0 < 0.75 * e1, (track.objectives, energy.objectives)  # alpha = 0 learned to track
