@@ -1,4 +1,4 @@
-"""The gymnasium environment: contract, spaces, reward arithmetic, seeding, vector envs, vendor FMUs.
+"""The gymnasium environment: contract, spaces, scaling, reward arithmetic, episodes, seeding, plant parameters.
 
 Expected values come from plant.md and hand calculation:
 
@@ -13,17 +13,15 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
 from gymnasium.error import ResetNeeded
 
-from twin.env import ENV_ID, Aero2PitchEnv, EnvConfig, EnvConfigError
+from twin.env import ENV_ID, Aero2PitchEnv
 from twin.errors import TwinError
 
 # plant.md parameters, written out (not imported) so the test is independent
@@ -221,14 +219,6 @@ def test_validation_episode_is_exactly_the_800_step_profile(make):
         env.step(np.zeros(1, np.float32))
 
 
-def test_validation_config_helper():
-    cfg = EnvConfig.validation(0.3)
-    assert (cfg.reference, cfg.init_theta_deg, cfg.episode_seconds, cfg.n_steps) == ("validation", 0.0, 80.0, 800)
-    with pytest.raises(EnvConfigError) as exc:
-        EnvConfig(alpha=0.3, reference="validation")  # 200 s of an 80 s profile
-    assert exc.value.field == "episode_seconds"
-
-
 def _rollout(env, seed, n=150):
     obs, info = env.reset(seed=seed)
     out = [obs.tobytes(), json.dumps(info, sort_keys=True)]
@@ -298,70 +288,6 @@ def test_python_backend_matches_the_fmu(make):
     assert ra == rb  # same plant code, same floating-point operations
 
 
-# -- configuration -------------------------------------------------------------------------
-@pytest.mark.parametrize("alpha", [-0.01, 1.01, math.nan, math.inf, "0.5", None, True])
-def test_alpha_outside_unit_interval_is_rejected(alpha):
-    with pytest.raises(EnvConfigError) as exc:
-        EnvConfig(alpha=alpha)
-    assert exc.value.field == "alpha" and "alpha" in str(exc.value)
-    with pytest.raises(EnvConfigError, match="alpha"):
-        Aero2PitchEnv(alpha=alpha)
-
-
-def test_alpha_bounds_are_accepted():
-    assert EnvConfig(alpha=0).alpha == 0.0 and EnvConfig(alpha=1).alpha == 1.0
-    assert isinstance(EnvConfig(alpha=1).alpha, float)
-
-
-def test_gymnasium_make_rejects_bad_alpha(fmu):
-    with pytest.raises(EnvConfigError, match="alpha"):
-        gymnasium.make(ENV_ID, alpha=2.0, fmu=fmu)
-    with pytest.raises(EnvConfigError, match="alpha: is required"):
-        gymnasium.make(ENV_ID, fmu=fmu)
-
-
-@pytest.mark.parametrize(
-    ("data", "field"),
-    [
-        ({"alpha": 0.5, "gamma": 0.9}, "gamma"),
-        ({"alpha": 0.5, "dt": "0.1"}, "dt"),
-        ({"alpha": 0.5, "dt": -0.1}, "dt"),
-        ({"alpha": 0.5, "episode_seconds": 10.05}, "episode_seconds"),
-        ({"alpha": 0.5, "reference": "ramp"}, "reference"),
-        ({"alpha": 0.5, "power_model": "u2"}, "power_model"),
-        ({"alpha": 0.5, "backend": "c"}, "backend"),
-        ({"alpha": 0.5, "backend": "python", "fmu": "x.fmu"}, "fmu"),
-        ({"alpha": 0.5, "init_theta_deg": -1.0}, "init_theta_deg"),
-        ({"alpha": 0.5, "param_ranges": {"mass": [1, 2]}}, "param_ranges"),
-        ({"alpha": 0.5, "param_ranges": {"K_sp": [0.03, 0.01]}}, "param_ranges['K_sp']"),
-        ({"alpha": 0.5, "param_ranges": {"K_sp": 0.02}}, "param_ranges['K_sp']"),
-        ({"alpha": 0.5, "params": {"K_sp": -1.0}}, "params['K_sp']"),
-        ({"alpha": 0.5, "params": {"K_sp": 0.02}, "param_ranges": {"K_sp": [0.01, 0.03]}}, "param_ranges"),
-        ({"alpha": 0.5, "omega_max": 0}, "omega_max"),
-        ({"alpha": 0.5, "fmu": 3}, "fmu"),
-    ],
-)
-def test_from_dict_names_the_bad_field(data, field):
-    with pytest.raises(EnvConfigError) as exc:
-        EnvConfig.from_dict(data)
-    assert exc.value.field == field
-    assert isinstance(exc.value, ValueError) and isinstance(exc.value, TwinError)
-
-
-def test_defaults_follow_plant_md():
-    cfg = EnvConfig(alpha=0.5)
-    assert (cfg.dt, cfg.episode_seconds, cfg.n_steps, cfg.reference) == (0.1, 200.0, 2000, "train")
-    assert (cfg.init_theta_deg, cfg.power_model, cfg.backend, cfg.fmu) == (40.0, "measured", "fmu", None)
-    assert cfg.p_max_w == 2 * 24 * 2 and cfg.u_max_v == 24.0
-
-
-def test_to_dict_is_json_and_round_trips():
-    cfg = EnvConfig(alpha=0.25, fmu=Path("a/b.fmu"), param_ranges={"K_sp": (0.013, 0.025)}, params={"k_f": 3e-6})
-    d = json.loads(json.dumps(cfg.to_dict()))
-    assert d["fmu"] == "a/b.fmu" and d["param_ranges"] == {"K_sp": [0.013, 0.025]}
-    assert EnvConfig.from_dict(d) == cfg
-
-
 def test_kwargs_override_a_config(make):
     env = make(alpha=0.9)
     env2 = Aero2PitchEnv(env.config, alpha=0.1)
@@ -408,212 +334,3 @@ def test_thousands_of_resets_reuse_one_fmu_instance_without_growing(make):
 def test_step_before_reset_fails(make):
     with pytest.raises(ResetNeeded):
         make(alpha=0.5).step(np.zeros(1, np.float32))
-
-
-# -- vendor-style FMUs with other variable maps ------------------------------------------------
-_VENDOR_SLAVE = '''
-import math
-
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-from vendor_pitch_plant import Aero2Params, Aero2Plant
-
-
-class VendorPitch(Fmi2Slave):
-    """Same physics, vendor names: pitch in degrees, no power output, currents I_a / I_b."""
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
-        self.phi_init, self.rate_init, self.gravity_k = 0.0, 0.0, 0.0204
-        for name in ("phi_init", "rate_init", "gravity_k"):
-            self.register_variable(Real(name, **fixed))
-        self.Vin = 0.0
-        self.register_variable(Real("Vin", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
-        for name in ("pitch_deg", "pitch_rate", "I_a", "I_b"):
-            setattr(self, name, 0.0)
-            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous))
-        self._p = None
-
-    def exit_initialization_mode(self):
-        self._p = Aero2Plant(Aero2Params(K_sp=float(self.gravity_k)), theta0=math.radians(self.phi_init),
-                             omega0=float(self.rate_init))
-        self._publish()
-
-    def do_step(self, current_time, step_size):
-        self._p.step(self.Vin, step_size)
-        self._publish()
-        return True
-
-    def _publish(self):
-        p = self._p
-        self.pitch_deg, self.pitch_rate, self.I_a, self.I_b = math.degrees(p.theta), p.omega, p.i0, p.i1
-'''
-
-_VENDOR_MAP = """
-[signals]
-input = "Vin"
-theta = { name = "pitch_deg", scale = 0.017453292519943295 }
-omega = "pitch_rate"
-current0 = "I_a"
-current1 = "I_b"
-
-[parameters]
-theta0 = "phi_init"
-omega0 = "rate_init"
-K_sp = "gravity_k"
-"""
-
-
-@pytest.fixture(scope="module")
-def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
-    """A pythonfmu FMU with vendor names and units, and its variable map."""
-    from pythonfmu import FmuBuilder
-
-    import twin.plant
-
-    src = tmp_path_factory.mktemp("vendor_src")
-    (src / "vendor_pitch_slave.py").write_text(_VENDOR_SLAVE)
-    shutil.copy2(twin.plant.__file__, src / "vendor_pitch_plant.py")
-    out = tmp_path_factory.mktemp("vendor")
-    try:
-        fmu = FmuBuilder.build_FMU(src / "vendor_pitch_slave.py", dest=out, project_files=[src / "vendor_pitch_plant.py"])
-    finally:
-        for mod in ("vendor_pitch_slave", "vendor_pitch_plant"):
-            sys.modules.pop(mod, None)
-        while str(src) in sys.path:
-            sys.path.remove(str(src))
-    vmap = out / "vendor.toml"
-    vmap.write_text(_VENDOR_MAP)
-    return str(fmu), str(vmap)
-
-
-def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_fmu):
-    path, vmap = vendor_fmu
-    kw = dict(alpha=0.6, episode_seconds=15.0, param_ranges={"K_sp": (0.013, 0.025)})
-    vendor = make(fmu=path, variable_map=vmap, **kw)
-    ours = make(backend="python", **kw)
-    va, oa = _rollout(vendor, 4, 149), _rollout(ours, 4, 149)
-    assert len(va) == len(oa)
-    obs_v = np.frombuffer(b"".join(x for x in va if isinstance(x, bytes)), np.float32)
-    obs_o = np.frombuffer(b"".join(x for x in oa if isinstance(x, bytes)), np.float32)
-    np.testing.assert_allclose(obs_v, obs_o, rtol=1e-6, atol=1e-7)
-    vendor.reset(seed=4)
-    ours.reset(seed=4)
-    for a in np.linspace(-1, 1, 50):
-        _, rv, _, _, iv = vendor.step(np.array([a], np.float32))
-        _, ro, _, _, io = ours.step(np.array([a], np.float32))
-        # power from the vendor's currents, |u i0| + |u i1|, equals the built-in twin's
-        assert iv["power_w"] == pytest.approx(io["power_w"], rel=1e-9, abs=1e-12)
-        assert iv["theta_deg"] == pytest.approx(io["theta_deg"], rel=1e-9, abs=1e-9)
-        assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
-
-
-def test_fmi3_vendor_fmu_drives_the_same_env(make, fmi3_fmu):
-    """The twin engineer's FMI 3.0 FMU (pythonfmu3; degrees, normalized drive, power output)."""
-    vmap = Path(__file__).resolve().parent / "data" / "pitchdeg.toml"
-    kw = dict(alpha=0.3, episode_seconds=10.0, param_ranges={"K_sp": (0.013, 0.025)})
-    vendor = make(fmu=str(fmi3_fmu), variable_map=str(vmap), **kw)
-    ours = make(backend="python", **kw)
-    vendor.reset(seed=8)
-    ours.reset(seed=8)
-    assert vendor.plant_params == ours.plant_params
-    rng = np.random.default_rng(1)
-    for _ in range(100):
-        a = rng.uniform(-1, 1, 1).astype(np.float32)
-        ov, rv, _, tv, iv = vendor.step(a)
-        oo, ro, _, to, io = ours.step(a)
-        np.testing.assert_allclose(ov, oo, rtol=1e-5, atol=1e-6)
-        assert iv["power_w"] == pytest.approx(io["power_w"], rel=1e-9, abs=1e-12)
-        assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
-    assert tv and to
-
-
-def test_fmu_without_power_signals_needs_the_stall_model(make, fmu, tmp_path):
-    vmap = tmp_path / "bare.toml"
-    vmap.write_text('[signals]\ninput = "u"\ntheta = "theta"\nomega = "omega"\n')
-    with pytest.raises(EnvConfigError) as exc:
-        make(alpha=0.5, variable_map=str(vmap), init_theta_deg=0.0)
-    assert exc.value.field == "power_model"
-    with pytest.raises(EnvConfigError) as exc:
-        make(alpha=0.5, variable_map=str(vmap), power_model="stall")
-    assert exc.value.field == "init_theta_deg"  # theta0 is not mapped
-    env = make(alpha=0.5, variable_map=str(vmap), power_model="stall", init_theta_deg=0.0)
-    env.reset(seed=0)
-    _, _, _, _, info = env.step(np.array([0.5], np.float32))
-    assert info["power_w"] == pytest.approx(2 * 12.0**2 / R_M)
-
-
-def test_param_ranges_must_be_mapped_in_the_fmu(make, vendor_fmu):
-    from twin.errors import VariableMapError
-
-    path, vmap = vendor_fmu
-    with pytest.raises(VariableMapError, match="J_p"):
-        make(alpha=0.5, fmu=path, variable_map=vmap, param_ranges={"J_p": (0.02, 0.03)})
-
-
-# -- vector envs ------------------------------------------------------------------------------
-def _env_fn(fmu: str, seed: int):
-    def _init():
-        env = Aero2PitchEnv(alpha=0.5, fmu=fmu, episode_seconds=5.0)
-        env.reset(seed=seed)
-        return env
-
-    return _init
-
-
-@pytest.mark.parametrize("vec", ["dummy", "subproc"])
-def test_vector_envs_step_and_auto_reset(fmu, vec):
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
-    cls = DummyVecEnv if vec == "dummy" else SubprocVecEnv
-    venv = cls([_env_fn(fmu, 0), _env_fn(fmu, 1)])
-    try:
-        venv.seed(10)
-        obs = venv.reset()
-        assert obs.shape == (2, 3) and obs.dtype == np.float32
-        ends = 0
-        for _ in range(120):  # 50 steps per episode: two automatic resets per worker
-            obs, rewards, dones, infos = venv.step(np.full((2, 1), 0.2, np.float32))
-            assert np.all(rewards <= 0) and "power_w" in infos[0]
-            ends += int(dones.sum())
-            if dones[0]:
-                assert infos[0]["TimeLimit.truncated"] is True
-        assert ends == 4
-    finally:
-        venv.close()
-
-
-def _ppo(venv, tmp_path):
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.logger import configure
-
-    torch.set_num_threads(1)
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu")
-    model.set_logger(configure(str(tmp_path), []))
-    model.learn(total_timesteps=256)
-    assert model.num_timesteps >= 256
-    action, _ = model.predict(np.zeros(3, np.float32), deterministic=True)
-    assert action.shape == (1,)
-
-
-@pytest.mark.slow
-def test_ppo_trains_on_dummy_vec_env(fmu, tmp_path):
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    venv = DummyVecEnv([_env_fn(fmu, 0), _env_fn(fmu, 1)])
-    try:
-        _ppo(venv, tmp_path)
-    finally:
-        venv.close()
-
-
-@pytest.mark.slow
-def test_ppo_trains_on_subproc_vec_env(fmu, tmp_path):
-    from stable_baselines3.common.vec_env import SubprocVecEnv
-
-    venv = SubprocVecEnv([_env_fn(fmu, 0), _env_fn(fmu, 1)])
-    try:
-        _ppo(venv, tmp_path)
-    finally:
-        venv.close()

@@ -1,0 +1,259 @@
+"""The env on other FMUs (vendor names and units, FMI 3.0, missing signals) and under SB3 vector envs.
+
+The vendor FMUs run the same physics as the built-in twin under other names,
+so the env on them must match the env on the pure-Python plant.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twin.env import Aero2PitchEnv, EnvConfigError
+
+R_M = 8.4  # armature resistance [Ohm], plant.md
+
+
+@pytest.fixture(scope="module")
+def fmu(twin_fmu) -> str:
+    return str(twin_fmu)
+
+
+@pytest.fixture
+def make(fmu):
+    envs: list[Aero2PitchEnv] = []
+
+    def _make(**kw) -> Aero2PitchEnv:
+        if kw.get("backend", "fmu") == "fmu":
+            kw.setdefault("fmu", fmu)
+        env = Aero2PitchEnv(**kw)
+        envs.append(env)
+        return env
+
+    yield _make
+    for env in envs:
+        env.close()
+
+
+def _rollout(env, seed, n=150):
+    obs, info = env.reset(seed=seed)
+    out = [obs.tobytes(), json.dumps(info, sort_keys=True)]
+    rng = np.random.default_rng(99)
+    for _ in range(n):
+        obs, r, _, _, info = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
+        out += [obs.tobytes(), repr(r), json.dumps(info, sort_keys=True)]
+    return out
+
+
+# -- vendor-style FMUs with other variable maps ------------------------------------------------
+_VENDOR_SLAVE = '''
+import math
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from vendor_pitch_plant import Aero2Params, Aero2Plant
+
+
+class VendorPitch(Fmi2Slave):
+    """Same physics, vendor names: pitch in degrees, no power output, currents I_a / I_b."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
+        self.phi_init, self.rate_init, self.gravity_k = 0.0, 0.0, 0.0204
+        for name in ("phi_init", "rate_init", "gravity_k"):
+            self.register_variable(Real(name, **fixed))
+        self.Vin = 0.0
+        self.register_variable(Real("Vin", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
+        for name in ("pitch_deg", "pitch_rate", "I_a", "I_b"):
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous))
+        self._p = None
+
+    def exit_initialization_mode(self):
+        self._p = Aero2Plant(Aero2Params(K_sp=float(self.gravity_k)), theta0=math.radians(self.phi_init),
+                             omega0=float(self.rate_init))
+        self._publish()
+
+    def do_step(self, current_time, step_size):
+        self._p.step(self.Vin, step_size)
+        self._publish()
+        return True
+
+    def _publish(self):
+        p = self._p
+        self.pitch_deg, self.pitch_rate, self.I_a, self.I_b = math.degrees(p.theta), p.omega, p.i0, p.i1
+'''
+
+_VENDOR_MAP = """
+[signals]
+input = "Vin"
+theta = { name = "pitch_deg", scale = 0.017453292519943295 }
+omega = "pitch_rate"
+current0 = "I_a"
+current1 = "I_b"
+
+[parameters]
+theta0 = "phi_init"
+omega0 = "rate_init"
+K_sp = "gravity_k"
+"""
+
+
+@pytest.fixture(scope="module")
+def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
+    """A pythonfmu FMU with vendor names and units, and its variable map."""
+    from pythonfmu import FmuBuilder
+
+    import twin.plant
+
+    src = tmp_path_factory.mktemp("vendor_src")
+    (src / "vendor_pitch_slave.py").write_text(_VENDOR_SLAVE)
+    shutil.copy2(twin.plant.__file__, src / "vendor_pitch_plant.py")
+    out = tmp_path_factory.mktemp("vendor")
+    try:
+        fmu = FmuBuilder.build_FMU(src / "vendor_pitch_slave.py", dest=out, project_files=[src / "vendor_pitch_plant.py"])
+    finally:
+        for mod in ("vendor_pitch_slave", "vendor_pitch_plant"):
+            sys.modules.pop(mod, None)
+        while str(src) in sys.path:
+            sys.path.remove(str(src))
+    vmap = out / "vendor.toml"
+    vmap.write_text(_VENDOR_MAP)
+    return str(fmu), str(vmap)
+
+
+def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_fmu):
+    path, vmap = vendor_fmu
+    kw = dict(alpha=0.6, episode_seconds=15.0, param_ranges={"K_sp": (0.013, 0.025)})
+    vendor = make(fmu=path, variable_map=vmap, **kw)
+    ours = make(backend="python", **kw)
+    va, oa = _rollout(vendor, 4, 149), _rollout(ours, 4, 149)
+    assert len(va) == len(oa)
+    obs_v = np.frombuffer(b"".join(x for x in va if isinstance(x, bytes)), np.float32)
+    obs_o = np.frombuffer(b"".join(x for x in oa if isinstance(x, bytes)), np.float32)
+    np.testing.assert_allclose(obs_v, obs_o, rtol=1e-6, atol=1e-7)
+    vendor.reset(seed=4)
+    ours.reset(seed=4)
+    for a in np.linspace(-1, 1, 50):
+        _, rv, _, _, iv = vendor.step(np.array([a], np.float32))
+        _, ro, _, _, io = ours.step(np.array([a], np.float32))
+        # power from the vendor's currents, |u i0| + |u i1|, equals the built-in twin's
+        assert iv["power_w"] == pytest.approx(io["power_w"], rel=1e-9, abs=1e-12)
+        assert iv["theta_deg"] == pytest.approx(io["theta_deg"], rel=1e-9, abs=1e-9)
+        assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
+
+
+def test_fmi3_vendor_fmu_drives_the_same_env(make, fmi3_fmu):
+    """The twin engineer's FMI 3.0 FMU (pythonfmu3; degrees, normalized drive, power output)."""
+    vmap = Path(__file__).resolve().parent / "data" / "pitchdeg.toml"
+    kw = dict(alpha=0.3, episode_seconds=10.0, param_ranges={"K_sp": (0.013, 0.025)})
+    vendor = make(fmu=str(fmi3_fmu), variable_map=str(vmap), **kw)
+    ours = make(backend="python", **kw)
+    vendor.reset(seed=8)
+    ours.reset(seed=8)
+    assert vendor.plant_params == ours.plant_params
+    rng = np.random.default_rng(1)
+    for _ in range(100):
+        a = rng.uniform(-1, 1, 1).astype(np.float32)
+        ov, rv, _, tv, iv = vendor.step(a)
+        oo, ro, _, to, io = ours.step(a)
+        np.testing.assert_allclose(ov, oo, rtol=1e-5, atol=1e-6)
+        assert iv["power_w"] == pytest.approx(io["power_w"], rel=1e-9, abs=1e-12)
+        assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
+    assert tv and to
+
+
+def test_fmu_without_power_signals_needs_the_stall_model(make, fmu, tmp_path):
+    vmap = tmp_path / "bare.toml"
+    vmap.write_text('[signals]\ninput = "u"\ntheta = "theta"\nomega = "omega"\n')
+    with pytest.raises(EnvConfigError) as exc:
+        make(alpha=0.5, variable_map=str(vmap), init_theta_deg=0.0)
+    assert exc.value.field == "power_model"
+    with pytest.raises(EnvConfigError) as exc:
+        make(alpha=0.5, variable_map=str(vmap), power_model="stall")
+    assert exc.value.field == "init_theta_deg"  # theta0 is not mapped
+    env = make(alpha=0.5, variable_map=str(vmap), power_model="stall", init_theta_deg=0.0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.5], np.float32))
+    assert info["power_w"] == pytest.approx(2 * 12.0**2 / R_M)
+
+
+def test_param_ranges_must_be_mapped_in_the_fmu(make, vendor_fmu):
+    from twin.errors import VariableMapError
+
+    path, vmap = vendor_fmu
+    with pytest.raises(VariableMapError, match="J_p"):
+        make(alpha=0.5, fmu=path, variable_map=vmap, param_ranges={"J_p": (0.02, 0.03)})
+
+
+# -- vector envs ------------------------------------------------------------------------------
+def _env_fn(fmu: str, seed: int):
+    def _init():
+        env = Aero2PitchEnv(alpha=0.5, fmu=fmu, episode_seconds=5.0)
+        env.reset(seed=seed)
+        return env
+
+    return _init
+
+
+@pytest.mark.parametrize("vec", ["dummy", "subproc"])
+def test_vector_envs_step_and_auto_reset(fmu, vec):
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    cls = DummyVecEnv if vec == "dummy" else SubprocVecEnv
+    venv = cls([_env_fn(fmu, 0), _env_fn(fmu, 1)])
+    try:
+        venv.seed(10)
+        obs = venv.reset()
+        assert obs.shape == (2, 3) and obs.dtype == np.float32
+        ends = 0
+        for _ in range(120):  # 50 steps per episode: two automatic resets per worker
+            obs, rewards, dones, infos = venv.step(np.full((2, 1), 0.2, np.float32))
+            assert np.all(rewards <= 0) and "power_w" in infos[0]
+            ends += int(dones.sum())
+            if dones[0]:
+                assert infos[0]["TimeLimit.truncated"] is True
+        assert ends == 4
+    finally:
+        venv.close()
+
+
+def _ppo(venv, tmp_path):
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+
+    torch.set_num_threads(1)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu")
+    model.set_logger(configure(str(tmp_path), []))
+    model.learn(total_timesteps=256)
+    assert model.num_timesteps >= 256
+    action, _ = model.predict(np.zeros(3, np.float32), deterministic=True)
+    assert action.shape == (1,)
+
+
+@pytest.mark.slow
+def test_ppo_trains_on_dummy_vec_env(fmu, tmp_path):
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([_env_fn(fmu, 0), _env_fn(fmu, 1)])
+    try:
+        _ppo(venv, tmp_path)
+    finally:
+        venv.close()
+
+
+@pytest.mark.slow
+def test_ppo_trains_on_subproc_vec_env(fmu, tmp_path):
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    venv = SubprocVecEnv([_env_fn(fmu, 0), _env_fn(fmu, 1)])
+    try:
+        _ppo(venv, tmp_path)
+    finally:
+        venv.close()
