@@ -28,9 +28,13 @@ from typing import Any
 from .config import StudyConfig
 from .study import OBJECTIVES, TrialRecord
 
-__all__ = ["GridStrategy", "MoboStrategy", "Strategy", "Suggestion", "make_strategy"]
+__all__ = ["BO_OPTIMIZER", "GridStrategy", "MoboStrategy", "Strategy", "Suggestion", "make_strategy"]
 
 _E, _P = (o["name"] for o in OBJECTIVES)
+#: Acquisition optimizer settings. BoTorch's defaults (20 restarts, 1024 raw
+#: samples) are sized for many parameters; alpha is one, and these settings cut
+#: a suggestion's time about 4x (measured in docs/benchmarks.md, "## Sweep").
+BO_OPTIMIZER = {"num_restarts": 8, "raw_samples": 256}
 
 
 @dataclass(frozen=True)
@@ -137,6 +141,7 @@ class MoboStrategy(Strategy):
                     generator=Generators.BOTORCH_MODULAR,
                     num_trials=-1,
                     generator_kwargs={"botorch_acqf_class": qLogNoisyExpectedHypervolumeImprovement},
+                    generator_gen_kwargs={"model_gen_options": {"optimizer_kwargs": dict(BO_OPTIMIZER)}},
                 ),
             ],
         )

@@ -1,0 +1,124 @@
+"""Grid alphas, the Ax client rebuilt from records, and MOBO with real Ax on the fake objective."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mobo_helpers import calls, fake_objectives, make_study
+
+import mobo.sweep
+from mobo.strategies import GridStrategy, MoboStrategy
+from mobo.study import Study
+from mobo.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_grid_is_equally_spaced():
+    g = GridStrategy(11)
+    assert g.alphas == pytest.approx([k / 10 for k in range(11)])
+    first = g.suggest([], 3)
+    assert [s.alpha for s in first] == pytest.approx([0.0, 0.1, 0.2]) and {s.generator for s in first} == {"grid"}
+
+
+def test_driver_asks_for_as_many_candidates_as_free_workers(tmp_path, fake_config, monkeypatch):
+    asked = []
+
+    class Spy(GridStrategy):
+        def suggest(self, records, n):
+            asked.append((len(records), n))
+            return super().suggest(records, n)
+
+    monkeypatch.setattr(mobo.sweep, "make_strategy", lambda config, ref, d: Spy(config.budget))
+    run_sweep(tmp_path / "s", fake_config("grid", budget=5, workers=2, sleep_s=0.3), out=None)
+    assert asked[0] == (0, 2)  # both workers free: 2 candidates at once
+    assert max(n for _, n in asked) == 2 and sum(n for _, n in asked) >= 5
+
+
+def test_ax_client_rebuilt_from_records(tmp_path):
+    from ax.core.trial_status import TrialStatus
+
+    entries = [(0.1, "Sobol", fake_objectives(0.1)), (0.5, "Sobol", "failed"), (0.9, "Sobol", None)]
+    make_study(tmp_path / "s", "mobo", entries)
+    recs = Study.load(tmp_path / "s").records()
+    client = MoboStrategy(Study.load(tmp_path / "s").config, (22.0, 105.6)).build_client(recs)
+    trials = client._experiment.trials
+    assert [trials[i].status for i in range(3)] == [TrialStatus.COMPLETED, TrialStatus.FAILED, TrialStatus.RUNNING]
+    df = client._experiment.lookup_data().df
+    assert sorted(df["metric_name"]) == ["power_w", "tracking_error_deg"]  # only the completed trial has data
+    assert set(df["mean"]) == set(fake_objectives(0.1))
+    thresholds = {t.metric_names[0]: t.bound for t in client._experiment.optimization_config.objective_thresholds}
+    assert thresholds == {"tracking_error_deg": 22.0, "power_w": 105.6}
+
+
+@pytest.fixture(scope="module")
+def mobo_study(tmp_path_factory):
+    """An uninterrupted MOBO sweep (5 Sobol + 6 BO, seed 0) on the fake objective."""
+    tmp = tmp_path_factory.mktemp("mobo")
+    fmu = tmp / "dummy.fmu"
+    fmu.write_bytes(b"x")
+    from mobo_helpers import FAKE_TRIAL
+
+    from mobo.config import StudyConfig
+
+    config = StudyConfig(strategy="mobo", budget=11, n_sobol=5, seed=0, fmu=str(fmu), reference_point=(22.0, 105.6),
+                         trial_command=(sys.executable, str(FAKE_TRIAL), "{trial_dir}"),
+                         train={"fake": {"calls_log": str(tmp / "calls.log")}})  # fmt: skip
+    run_sweep(tmp / "mobo", config, out=None)
+    return tmp, config, Study.load(tmp / "mobo").records()
+
+
+def test_mobo_runs_exactly_5_sobol_then_6_qlognehvi(mobo_study):
+    tmp, _, recs = mobo_study
+    assert len(recs) == 11 and all(r.completed for r in recs)
+    assert [r.generator for r in recs] == ["Sobol"] * 5 + ["BoTorch"] * 6
+    assert {r.suggestion.get("acquisition") for r in recs[5:]} == {"qLogNoisyExpectedHypervolumeImprovement"}
+    assert all(0.0 <= r.alpha <= 1.0 for r in recs)
+    for r in recs:
+        assert r.objectives == pytest.approx(fake_objectives(r.alpha))
+    assert (tmp / "mobo" / "ax_snapshot.json").exists()  # the cache
+    assert sorted(t for e, t in calls(tmp) if e == "done") == [f"{k:04d}" for k in range(11)]
+
+
+def test_mobo_is_seeded(mobo_study):
+    _, config, recs = mobo_study
+    again = MoboStrategy(config, (22.0, 105.6)).suggest([], 5)
+    assert [s.alpha for s in again] == pytest.approx([r.alpha for r in recs[:5]], abs=1e-12)
+    other = MoboStrategy(config.replace(seed=1), (22.0, 105.6)).suggest([], 5)
+    assert [s.alpha for s in other] != pytest.approx([r.alpha for r in recs[:5]])
+    # a BO step from the same records gives the same candidate (rebuilt client, re-seeded)
+    bo = MoboStrategy(config, (22.0, 105.6)).suggest(recs[:6], 1)
+    assert bo[0].generator == "BoTorch" and bo[0].alpha == pytest.approx(recs[6].alpha, abs=1e-6)
+
+
+def test_mobo_killed_mid_trial_resumes_to_the_same_alphas(mobo_study, tmp_path):
+    _, ref_config, ref = mobo_study
+    config = ref_config.replace(budget=8, train={"fake": {"calls_log": str(tmp_path / "calls.log"), "sleep_s": 1.0}})
+    cfg = tmp_path / "study.toml"
+    d = config.to_dict()
+    cfg.write_text("\n".join([f"{k} = {json.dumps(v)}" for k, v in d.items() if v is not None and not isinstance(v, dict)]
+                             + ["[train.fake]"] + [f"{k} = {json.dumps(v)}" for k, v in d["train"]["fake"].items()]) + "\n")  # fmt: skip
+    proc = subprocess.Popen([sys.executable, "-m", "mobo", "sweep", "--study", str(tmp_path / "m"), "--config", str(cfg)],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        t0 = time.monotonic()
+        while ("start", "0006") not in calls(tmp_path):  # the second BO trial is running
+            assert proc.poll() is None and time.monotonic() - t0 < 300
+            time.sleep(0.05)
+        proc.kill()
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert [r.final for r in Study.load(tmp_path / "m").records()] == [True] * 6 + [False]
+    run_sweep(tmp_path / "m", config, out=None)
+    recs = Study.load(tmp_path / "m").records()
+    assert [r.generator for r in recs] == ["Sobol"] * 5 + ["BoTorch"] * 3
+    assert [r.alpha for r in recs] == pytest.approx([r.alpha for r in ref[:8]], abs=1e-6)
+    done = [t for e, t in calls(tmp_path) if e == "done"]
+    assert sorted(done) == [f"{k:04d}" for k in range(8)]
