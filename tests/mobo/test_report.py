@@ -1,0 +1,89 @@
+"""The comparison report: Table 1 against pymoo / hand values, figures, summary.csv, refusals."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import math
+
+import numpy as np
+import pytest
+from mobo_helpers import make_study
+
+from mobo.errors import StudyError
+from mobo.report import compare, read_trace_csv, status_text
+
+REF = (22.0, 105.6)
+GRID = [(0.0, "grid", (2.0, 63.0)), (0.25, "grid", (3.0, 36.75)), (0.5, "grid", "failed"),
+        (0.75, "grid", (11.0, 6.75)), (1.0, "grid", (18.0, 3.0))]  # fmt: skip
+MOBO = [(0.1, "Sobol", (2.16, 51.6)), (0.3, "Sobol", (3.44, 32.4)), (0.5, "BoTorch", (6.0, 18.0)),
+        (0.3, "BoTorch", (3.44, 32.4)), (0.9, "BoTorch", (14.96, 3.6))]  # fmt: skip
+
+
+def _hv(points):
+    from pymoo.indicators.hv import HV
+
+    return float(HV(ref_point=np.array(REF))(np.array(points, dtype=float)))
+
+
+@pytest.fixture
+def studies(tmp_path):
+    make_study(tmp_path / "grid", "grid", GRID, REF)
+    make_study(tmp_path / "mobo", "mobo", MOBO, REF)
+    trace = tmp_path / "grid" / "trials" / "0000" / "validation_trace.csv"
+    trace.write_text("time_s,theta_deg,theta_ref_deg,u_v,power_w\n0.1,0.0,10.0,5.0,2.0\n0.2,1.0,10.0,6.0,3.0\n")
+    return tmp_path
+
+
+def test_table_1_and_sample_efficiency(studies):
+    md = compare(studies / "grid", studies / "mobo", studies / "report")
+    g_hv = _hv([o for _, _, o in GRID if o != "failed"])
+    m_hv = _hv([o for _, _, o in MOBO])
+    row = next(line for line in md.splitlines() if line.startswith("| Hypervolume"))
+    assert f"{g_hv:.2f}" in row and f"{m_hv:.2f}" in row and f"{m_hv - g_hv:+.2f}" in row
+    # maximum spread by hand: grid ranges (16, 60), MOBO (12.8, 48)
+    ms = next(line for line in md.splitlines() if line.startswith("| Maximum Spread"))
+    assert f"{math.hypot(16, 60):.2f}" in ms and f"{math.hypot(12.8, 48):.2f}" in ms
+    assert f"**{math.hypot(16, 60):.2f}**" in ms  # the better (larger) one in bold
+    # the prefix of MOBO trials whose pymoo HV first reaches the grid's final HV
+    prefix_hv = [_hv([o for _, _, o in MOBO[: k + 1]]) for k in range(len(MOBO))]
+    k = next((i + 1 for i, h in enumerate(prefix_hv) if h >= g_hv - 1e-9), None)
+    assert (f"after **{k}** trials" in md) if k else ("never" in md)
+    if importlib.util.find_spec("twin.control") is not None:
+        assert "PID (twin.control.PitchPID)" in md  # the classical reference point
+
+
+def test_report_files_and_summary_csv(studies):
+    out = studies / "report"
+    compare(studies / "grid", studies / "mobo", out)
+    for name in ("report.md", "front.png", "hv_progression.png", "spread_progression.png", "alpha_objectives.png",
+                 "validation_grid.png"):  # fmt: skip
+        assert (out / name).stat().st_size > 1000, name
+    assert not (out / "validation_mobo.png").exists()  # no traces there: skipped, not an error
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    assert len(rows) == 10
+    mobo_rows = [r for r in rows if r["study"] == "mobo"]
+    assert [r["on_front"] for r in mobo_rows] == ["True", "True", "True", "False", "True"]  # duplicate once
+    assert [r["status"] for r in rows if r["study"] == "grid"][2] == "failed"
+    assert float(mobo_rows[-1]["hv_after"]) == pytest.approx(_hv([o for _, _, o in MOBO]))
+
+
+def test_different_reference_points_are_refused(tmp_path):
+    make_study(tmp_path / "grid", "grid", GRID, REF)
+    make_study(tmp_path / "mobo", "mobo", MOBO, (30.0, 105.6))
+    with pytest.raises(StudyError, match="reference point"):
+        compare(tmp_path / "grid", tmp_path / "mobo", tmp_path / "r")
+
+
+def test_read_trace_both_namings(tmp_path):
+    p = tmp_path / "t.csv"
+    p.write_text("time,theta,theta_ref,u,power\n0.1,0.5,1.0,2.0,3.0\n")
+    tr = read_trace_csv(p)
+    assert tr["theta_deg"][0] == pytest.approx(math.degrees(0.5)) and tr["power_w"][0] == 3.0
+    p.write_text("a,b\n1,2\n")
+    assert read_trace_csv(p) is None
+
+
+def test_status_text(studies):
+    text = status_text(studies / "mobo")
+    assert "BoTorch" in text and f"HV {_hv([o for _, _, o in MOBO]):.3f}" in text
