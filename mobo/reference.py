@@ -7,7 +7,8 @@
   (a policy that does nothing is the worst useful one: any learned policy worth
   its name tracks better),
 * ``P_max = 2 u_max i_max`` [W] (96 W), the most electrical power the two
-  current-limited motors can draw.
+  current-limited motors can draw (``2 u_max^2 / R_m`` with the env's
+  ``power_model = "stall"``).
 
 The sweep stores the point in ``study.json``; both strategies of a comparison
 derive the same point from the same plant, and the report refuses studies with
@@ -21,29 +22,40 @@ from typing import Any
 __all__ = ["derive_reference_point", "zero_voltage_error_deg"]
 
 
-def zero_voltage_error_deg(dt: float = 0.1) -> float:
+def zero_voltage_error_deg(dt: float = 0.1, params: dict[str, float] | None = None) -> float:
     """Mean ``|theta - theta_ref|`` [deg] of ``u = 0`` on the validation profile, from rest."""
     from twin.closed_loop import run_profile
     from twin.references import validation_profile
     from twin.simulator import PythonPlant
 
-    trace = run_profile(PythonPlant(dt=dt), lambda theta, omega, theta_ref: 0.0, validation_profile(dt))
+    trace = run_profile(PythonPlant(dt=dt, params=params), lambda theta, omega, theta_ref: 0.0, validation_profile(dt))
     return trace.mean_abs_error_deg
 
 
-def derive_reference_point(margin: float = 0.1, dt: float = 0.1) -> dict[str, Any]:
-    """The reference point as stored in ``study.json`` (values and how they were derived)."""
+def derive_reference_point(margin: float = 0.1, env: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The reference point as stored in ``study.json`` (values and how they were derived).
+
+    Args:
+        margin: relative margin on both coordinates.
+        env: the study's env config; its ``dt``, ``params`` (plant parameters)
+            and ``power_model`` (``"stall"``: ``P_max = 2 u_max^2 / R_m``) are used.
+    """
     from twin.plant import Aero2Params
 
-    p = Aero2Params()
-    e0 = zero_voltage_error_deg(dt)
-    p_max = 2.0 * p.u_max * p.i_max
+    env = env or {}
+    dt = float(env.get("dt", 0.1))
+    params = dict(env.get("params") or {})
+    p = Aero2Params(**params)
+    e0 = zero_voltage_error_deg(dt, params)
+    stall = env.get("power_model") == "stall"
+    p_max = 2.0 * p.u_max**2 / p.R_m if stall else 2.0 * p.u_max * p.i_max
     return {
         "tracking_error_deg": round((1.0 + margin) * e0, 6),
         "power_w": round((1.0 + margin) * p_max, 6),
         "source": "derived",
         "derivation": (
             f"(1 + {margin}) x (zero-voltage tracking error on the validation profile = {e0:.4f} deg, "
-            f"2 u_max i_max = {p_max:.1f} W), dt = {dt} s, twin.simulator.PythonPlant defaults"
+            f"{'2 u_max^2 / R_m' if stall else '2 u_max i_max'} = {p_max:.1f} W), dt = {dt} s, "
+            f"twin.simulator.PythonPlant, plant parameters {params or 'nominal'}"
         ),
     }

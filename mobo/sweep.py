@@ -258,8 +258,13 @@ class _Driver:
             if all(r.final for r in records) and len(records) >= self.config.budget:
                 return False
             raise SweepError(f"{self.study.path}: the strategy suggested no trial and none is running")
-        for c in self.executor.wait(timeout=60.0):
+        ended = self.executor.wait(timeout=60.0)
+        for c in ended:
             self._finish(c)
+        if not ended:
+            now = time.monotonic()
+            busy = ", ".join(f"{h.spec.trial_id} for {_hms(now - h.started)}" for h in self.executor.running())
+            self.progress.say(f"running: {busy} | {self.progress._status(records)}")
         return True
 
     def _finish(self, c: Completion) -> None:
@@ -324,7 +329,7 @@ def run_sweep(
         e, p = config.reference_point
         reference = {"tracking_error_deg": float(e), "power_w": float(p), "source": "config"}
     else:
-        reference = derive_reference_point(config.reference_margin, float(config.env.get("dt", 0.1)))
+        reference = derive_reference_point(config.reference_margin, config.env)
     meta = study_meta(config, study_dir.name, reference, fmu, sha)
     study = Study.create_or_resume(study_dir, meta, fresh=fresh)
     if executor is None:
