@@ -150,18 +150,37 @@ class Aero2Plant:
         p = self.params
         n = max(1, math.ceil(dt / self.inner_step - 1e-9))
         h = dt / n
+        u = min(max(u, -p.u_max), p.u_max)
+        # The equations of derivatives(), inlined with the constants hoisted:
+        # this is the hot loop of every FMU step (about 2x faster than calling
+        # derivatives() four times per RK4 step). tests/twin/test_plant.py
+        # checks both against each other.
+        km_r, inv_r, imax = p.k_m / p.R_m, 1.0 / p.R_m, p.i_max
+        kt_jr, kd_jr = p.k_t / p.J_r, p.k_d / p.J_r
+        thrust = p.D_t * p.k_f / p.J_p
+        dp_jp, ksp_jp = p.D_p / p.J_p, p.K_sp / p.J_p
+        u_r = u * inv_r
+        sin = math.sin
+        h2, h6 = 0.5 * h, h / 6.0
         x0, x1, x2, x3 = self.theta, self.omega, self.w0, self.w1
-        f = derivatives
+
+        def rhs(th, om, w0, w1):
+            i0 = u_r - km_r * w0
+            i0 = imax if i0 > imax else (-imax if i0 < -imax else i0)
+            i1 = -u_r - km_r * w1
+            i1 = imax if i1 > imax else (-imax if i1 < -imax else i1)
+            dom = thrust * (w0 * abs(w0) - w1 * abs(w1)) - dp_jp * om - ksp_jp * sin(th)
+            return om, dom, kt_jr * i0 - kd_jr * w0, kt_jr * i1 - kd_jr * w1
+
         for _ in range(n):
-            a0, a1, a2, a3 = f(p, x0, x1, x2, x3, u)
-            b0, b1, b2, b3 = f(p, x0 + 0.5 * h * a0, x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, x3 + 0.5 * h * a3, u)
-            c0, c1, c2, c3 = f(p, x0 + 0.5 * h * b0, x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, x3 + 0.5 * h * b3, u)
-            d0, d1, d2, d3 = f(p, x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, u)
-            k = h / 6.0
-            x0 += k * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
-            x1 += k * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-            x2 += k * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-            x3 += k * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+            a0, a1, a2, a3 = rhs(x0, x1, x2, x3)
+            b0, b1, b2, b3 = rhs(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3)
+            c0, c1, c2, c3 = rhs(x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3)
+            d0, d1, d2, d3 = rhs(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3)
+            x0 += h6 * (a0 + 2.0 * (b0 + c0) + d0)
+            x1 += h6 * (a1 + 2.0 * (b1 + c1) + d1)
+            x2 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
+            x3 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
         self.theta, self.omega, self.w0, self.w1 = x0, x1, x2, x3
         self.time += dt
         self.u = u

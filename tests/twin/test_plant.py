@@ -184,3 +184,23 @@ def test_params_reject_nonsense():
         Aero2Plant(inner_step=0.0)
     with pytest.raises(ValueError, match="step size must be positive"):
         Aero2Plant().step(1.0, 0.0)
+
+
+def test_inlined_rk4_matches_textbook_rk4_on_derivatives():
+    """Aero2Plant.step inlines the equations; a textbook RK4 over derivatives() must agree."""
+    from twin.plant import derivatives
+
+    p = Aero2Params()
+    plant = Aero2Plant(p, inner_step=0.01, theta0=0.3, omega0=-0.2)
+    x = [0.3, -0.2, 0.0, 0.0]
+    h = 0.01
+    for u in (6.0, 24.0, -30.0, 3.0, -7.5):  # includes clipping and the current limit
+        plant.step(u, 0.1)
+        uc = max(-24.0, min(24.0, u))
+        for _ in range(10):
+            k1 = derivatives(p, *x, uc)
+            k2 = derivatives(p, *[xi + h / 2 * ki for xi, ki in zip(x, k1, strict=True)], uc)
+            k3 = derivatives(p, *[xi + h / 2 * ki for xi, ki in zip(x, k2, strict=True)], uc)
+            k4 = derivatives(p, *[xi + h * ki for xi, ki in zip(x, k3, strict=True)], uc)
+            x = [xi + h / 6 * (a + 2 * b + 2 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
+        assert plant.state == pytest.approx(tuple(x), rel=1e-12, abs=1e-12)
