@@ -41,7 +41,9 @@ def executor_from_args(args: argparse.Namespace, config: Any) -> Any:
     from .ray_executor import RayExecutor
 
     address = None if args.address == "local" else args.address
-    return RayExecutor(address=address, workers=config.workers, num_cpus=args.num_cpus, max_retries=args.max_retries)
+    ex = RayExecutor(address=address, workers=config.workers, num_cpus=args.num_cpus, max_retries=args.max_retries)
+    ex.connect()  # fail before any study folder is written
+    return ex
 
 
 def executor_label(args: argparse.Namespace) -> str:

@@ -75,6 +75,24 @@ def import_ray() -> Any:
     return ray
 
 
+def _probe(address: str | None, timeout_s: float = 5.0) -> None:
+    """Fail fast when a cluster address does not answer: ``ray.init`` would retry for minutes,
+    deaf to SIGTERM. ``None`` / ``"auto"`` / ``"local"`` are left to Ray (it fails fast itself)."""
+    import socket
+
+    address = os.environ.get("RAY_ADDRESS", "") if address in (None, "auto") else address
+    if not address or address in ("auto", "local"):
+        return
+    hostport = address.split("://", 1)[-1]
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise ValueError(f"a Ray address is 'auto', 'host:port' or 'ray://host:port', got {address!r}")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ConnectionError(f"nothing answers at {host}:{port} ({exc})") from None
+
+
 @dataclass
 class _Task:
     handle: TrialHandle
@@ -129,14 +147,14 @@ class RayExecutor(Executor):
             kwargs = {"log_to_driver": False, **self.init_kwargs}
             if self.address is not None:
                 kwargs["address"] = self.address
+            hint = ("Start one with 'ray start --head' (workers: 'ray start --address=<head>:6379'), "
+                    "or pass --address of a running cluster.")  # fmt: skip
             try:
+                _probe(self.address)
                 ray.init(**kwargs)
-            except (ConnectionError, RuntimeError, ValueError) as exc:
-                raise RayUnavailableError(
-                    f"cannot connect to the Ray cluster at {self.address!r}: {exc}. Start one with "
-                    "'ray start --head' (workers: 'ray start --address=<head>:6379'), or pass "
-                    "--address of a running cluster.", self.address,
-                ) from exc  # fmt: skip
+            except (ConnectionError, RuntimeError, ValueError, OSError) as exc:
+                raise RayUnavailableError(f"cannot connect to the Ray cluster at {self.address!r}: {exc}. {hint}",
+                                          self.address) from exc  # fmt: skip
             self._owns_ray = True
         if self._remote is None:
             self._remote = ray.remote(_run_trial).options(

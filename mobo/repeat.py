@@ -37,8 +37,8 @@ __all__ = ["METRICS", "RepeatResult", "RunMetrics", "run_metrics", "run_repeat",
 #: (field of :class:`RunMetrics`, label with unit) reported per strategy.
 METRICS = (
     ("hypervolume", "hypervolume [deg W]"),
-    ("spacing", "spacing [-]"),
-    ("maximum_spread", "maximum spread [-]"),
+    ("spacing", "spacing [raw objective units]"),
+    ("maximum_spread", "maximum spread [raw objective units]"),
     ("trials_to_grid_hv", "trials MOBO needed to reach the grid's final HV"),
 )
 

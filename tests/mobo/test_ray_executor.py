@@ -12,7 +12,7 @@ import pytest
 
 from mobo.config import StudyConfig
 from mobo.executors import TrialSpec
-from mobo.ray_executor import RayExecutor, RayUnavailableError, _scratch_request, import_ray
+from mobo.ray_executor import RayExecutor, RayUnavailableError, _probe, _scratch_request, import_ray
 from mobo.study import sha256_file
 from mobo.sweep import run_sweep
 from twin.records import TrialRequest, read_result, write_request
@@ -166,6 +166,24 @@ def test_missing_ray_says_how_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)
     with pytest.raises(RayUnavailableError, match=r"pip install '\.\[ray\]'"):
         import_ray()
+
+
+def test_unreachable_address_fails_fast_instead_of_hanging_in_ray_init():
+    import socket
+
+    with socket.socket() as srv:
+        srv.bind(("127.0.0.1", 0))
+        srv.listen()
+        port = srv.getsockname()[1]
+        _probe(f"127.0.0.1:{port}")  # something answers
+        _probe(f"ray://127.0.0.1:{port}")
+    t0 = time.monotonic()
+    with pytest.raises(ConnectionError, match=f"nothing answers at 127.0.0.1:{port}"):
+        _probe(f"127.0.0.1:{port}")
+    assert time.monotonic() - t0 < 6
+    with pytest.raises(ValueError, match="host:port"):
+        _probe("just-a-host")
+    _probe("local")
 
 
 def test_bad_arguments_are_refused():
