@@ -29,6 +29,9 @@ from .metrics import (
     spacing,
     trials_to_reach,
 )
+from .ray_executor import RayExecutor, RayUnavailableError
+from .repeat import run_repeat
+from .replay import ReplayExecutor, ReplayTable, ReplayTableError, build_dense
 from .study import Study, TrialRecord
 from .sweep import SweepSummary, run_sweep
 
@@ -40,6 +43,11 @@ __all__ = [
     "FrontMetrics",
     "LocalExecutor",
     "MoboError",
+    "RayExecutor",
+    "RayUnavailableError",
+    "ReplayExecutor",
+    "ReplayTable",
+    "ReplayTableError",
     "Study",
     "StudyConfig",
     "StudyError",
@@ -51,12 +59,14 @@ __all__ = [
     "TrialHandle",
     "TrialRecord",
     "TrialSpec",
+    "build_dense",
     "front_metrics",
     "hypervolume",
     "maximum_spread",
     "pareto_front",
     "pareto_mask",
     "progression",
+    "run_repeat",
     "run_sweep",
     "spacing",
     "trials_to_reach",

@@ -199,3 +199,21 @@ def test_import_is_lazy():
     code = "import sys, mobo.ray_executor, mobo.cli; print('ray' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env={**os.environ})
     assert out.stdout.strip() == "False"
+
+
+def test_cli_sweep_with_executor_ray(local_ray, tmp_path):
+    from mobo.cli import main
+
+    (tmp_path / "plant.fmu").write_bytes(b"stand-in")
+    toml = tmp_path / "study.toml"
+    toml.write_text(
+        f'strategy = "grid"\nbudget = 3\nreference_point = [20.0, 70.0]\nfmu = "{tmp_path / "plant.fmu"}"\n'
+        f'trial_command = ["{{python}}", "{FAKE}", "{{trial_dir}}"]\n'
+        f'[train.fake]\ncalls_log = "{tmp_path / "calls.log"}"\n'
+    )
+    argv = ["sweep", "--study", str(tmp_path / "g"), "--config", str(toml), "--workers", "2",
+            "--executor", "ray", "--address", "local", "--num-cpus", "0.5", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    _check_study(tmp_path / "g")
+    assert all("(Ray task)" in (tmp_path / "g" / "trials" / t / "trial.log").read_text() for t in EXPECTED)
+    assert ray.is_initialized()  # started by the fixture, so the sweep left it running
