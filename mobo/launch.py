@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 __all__ = ["COMMANDS", "add_commands", "add_executor_args", "executor_from_args", "executor_label"]
@@ -87,6 +88,17 @@ def add_commands(sub: Any) -> None:
     add_executor_args(d)
 
 
+@contextmanager
+def _connected(args: argparse.Namespace | None, config: Any) -> Iterator[None]:
+    """Hold one Ray connection over several sweeps (each sweep's executor then reuses it)."""
+    keeper = executor_from_args(args, config) if args is not None else None
+    try:
+        yield
+    finally:
+        if keeper is not None:
+            keeper.shutdown()
+
+
 def _repeat(args: argparse.Namespace) -> int:
     from .repeat import run_repeat
 
@@ -97,9 +109,10 @@ def _repeat(args: argparse.Namespace) -> int:
         table = ReplayTable.load(args.replay)
     root = args.root or ("runs/repeat-replay" if table is not None else "runs/repeat")
     config = _config(args)
-    res = run_repeat(root, config, args.repeats, replay=table,
-                     executor_factory=lambda c: executor_from_args(args, c), executor_label=executor_label(args),
-                     fresh=args.fresh, out=None if args.quiet else sys.stderr)  # fmt: skip
+    with _connected(args if table is None else None, config):
+        res = run_repeat(root, config, args.repeats, replay=table,
+                         executor_factory=lambda c: executor_from_args(args, c), executor_label=executor_label(args),
+                         fresh=args.fresh, out=None if args.quiet else sys.stderr)  # fmt: skip
     print(res.report.read_text())
     print(f"report: {res.report}\nCSV: {res.runs_csv}, {res.summary_csv}")
     return 0
@@ -108,9 +121,11 @@ def _repeat(args: argparse.Namespace) -> int:
 def _dense(args: argparse.Namespace) -> int:
     from .replay import TABLE_FILE, build_dense
 
-    table = build_dense(args.study, _config(args), args.alphas, args.seeds,
-                        executor_factory=lambda c: executor_from_args(args, c),
-                        fresh=args.fresh, out=None if args.quiet else sys.stderr)  # fmt: skip
+    config = _config(args)
+    with _connected(args, config):
+        table = build_dense(args.study, config, args.alphas, args.seeds,
+                            executor_factory=lambda c: executor_from_args(args, c),
+                            fresh=args.fresh, out=None if args.quiet else sys.stderr)  # fmt: skip
     print(f"{args.study}/{TABLE_FILE}: {len(table.rows)} records at {len(table.alphas)} alpha values")
     return 0
 

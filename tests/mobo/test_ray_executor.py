@@ -217,3 +217,48 @@ def test_cli_sweep_with_executor_ray(local_ray, tmp_path):
     _check_study(tmp_path / "g")
     assert all("(Ray task)" in (tmp_path / "g" / "trials" / t / "trial.log").read_text() for t in EXPECTED)
     assert ray.is_initialized()  # started by the fixture, so the sweep left it running
+
+
+def test_trial_process_killed_by_a_signal_is_lost_then_recorded_failed(local_ray, tmp_path):
+    """The trial SIGKILLs itself every time (fake_trial's selfkill_ids): the task returns rc -9, the
+    executor reports it lost, the sweep re-runs it max_lost_retries (1) times, then records it failed."""
+    cfg = _config(tmp_path, selfkill_ids=["0000"]).replace(budget=1, max_lost_retries=1)
+    summary = run_sweep(tmp_path / "s", cfg, executor=RayExecutor(address=None), out=None)
+    assert summary.failed == 1
+    res = read_result(tmp_path / "s" / "trials" / "0000")
+    assert res.status == "failed" and res.error.type == "TrialLost" and "signal 9" in res.error.message
+    assert [c[1] for c in _calls(tmp_path) if c[0] == "start"] == ["0000", "0000"]  # first run + 1 re-run
+    assert (tmp_path / "s" / "trials" / "0000" / "trial.log").read_text().count("(Ray task)") == 2
+
+
+def test_a_task_that_cannot_start_the_trial_gives_a_failed_record_with_the_reason(local_ray, tmp_path):
+    cfg = _config(tmp_path).replace(budget=1, trial_command=(str(tmp_path / "no-such-program"), "{trial_dir}"))
+    summary = run_sweep(tmp_path / "s", cfg, executor=RayExecutor(address=None), out=None)
+    assert summary.failed == 1
+    res = read_result(tmp_path / "s" / "trials" / "0000")
+    assert res.status == "failed" and res.error.type == "TrialCommandError"
+    assert "no-such-program" in res.error.message  # the worker's traceback, via trial.log
+
+
+def test_repeated_study_on_ray(local_ray, tmp_path):
+    import csv
+
+    from mobo.cli import main
+
+    (tmp_path / "plant.fmu").write_bytes(b"stand-in")
+    toml = tmp_path / "study.toml"
+    toml.write_text(
+        f'budget = 3\nn_sobol = 3\nreference_point = [20.0, 70.0]\nfmu = "{tmp_path / "plant.fmu"}"\n'
+        f'trial_command = ["{{python}}", "{FAKE}", "{{trial_dir}}"]\n'
+    )
+    argv = ["repeat", "-R", "1", "--root", str(tmp_path / "rep"), "--config", str(toml), "--workers", "2",
+            "--executor", "ray", "--address", "local", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    with open(tmp_path / "rep" / "repeat_runs.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["strategy"], r["mode"]) for r in rows] == [("grid", "real"), ("mobo", "real")]
+    assert float(rows[0]["hypervolume"]) == EXPECTED_HV
+    assert "on a Ray cluster" in (tmp_path / "rep" / "repeat_report.md").read_text()
+    for study in ("grid-s0", "mobo-s0"):
+        assert "(Ray task)" in (tmp_path / "rep" / study / "trials" / "0000" / "trial.log").read_text()
+    assert ray.is_initialized()
