@@ -164,10 +164,12 @@ class RayExecutor(Executor):
 
     def _ship(self, ray: Any, path: str | None) -> tuple[str, str, Any] | None:
         """``(name, sha256, object ref)`` of a local file, put in the object store once."""
-        if not path or not self.ship_fmu or not Path(path).is_file():
+        if not path or not self.ship_fmu:
             return None
         p = Path(path).resolve()
         if str(p) not in self._shipped:
+            if not p.is_file():
+                return None
             self._shipped[str(p)] = (p.name, sha256_file(p), ray.put(p.read_bytes()))
         return self._shipped[str(p)]
 

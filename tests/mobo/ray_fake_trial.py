@@ -5,12 +5,13 @@ a known function of alpha), except for the trial ids listed in
 ``request.train["fake"]["kill_worker_once"]`` (``{trial_id: marker_file}``):
 on the first attempt (no marker yet) it creates the marker and SIGKILLs its
 parent, the Ray worker process running the task, as a node loss would end it.
-Lines appended to ``calls_log``: ``dir <id> <trial_dir>``, ``killworker <id> <pid>``,
+Lines appended to ``calls_log``: ``dir <id> <trial_dir>``, ``fmu <id> <path> <sha256|missing>``, ``killworker <id> <pid>``,
 then fake_trial's ``start <id> <pid>`` / ``done <id>``.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import signal
 import sys
@@ -30,6 +31,10 @@ def main(trial_dir: str) -> int:
     fake = dict(req.train.get("fake", {}))
     log = fake.get("calls_log")
     fake_trial._log(log, f"dir {req.trial_id} {Path(trial_dir).resolve()}")
+    if req.fmu:
+        fmu = Path(req.fmu)
+        sha = hashlib.sha256(fmu.read_bytes()).hexdigest() if fmu.is_file() else "missing"
+        fake_trial._log(log, f"fmu {req.trial_id} {fmu} {sha}")
     marker = fake.get("kill_worker_once", {}).get(req.trial_id)
     if marker and not Path(marker).exists():
         Path(marker).write_text(str(os.getppid()))

@@ -15,7 +15,7 @@ from mobo.executors import TrialSpec
 from mobo.ray_executor import RayExecutor, RayUnavailableError, _probe, _scratch_request, import_ray
 from mobo.study import sha256_file
 from mobo.sweep import run_sweep
-from twin.records import TrialRequest, read_result, write_request
+from twin.records import TrialRequest, read_request, read_result, write_request
 
 ray = pytest.importorskip("ray")
 psutil = pytest.importorskip("psutil")
@@ -262,3 +262,29 @@ def test_repeated_study_on_ray(local_ray, tmp_path):
     for study in ("grid-s0", "mobo-s0"):
         assert "(Ray task)" in (tmp_path / "rep" / study / "trials" / "0000" / "trial.log").read_text()
     assert ray.is_initialized()
+
+
+class _FmuGoneAfterShipping(RayExecutor):
+    """Moves each file away right after shipping it: the worker must use the shipped copy,
+    as on a node without the driver's filesystem."""
+
+    def _ship(self, ray, path):
+        shipped = super()._ship(ray, path)
+        if shipped is not None and Path(path).exists():
+            Path(path).rename(Path(path).with_name(Path(path).name + ".away"))
+        return shipped
+
+
+def test_worker_without_the_fmu_gets_the_shipped_copy(local_ray, tmp_path):
+    cfg = _config(tmp_path).replace(budget=2)
+    sha = sha256_file(cfg.fmu)
+    (tmp_path / "plant.toml").write_text("[variables]\n")  # the variable map beside the FMU
+    ex = _FmuGoneAfterShipping(address=None, workers=2, scratch_root=str(tmp_path / "node"))
+    summary = run_sweep(tmp_path / "s", cfg, executor=ex, out=None)
+    assert summary.completed == 2
+    assert not Path(cfg.fmu).exists()
+    cached = tmp_path / "node" / "aero2-fmu-cache" / sha / "plant.fmu"
+    assert sorted(c[1:] for c in _calls(tmp_path) if c[0] == "fmu") == [["0000", str(cached), sha], ["0001", str(cached), sha]]
+    assert cached.with_suffix(".toml").read_text() == "[variables]\n"
+    for tid in ("0000", "0001"):  # the driver's request is untouched
+        assert read_request(tmp_path / "s" / "trials" / tid).fmu == str(Path(cfg.fmu).resolve())
