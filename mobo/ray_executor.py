@@ -114,7 +114,8 @@ class RayExecutor(Executor):
         ship_fmu: send the request's FMU (and variable map) to the workers,
             for clusters without a shared filesystem.
         scratch_root: parent of the workers' scratch folders (``None``: the
-            worker's temp dir); each scratch folder is removed after the trial.
+            worker's temp dir); each scratch folder is removed after the trial, and one
+            left by a killed worker by the next trial task on that node.
         init_kwargs: extra ``ray.init`` arguments (e.g. ``{"num_cpus": 2}``).
     """
 
@@ -295,6 +296,25 @@ def _scratch_request(request: bytes, shipped: dict[str, Any], explicit_map: bool
     return (json.dumps(data, indent=2) + "\n").encode() if changed else request
 
 
+_SCRATCH_PREFIX = "aero2-trial-"
+
+
+def _remove_stale_scratch(root: Path) -> None:
+    """Remove scratch folders left by killed workers (their pid, in the name, no longer runs)."""
+    import shutil
+
+    for d in root.glob(f"{_SCRATCH_PREFIX}*-*-*"):
+        pid = d.name[len(_SCRATCH_PREFIX) :].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) <= 1:
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except PermissionError:  # alive, another user's
+            pass
+
+
 def _run_trial(
     trial_id: str, request: bytes, command: list[str], timeout_s: float | None,
     shipped: dict[str, Any], explicit_map: bool, scratch_root: str | None,
@@ -311,7 +331,8 @@ def _run_trial(
     root = Path(scratch_root or tempfile.gettempdir())
     try:
         root.mkdir(parents=True, exist_ok=True)
-        scratch = Path(tempfile.mkdtemp(prefix=f"aero2-trial-{trial_id}-", dir=root))
+        _remove_stale_scratch(root)
+        scratch = Path(tempfile.mkdtemp(prefix=f"{_SCRATCH_PREFIX}{os.getpid()}-{trial_id}-", dir=root))
     except OSError as exc:
         raise RuntimeError(f"trial {trial_id} on {node}: cannot create a scratch folder in {root}: {exc}") from None
     try:

@@ -91,7 +91,8 @@ def test_worker_death_is_retried_and_completes_once(local_ray, tmp_path, max_ret
     study = tmp_path / "grid"
     out = io.StringIO()
     cfg = _config(tmp_path, kill_worker_once={"0001": str(marker)})
-    summary = run_sweep(study, cfg, executor=RayExecutor(address=None, workers=2, max_retries=max_retries), out=out)
+    ex = RayExecutor(address=None, workers=2, max_retries=max_retries, scratch_root=str(tmp_path / "node"))
+    summary = run_sweep(study, cfg, executor=ex, out=out)
     assert marker.exists()
     assert summary.completed == 3 and summary.failed == 0
     _check_study(study)
@@ -103,6 +104,8 @@ def test_worker_death_is_retried_and_completes_once(local_ray, tmp_path, max_ret
     assert [c[1] for c in calls if c[0] == "done"].count("0001") == 1  # one completion
     assert sorted(c[1] for c in calls if c[0] == "done") == sorted(EXPECTED)
     assert ("re-running it" in out.getvalue()) == (max_retries == 0)
+    left = [p.name for p in (tmp_path / "node").iterdir()]  # at most the killed attempt's scratch folder
+    assert all(n.startswith(f"aero2-trial-{killed[0][2]}-0001-") for n in left), left
 
 
 def test_timeout_kills_the_trial_and_records_it_failed(local_ray, tmp_path):
@@ -288,3 +291,17 @@ def test_worker_without_the_fmu_gets_the_shipped_copy(local_ray, tmp_path):
     assert cached.with_suffix(".toml").read_text() == "[variables]\n"
     for tid in ("0000", "0001"):  # the driver's request is untouched
         assert read_request(tmp_path / "s" / "trials" / tid).fmu == str(Path(cfg.fmu).resolve())
+
+
+def test_scratch_folders_of_dead_workers_are_removed(tmp_path):
+    import subprocess
+
+    from mobo.ray_executor import _remove_stale_scratch
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    for name in (f"aero2-trial-{dead.pid}-0003-abc", f"aero2-trial-{os.getpid()}-0004-def", "aero2-trial-x-0005-ghi", "other"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "policy.zip").write_bytes(b"x")
+    _remove_stale_scratch(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([f"aero2-trial-{os.getpid()}-0004-def", "aero2-trial-x-0005-ghi", "other"])
