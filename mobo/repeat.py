@@ -15,7 +15,9 @@ The mode is in every CSV row and in the report's heading and table captions.
 Each sweep is a normal study folder, so a killed repeated study resumes.
 
 Outputs in ``root``: ``repeat_report.md``, ``repeat_runs.csv`` (one row per
-sweep), ``repeat_summary.csv`` (one row per strategy and metric).
+sweep), ``repeat_summary.csv`` (one row per strategy and metric), and
+``repeat.json`` naming the mode (and table): a root of replayed sweeps is
+never resumed as a real one, nor with another table, unless ``fresh``.
 """
 
 from __future__ import annotations
@@ -149,6 +151,23 @@ def write_outputs(root: str | Path, runs: Sequence[RunMetrics], mode_text: str) 
     return report, runs_csv, summary_csv
 
 
+def _claim(root: Path, mode: dict[str, Any], fresh: bool) -> None:
+    """``root/repeat.json`` records the mode: real and replayed sweeps never share a root."""
+    from twin.records import read_json, write_json_atomic
+
+    from .errors import StudyError
+
+    marker = root / "repeat.json"
+    if marker.exists() and not fresh:
+        old = read_json(marker)
+        if {k: old.get(k) for k in mode} != mode:
+            raise StudyError(root, f"holds a repeated study in {old.get('mode')} mode (table "
+                                   f"{old.get('replay_table_sha256')}), not {mode['mode']} (table "
+                                   f"{mode['replay_table_sha256']}): use another --root, or --fresh")  # fmt: skip
+        return
+    write_json_atomic(marker, {**mode, "created_at": utc_now()})
+
+
 def run_repeat(
     root: str | Path, config: StudyConfig, repeats: int, *,
     replay: Any | None = None,
@@ -184,6 +203,7 @@ def run_repeat(
     else:
         mode_text = (f"Every trial was trained for these figures by `{' '.join(config.trial_command)}` "
                      f"on {executor_label} (train config: {config.train or 'rl defaults'}).")  # fmt: skip
+    _claim(root, {"mode": mode, "replay_table_sha256": replay.sha256 if replay is not None else None}, fresh)
     runs: list[RunMetrics] = []
     for k in range(repeats):
         seed = config.seed + k

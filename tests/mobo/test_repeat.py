@@ -129,5 +129,11 @@ def test_repeat_cli_replay_and_bad_table(tmp_path, capsys):
     assert "Mode: replay" in capsys.readouterr().out
     assert main(["repeat", "--replay", str(tmp_path / "nope.json"), "--quiet"]) == 1
     assert "nope.json: file not found" in capsys.readouterr().err
+    (tmp_path / "t2.json").write_text((tmp_path / "t.json").read_text().replace("18.0", "19.0"))
+    argv2 = [a if a != str(tmp_path / "t.json") else str(tmp_path / "t2.json") for a in argv]
+    assert main(argv2) == 1  # another table into the same root: refused
+    assert "holds a repeated study in replay mode" in capsys.readouterr().err
+    assert main(["repeat", "-R", "1", "--root", str(tmp_path / "r"), "--config", str(cfg), "--quiet"]) == 1  # real
+    assert "not real" in capsys.readouterr().err
     with pytest.raises(ValueError, match="repeats"):
         run_repeat(tmp_path / "x", _config(tmp_path), 0, replay=t)
