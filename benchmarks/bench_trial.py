@@ -2,11 +2,12 @@
 
     python benchmarks/bench_trial.py [--alphas 0.5] [--seed 0]
 
-For each alpha, runs ``python -m rl train`` twice as separate processes, the
-default ``TrainConfig()`` and ``TrainConfig.authors()`` (SB3 PPO defaults,
-150k steps), one after the other, and reports the wall time of each whole
-process (imports, FMU load, training, evaluation, record), the ratio
-default / authors, both trials' objectives, and each process's peak RSS
+For each alpha, runs ``python -m rl train`` as separate processes, one after
+the other: the default ``TrainConfig()``, the ``TrainConfig.fast()``
+candidate and ``TrainConfig.authors()`` (SB3 PPO defaults, 150k steps), and
+reports the wall time of each whole process (imports, FMU load, training,
+evaluation, record), the ratios to the authors' setup (wall and CPU time),
+the trials' objectives, and each process's peak RSS
 (``wait4`` rusage). The machine's load average is recorded too: on a shared
 machine both runs see the same contention only roughly. Results go to
 ``benchmarks/results/bench_trial.json``.
@@ -67,7 +68,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(ROOT / "runs" / "bench_trial"))
     a = p.parse_args()
-    setups = {"default": TrainConfig(), "authors": TrainConfig.authors()}
+    setups = {"default": TrainConfig(), "fast": TrainConfig.fast(), "authors": TrainConfig.authors()}
     rows = []
     for alpha in a.alphas:
         row: dict = {"alpha": alpha, "seed": a.seed}
@@ -75,10 +76,12 @@ def main() -> None:
             d = Path(a.out) / f"{name}-a{alpha:g}-s{a.seed}"
             row[name] = run_trial_process(d, cfg.to_dict(), alpha, a.seed)
             print(f"alpha={alpha:g} {name}: {json.dumps(row[name])}", flush=True)
-        row["wall_ratio"] = round(row["default"]["wall_s"] / row["authors"]["wall_s"], 3)
-        row["cpu_ratio"] = round(row["default"]["cpu_s"] / row["authors"]["cpu_s"], 3)
-        print(f"alpha={alpha:g}: wall default/authors = {row['wall_ratio']:.3f}, cpu {row['cpu_ratio']:.3f}",
-              flush=True)
+        for name in setups:
+            if name != "authors":
+                row[f"{name}_wall_ratio"] = round(row[name]["wall_s"] / row["authors"]["wall_s"], 3)
+                row[f"{name}_cpu_ratio"] = round(row[name]["cpu_s"] / row["authors"]["cpu_s"], 3)
+                print(f"alpha={alpha:g}: wall {name}/authors = {row[f'{name}_wall_ratio']:.3f}, "
+                      f"cpu {row[f'{name}_cpu_ratio']:.3f}", flush=True)
         rows.append(row)
     out = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),

@@ -21,6 +21,11 @@ alphas): 5 % relative, except near zero (power at alpha = 1), where the
 floor of 0.5 % of the front's range applies. Being better than the
 reference is never penalized. Configs are compared only on the alphas both
 ran; the hypervolume of the points (the sweep's reference point) is listed too.
+
+"Front within 5 %" (plant.md: faster settings are welcome when the *front*
+they produce is as good): every reference point is matched within ``tol`` in
+both objectives by the candidate's point at *some* alpha (alpha is only a
+knob; the sweep searches it).
 A budget "holds" when the criterion is met there and at every later
 evaluation of the run (a plateau, not a lucky point).
 """
@@ -154,22 +159,30 @@ def cmd_report(a: argparse.Namespace) -> None:
         curves = {al: _mean_curve(by_alpha[al]) for al in alphas}
         steps = sorted(set.intersection(*(set(c) for c in curves.values()))) if curves else []
         ok = {b: all(curves[al][b][j] <= ref[al][j] + tol[al][j] for al in alphas for j in range(2)) for b in steps}
+        # front criterion: every reference point is matched (within tol) by some point of this front
+        front_ok = {b: all(any(all(curves[c][b][j] <= ref[al][j] + tol[al][j] for j in range(2)) for c in alphas)
+                           for al in alphas) for b in steps}
         first = next((b for b in steps if ok[b]), None)
         holds = next((b for i, b in enumerate(steps) if all(ok[x] for x in steps[i:])), None)
+        front_first = next((b for b in steps if front_ok[b]), None)
         seeds = sorted({s for al in alphas for s in by_alpha[al]})
         report["configs"][name] = {"alphas": alphas, "seeds": seeds, "first_within": first, "holds_from": holds,
+                                   "front_first_within": front_first,
                                    "curves": {str(al): {str(b): curves[al][b] for b in steps} for al in alphas}}
         hv = {b: _hv2d([curves[al][b] for al in alphas], hv_ref) for b in steps}
         hv_r = _hv2d([ref[al] for al in alphas], hv_ref)
         report["configs"][name]["hv"] = {str(b): hv[b] for b in steps}
         report["configs"][name]["hv_of_reference_same_alphas"] = hv_r
-        lines += [f"### `{name}` (alphas {alphas}, seeds {seeds}): first within at {first}, holds from {holds}; "
-                  f"reference HV on these alphas {hv_r:.1f}", "",
-                  "| steps | " + " | ".join(f"a={al:g} err deg / P W" for al in alphas) + " | HV | within |",
-                  "|---|" + "---|" * len(alphas) + "---|---|"]
+        lines += [f"### `{name}` (alphas {alphas}, seeds {seeds})", "",
+                  f"Per alpha within: first at {first}, holds from {holds}. Front within: first at {front_first}. "
+                  f"Reference HV on these alphas: {hv_r:.1f}.", "",
+                  "| steps | " + " | ".join(f"a={al:g} err deg / P W" for al in alphas)
+                  + " | HV | per alpha | front |",
+                  "|---|" + "---|" * len(alphas) + "---|---|---|"]
         for b in steps:
             cells = [f"{curves[al][b][0]:.2f} / {curves[al][b][1]:.2f}" for al in alphas]
-            lines.append(f"| {b} | " + " | ".join(cells) + f" | {hv[b]:.1f} | {'yes' if ok[b] else 'no'} |")
+            lines.append(f"| {b} | " + " | ".join(cells) + f" | {hv[b]:.1f} | {'yes' if ok[b] else 'no'} | "
+                         f"{'yes' if front_ok[b] else 'no'} |")
         lines.append("")
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "budget_study.json").write_text(json.dumps(report, indent=2) + "\n")

@@ -2,10 +2,11 @@
 
 A request's ``train`` object holds :class:`TrainConfig` fields (any subset;
 missing fields take the defaults below) and the resolved config goes verbatim
-into the result record (``result.train_config``). The defaults are the
-*measured* budget and PPO settings (see ``docs/rl.md``);
-:meth:`TrainConfig.authors` is the authors' setup (stable-baselines3's PPO
-defaults, 150k steps) kept for comparison.
+into the result record (``result.train_config``). The default budget is
+*measured* (``docs/rl.md``, ``benchmarks/budget_study.py``); the PPO settings
+are stable-baselines3's defaults, because none of the faster settings tried
+was measured to reach the same objectives. :meth:`TrainConfig.authors` is the
+authors' setup (the same settings, 150k steps), kept for comparison.
 """
 
 from __future__ import annotations
@@ -28,17 +29,21 @@ _PROGRESS = ("auto", "bar", "log", "none")
 class TrainConfig:
     """How one PPO policy is trained (stable-baselines3 ``PPO``, ``MlpPolicy``)."""
 
-    total_timesteps: int = 60_000
-    """Environment steps of training (rounded up to whole rollouts of ``n_envs * n_steps``)."""
-    n_envs: int = 4
+    total_timesteps: int = 110_592
+    """Environment steps of training (rounded up to whole rollouts of ``n_envs * n_steps``).
+
+    Measured (docs/rl.md): the first budget whose validation objectives are
+    within 5 % of the 150k-step result at every alpha in {0, .25, .5, .75, 1}
+    (54 rollouts of 2048)."""
+    n_envs: int = 1
     """Parallel training environments (``DummyVecEnv``, one process); env ``i`` is seeded ``seed + i``."""
-    n_steps: int = 256
+    n_steps: int = 2048
     """Steps per environment per rollout; a rollout holds ``n_envs * n_steps`` samples."""
-    batch_size: int = 256
+    batch_size: int = 64
     """Minibatch size of the PPO update; must not exceed the rollout size."""
     n_epochs: int = 10
     """Passes over each rollout in the PPO update."""
-    learning_rate: float = 1e-3
+    learning_rate: float = 3e-4
     """Adam step size (constant)."""
     gamma: float = 0.99
     """Discount factor per 0.1 s step."""
@@ -141,6 +146,18 @@ class TrainConfig:
             n_epochs=10,
             learning_rate=3e-4,
         )
+        base.update(overrides)
+        return cls(**base)
+
+    @classmethod
+    def fast(cls, **overrides: Any) -> TrainConfig:
+        """A 4-5x cheaper candidate: 8 envs, 5 epochs, 102k steps (``docs/rl.md``).
+
+        Its front had the reference's hypervolume in the budget study (one
+        seed), but it missed the 5 % per-alpha criterion at alpha 0.25-0.75
+        (less power, more tracking error), so it is not the default.
+        """
+        base = dict(total_timesteps=102_400, n_envs=8, n_steps=256, batch_size=64, n_epochs=5, learning_rate=3e-4)
         base.update(overrides)
         return cls(**base)
 

@@ -63,3 +63,9 @@ def test_trained_timesteps_rounds_up_to_whole_rollouts():
 def test_frozen():
     with pytest.raises(AttributeError):
         TrainConfig().n_envs = 3  # type: ignore[misc]
+
+
+def test_presets_keep_the_rollout_and_validate():
+    for cfg in (TrainConfig(), TrainConfig.fast(), TrainConfig.authors()):
+        assert cfg.rollout_size == 2048 and TrainConfig.from_dict(cfg.to_dict()) == cfg
+    assert TrainConfig() == TrainConfig.authors(total_timesteps=TrainConfig().total_timesteps)
