@@ -242,8 +242,13 @@ class RayExecutor(Executor):
                 if cancel:
                     for ref in refs:
                         ray.cancel(ref, force=True)  # kills the worker; the trial gets SIGTERM
-                else:
-                    ray.wait(refs, num_returns=len(refs))
+                else:  # let them finish, and keep their files where the driver would have put them
+                    from .sweep import materialize_files
+
+                    for task in self._tasks.values():
+                        c = self._completion(ray, task)
+                        if c.files is not None:
+                            materialize_files(c.spec.trial_dir, c.files)
         self._tasks.clear()
         self._shipped.clear()
         if self._owns_ray:

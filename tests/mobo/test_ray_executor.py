@@ -305,3 +305,15 @@ def test_scratch_folders_of_dead_workers_are_removed(tmp_path):
         (tmp_path / name / "policy.zip").write_bytes(b"x")
     _remove_stale_scratch(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([f"aero2-trial-{os.getpid()}-0004-def", "aero2-trial-x-0005-ghi", "other"])
+
+
+def test_shutdown_without_cancel_keeps_the_finished_trials_files(local_ray, tmp_path):
+    cfg = _config(tmp_path, sleep_s=1)
+    d = tmp_path / "trials" / "0000"
+    write_request(d, TrialRequest(trial_id="0000", alpha=0.5, seed=0, train=cfg.train))
+    ex = RayExecutor(address=None)
+    ex.submit(TrialSpec("0000", d, cfg.trial_command))
+    ex.shutdown(cancel=False)
+    assert ex.running() == []
+    assert read_result(d).objectives.as_tuple() == EXPECTED["0001"]  # alpha 0.5
+    assert (d / "validation_trace.csv").is_file() and "(Ray task)" in (d / "trial.log").read_text()
