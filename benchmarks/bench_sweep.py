@@ -38,7 +38,7 @@ from mobo.study import Study  # noqa: E402
 from mobo.sweep import run_sweep  # noqa: E402
 from twin.records import write_json_atomic  # noqa: E402
 
-RESULTS = ROOT / "benchmarks" / "results" / "sweep.json"
+RESULTS = ROOT / "benchmarks" / "results" / "sweep.json"  # --out to write elsewhere
 REF = (22.0, 105.6)
 
 
@@ -94,17 +94,21 @@ def main() -> int:
     p.add_argument("--trial-seconds", type=float, default=60.0, help="sleep of the fake trial (default 60)")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--skip-sweeps", action="store_true")
+    p.add_argument("--strategies", default="grid,mobo", help="sweeps to time (default grid,mobo)")
+    p.add_argument("--skip-suggestions", action="store_true")
+    p.add_argument("--out", type=Path, default=RESULTS, help="results JSON (default benchmarks/results/sweep.json)")
     args = p.parse_args()
     out: dict = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                              "load_before": os.getloadavg()}}  # fmt: skip
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        out["suggestions"] = sug = bench_suggestions(tmp, args.repeats)
-        print(f"MOBO suggestion (qLogNEHVI, 5..10 completed trials): median {sug['bo_median_s']:.2f} s, "
-              f"max {sug['bo_max_s']:.2f} s; Sobol {sug['sobol_median_s']:.3f} s; first BO call {sug['first_bo_call_s']:.2f} s")
+        if not args.skip_suggestions:
+            out["suggestions"] = sug = bench_suggestions(tmp, args.repeats)
+            print(f"MOBO suggestion (qLogNEHVI, 5..10 completed trials): median {sug['bo_median_s']:.2f} s, "
+                  f"max {sug['bo_max_s']:.2f} s; Sobol {sug['sobol_median_s']:.3f} s; first BO call {sug['first_bo_call_s']:.2f} s")
         if not args.skip_sweeps:
             out["sweeps"] = []
-            for strategy in ("grid", "mobo"):
+            for strategy in args.strategies.split(","):
                 r = bench_sweep(tmp, strategy, args.trial_seconds)
                 out["sweeps"].append(r)
                 print(f"{strategy}: wall {r['wall_s']:.1f} s, trials {r['trials_wall_s']:.1f} s, "
@@ -114,9 +118,9 @@ def main() -> int:
 
     out["versions"] = {k: metadata.version(k) for k in ("ax-platform", "botorch", "torch")}
     out["command"] = "nice .venv/bin/python benchmarks/bench_sweep.py " + " ".join(sys.argv[1:])
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(RESULTS, out)
-    print(f"wrote {RESULTS}")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(args.out, out)
+    print(f"wrote {args.out}")
     return 0
 
 

@@ -80,7 +80,7 @@ def _ensure_torch_extensions_dir() -> None:
 def _quiet_ax() -> None:
     from ax.utils.common.logger import set_ax_logger_levels
 
-    set_ax_logger_levels(logging.WARNING)
+    set_ax_logger_levels(logging.ERROR)  # e.g. "2 trials requested but only 1 could be generated" is expected
 
 
 class MoboStrategy(Strategy):
