@@ -171,8 +171,11 @@ class Study:
         """
         path = Path(path)
         if fresh and path.exists():
+            probe = cls(path, meta)
+            probe._lock(0.0)  # never move a study away under a running sweep
             aside = path.with_name(f"{path.name}.discarded-{time.strftime('%Y%m%d-%H%M%S')}")
             os.replace(path, aside)
+            probe.close()
         path.mkdir(parents=True, exist_ok=True)
         study = cls(path, meta)
         study._lock(lock_wait_s)

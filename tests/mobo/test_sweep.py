@@ -93,6 +93,9 @@ def test_a_study_is_locked_while_a_sweep_runs(tmp_path, fake_config):
     try:
         with pytest.raises(StudyLockedError):
             Study.create_or_resume(tmp_path / "s", meta, lock_wait_s=0.2)
+        with pytest.raises(StudyLockedError):  # --fresh must not move a running study aside
+            Study.create_or_resume(tmp_path / "s", meta, fresh=True, lock_wait_s=0.2)
+        assert (tmp_path / "s" / "study.json").exists()
     finally:
         s.close()
     Study.create_or_resume(tmp_path / "s", meta).close()
