@@ -66,21 +66,30 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--alphas", type=lambda s: [float(x) for x in s.split(",")], default=[0.5])
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rounds", type=int, default=1, help="repeat, alternating the order (the load drifts)")
     p.add_argument("--out", default=str(ROOT / "runs" / "bench_trial"))
     a = p.parse_args()
     setups = {"default": TrainConfig(), "fast": TrainConfig.fast(), "authors": TrainConfig.authors()}
     rows = []
     for alpha in a.alphas:
-        row: dict = {"alpha": alpha, "seed": a.seed}
-        for name, cfg in setups.items():
-            d = Path(a.out) / f"{name}-a{alpha:g}-s{a.seed}"
-            row[name] = run_trial_process(d, cfg.to_dict(), alpha, a.seed)
-            print(f"alpha={alpha:g} {name}: {json.dumps(row[name])}", flush=True)
+        row: dict = {"alpha": alpha, "seed": a.seed, "runs": {name: [] for name in setups}}
+        for k in range(a.rounds):
+            order = list(setups) if k % 2 == 0 else list(reversed(setups))  # alternate: load drifts
+            for name in order:
+                d = Path(a.out) / f"{name}-a{alpha:g}-s{a.seed}"
+                run = run_trial_process(d, setups[name].to_dict(), alpha, a.seed)
+                row["runs"][name].append(run)
+                print(f"alpha={alpha:g} round {k} {name}: {json.dumps(run)}", flush=True)
+        for name in setups:
+            runs = row["runs"][name]
+            row[name] = {key: round(sum(r[key] for r in runs) / len(runs), 2)
+                         for key in ("wall_s", "cpu_s", "train_s", "peak_rss_mb", "load_before")}
+            row[name]["objectives"] = runs[-1]["objectives"]
         for name in setups:
             if name != "authors":
                 row[f"{name}_wall_ratio"] = round(row[name]["wall_s"] / row["authors"]["wall_s"], 3)
                 row[f"{name}_cpu_ratio"] = round(row[name]["cpu_s"] / row["authors"]["cpu_s"], 3)
-                print(f"alpha={alpha:g}: wall {name}/authors = {row[f'{name}_wall_ratio']:.3f}, "
+                print(f"alpha={alpha:g}: mean wall {name}/authors = {row[f'{name}_wall_ratio']:.3f}, "
                       f"cpu {row[f'{name}_cpu_ratio']:.3f}", flush=True)
         rows.append(row)
     out = {
