@@ -28,13 +28,17 @@ from typing import Any
 from .config import StudyConfig
 from .study import OBJECTIVES, TrialRecord
 
-__all__ = ["BO_OPTIMIZER", "GridStrategy", "MoboStrategy", "Strategy", "Suggestion", "make_strategy"]
+__all__ = ["BO_OPTIMIZER", "BO_TORCH_THREADS", "GridStrategy", "MoboStrategy", "Strategy", "Suggestion", "make_strategy"]
 
 _E, _P = (o["name"] for o in OBJECTIVES)
 #: Acquisition optimizer settings. BoTorch's defaults (20 restarts, 1024 raw
 #: samples) are sized for many parameters; alpha is one, and these settings cut
 #: a suggestion's time about 4x (measured in docs/benchmarks.md, "## Sweep").
 BO_OPTIMIZER = {"num_restarts": 8, "raw_samples": 256}
+#: torch threads during a suggestion. The GP fit and the acquisition are tiny;
+#: with the cores busy (trials, other jobs) two threads made a suggestion about
+#: 5x slower than one (measured 5.1 s vs 0.7-0.9 s median, docs/benchmarks.md).
+BO_TORCH_THREADS = 1
 
 
 @dataclass(frozen=True)
@@ -160,16 +164,21 @@ class MoboStrategy(Strategy):
     def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:
         if n < 1:
             return []
+        import torch
         from ax.exceptions.core import DataRequiredError
         from ax.exceptions.generation_strategy import MaxParallelismReachedException
 
         client = self.build_client(records)
+        threads = torch.get_num_threads()
+        torch.set_num_threads(BO_TORCH_THREADS)
         try:
             with warnings.catch_warnings():  # botorch's optimizer restarts warn; the result is still valid
                 warnings.simplefilter("ignore")
                 trials = client.get_next_trials(max_trials=n)
         except (DataRequiredError, MaxParallelismReachedException):
             trials = {}
+        finally:
+            torch.set_num_threads(threads)
         out = []
         for index, params in sorted(trials.items()):
             gr = client._experiment.trials[index].generator_runs[0]
