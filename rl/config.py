@@ -2,11 +2,13 @@
 
 A request's ``train`` object holds :class:`TrainConfig` fields (any subset;
 missing fields take the defaults below) and the resolved config goes verbatim
-into the result record (``result.train_config``). The default budget is
-*measured* (``docs/rl.md``, ``benchmarks/budget_study.py``); the PPO settings
-are stable-baselines3's defaults, because none of the faster settings tried
-was measured to reach the same objectives. :meth:`TrainConfig.authors` is the
-authors' setup (the same settings, 150k steps), kept for comparison.
+into the result record (``result.train_config``). The defaults are
+*measured* (``docs/rl.md``, ``benchmarks/budget_study.py``): no smaller budget
+and none of the faster PPO settings tried reached the 150k-step objectives
+within 5 % at every alpha, so the default is stable-baselines3's PPO at 150k
+steps, the same as :meth:`TrainConfig.authors` (kept as a name for the
+comparison). :meth:`TrainConfig.fast` is a 3.5x cheaper candidate for quick
+sweeps, with the measured caveats.
 """
 
 from __future__ import annotations
@@ -29,12 +31,12 @@ _PROGRESS = ("auto", "bar", "log", "none")
 class TrainConfig:
     """How one PPO policy is trained (stable-baselines3 ``PPO``, ``MlpPolicy``)."""
 
-    total_timesteps: int = 110_592
+    total_timesteps: int = 150_000
     """Environment steps of training (rounded up to whole rollouts of ``n_envs * n_steps``).
 
-    Measured (docs/rl.md): the first budget whose validation objectives are
-    within 5 % of the 150k-step result at every alpha in {0, .25, .5, .75, 1}
-    (54 rollouts of 2048)."""
+    Measured (docs/rl.md, two seeds): no smaller budget is within 5 % of the
+    150k-step objectives at every alpha in {0, .25, .5, .75, 1}; at alpha
+    0.75 the tracking error still falls between 110k and 150k steps."""
     n_envs: int = 1
     """Parallel training environments (``DummyVecEnv``, one process); env ``i`` is seeded ``seed + i``."""
     n_steps: int = 2048
@@ -151,11 +153,11 @@ class TrainConfig:
 
     @classmethod
     def fast(cls, **overrides: Any) -> TrainConfig:
-        """A 4-5x cheaper candidate: 8 envs, 5 epochs, 102k steps (``docs/rl.md``).
+        """A cheaper candidate (0.27x the wall time): 8 envs, 5 epochs, 102k steps (``docs/rl.md``).
 
-        Its front had the reference's hypervolume in the budget study (one
-        seed), but it missed the 5 % per-alpha criterion at alpha 0.25-0.75
-        (less power, more tracking error), so it is not the default.
+        Over two seeds its five points had the reference's hypervolume, but it
+        missed the 5 % per-alpha criterion at alpha 0.25-0.75 (one seed did
+        not learn at alpha 0.5 within the budget), so it is not the default.
         """
         base = dict(total_timesteps=102_400, n_envs=8, n_steps=256, batch_size=64, n_epochs=5, learning_rate=3e-4)
         base.update(overrides)
