@@ -165,7 +165,11 @@ def train_policy(
         if progress != "none":
             callbacks.append(ProgressCallback(cfg.trained_timesteps, bar))
         t0 = time.perf_counter()
-        model.learn(total_timesteps=cfg.total_timesteps, callback=CallbackList(callbacks))
+        try:
+            model.learn(total_timesteps=cfg.total_timesteps, callback=CallbackList(callbacks))
+        except BaseException as exc:
+            exc.rl_timesteps = int(model.num_timesteps)  # type: ignore[attr-defined] # for the failed record
+            raise
         seconds = time.perf_counter() - t0
         curve_eval = curve_cb.eval_seconds if curve_cb is not None else 0.0
         return TrainOutcome(

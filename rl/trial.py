@@ -251,10 +251,13 @@ def run_trial(trial_dir: str | os.PathLike[str], force: bool = False, show_bar: 
                      objectives["tracking_error_deg"], objectives["power_w"], base["train_seconds"],
                      base["eval_seconds"])
         except BaseException as exc:  # noqa: BLE001 - every failure becomes a record
+            exc_in = exc
             interrupted = stop() is not None or isinstance(exc, TrialInterrupted | KeyboardInterrupt)
             if interrupted and not isinstance(exc, TrialInterrupted):
                 exc = TrialInterrupted(stop() or "SIGINT")
             status = "interrupted" if interrupted else "failed"
+            if "training_steps" not in base and hasattr(exc_in, "rl_timesteps"):
+                base["training_steps"] = exc_in.rl_timesteps  # steps done before the failure
             result = TrialResult(
                 status=status, error=_error(exc), finished_at=_now(),
                 wall_seconds=round(time.perf_counter() - t_start, 3),

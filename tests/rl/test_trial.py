@@ -89,6 +89,7 @@ def test_nan_reward_during_training_gives_failed_record(make_trial, monkeypatch)
     monkeypatch.setattr(Aero2PitchEnv, "step", step)
     r = run_trial(make_trial())
     assert r.status == "failed" and r.error.type == "NonFiniteError" and "reward" in r.error.message
+    assert 0 < r.training_steps < 256  # the steps done before the NaN, not the budget
 
 
 def test_nan_power_in_validation_gives_failed_record(make_trial, monkeypatch):
