@@ -122,3 +122,14 @@ def test_mobo_killed_mid_trial_resumes_to_the_same_alphas(mobo_study, tmp_path):
     assert [r.alpha for r in recs] == pytest.approx([r.alpha for r in ref[:8]], abs=1e-6)
     done = [t for e, t in calls(tmp_path) if e == "done"]
     assert sorted(done) == [f"{k:04d}" for k in range(8)]
+
+
+def test_mobo_two_candidates_at_a_time_and_waits_at_the_sobol_switch(mobo_study, tmp_path):
+    _, config, recs = mobo_study
+    two = MoboStrategy(config, (22.0, 105.6)).suggest(recs[:6], 2)
+    assert [s.generator for s in two] == ["BoTorch", "BoTorch"] and two[0].alpha != pytest.approx(two[1].alpha)
+    # 5 Sobol trials suggested, one still running: BO needs all 5 observed, Sobol is used up -> nothing yet
+    entries = [(r.alpha, "Sobol", r.objectives) for r in recs[:4]] + [(recs[4].alpha, "Sobol", None)]
+    make_study(tmp_path / "s", "mobo", entries)
+    pending = Study.load(tmp_path / "s").records()
+    assert MoboStrategy(config, (22.0, 105.6)).suggest(pending, 2) == []
