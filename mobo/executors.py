@@ -116,12 +116,20 @@ class Executor(ABC):
         return max(0, self.capacity - len(self.running()))
 
 
+def _libc_prctl() -> object | None:
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl  # resolved in the parent: no dlopen after fork
+    except (OSError, AttributeError):
+        return None
+
+
+_PRCTL = _libc_prctl() if sys.platform.startswith("linux") else None
+
+
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child
     """Linux: SIGTERM this child when the sweep dies (even by SIGKILL)."""
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
+    if _PRCTL is not None:
+        _PRCTL(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 @dataclass
@@ -175,7 +183,8 @@ class LocalExecutor(Executor):
         try:
             popen = subprocess.Popen(
                 argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
-                start_new_session=True, pass_fds=self.inherit_fds, preexec_fn=_die_with_parent,
+                start_new_session=True, pass_fds=self.inherit_fds,
+                preexec_fn=_die_with_parent if _PRCTL is not None else None,
             )  # fmt: skip
         except OSError:
             log.close()
