@@ -214,8 +214,9 @@ def _log_tail(trial_dir: Path, n: int = 15) -> str:
 
 
 class _Driver:
-    def __init__(self, study: Study, config: StudyConfig, executor: Executor, out: TextIO | None):
+    def __init__(self, study: Study, config: StudyConfig, executor: Executor, out: TextIO | None, fmu: str):
         self.study, self.config, self.executor = study, config, executor
+        self.fmu = fmu  # resolved now (same sha256 as the study's, checked by identity); the folder may have moved
         self.strategy = make_strategy(config, study.reference_point, study.path)
         self.progress = _Progress(study, config, out)
         self.retries: Counter[str] = Counter()
@@ -245,7 +246,7 @@ class _Driver:
                 number = len(records)
                 req = TrialRequest(
                     trial_id=f"{number:04d}", alpha=min(1.0, max(0.0, s.alpha)), seed=self.config.trial_seed(number),
-                    fmu=self.study.meta["fmu"], fmu_sha256=self.study.meta["fmu_sha256"],
+                    fmu=self.fmu, fmu_sha256=self.study.meta["fmu_sha256"],
                     variable_map=self.config.variable_map, train=self.config.train, env=self.config.env,
                     study=self.study.name,
                 )  # fmt: skip
@@ -335,7 +336,7 @@ def run_sweep(
     if executor is None:
         executor = LocalExecutor(config.workers, inherit_fds=(study.lock_fd,) if study.lock_fd is not None else ())
     try:
-        driver = _Driver(study, config, executor, out)
+        driver = _Driver(study, config, executor, out, fmu)
         with _signals_raise():
             while driver.step():
                 pass
