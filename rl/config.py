@@ -3,12 +3,12 @@
 A request's ``train`` object holds :class:`TrainConfig` fields (any subset;
 missing fields take the defaults below) and the resolved config goes verbatim
 into the result record (``result.train_config``). The defaults are
-*measured* (``docs/rl.md``, ``benchmarks/budget_study.py``): no smaller budget
-and none of the faster PPO settings tried reached the 150k-step objectives
-within 5 % at every alpha, so the default is stable-baselines3's PPO at 150k
-steps, the same as :meth:`TrainConfig.authors` (kept as a name for the
-comparison). :meth:`TrainConfig.fast` is a 3.5x cheaper candidate for quick
-sweeps, with the measured caveats.
+*measured* (``docs/rl.md``, ``benchmarks/budget_study.py``): none of the
+faster PPO settings tried reached the 150k-step objectives within 5 % at
+every alpha, so the settings are stable-baselines3's PPO defaults, as in
+:meth:`TrainConfig.authors` (150k steps), with the smallest budget measured
+to be within 5 %, 141,312 steps. :meth:`TrainConfig.fast` is a 3.5x cheaper
+candidate for quick sweeps, with the measured caveats.
 """
 
 from __future__ import annotations
@@ -31,12 +31,13 @@ _PROGRESS = ("auto", "bar", "log", "none")
 class TrainConfig:
     """How one PPO policy is trained (stable-baselines3 ``PPO``, ``MlpPolicy``)."""
 
-    total_timesteps: int = 150_000
+    total_timesteps: int = 141_312
     """Environment steps of training (rounded up to whole rollouts of ``n_envs * n_steps``).
 
-    Measured (docs/rl.md, two seeds): no smaller budget is within 5 % of the
-    150k-step objectives at every alpha in {0, .25, .5, .75, 1}; at alpha
-    0.75 the tracking error still falls between 110k and 150k steps."""
+    Measured (docs/rl.md, three seeds): the smallest budget whose mean
+    validation objectives are within 5 % of the 150k-step result at every
+    alpha in {0, .25, .5, .75, 1} (69 rollouts of 2048); at alpha 0.75 the
+    tracking error is still falling there."""
     n_envs: int = 1
     """Parallel training environments (``DummyVecEnv``, one process); env ``i`` is seeded ``seed + i``."""
     n_steps: int = 2048
