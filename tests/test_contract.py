@@ -71,3 +71,18 @@ def test_records_module_is_light():
     code = "import sys, twin.records; print(any(m in sys.modules for m in ('torch', 'stable_baselines3', 'rl')))"
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_records_are_readable_by_others(tmp_path):
+    """Atomic writes must not leave mkstemp's 0600 mode on the record."""
+    import os
+    import stat
+
+    from twin.records import write_json_atomic
+
+    old = os.umask(0o022)
+    try:
+        write_json_atomic(tmp_path / "r.json", {"a": 1})
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "r.json").stat().st_mode) == 0o644
