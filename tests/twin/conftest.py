@@ -68,3 +68,28 @@ def edit_fmu(tmp_path) -> Callable[..., Path]:
         return dest
 
     return edit
+
+
+@pytest.fixture
+def make(twin_fmu):
+    """Factory of ``Aero2PitchEnv`` on the session's twin FMU; closes every env it made."""
+    from twin.env import Aero2PitchEnv
+
+    envs = []
+
+    def _make(**kw):
+        if kw.get("backend", "fmu") == "fmu":
+            kw.setdefault("fmu", str(twin_fmu))
+        env = Aero2PitchEnv(**kw)
+        envs.append(env)
+        return env
+
+    yield _make
+    for env in envs:
+        env.close()
+
+
+@pytest.fixture(scope="module")
+def fmu(twin_fmu) -> str:
+    """The session's twin FMU path as a string (what env configs hold)."""
+    return str(twin_fmu)

@@ -30,27 +30,6 @@ P_MAX = 96.0
 VALIDATION_DEG = [10, 30, -20, 0, 40, -35, 15, -10]
 
 
-@pytest.fixture(scope="module")
-def fmu(twin_fmu) -> str:
-    return str(twin_fmu)
-
-
-@pytest.fixture
-def make(fmu):
-    envs: list[Aero2PitchEnv] = []
-
-    def _make(**kw) -> Aero2PitchEnv:
-        if kw.get("backend", "fmu") == "fmu":
-            kw.setdefault("fmu", fmu)
-        env = Aero2PitchEnv(**kw)
-        envs.append(env)
-        return env
-
-    yield _make
-    for env in envs:
-        env.close()
-
-
 def _validation(make, alpha=0.5, **kw) -> Aero2PitchEnv:
     return make(alpha=alpha, reference="validation", init_theta_deg=0.0, episode_seconds=80.0, **kw)
 

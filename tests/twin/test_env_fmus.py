@@ -19,27 +19,6 @@ from twin.env import Aero2PitchEnv, EnvConfigError
 R_M = 8.4  # armature resistance [Ohm], plant.md
 
 
-@pytest.fixture(scope="module")
-def fmu(twin_fmu) -> str:
-    return str(twin_fmu)
-
-
-@pytest.fixture
-def make(fmu):
-    envs: list[Aero2PitchEnv] = []
-
-    def _make(**kw) -> Aero2PitchEnv:
-        if kw.get("backend", "fmu") == "fmu":
-            kw.setdefault("fmu", fmu)
-        env = Aero2PitchEnv(**kw)
-        envs.append(env)
-        return env
-
-    yield _make
-    for env in envs:
-        env.close()
-
-
 def _rollout(env, seed, n=150):
     obs, info = env.reset(seed=seed)
     out = [obs.tobytes(), json.dumps(info, sort_keys=True)]
