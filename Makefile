@@ -68,8 +68,11 @@ repeat: $(STAMP)
 dense: $(STAMP)
 	$(BIN)/python -m mobo dense --alphas 21 --seeds 3 --study runs/dense --workers $(WORKERS) --executor $(EXECUTOR) --address $(ADDRESS)
 
+# The quick benchmarks (a few minutes); the trial, sweep, Ray and replay
+# benchmarks take longer and are run by hand (commands in docs/benchmarks.md).
 bench benchmark: $(STAMP)
 	$(BIN)/python benchmarks/bench_twin.py
+	$(BIN)/python benchmarks/bench_env.py
 
 clean:
 	rm -rf fmus/build runs/twin .pytest_cache
