@@ -11,7 +11,6 @@ Expected values come from plant.md and hand calculation:
 
 from __future__ import annotations
 
-import json
 import math
 import subprocess
 import sys
@@ -19,6 +18,7 @@ import sys
 import gymnasium
 import numpy as np
 import pytest
+from env_helpers import rollout
 from gymnasium.error import ResetNeeded
 
 from twin.env import ENV_ID, Aero2PitchEnv
@@ -198,24 +198,14 @@ def test_validation_episode_is_exactly_the_800_step_profile(make):
         env.step(np.zeros(1, np.float32))
 
 
-def _rollout(env, seed, n=150):
-    obs, info = env.reset(seed=seed)
-    out = [obs.tobytes(), json.dumps(info, sort_keys=True)]
-    rng = np.random.default_rng(99)
-    for _ in range(n):
-        obs, r, _, _, info = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
-        out += [obs.tobytes(), repr(r), json.dumps(info, sort_keys=True)]
-    return out
-
-
 @pytest.mark.parametrize("reference", ["train", "sine"])
 def test_same_seed_same_episode_bit_for_bit(make, reference):
     ranges = {"K_sp": (0.013, 0.025), "k_f": (2.0e-6, 4.0e-6)}
     a = make(alpha=0.5, reference=reference, param_ranges=ranges)
     b = make(alpha=0.5, reference=reference, param_ranges=ranges)
-    assert _rollout(a, 5) == _rollout(b, 5)
-    assert _rollout(a, 5) == _rollout(a, 5)  # re-seeding the same instance
-    assert _rollout(a, 6) != _rollout(b, 5)
+    assert rollout(a, 5) == rollout(b, 5)
+    assert rollout(a, 5) == rollout(a, 5)  # re-seeding the same instance
+    assert rollout(a, 6) != rollout(b, 5)
 
 
 def test_unseeded_resets_continue_the_seeded_stream(make):
@@ -263,7 +253,7 @@ def test_parameter_draws_lie_in_their_ranges(make):
 def test_python_backend_matches_the_fmu(make):
     kw = dict(alpha=0.4, episode_seconds=20.0, param_ranges={"K_sp": (0.013, 0.025)})
     a, b = make(**kw), make(backend="python", **kw)
-    ra, rb = _rollout(a, 3, 190), _rollout(b, 3, 190)
+    ra, rb = rollout(a, 3, 190), rollout(b, 3, 190)
     assert ra == rb  # same plant code, same floating-point operations
 
 

@@ -6,27 +6,17 @@ so the env on them must match the env on the pure-Python plant.
 
 from __future__ import annotations
 
-import json
 import shutil
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from env_helpers import rollout
 
 from twin.env import Aero2PitchEnv, EnvConfigError
 
 R_M = 8.4  # armature resistance [Ohm], plant.md
-
-
-def _rollout(env, seed, n=150):
-    obs, info = env.reset(seed=seed)
-    out = [obs.tobytes(), json.dumps(info, sort_keys=True)]
-    rng = np.random.default_rng(99)
-    for _ in range(n):
-        obs, r, _, _, info = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
-        out += [obs.tobytes(), repr(r), json.dumps(info, sort_keys=True)]
-    return out
 
 
 # -- vendor-style FMUs with other variable maps ------------------------------------------------
@@ -111,7 +101,7 @@ def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_f
     kw = dict(alpha=0.6, episode_seconds=15.0, param_ranges={"K_sp": (0.013, 0.025)})
     vendor = make(fmu=path, variable_map=vmap, **kw)
     ours = make(backend="python", **kw)
-    va, oa = _rollout(vendor, 4, 149), _rollout(ours, 4, 149)
+    va, oa = rollout(vendor, 4, 149), rollout(ours, 4, 149)
     assert len(va) == len(oa)
     obs_v = np.frombuffer(b"".join(x for x in va if isinstance(x, bytes)), np.float32)
     obs_o = np.frombuffer(b"".join(x for x in oa if isinstance(x, bytes)), np.float32)
