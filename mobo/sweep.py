@@ -285,7 +285,10 @@ class _Driver:
                 os.replace(d / RESULT_FILE, d / f"{RESULT_FILE}.invalid")
                 result = _failed(req, "InvalidResult", f"{exc} (kept as {RESULT_FILE}.invalid)", c)
                 write_result(d, result)
-        retry = c.outcome == "lost" or (result is not None and result.status == "interrupted")
+        # The record is the truth: a trial whose process died after writing a
+        # completed result (e.g. a crash at interpreter exit) is not re-run.
+        completed = result is not None and result.status == "completed"
+        retry = (c.outcome == "lost" and not completed) or (result is not None and result.status == "interrupted")
         if retry:
             self.retries[req.trial_id] += 1
             why = c.message or "trial reported interrupted"

@@ -13,6 +13,8 @@ Behaviour is set by ``request.train["fake"]`` (a dict, default ``{}``):
 * ``crash_ids``: trial ids that exit with code 3 and no result,
 * ``invalid_ids``: trial ids that write a result that is not a valid record,
 * ``selfkill_ids``: trial ids that SIGKILL themselves (a lost worker),
+* ``abort_after_ids``: trial ids that write a completed result, then SIGABRT
+  themselves (a crash at interpreter exit),
 * ``calls_log``: file to which ``start <id>`` and ``done <id>`` lines are appended.
 """
 
@@ -73,6 +75,8 @@ def main(trial_dir: str) -> int:
         )  # fmt: skip
     write_result(d, res)
     _log(fake.get("calls_log"), f"done {tid}")
+    if tid in fake.get("abort_after_ids", []):
+        os.kill(os.getpid(), 6)
     return 0
 
 

@@ -70,6 +70,15 @@ def test_timeout_and_lost_worker(tmp_path, fake_config):
     assert [c for c in calls(tmp_path) if c == ("start", "0001")] == [("start", "0001")] * 2  # 1 + 1 retry
 
 
+def test_completed_record_survives_a_crash_at_exit(tmp_path, fake_config):
+    """A trial that wrote a completed result and then died by a signal is not re-run."""
+    config = fake_config("grid", budget=2, abort_after_ids=["0000"])
+    run_sweep(tmp_path / "a", config, out=None)
+    recs = Study.load(tmp_path / "a").records()
+    assert [r.result.status for r in recs] == ["completed", "completed"]
+    assert [c for c in calls(tmp_path) if c == ("start", "0000")] == [("start", "0000")]
+
+
 def test_resume_with_other_config_is_refused_unless_fresh(tmp_path, fake_config):
     run_sweep(tmp_path / "s", fake_config("grid", budget=2), out=None)
     with pytest.raises(StudyMismatchError) as info:
