@@ -207,21 +207,11 @@ def _ppo(venv, tmp_path):
 
 
 @pytest.mark.slow
-def test_ppo_trains_on_dummy_vec_env(fmu, tmp_path):
-    from stable_baselines3.common.vec_env import DummyVecEnv
+@pytest.mark.parametrize("vec", ["DummyVecEnv", "SubprocVecEnv"])
+def test_ppo_trains_on_vec_env(fmu, tmp_path, vec):
+    from stable_baselines3.common import vec_env
 
-    venv = DummyVecEnv([_env_fn(fmu, 0), _env_fn(fmu, 1)])
-    try:
-        _ppo(venv, tmp_path)
-    finally:
-        venv.close()
-
-
-@pytest.mark.slow
-def test_ppo_trains_on_subproc_vec_env(fmu, tmp_path):
-    from stable_baselines3.common.vec_env import SubprocVecEnv
-
-    venv = SubprocVecEnv([_env_fn(fmu, 0), _env_fn(fmu, 1)])
+    venv = getattr(vec_env, vec)([_env_fn(fmu, 0), _env_fn(fmu, 1)])
     try:
         _ppo(venv, tmp_path)
     finally:
