@@ -64,12 +64,21 @@ class TrainConfig:
     """Hidden layer widths of the actor and of the critic (separate networks)."""
     log_std_init: float = 0.0
     """Initial log standard deviation of the Gaussian policy (SB3 default 0: std 1 = +-24 V of noise)."""
+    use_sde: bool = False
+    """Generalized state-dependent exploration (gSDE, SB3 ``use_sde``): smooth, state-dependent
+    noise instead of independent Gaussian noise per step."""
+    sde_sample_freq: int = -1
+    """With ``use_sde``: resample the exploration matrix every this many steps (-1 = once per rollout)."""
     normalize: bool = False
     """Wrap the training envs in ``VecNormalize`` (observations and rewards); its statistics are saved."""
     eval_every: int = 0
     """Validation objectives every this many steps into ``validation_curve.csv`` (0 = only at the end)."""
     torch_threads: int = 1
     """``torch.set_num_threads``; one thread is fastest for a 64x64 MLP on these machines."""
+    fast_update: bool = True
+    """The same PPO update, computed faster: torch's fused Adam kernel and no argument
+    validation in ``torch.distributions`` (SB3 builds a Normal per forward pass).
+    Rounding-level differences only (tested against stock SB3); ``authors()`` turns it off."""
     max_train_seconds: float | None = None
     """Wall-time bound of training [s]; exceeding it fails the trial. ``None`` = bounded by steps only."""
     progress: Progress = "auto"
@@ -81,6 +90,9 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(name, f"must be a positive integer, got {v!r}")
+        f = self.sde_sample_freq
+        if isinstance(f, bool) or not isinstance(f, int) or (f < 1 and f != -1):
+            raise ConfigError("sde_sample_freq", f"must be a positive integer or -1, got {f!r}")
         if isinstance(self.eval_every, bool) or not isinstance(self.eval_every, int) or self.eval_every < 0:
             raise ConfigError("eval_every", f"must be a non-negative integer, got {self.eval_every!r}")
         floats = {
@@ -111,8 +123,9 @@ class TrainConfig:
         ):
             raise ConfigError("net_arch", f"must be a non-empty list of positive integers, got {self.net_arch!r}")
         object.__setattr__(self, "net_arch", arch)
-        if not isinstance(self.normalize, bool):
-            raise ConfigError("normalize", f"must be true or false, got {self.normalize!r}")
+        for name in ("normalize", "fast_update", "use_sde"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(name, f"must be true or false, got {getattr(self, name)!r}")
         m = self.max_train_seconds
         if m is not None and (isinstance(m, bool) or not isinstance(m, int | float) or not m > 0 or not math.isfinite(m)):
             raise ConfigError("max_train_seconds", f"must be a positive number of seconds or null, got {m!r}")
@@ -148,6 +161,7 @@ class TrainConfig:
             batch_size=64,
             n_epochs=10,
             learning_rate=3e-4,
+            fast_update=False,
         )
         base.update(overrides)
         return cls(**base)

@@ -123,10 +123,20 @@ def train_policy(
 
     out = Path(out_dir)
     torch.set_num_threads(cfg.torch_threads)
+    validate_args = torch.distributions.Distribution._validate_args  # process-wide default; restored below
+    policy_kwargs: dict[str, Any] = {
+        "net_arch": {"pi": list(cfg.net_arch), "vf": list(cfg.net_arch)},
+        "log_std_init": cfg.log_std_init,
+    }
+    if cfg.fast_update:
+        # SB3 sets Adam's eps to 1e-5 only when no optimizer_kwargs are given: keep it
+        policy_kwargs["optimizer_kwargs"] = {"eps": 1e-5, "fused": True}
     vec = make_vec_env(lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=DummyVecEnv)
     vecnorm = None
     val_env = None
     try:
+        if cfg.fast_update:
+            torch.distributions.Distribution.set_default_validate_args(False)
         if cfg.normalize:
             vec = vecnorm = VecNormalize(vec, norm_obs=True, norm_reward=True, gamma=cfg.gamma)
         model = PPO(
@@ -142,10 +152,9 @@ def train_policy(
             ent_coef=cfg.ent_coef,
             vf_coef=cfg.vf_coef,
             max_grad_norm=cfg.max_grad_norm,
-            policy_kwargs={
-                "net_arch": {"pi": list(cfg.net_arch), "vf": list(cfg.net_arch)},
-                "log_std_init": cfg.log_std_init,
-            },
+            use_sde=cfg.use_sde,
+            sde_sample_freq=cfg.sde_sample_freq,
+            policy_kwargs=policy_kwargs,
             seed=seed,
             device="cpu",
             verbose=0,
@@ -181,6 +190,7 @@ def train_policy(
             curve_eval_seconds=curve_eval,
         )
     finally:
+        torch.distributions.Distribution.set_default_validate_args(validate_args)
         if val_env is not None:
             val_env.close()
         vec.close()

@@ -27,6 +27,8 @@ def test_authors_setup_is_sb3_ppo_defaults():
                  "ent_coef", "vf_coef", "max_grad_norm"):
         assert getattr(a, name) == sig[name].default, name
     assert a.total_timesteps == 150_000 and a.n_envs == 1 and a.net_arch == (64, 64) and not a.normalize
+    assert a.use_sde is sig["use_sde"].default and a.sde_sample_freq == sig["sde_sample_freq"].default
+    assert a.fast_update is False  # stock SB3: its Adam (for-loop kernel) and validated distributions
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     assert a.log_std_init == inspect.signature(ActorCriticPolicy.__init__).parameters["log_std_init"].default
@@ -45,6 +47,9 @@ def test_authors_setup_is_sb3_ppo_defaults():
         ({"max_train_seconds": -1}, "train.max_train_seconds"),
         ({"batch_size": 4096, "n_envs": 1, "n_steps": 2048}, "train.batch_size"),
         ({"n_step": 128}, "train.n_step"),
+        ({"use_sde": 1}, "train.use_sde"),
+        ({"fast_update": "yes"}, "train.fast_update"),
+        ({"sde_sample_freq": 0}, "train.sde_sample_freq"),
     ],
 )
 def test_bad_fields_are_named(data, field):
@@ -68,4 +73,4 @@ def test_frozen():
 def test_presets_keep_the_rollout_and_validate():
     for cfg in (TrainConfig(), TrainConfig.fast(), TrainConfig.authors()):
         assert cfg.rollout_size == 2048 and TrainConfig.from_dict(cfg.to_dict()) == cfg
-    assert TrainConfig() == TrainConfig.authors(total_timesteps=TrainConfig().total_timesteps)
+    assert TrainConfig() == TrainConfig.authors(total_timesteps=TrainConfig().total_timesteps, fast_update=True)

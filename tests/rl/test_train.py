@@ -62,3 +62,37 @@ def test_energy_weight_reaches_the_agent(make_trial):
     e1, p1 = energy.objectives.as_tuple()
     assert p1 < 0.2 * p0, (track.objectives, energy.objectives)
     assert e0 < 0.75 * e1, (track.objectives, energy.objectives)  # alpha = 0 learned to track
+
+
+def test_fast_update_is_the_stock_sb3_update(tmp_path, twin_fmu):
+    """``fast_update`` (fused Adam, no distribution validation) makes the same PPO update as stock SB3.
+
+    Both runs collect their rollout with the same initial policy, so they see
+    the same data; then a few minibatch steps. Adam moves every parameter by
+    about lr = 3e-4 per step, so a different update (another lr, betas, eps,
+    no gradient clipping, another loss) would differ by ~1e-4 or more; the two
+    kernels differ only by rounding. (Many more steps would amplify rounding:
+    Adam normalizes near-zero gradients to full-size steps.)
+    """
+    import torch
+
+    from rl.config import TrainConfig
+    from rl.train import train_policy
+    from twin.env_config import EnvConfig
+
+    env_cfg = EnvConfig(alpha=0.5, fmu=str(twin_fmu))
+    base = dict(total_timesteps=256, n_envs=1, n_steps=256, batch_size=64, n_epochs=1, progress="none")
+    before = torch.distributions.Distribution._validate_args
+
+    def params(**cfg):
+        out = train_policy(TrainConfig(**{**base, **cfg}), env_cfg, 3, tmp_path / str(len(seen)), lambda: None)
+        assert torch.distributions.Distribution._validate_args is before  # restored after training
+        seen.append(out.model.policy.optimizer)
+        return torch.cat([p.detach().flatten() for p in out.model.policy.parameters()])
+
+    seen: list = []
+    stock, fast = params(fast_update=False), params(fast_update=True)
+    assert not seen[0].defaults.get("fused") and seen[1].defaults.get("fused") is True
+    init = params(fast_update=False, learning_rate=1e-12)
+    assert (stock - init).abs().max() > 5e-4  # 4 steps did move the parameters: the comparison means something
+    assert (fast - stock).abs().max() < 1e-6
