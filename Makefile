@@ -73,6 +73,7 @@ dense: $(STAMP)
 bench benchmark: $(STAMP)
 	$(BIN)/python benchmarks/bench_twin.py
 	$(BIN)/python benchmarks/bench_env.py
+	$(BIN)/python benchmarks/bench_ppo.py
 
 clean:
 	rm -rf fmus/build runs/twin .pytest_cache
