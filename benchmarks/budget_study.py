@@ -10,6 +10,8 @@ after ``B`` steps of a longer run is the policy a ``B``-step run returns.
     python benchmarks/budget_study.py run --config default --steps 100000 --eval-every 5000
     # table: the smallest budget of each config within 5 % of the reference
     python benchmarks/budget_study.py report --reference authors
+    # against the 500k-step reference, its value = the mean of its last 5 evaluations
+    python benchmarks/budget_study.py report --reference authors500k_fu --ref-last 5 --tag 500k
 
 Configs: ``authors`` (SB3 PPO defaults), ``default`` (``rl.TrainConfig()``),
 plus ``--set key=value`` overrides under a ``--name``.
@@ -141,16 +143,23 @@ def cmd_report(a: argparse.Namespace) -> None:
     if a.reference not in data:
         sys.exit(f"no completed runs of the reference config '{a.reference}' in {study}")
     ref_curves = {al: _mean_curve(s) for al, s in data[a.reference].items()}
-    ref = {al: c[max(c)] for al, c in ref_curves.items()}  # the reference run's final evaluation
+    # the reference value: the mean over the last --ref-last evaluations (1 = the final one). One
+    # evaluation is one policy snapshot; on a plateau snapshots scatter by ~10 % (docs/rl.md)
+    ref = {}
+    for al, c in ref_curves.items():
+        last = sorted(c)[-a.ref_last:]
+        ref[al] = tuple(sum(c[b][j] for b in last) / len(last) for j in range(2))
     span = [max(v[j] for v in ref.values()) - min(v[j] for v in ref.values()) for j in range(2)]
     tol = {al: [a.tol * max(ref[al][j], 0.1 * span[j]) for j in range(2)] for al in ref}
-    report: dict = {"reference": a.reference, "reference_steps": {str(al): max(c) for al, c in ref_curves.items()},
+    report: dict = {"reference": a.reference, "reference_last_evaluations": a.ref_last,
+                    "reference_steps": {str(al): max(c) for al, c in ref_curves.items()},
                     "reference_objectives": {str(al): ref[al] for al in ref}, "tolerance": a.tol, "configs": {}}
     hv_ref = _hv_reference()
     hv_of_ref = _hv2d(list(ref.values()), hv_ref)
     report["hv_reference_point"] = hv_ref
     report["hv_of_reference"] = hv_of_ref
-    lines = [f"Reference: `{a.reference}` final evaluation at each alpha; tolerance {a.tol:.0%} of the reference "
+    which = "final evaluation" if a.ref_last == 1 else f"mean of the last {a.ref_last} evaluations"
+    lines = [f"Reference: `{a.reference}`, {which} at each alpha (mean over seeds); tolerance {a.tol:.0%} of the reference "
              f"value, at least {a.tol:.0%} of a tenth of the front's span ({span[0]:.3g} deg, {span[1]:.3g} W). "
              f"HV: hypervolume of the 5 points w.r.t. r = ({hv_ref[0]:.3g} deg, {hv_ref[1]:.3g} W); "
              f"reference HV {hv_of_ref:.2f}.", ""]
@@ -185,8 +194,9 @@ def cmd_report(a: argparse.Namespace) -> None:
                          f"{'yes' if front_ok[b] else 'no'} |")
         lines.append("")
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "budget_study.json").write_text(json.dumps(report, indent=2) + "\n")
-    (RESULTS / "budget_study.md").write_text("\n".join(lines) + "\n")
+    stem = "budget_study" + (f"_{a.tag}" if a.tag else "")
+    (RESULTS / f"{stem}.json").write_text(json.dumps(report, indent=2) + "\n")
+    (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
@@ -207,6 +217,9 @@ def main() -> None:
     q = sub.add_parser("report")
     q.add_argument("--reference", default="authors")
     q.add_argument("--tol", type=float, default=0.05)
+    q.add_argument("--ref-last", type=int, default=1,
+                   help="reference value = mean of the reference's last N evaluations (1 = the final one)")
+    q.add_argument("--tag", default="", help="write benchmarks/results/budget_study_TAG.{md,json}")
     q.add_argument("--out", default=str(ROOT / "runs" / "budget_study"))
     a = p.parse_args()
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
