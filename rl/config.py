@@ -3,12 +3,15 @@
 A request's ``train`` object holds :class:`TrainConfig` fields (any subset;
 missing fields take the defaults below) and the resolved config goes verbatim
 into the result record (``result.train_config``). The defaults are
-*measured* (``docs/rl.md``, ``benchmarks/budget_study.py``): none of the
-faster PPO settings tried reached the 150k-step objectives within 5 % at
-every alpha, so the settings are stable-baselines3's PPO defaults, as in
-:meth:`TrainConfig.authors` (150k steps), with the smallest budget measured
-to be within 5 %, 141,312 steps. :meth:`TrainConfig.fast` is a 3.5x cheaper
-candidate for quick sweeps, with the measured caveats.
+*measured* (``docs/rl.md``, ``benchmarks/budget_study.py``): the update is
+stable-baselines3's PPO defaults, as in :meth:`TrainConfig.authors` (150k
+steps), with the rollout collected by 4 envs x 512 steps instead of 1 x 2048
+and the update computed by faster kernels (``fast_update``), and the budget
+the smallest within 5 % of the authors' 150k-step objectives at every alpha,
+141,312 steps. That budget is not the 500k-step plateau: at alpha >= 0.5 the
+objectives keep improving to ~370k-470k steps (docs/rl.md).
+:meth:`TrainConfig.fast` is a cheaper candidate for quick sweeps, with the
+measured caveats.
 """
 
 from __future__ import annotations
@@ -38,9 +41,14 @@ class TrainConfig:
     validation objectives are within 5 % of the 150k-step result at every
     alpha in {0, .25, .5, .75, 1} (69 rollouts of 2048); at alpha 0.75 the
     tracking error is still falling there."""
-    n_envs: int = 1
-    """Parallel training environments (``DummyVecEnv``, one process); env ``i`` is seeded ``seed + i``."""
-    n_steps: int = 2048
+    n_envs: int = 4
+    """Parallel training environments (``DummyVecEnv``, one process); env ``i`` is seeded ``seed + i``.
+
+    4 x 512 keeps the authors' 2048-sample rollout and update and batches the
+    policy's forward passes: 1.7-1.9x the authors' throughput, measured equal
+    to their objectives at the same budget (docs/rl.md; 8 x 256 was not: it
+    failed to learn at alpha 0 in 3 of 7 seeds)."""
+    n_steps: int = 512
     """Steps per environment per rollout; a rollout holds ``n_envs * n_steps`` samples."""
     batch_size: int = 64
     """Minibatch size of the PPO update; must not exceed the rollout size."""

@@ -73,4 +73,6 @@ def test_frozen():
 def test_presets_keep_the_rollout_and_validate():
     for cfg in (TrainConfig(), TrainConfig.fast(), TrainConfig.authors()):
         assert cfg.rollout_size == 2048 and TrainConfig.from_dict(cfg.to_dict()) == cfg
-    assert TrainConfig() == TrainConfig.authors(total_timesteps=TrainConfig().total_timesteps, fast_update=True)
+    # the default is the authors' update on 4 envs (same 2048-sample rollout), computed faster
+    same = TrainConfig.authors(total_timesteps=TrainConfig().total_timesteps, fast_update=True, n_envs=4, n_steps=512)
+    assert TrainConfig() == same
