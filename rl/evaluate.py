@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import csv
 import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from twin.records import atomic_text_file
 
 from .errors import NonFiniteError, TrialInterrupted
 
@@ -89,21 +90,12 @@ class ValidationTrace:
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write the trace as CSV (header :data:`TRACE_COLUMNS`) atomically."""
         path = Path(path)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            os.fchmod(fd, 0o644)  # mkstemp's 0600 would hide the trace from other users
-            with os.fdopen(fd, "w", newline="", encoding="utf-8") as f:
-                w = csv.writer(f)
-                w.writerow(TRACE_COLUMNS)
-                cols = [getattr(self, c) for c in TRACE_COLUMNS]
-                for row in zip(*cols, strict=True):
-                    w.writerow([repr(float(x)) for x in row])
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_text_file(path, newline="") as f:
+            w = csv.writer(f)
+            w.writerow(TRACE_COLUMNS)
+            cols = [getattr(self, c) for c in TRACE_COLUMNS]
+            for row in zip(*cols, strict=True):
+                w.writerow([repr(float(x)) for x in row])
         return path
 
 

@@ -23,6 +23,8 @@ import math
 import os
 import re
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Literal
 
@@ -38,6 +40,7 @@ __all__ = [
     "TrialError",
     "TrialRequest",
     "TrialResult",
+    "atomic_text_file",
     "read_json",
     "read_request",
     "read_result",
@@ -161,37 +164,52 @@ class TrialResult(_Record):
             raise ValueError(f"a {self.status} result needs an error")
 
 
-def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` atomically and durably.
+def _file_mode() -> int:
+    umask = os.umask(0)  # the only way to read it; done once, at import, not per write (process-wide)
+    os.umask(umask)
+    return 0o666 & ~umask
 
-    Raises:
-        ValueError: ``data`` holds NaN or infinity (JSON has no such values).
+
+#: Mode of written records: what ``open`` would give (mkstemp's 0600 would hide them from other users).
+_FILE_MODE = _file_mode()
+
+
+@contextmanager
+def atomic_text_file(path: str | os.PathLike[str], newline: str | None = None) -> Iterator[Any]:
+    """Open a temp file beside ``path`` for writing; on a clean exit it replaces ``path`` durably.
+
+    The temp file is fsynced, renamed over ``path`` and the folder fsynced; if
+    the block raises, the temp file is removed and ``path`` is untouched.
     """
     path = Path(path)
-    text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        # mkstemp creates 0600; records are meant to be read by others (0666 & ~umask).
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        os.fchmod(fd, _FILE_MODE)
+        with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as f:
+            yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
+        Path(tmp).unlink(missing_ok=True)
         raise
     dir_fd = os.open(path.parent, os.O_RDONLY)
     try:
         os.fsync(dir_fd)
     finally:
         os.close(dir_fd)
+
+
+def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
+    """Write ``data`` as JSON to ``path`` atomically and durably.
+
+    Raises:
+        ValueError: ``data`` holds NaN or infinity (JSON has no such values).
+    """
+    text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"
+    with atomic_text_file(path) as f:
+        f.write(text)
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:
