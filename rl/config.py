@@ -45,7 +45,8 @@ class TrainConfig:
     """Parallel training environments (``DummyVecEnv``, one process); env ``i`` is seeded ``seed + i``.
 
     4 x 512 keeps the authors' 2048-sample rollout and update and batches the
-    policy's forward passes: 1.7-1.9x the authors' throughput, measured equal
+    policy's forward passes: 2.0x the authors' throughput with ``fast_update``
+    (``benchmarks/bench_ppo.py``), measured equal
     to their objectives at the same budget (docs/rl.md; 8 x 256 was not: it
     failed to learn at alpha 0 in 3 of 7 seeds)."""
     n_steps: int = 512
@@ -176,7 +177,7 @@ class TrainConfig:
 
     @classmethod
     def fast(cls, **overrides: Any) -> TrainConfig:
-        """A cheaper candidate (0.27x the wall time): 8 envs, 5 epochs, 102k steps (``docs/rl.md``).
+        """A cheaper candidate (0.22x the authors' wall time, ``benchmarks/bench_trial.py``): 8 envs, 5 epochs, 102k steps.
 
         Over two seeds its five points had the reference's hypervolume, but it
         missed the 5 % per-alpha criterion at alpha 0.25-0.75 (one seed did
