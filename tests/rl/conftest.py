@@ -42,4 +42,4 @@ def _twin_test_fixtures():
 
 _twin = _twin_test_fixtures()
 fmi3_fmu = _twin.fmi3_fmu
-PITCHDEG_MAP = _twin.PITCHDEG_MAP
+pitchdeg_map = _twin.pitchdeg_map

@@ -7,7 +7,6 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import PITCHDEG_MAP
 from rl_helpers import rl_command
 
 from rl.trial import file_sha256
@@ -85,11 +84,11 @@ def test_evaluate_on_a_copy_of_the_twin_reproduces_the_objectives(trained, tmp_p
 
 
 @pytest.mark.slow
-def test_evaluate_on_a_vendor_fmi3_fmu(trained, fmi3_fmu):
+def test_evaluate_on_a_vendor_fmi3_fmu(trained, fmi3_fmu, pitchdeg_map):
     """Another exporter, names and units (FMI 3.0, degrees): same physics, same objectives."""
     d, _, _ = trained
     original = read_result(d)
-    p = rl_command("evaluate", str(d), "--fmu", str(fmi3_fmu), "--map", str(PITCHDEG_MAP), "--label", "vendor")
+    p = rl_command("evaluate", str(d), "--fmu", str(fmi3_fmu), "--map", str(pitchdeg_map), "--label", "vendor")
     out, _ = p.communicate(timeout=120)
     assert p.returncode == 0, out
     (entry,) = [e for e in read_result(d).extra["evaluations"] if e["label"] == "vendor"]
