@@ -28,6 +28,8 @@ __all__ = ["TrainConfig"]
 
 Progress = Literal["auto", "bar", "log", "none"]
 _PROGRESS = ("auto", "bar", "log", "none")
+Backend = Literal["numpy", "sb3"]
+_BACKENDS = ("numpy", "sb3")
 
 
 @dataclass(frozen=True)
@@ -84,10 +86,17 @@ class TrainConfig:
     """Validation objectives every this many steps into ``validation_curve.csv`` (0 = only at the end)."""
     torch_threads: int = 1
     """``torch.set_num_threads``; one thread is fastest for a 64x64 MLP on these machines."""
+    backend: Backend = "sb3"
+    """Who computes PPO's forward passes and updates. ``"sb3"``: stock ``stable_baselines3.PPO``
+    (torch). ``"numpy"``: :class:`rl.numpy_ppo.NumpyPPO`, the same SB3 algorithm with the rollout
+    forward pass and the update in numpy (tested equal to stock SB3 up to rounding; the action
+    noise comes from a numpy generator), ~3x less wall time per step here; no gSDE.
+    ``authors()`` uses ``"sb3"``."""
     fast_update: bool = True
-    """The same PPO update, computed faster: torch's fused Adam kernel and no argument
-    validation in ``torch.distributions`` (SB3 builds a Normal per forward pass).
-    Rounding-level differences only (tested against stock SB3); ``authors()`` turns it off."""
+    """With ``backend="sb3"``: the same PPO update, computed faster: torch's fused Adam kernel and
+    no argument validation in ``torch.distributions`` (SB3 builds a Normal per forward pass).
+    Rounding-level differences only (tested against stock SB3); ``authors()`` turns it off.
+    No effect with ``backend="numpy"``."""
     max_train_seconds: float | None = None
     """Wall-time bound of training [s]; exceeding it fails the trial. ``None`` = bounded by steps only."""
     progress: Progress = "auto"
@@ -140,6 +149,10 @@ class TrainConfig:
             raise ConfigError("max_train_seconds", f"must be a positive number of seconds or null, got {m!r}")
         if m is not None:
             object.__setattr__(self, "max_train_seconds", float(m))
+        if self.backend not in _BACKENDS:
+            raise ConfigError("backend", f"must be one of {', '.join(_BACKENDS)}, got {self.backend!r}")
+        if self.use_sde and self.backend == "numpy":
+            raise ConfigError("use_sde", 'gSDE needs backend "sb3" (the numpy backend samples Gaussian noise only)')
         if self.progress not in _PROGRESS:
             raise ConfigError("progress", f"must be one of {', '.join(_PROGRESS)}, got {self.progress!r}")
         if self.batch_size > self.rollout_size:
@@ -170,6 +183,7 @@ class TrainConfig:
             batch_size=64,
             n_epochs=10,
             learning_rate=3e-4,
+            backend="sb3",
             fast_update=False,
         )
         base.update(overrides)

@@ -120,6 +120,7 @@ def train_policy(
     from twin.env import Aero2PitchEnv
 
     from .evaluate import validation_env_config
+    from .numpy_ppo import NumpyPPO
 
     out = Path(out_dir)
     torch.set_num_threads(cfg.torch_threads)
@@ -128,7 +129,7 @@ def train_policy(
         "net_arch": {"pi": list(cfg.net_arch), "vf": list(cfg.net_arch)},
         "log_std_init": cfg.log_std_init,
     }
-    if cfg.fast_update:
+    if cfg.fast_update and cfg.backend == "sb3":
         # SB3 sets Adam's eps to 1e-5 only when no optimizer_kwargs are given: keep it
         policy_kwargs["optimizer_kwargs"] = {"eps": 1e-5, "fused": True}
     vec = make_vec_env(lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=DummyVecEnv)
@@ -139,7 +140,7 @@ def train_policy(
             torch.distributions.Distribution.set_default_validate_args(False)
         if cfg.normalize:
             vec = vecnorm = VecNormalize(vec, norm_obs=True, norm_reward=True, gamma=cfg.gamma)
-        model = PPO(
+        model = (NumpyPPO if cfg.backend == "numpy" else PPO)(
             "MlpPolicy",
             vec,
             learning_rate=cfg.learning_rate,

@@ -29,6 +29,7 @@ def test_authors_setup_is_sb3_ppo_defaults():
     assert a.total_timesteps == 150_000 and a.n_envs == 1 and a.net_arch == (64, 64) and not a.normalize
     assert a.use_sde is sig["use_sde"].default and a.sde_sample_freq == sig["sde_sample_freq"].default
     assert a.fast_update is False  # stock SB3: its Adam (for-loop kernel) and validated distributions
+    assert a.backend == "sb3"
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     assert a.log_std_init == inspect.signature(ActorCriticPolicy.__init__).parameters["log_std_init"].default
@@ -50,6 +51,8 @@ def test_authors_setup_is_sb3_ppo_defaults():
         ({"use_sde": 1}, "train.use_sde"),
         ({"fast_update": "yes"}, "train.fast_update"),
         ({"sde_sample_freq": 0}, "train.sde_sample_freq"),
+        ({"backend": "jax"}, "train.backend"),
+        ({"use_sde": True, "backend": "numpy"}, "train.use_sde"),  # the numpy backend has no gSDE
     ],
 )
 def test_bad_fields_are_named(data, field):
@@ -73,6 +76,11 @@ def test_frozen():
 def test_presets_keep_the_rollout_and_validate():
     for cfg in (TrainConfig(), TrainConfig.fast(), TrainConfig.authors()):
         assert cfg.rollout_size == 2048 and TrainConfig.from_dict(cfg.to_dict()) == cfg
-    # the default is the authors' update on 4 envs (same 2048-sample rollout), computed faster
-    same = TrainConfig.authors(total_timesteps=TrainConfig().total_timesteps, fast_update=True, n_envs=4, n_steps=512)
+    # the default is the authors' update on 4 envs (same 2048-sample rollout), computed by numpy
+    same = TrainConfig.authors(
+        total_timesteps=TrainConfig().total_timesteps, backend="sb3", fast_update=True, n_envs=4, n_steps=512
+    )
     assert TrainConfig() == same
+    assert TrainConfig.from_dict({"use_sde": True, "backend": "sb3"}).use_sde
+    with pytest.raises(ConfigError, match="use_sde"):
+        TrainConfig(use_sde=True, backend="numpy")

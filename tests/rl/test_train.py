@@ -81,7 +81,7 @@ def test_fast_update_is_the_stock_sb3_update(tmp_path, twin_fmu):
     from twin.env_config import EnvConfig
 
     env_cfg = EnvConfig(alpha=0.5, fmu=str(twin_fmu))
-    base = dict(total_timesteps=256, n_envs=1, n_steps=256, batch_size=64, n_epochs=1, progress="none")
+    base = dict(total_timesteps=256, n_envs=1, n_steps=256, batch_size=64, n_epochs=1, progress="none", backend="sb3")
     before = torch.distributions.Distribution._validate_args
 
     def params(**cfg):
