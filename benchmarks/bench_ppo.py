@@ -44,7 +44,10 @@ def _settings() -> dict[str, TrainConfig]:
         "fast_update, 2 envs x 1024": a.replace(fast_update=True, n_envs=2, n_steps=1024),
         "fast_update, 4 envs x 512": a.replace(fast_update=True, n_envs=4, n_steps=512),
         "fast_update, 8 envs x 256": a.replace(fast_update=True, n_envs=8, n_steps=256),
-        "fast(): 8 envs, 5 epochs": TrainConfig.fast(),
+        "fast(): 8 envs, 5 epochs": TrainConfig.fast(backend="sb3"),
+        "numpy, 1 env": a.replace(backend="numpy"),
+        "numpy, 4 envs x 512": a.replace(backend="numpy", n_envs=4, n_steps=512),
+        "numpy, 8 envs x 256": a.replace(backend="numpy", n_envs=8, n_steps=256),
     }
 
 
@@ -55,10 +58,12 @@ class _Timers:
         from stable_baselines3 import PPO
         from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
+        from rl.numpy_ppo import NumpyPPO
+
         self.collect = self.update = 0.0
         self.minibatches = 0
         timers = self
-        orig_collect, orig_train = OnPolicyAlgorithm.collect_rollouts, PPO.train
+        orig_collect = OnPolicyAlgorithm.collect_rollouts
 
         def collect(algo, *a, **k):
             t = time.perf_counter()
@@ -67,17 +72,21 @@ class _Timers:
             finally:
                 timers.collect += time.perf_counter() - t
 
-        def train(algo):
-            t = time.perf_counter()
-            try:
-                return orig_train(algo)
-            finally:
-                timers.update += time.perf_counter() - t
-                n = algo.rollout_buffer.buffer_size * algo.rollout_buffer.n_envs
-                timers.minibatches += algo.n_epochs * -(-n // algo.batch_size)
+        def timed(orig_train):
+            def train(algo):
+                t = time.perf_counter()
+                try:
+                    return orig_train(algo)
+                finally:
+                    timers.update += time.perf_counter() - t
+                    n = algo.rollout_buffer.buffer_size * algo.rollout_buffer.n_envs
+                    timers.minibatches += algo.n_epochs * -(-n // algo.batch_size)
 
-        OnPolicyAlgorithm.collect_rollouts = collect
-        PPO.train = train
+            return train
+
+        OnPolicyAlgorithm.collect_rollouts = collect  # NumpyPPO's calls it through super()
+        PPO.train = timed(PPO.train)
+        NumpyPPO.train = timed(NumpyPPO.train)
 
     def reset(self) -> None:
         self.collect = self.update = 0.0
@@ -129,20 +138,22 @@ def main() -> None:
     for name, r in best.items():
         print(f"{name:32s} {r['steps_per_s']:8d} {r['collect_s']:9.2f} {r['update_s']:9.2f} "
               f"{r['ms_per_minibatch']:12.3f}")
-    fastest = min(r["ms_per_minibatch"] for n, r in best.items() if "fast_update" in n)
-    floor = a.budget / 2048 * 320 * fastest / 1e3
     print(f"\nauthors' training time at 150k steps (from its steps/s): {authors_150k:.1f} s; a quarter: "
           f"{authors_150k / 4:.1f} s")
-    print(f"the authors' update alone at {a.budget} steps ({a.budget / 2048 * 320:.0f} minibatch steps x "
-          f"{fastest:.3f} ms, the cheapest measured): {floor:.1f} s = {floor / authors_150k:.2f} of the authors' "
-          "training time")
+    floors = {}
+    for backend in ("fast_update", "numpy"):
+        fastest = min(r["ms_per_minibatch"] for n, r in best.items() if n.startswith(backend))
+        floors[backend] = floor = a.budget / 2048 * 320 * fastest / 1e3
+        print(f"the authors' update alone at {a.budget} steps ({a.budget / 2048 * 320:.0f} minibatch steps x "
+              f"{fastest:.3f} ms, the cheapest {backend} setting): {floor:.1f} s = {floor / authors_150k:.2f} of the "
+              "authors' training time")
     out = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "cpus": os.cpu_count(),
         "best": best,
         "authors_150k_train_s": round(authors_150k, 2),
-        "update_floor_s": round(floor, 2),
+        "update_floor_s": {k: round(v, 2) for k, v in floors.items()},
         "budget": a.budget,
     }
     RESULTS.mkdir(parents=True, exist_ok=True)

@@ -3,8 +3,10 @@
     python benchmarks/bench_trial.py [--alphas 0.5] [--seed 0]
 
 For each alpha, runs ``python -m rl train`` as separate processes, one after
-the other: the default ``TrainConfig()``, the ``TrainConfig.fast()``
-candidate and ``TrainConfig.authors()`` (SB3 PPO defaults, 150k steps), and
+the other: the default ``TrainConfig()``, the default's settings at the
+authors' budget (150k), the previous default (the same settings on the
+``sb3`` backend, 141k), the ``TrainConfig.fast()`` candidate and
+``TrainConfig.authors()`` (SB3 PPO defaults, 150k steps), and
 reports the wall time of each whole process (imports, FMU load, training,
 evaluation, record), the ratios to the authors' setup (wall and CPU time),
 the trials' objectives, and each process's peak RSS
@@ -69,7 +71,13 @@ def main() -> None:
     p.add_argument("--rounds", type=int, default=1, help="repeat, alternating the order (the load drifts)")
     p.add_argument("--out", default=str(ROOT / "runs" / "bench_trial"))
     a = p.parse_args()
-    setups = {"default": TrainConfig(), "fast": TrainConfig.fast(), "authors": TrainConfig.authors()}
+    setups = {
+        "default": TrainConfig(),
+        "default_150k": TrainConfig(total_timesteps=150_000),
+        "sb3_141k": TrainConfig(backend="sb3", total_timesteps=141_312),
+        "fast": TrainConfig.fast(),
+        "authors": TrainConfig.authors(),
+    }
     rows = []
     for alpha in a.alphas:
         row: dict = {"alpha": alpha, "seed": a.seed, "runs": {name: [] for name in setups}}

@@ -3,15 +3,17 @@
 A request's ``train`` object holds :class:`TrainConfig` fields (any subset;
 missing fields take the defaults below) and the resolved config goes verbatim
 into the result record (``result.train_config``). The defaults are
-*measured* (``docs/rl.md``, ``benchmarks/budget_study.py``): the update is
-stable-baselines3's PPO defaults, as in :meth:`TrainConfig.authors` (150k
-steps), with the rollout collected by 4 envs x 512 steps instead of 1 x 2048
-and the update computed by faster kernels (``fast_update``), and the budget
-the smallest within 5 % of the authors' 150k-step objectives at every alpha,
-141,312 steps. That budget is not the 500k-step plateau: at alpha >= 0.5 the
-objectives keep improving to ~370k-470k steps (docs/rl.md).
-:meth:`TrainConfig.fast` is a cheaper candidate for quick sweeps, with the
-measured caveats.
+*measured* (``docs/rl.md``, ``benchmarks/budget_study.py``): the algorithm
+and hyperparameters are stable-baselines3's PPO defaults, as in
+:meth:`TrainConfig.authors`, with the 2048-sample rollout collected by 4
+envs x 512 steps instead of 1 x 2048 and computed by the numpy backend
+(:mod:`rl.numpy_ppo`, tested equal to stock SB3), and the budget is the
+500k-step plateau: 471,040 steps, the smallest from which every later
+evaluation of a 500k-step run stays within 5 % of that run's plateau at
+every alpha. A default trial takes 0.61 of the authors' 150k-step wall time
+on this machine (``benchmarks/bench_trial.py``), with converged objectives;
+at the authors' own budget (``total_timesteps=150_000``) 0.23 of it. :meth:`TrainConfig.fast` is
+a cheaper candidate for quick sweeps, with the measured caveats.
 """
 
 from __future__ import annotations
@@ -36,20 +38,23 @@ _BACKENDS = ("numpy", "sb3")
 class TrainConfig:
     """How one PPO policy is trained (stable-baselines3 ``PPO``, ``MlpPolicy``)."""
 
-    total_timesteps: int = 141_312
+    total_timesteps: int = 471_040
     """Environment steps of training (rounded up to whole rollouts of ``n_envs * n_steps``).
 
-    Measured (docs/rl.md, three seeds): the smallest budget whose mean
-    validation objectives are within 5 % of the 150k-step result at every
-    alpha in {0, .25, .5, .75, 1} (69 rollouts of 2048); at alpha 0.75 the
-    tracking error is still falling there."""
+    Measured (docs/rl.md; 500k-step runs of these settings, seeds 0-2 at
+    alpha 0.25-1, 0-6 at alpha 0): from 471,040 steps (230 rollouts of 2048)
+    on, every evaluation's mean objectives stay within 5 % of the plateau
+    (the mean of the last five evaluations) at every alpha in
+    {0, .25, .5, .75, 1}; the authors' setup run to 500k holds from the same
+    step. Before, alpha 0.75 is still improving (9.5 deg at 141k, 7.1 at the
+    plateau) and late learners (seeds that start tracking after ~130k) pull
+    the means at alpha 0 and 0.25."""
     n_envs: int = 4
     """Parallel training environments (``DummyVecEnv``, one process); env ``i`` is seeded ``seed + i``.
 
     4 x 512 keeps the authors' 2048-sample rollout and update and batches the
-    policy's forward passes: 2.0x the authors' throughput with ``fast_update``
-    (``benchmarks/bench_ppo.py``), measured equal
-    to their objectives at the same budget (docs/rl.md; 8 x 256 was not: it
+    policy's forward passes (``benchmarks/bench_ppo.py``), measured equal to
+    their objectives at the same budget (docs/rl.md; 8 x 256 was not: it
     failed to learn at alpha 0 in 3 of 7 seeds)."""
     n_steps: int = 512
     """Steps per environment per rollout; a rollout holds ``n_envs * n_steps`` samples."""
@@ -86,7 +91,7 @@ class TrainConfig:
     """Validation objectives every this many steps into ``validation_curve.csv`` (0 = only at the end)."""
     torch_threads: int = 1
     """``torch.set_num_threads``; one thread is fastest for a 64x64 MLP on these machines."""
-    backend: Backend = "sb3"
+    backend: Backend = "numpy"
     """Who computes PPO's forward passes and updates. ``"sb3"``: stock ``stable_baselines3.PPO``
     (torch). ``"numpy"``: :class:`rl.numpy_ppo.NumpyPPO`, the same SB3 algorithm with the rollout
     forward pass and the update in numpy (tested equal to stock SB3 up to rounding; the action
@@ -191,7 +196,7 @@ class TrainConfig:
 
     @classmethod
     def fast(cls, **overrides: Any) -> TrainConfig:
-        """A cheaper candidate (0.22x the authors' wall time, ``benchmarks/bench_trial.py``): 8 envs, 5 epochs, 102k steps.
+        """A cheaper candidate (0.13x the authors' wall time, ``benchmarks/bench_trial.py``): 8 envs, 5 epochs, 102k steps.
 
         Over two seeds its five points had the reference's hypervolume, but it
         missed the 5 % per-alpha criterion at alpha 0.25-0.75 (one seed did

@@ -151,8 +151,8 @@ class _Engine:
         """Actions (mean + std * noise), values and the actions' log-probabilities."""
         mu, _ = self.actor.forward(obs)
         value, _ = self.critic.forward(obs)
-        if noise is None:
-            return mu, value, np.sum(-self.log_std - _LOG_SQRT_2PI, axis=-1) * np.ones(len(mu), np.float32)
+        if noise is None:  # deterministic: the mean
+            noise = np.zeros_like(mu)
         std = np.exp(self.log_std)
         actions = mu + std * noise
         log_prob = np.sum(-0.5 * noise * noise - self.log_std - _LOG_SQRT_2PI, axis=1)

@@ -78,6 +78,7 @@ def _train_both(stock, fast):
         ("ragged minibatches", {"n_steps": 100, "batch_size": 64, "n_epochs": 2}),
     ],
 )
+@pytest.mark.filterwarnings("ignore:You have specified a mini-batch size")  # the ragged case, on purpose
 def test_update_equals_stock_sb3(twin_fmu, case, kw):
     stock, fast = _pair(twin_fmu, **kw)
     init, after_stock, after_fast = _train_both(stock, fast)

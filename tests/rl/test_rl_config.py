@@ -78,7 +78,7 @@ def test_presets_keep_the_rollout_and_validate():
         assert cfg.rollout_size == 2048 and TrainConfig.from_dict(cfg.to_dict()) == cfg
     # the default is the authors' update on 4 envs (same 2048-sample rollout), computed by numpy
     same = TrainConfig.authors(
-        total_timesteps=TrainConfig().total_timesteps, backend="sb3", fast_update=True, n_envs=4, n_steps=512
+        total_timesteps=TrainConfig().total_timesteps, backend="numpy", fast_update=True, n_envs=4, n_steps=512
     )
     assert TrainConfig() == same
     assert TrainConfig.from_dict({"use_sde": True, "backend": "sb3"}).use_sde
