@@ -36,7 +36,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import torch
+from gymnasium import spaces
 from stable_baselines3 import PPO
+from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3.common.utils import explained_variance
 
 __all__ = ["NumpyPPO"]
 
@@ -76,9 +80,6 @@ class _Engine:
     """Flat float32 parameters, gradients and Adam moments mirroring ``policy.parameters()``."""
 
     def __init__(self, policy: Any) -> None:
-        import torch
-
-        self.torch = torch
         self.params = list(policy.parameters())
         sizes = [p.numel() for p in self.params]
         n = sum(sizes)
@@ -108,7 +109,6 @@ class _Engine:
     # -- mirror <-> torch ---------------------------------------------------------------------------
     def pull(self, policy: Any, with_optimizer: bool) -> None:
         """Read the parameters (and Adam's state) from the torch policy: it is the source of truth."""
-        torch = self.torch
         with torch.no_grad():
             self.flat[:] = torch.nn.utils.parameters_to_vector(self.params).numpy()
         if not with_optimizer:
@@ -129,7 +129,6 @@ class _Engine:
         # Copy into torch's own tensors rather than wrapping numpy memory: torch allocates
         # 64-byte-aligned storage and its kernels' rounding can depend on alignment, so wrapped
         # numpy buffers (16-byte malloc) would make evaluation depend on the heap's history.
-        torch = self.torch
         flat, m, v = torch.from_numpy(self.flat), torch.from_numpy(self.m), torch.from_numpy(self.v)
         state = policy.optimizer.state
         with torch.no_grad():
@@ -232,8 +231,6 @@ class NumpyPPO(PPO):
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        from gymnasium import spaces
-
         problems = []
         if self.use_sde:
             problems.append("gSDE (use_sde)")
@@ -244,9 +241,7 @@ class NumpyPPO(PPO):
         if not isinstance(self.action_space, spaces.Box) or not isinstance(self.observation_space, spaces.Box):
             problems.append("non-Box spaces")
         policy = self.policy
-        import torch
-
-        if type(policy.features_extractor).__name__ != "FlattenExtractor" or policy.squash_output:
+        if not isinstance(policy.features_extractor, FlattenExtractor) or policy.squash_output:
             problems.append("a features extractor other than Flatten, or squashed outputs")
         for net in (policy.mlp_extractor.policy_net, policy.mlp_extractor.value_net):
             for i, layer in enumerate(net):
@@ -283,8 +278,6 @@ class NumpyPPO(PPO):
 
     def train(self) -> None:
         """The PPO update of ``stable_baselines3.PPO.train``, in numpy (see the module docstring)."""
-        from stable_baselines3.common.utils import explained_variance
-
         engine = self._np_engine
         engine.pull(self.policy, with_optimizer=True)
         self.policy.set_training_mode(True)
