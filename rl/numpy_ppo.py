@@ -2,10 +2,10 @@
 
 Why: on this task the network is two 64x64 tanh MLPs and a minibatch is 64
 samples, so a stock PPO trial spends its time in torch's per-call overhead,
-not in arithmetic (``benchmarks/bench_ppo.py``: 1.3-1.7 ms per minibatch
-gradient step, ~0.25 ms per policy forward pass in collection). The same
-forward pass, backward pass, gradient clipping and Adam step written as a
-few dozen numpy calls on the exact same arrays cost 0.2 ms and ~0.02 ms.
+not in arithmetic. The same forward pass, backward pass, gradient clipping
+and Adam step written as a few dozen numpy calls on the exact same arrays
+are 7x cheaper per minibatch step, and collection gets cheaper too
+(``benchmarks/bench_ppo.py``; figures in docs/rl.md, "Where the time goes").
 
 What is the same as ``stable_baselines3.PPO`` (and tested against it,
 ``tests/rl/test_numpy_ppo.py``): the algorithm class, the rollout collection
