@@ -40,7 +40,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.torch_layers import FlattenExtractor
-from stable_baselines3.common.utils import explained_variance
+from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 
 __all__ = ["NumpyPPO"]
 
@@ -272,9 +272,68 @@ class NumpyPPO(PPO):
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_np_engine", "_np_rng"]
 
-    def collect_rollouts(self, *args: Any, **kwargs: Any) -> bool:
-        self._np_engine.pull(self.policy, with_optimizer=False)  # in case the torch policy was changed
-        return super().collect_rollouts(*args, **kwargs)
+    def collect_rollouts(self, env: Any, callback: Any, rollout_buffer: Any, n_rollout_steps: int) -> bool:
+        """``OnPolicyAlgorithm.collect_rollouts`` with the per-step torch round trips taken out.
+
+        Step for step the loop of SB3 2.x: the same policy calls in the same order (so the
+        same noise draws), the same clipping, callbacks (``update_locals`` with the same
+        variable names, then ``on_step``), episode-info buffer, time-limit bootstrapping
+        (with the torch critic, as SB3 does, so the rewards are bit-equal) and the same
+        buffer contents (``tests/rl/test_numpy_ppo.py`` compares the buffers exactly). What
+        differs: the forward pass is called on numpy directly rather than through
+        ``obs_as_tensor`` and ``policy(...)``, the buffer row is written in place rather
+        than through ``RolloutBuffer.add``'s tensor copies, and in the callbacks' locals
+        ``values`` and ``log_probs`` are numpy arrays rather than tensors.
+        """
+        engine, rng = self._np_engine, self._np_rng
+        engine.pull(self.policy, with_optimizer=False)  # in case the torch policy was changed
+        assert self._last_obs is not None, "No previous observation was provided"
+        self.policy.set_training_mode(False)
+        n_steps = 0
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        n_envs = env.num_envs
+        n_act = engine.log_std.size
+        act_shape = (n_envs, *self.action_space.shape)
+        low, high = self.action_space.low, self.action_space.high
+        buf = rollout_buffer
+        obs_shape = (n_envs, *buf.obs_shape)
+        while n_steps < n_rollout_steps:
+            obs = np.asarray(self._last_obs, np.float32).reshape(n_envs, -1)
+            actions, values, log_probs = engine.act(obs, rng.standard_normal((n_envs, n_act), dtype=np.float32))
+            actions = actions.reshape(act_shape)
+            clipped_actions = np.clip(actions, low, high)
+            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            self.num_timesteps += n_envs
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+            self._update_info_buffer(infos, dones)
+            n_steps += 1
+            for idx in np.flatnonzero(dones):
+                info = infos[idx]
+                if info.get("terminal_observation") is not None and info.get("TimeLimit.truncated", False):
+                    terminal_obs = self.policy.obs_to_tensor(info["terminal_observation"])[0]
+                    with torch.no_grad():
+                        terminal_value = self.policy.predict_values(terminal_obs)[0]
+                    rewards[idx] += self.gamma * terminal_value
+            pos = buf.pos
+            buf.observations[pos] = np.reshape(self._last_obs, obs_shape)
+            buf.actions[pos] = actions.reshape(n_envs, buf.action_dim)
+            buf.rewards[pos] = rewards
+            buf.episode_starts[pos] = self._last_episode_starts
+            buf.values[pos] = values.reshape(n_envs)
+            buf.log_probs[pos] = log_probs
+            buf.pos = pos + 1
+            buf.full = buf.pos == buf.buffer_size
+            self._last_obs = new_obs
+            self._last_episode_starts = dones
+        with torch.no_grad():
+            values = self.policy.predict_values(obs_as_tensor(new_obs, self.device))
+        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
 
     def train(self) -> None:
         """The PPO update of ``stable_baselines3.PPO.train``, in numpy (see the module docstring)."""

@@ -141,6 +141,104 @@ def test_rollout_forward_matches_the_torch_policy(twin_fmu):
     assert float(draws.std()) == pytest.approx(0.3, rel=0.03)
 
 
+class _Recorder:
+    """A callback that records what a user's callback would see at every step."""
+
+    def __new__(cls):
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        class Recorder(BaseCallback):
+            def __init__(self):
+                super().__init__()
+                self.seen = []
+
+            def _on_step(self):
+                loc = self.locals
+                self.seen.append((self.num_timesteps, loc["n_steps"], loc["new_obs"].copy(), loc["rewards"].copy(),
+                                  loc["dones"].copy(), np.asarray(loc["clipped_actions"]).copy(),
+                                  np.asarray(loc["values"]).reshape(-1).copy(), len(loc["infos"])))
+                return True
+
+        return Recorder()
+
+
+def _collect(model, loop, n_steps, callback):
+    from stable_baselines3.common.callbacks import CallbackList
+
+    cb = CallbackList([callback])
+    cb.init_callback(model)
+    ok = loop(model, model.env, cb, model.rollout_buffer, n_steps)
+    return ok
+
+
+@pytest.mark.parametrize("n_envs", [1, 3])
+def test_lean_rollout_loop_fills_the_buffer_exactly_as_sb3s_loop(twin_fmu, n_envs):
+    """NumpyPPO.collect_rollouts against SB3's OnPolicyAlgorithm.collect_rollouts on the same model.
+
+    Episodes of 4 s (40 steps) end inside the 100-step rollouts, so the time-limit
+    bootstrapping, the env resets and the episode-info buffer are exercised; two
+    rollouts in a row check the state carried between them.
+    """
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from twin.env import Aero2PitchEnv
+    from twin.env_config import EnvConfig
+
+    cfg = EnvConfig(alpha=0.3, fmu=str(twin_fmu), episode_seconds=4.0)
+    models = []
+    for _ in range(2):
+        vec = make_vec_env(lambda: Aero2PitchEnv(cfg), n_envs=n_envs, seed=5, vec_env_cls=DummyVecEnv)
+        m = NumpyPPO("MlpPolicy", vec, n_steps=100, batch_size=50, seed=2, device="cpu")
+        m.set_logger(configure(None, []))
+        m._setup_learn(10_000)
+        models.append(m)
+    stock_model, lean_model = models
+    recs = (_Recorder(), _Recorder())
+    for _ in range(2):
+        assert _collect(stock_model, OnPolicyAlgorithm.collect_rollouts, 100, recs[0])
+        assert _collect(lean_model, NumpyPPO.collect_rollouts, 100, recs[1])
+        a, b = stock_model.rollout_buffer, lean_model.rollout_buffer
+        for name in ("observations", "actions", "rewards", "episode_starts", "values", "log_probs",
+                     "advantages", "returns"):
+            np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+        assert b.full and b.pos == a.pos == 100
+        np.testing.assert_array_equal(lean_model._last_obs, stock_model._last_obs)
+        np.testing.assert_array_equal(lean_model._last_episode_starts, stock_model._last_episode_starts)
+    assert lean_model.num_timesteps == stock_model.num_timesteps == 200 * n_envs
+    # episodes began at steps 120 and 160 of the second rollout; at the truncations (steps 119
+    # and 159) the buffer holds the reward plus gamma * V(terminal obs), unlike the raw reward
+    assert np.count_nonzero(a.episode_starts) == 2 * n_envs
+    for step in (119, 159):
+        raw = recs[1].seen[step][3]
+        assert np.all(raw != b.rewards[step - 100])
+        assert np.all(np.abs(raw - b.rewards[step - 100]) > 1e-3)
+    assert [e["r"] for e in lean_model.ep_info_buffer] == [e["r"] for e in stock_model.ep_info_buffer]
+    assert len(lean_model.ep_info_buffer) == 5 * n_envs
+    assert len(recs[1].seen) == len(recs[0].seen) == 200
+    for x, y in zip(recs[0].seen, recs[1].seen, strict=True):
+        assert x[:2] == y[:2] and x[7] == y[7]
+        for u, v in zip(x[2:7], y[2:7], strict=True):
+            np.testing.assert_array_equal(u, v)
+
+
+def test_lean_rollout_loop_stops_when_a_callback_says_so(twin_fmu):
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import configure
+
+    class StopAt(BaseCallback):
+        def _on_step(self):
+            return self.n_calls < 7
+
+    m = NumpyPPO("MlpPolicy", _vec(twin_fmu, 2), n_steps=64, batch_size=64, seed=0, device="cpu")
+    m.set_logger(configure(None, []))
+    m._setup_learn(1000)
+    assert _collect(m, NumpyPPO.collect_rollouts, 64, StopAt()) is False
+    assert m.num_timesteps == 14
+
+
 def test_saved_policy_is_a_plain_sb3_policy(tmp_path, twin_fmu):
     """policy.zip loads with stock ``PPO.load``, acts the same, and holds the numpy Adam's state."""
     from stable_baselines3 import PPO
