@@ -58,66 +58,176 @@ class _MLP:
         """Output and the activations (input, then each hidden layer's output) for the backward pass."""
         acts = [x]
         for W, b in self.layers[:-1]:
-            x = np.tanh(x @ W.T + b)
+            x = x @ W.T
+            x += b
+            np.tanh(x, out=x)
             acts.append(x)
         W, b = self.layers[-1]
-        return x @ W.T + b, acts
+        y = x @ W.T
+        y += b
+        return y, acts
 
     def backward(self, dy: np.ndarray, acts: list[np.ndarray]) -> None:
         """Write d(loss)/d(weights) into the gradient views, from d(loss)/d(output) ``dy``."""
-        n = len(self.layers)
-        for i in range(n - 1, -1, -1):
+        for i in range(len(self.layers) - 1, -1, -1):
             W, _ = self.layers[i]
             gW, gb = self.grads[i]
             a = acts[i]
             np.matmul(dy.T, a, out=gW)
             np.sum(dy, axis=0, out=gb)
             if i:
-                dy = (dy @ W) * (1.0 - a * a)
+                dy = dy @ W
+                dy *= 1.0 - a * a
+
+
+class _PairNets:
+    """Actor and critic as two :class:`_MLP` (any widths; the general case)."""
+
+    def __init__(self, actor: _MLP, critic: _MLP):
+        self.actor, self.critic = actor, critic
+
+    def forward(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
+        """(action means (B, n_act), values (B,), what the backward pass needs)."""
+        mu, acts_pi = self.actor.forward(x)
+        value, acts_vf = self.critic.forward(x)
+        return mu, value[:, 0], (acts_pi, acts_vf)
+
+    def backward(self, d_mu: np.ndarray, d_value: np.ndarray, cache: Any) -> None:
+        self.actor.backward(d_mu, cache[0])
+        self.critic.backward(d_value[:, None], cache[1])
+
+
+class _StackedNets:
+    """Actor and critic of the same shape (incl. a 1-d action) as one stack of two MLPs.
+
+    Layer ``i`` of both nets is one ``(2, out, in)`` weight array (actor first), so every
+    matrix product of the pair is one batched ``np.matmul`` call: half the numpy calls
+    of :class:`_PairNets`, the same arithmetic (each product is still its own GEMM).
+    """
+
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], grads: list[tuple[np.ndarray, np.ndarray]]):
+        self.layers = layers
+        self.grads = grads
+
+    def forward(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
+        acts = [x]
+        h = x  # (B, in), broadcast against both nets' first layer
+        for W, b in self.layers[:-1]:
+            h = np.matmul(h, W.transpose(0, 2, 1))
+            h += b[:, None, :]
+            np.tanh(h, out=h)
+            acts.append(h)
+        W, b = self.layers[-1]
+        out = np.matmul(h, W.transpose(0, 2, 1))
+        out += b[:, None, :]
+        return out[0], out[1, :, 0], acts
+
+    def backward(self, d_mu: np.ndarray, d_value: np.ndarray, acts: Any) -> None:
+        dy = np.empty((2, len(d_value), 1), np.float32)
+        dy[0] = d_mu
+        dy[1, :, 0] = d_value
+        for i in range(len(self.layers) - 1, -1, -1):
+            W, _ = self.layers[i]
+            gW, gb = self.grads[i]
+            a = acts[i]
+            np.matmul(dy.transpose(0, 2, 1), a, out=gW)
+            np.sum(dy, axis=1, out=gb)
+            if i:
+                dy = np.matmul(dy, W)
+                dy *= 1.0 - a * a
 
 
 class _Engine:
-    """Flat float32 parameters, gradients and Adam moments mirroring ``policy.parameters()``."""
+    """Flat float32 parameters, gradients and Adam moments mirroring ``policy.parameters()``.
+
+    The flat vectors hold the parameters in the engine's own order (``_order[k]`` is the
+    position in torch's ``parameters_to_vector`` order of the engine's element ``k``): when
+    actor and critic have the same shapes, layer ``i`` of both sits side by side so the
+    pair can be computed as one stack (:class:`_StackedNets`). Adam is elementwise, so the
+    order changes nothing but the summation order of the gradient norm.
+    """
 
     def __init__(self, policy: Any) -> None:
         self.params = list(policy.parameters())
-        sizes = [p.numel() for p in self.params]
-        n = sum(sizes)
+        named = list(policy.named_parameters())
+        sizes = [p.numel() for _, p in named]
+        offsets = np.cumsum([0, *sizes])
+        where = {name: (int(lo), tuple(p.shape)) for (name, p), lo in zip(named, offsets[:-1], strict=True)}
+
+        def layer_names(prefix: str, head: str) -> list[str]:
+            idx = sorted({int(k.split(".")[2]) for k in where if k.startswith(prefix)})
+            return [f"{prefix}{i}" for i in idx] + [head]
+
+        actor = layer_names("mlp_extractor.policy_net.", "action_net")
+        critic = layer_names("mlp_extractor.value_net.", "value_net")
+        self.stacked = len(actor) == len(critic) and all(
+            where[f"{a}.{k}"][1] == where[f"{c}.{k}"][1] for a, c in zip(actor, critic, strict=True)
+            for k in ("weight", "bias"))
+        # the engine's order: the stacked pairs first (or torch's order), then whatever is left
+        groups: list[list[str]] = []
+        if self.stacked:
+            for a, c in zip(actor, critic, strict=True):
+                groups += [[f"{a}.weight", f"{c}.weight"], [f"{a}.bias", f"{c}.bias"]]
+        placed = {name for g in groups for name in g}
+        groups += [[name] for name, _ in named if name not in placed]
+        order: list[np.ndarray] = []
+        start: dict[str, int] = {}
+        pos = 0
+        for g in groups:
+            start[g[0]] = pos
+            for name in g:
+                lo, shape = where[name]
+                n = int(np.prod(shape))
+                order.append(np.arange(lo, lo + n))
+                pos += n
+        self._order = np.concatenate(order)
+        n = pos
         self.flat = np.zeros(n, np.float32)
         self.grad = np.zeros(n, np.float32)
         self.m = np.zeros(n, np.float32)
         self.v = np.zeros(n, np.float32)
+        self._tmp = np.zeros(n, np.float32)
+        self._tmp2 = np.zeros(n, np.float32)
         self.step = 0
-        offsets = np.cumsum([0, *sizes])
-        by_name: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        for (name, p), lo, hi in zip(policy.named_parameters(), offsets[:-1], offsets[1:], strict=True):
-            by_name[name] = (self.flat[lo:hi].reshape(p.shape), self.grad[lo:hi].reshape(p.shape))
 
-        def mlp(prefix: str, head: str) -> _MLP:
-            idx = sorted({int(k.split(".")[2]) for k in by_name if k.startswith(prefix)})
-            names = [f"{prefix}{i}" for i in idx] + [head]
-            return _MLP(
-                [(by_name[f"{k}.weight"][0], by_name[f"{k}.bias"][0]) for k in names],
-                [(by_name[f"{k}.weight"][1], by_name[f"{k}.bias"][1]) for k in names],
-            )
+        def views(name: str, count: int = 1) -> tuple[np.ndarray, np.ndarray]:
+            lo, shape = start[name], where[name][1]
+            hi = lo + count * int(np.prod(shape))
+            full = (count, *shape) if count > 1 else shape
+            return self.flat[lo:hi].reshape(full), self.grad[lo:hi].reshape(full)
 
-        self.actor = mlp("mlp_extractor.policy_net.", "action_net")
-        self.critic = mlp("mlp_extractor.value_net.", "value_net")
-        self.log_std, self.g_log_std = by_name["log_std"]
+        if self.stacked:
+            pairs = [(views(f"{a}.weight", 2), views(f"{a}.bias", 2)) for a in actor]
+            self.nets: _PairNets | _StackedNets = _StackedNets(
+                [(w[0], b[0]) for w, b in pairs], [(w[1], b[1]) for w, b in pairs])
+        else:
+            def mlp(names: list[str]) -> _MLP:
+                ws = [(views(f"{k}.weight"), views(f"{k}.bias")) for k in names]
+                return _MLP([(w[0], b[0]) for w, b in ws], [(w[1], b[1]) for w, b in ws])
+
+            self.nets = _PairNets(mlp(actor), mlp(critic))
+        self.log_std, self.g_log_std = views("log_std")
         self.pull(policy, with_optimizer=True)
 
     # -- mirror <-> torch ---------------------------------------------------------------------------
+    def to_torch_order(self, x: np.ndarray) -> np.ndarray:
+        """A flat engine vector (parameters, ``m`` or ``v``) in torch's ``parameters()`` order."""
+        out = np.empty_like(x)
+        out[self._order] = x
+        return out
+
     def pull(self, policy: Any, with_optimizer: bool) -> None:
         """Read the parameters (and Adam's state) from the torch policy: it is the source of truth."""
+        order = self._order
         with torch.no_grad():
-            self.flat[:] = torch.nn.utils.parameters_to_vector(self.params).numpy()
+            self.flat[:] = torch.nn.utils.parameters_to_vector(self.params).numpy()[order]
         if not with_optimizer:
             return
         state = policy.optimizer.state
         if all(p in state and "exp_avg" in state[p] for p in self.params):
             with torch.no_grad():
-                self.m[:] = torch.cat([state[p]["exp_avg"].flatten() for p in self.params]).numpy()
-                self.v[:] = torch.cat([state[p]["exp_avg_sq"].flatten() for p in self.params]).numpy()
+                self.m[:] = torch.cat([state[p]["exp_avg"].flatten() for p in self.params]).numpy()[order]
+                self.v[:] = torch.cat([state[p]["exp_avg_sq"].flatten() for p in self.params]).numpy()[order]
             self.step = int(float(state[self.params[0]]["step"]))
         else:
             self.m[:] = 0.0
@@ -129,7 +239,7 @@ class _Engine:
         # Copy into torch's own tensors rather than wrapping numpy memory: torch allocates
         # 64-byte-aligned storage and its kernels' rounding can depend on alignment, so wrapped
         # numpy buffers (16-byte malloc) would make evaluation depend on the heap's history.
-        flat, m, v = torch.from_numpy(self.flat), torch.from_numpy(self.m), torch.from_numpy(self.v)
+        flat, m, v = (torch.from_numpy(self.to_torch_order(x)) for x in (self.flat, self.m, self.v))
         state = policy.optimizer.state
         with torch.no_grad():
             lo = 0
@@ -147,15 +257,14 @@ class _Engine:
 
     # -- the two hot loops ----------------------------------------------------------------------------
     def act(self, obs: np.ndarray, noise: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Actions (mean + std * noise), values and the actions' log-probabilities."""
-        mu, _ = self.actor.forward(obs)
-        value, _ = self.critic.forward(obs)
+        """Actions (mean + std * noise), values (B, 1) and the actions' log-probabilities."""
+        mu, value, _ = self.nets.forward(obs)
         if noise is None:  # deterministic: the mean
             noise = np.zeros_like(mu)
-        std = np.exp(self.log_std)
-        actions = mu + std * noise
-        log_prob = np.sum(-0.5 * noise * noise - self.log_std - _LOG_SQRT_2PI, axis=1)
-        return actions, value, log_prob
+        log_std = self.log_std
+        actions = mu + np.exp(log_std) * noise
+        log_prob = np.sum(-0.5 * noise * noise - log_std - _LOG_SQRT_2PI, axis=1)
+        return actions, value[:, None], log_prob
 
     def update(
         self,
@@ -177,52 +286,67 @@ class _Engine:
         """One minibatch gradient step; returns (pg loss, value loss, entropy loss, loss, approx kl, clip fraction)."""
         n = len(obs)
         f32 = np.float32
-        mu, acts_pi = self.actor.forward(obs)
-        value, acts_vf = self.critic.forward(obs)
-        value = value[:, 0]
+        mu, value, cache = self.nets.forward(obs)
         adv = advantages
         if normalize_advantage and n > 1:
-            adv = (adv - adv.mean()) / (adv.std(ddof=1) + f32(1e-8))
+            d = adv - adv.mean()
+            adv = d / (np.sqrt(np.dot(d, d) / f32(n - 1)) + f32(1e-8))  # torch's std: unbiased
         log_std = self.log_std
         inv_std = np.exp(-log_std)
         z = (actions - mu) * inv_std
-        log_prob = np.sum(-0.5 * z * z - log_std - _LOG_SQRT_2PI, axis=1)
+        zz = z * z
+        log_prob = np.sum(zz, axis=1)
+        log_prob *= f32(-0.5)
+        log_prob -= np.sum(log_std + _LOG_SQRT_2PI)
         log_ratio = log_prob - old_log_prob
         ratio = np.exp(log_ratio)
-        lo, hi = 1.0 - clip_range, 1.0 + clip_range
         surr1 = adv * ratio
-        surr2 = adv * np.clip(ratio, lo, hi)
-        pg_loss = -float(np.mean(np.minimum(surr1, surr2)))
-        value_loss = float(np.mean((returns - value) ** 2))
+        surr2 = adv * np.minimum(np.maximum(ratio, f32(1.0 - clip_range)), f32(1.0 + clip_range))
+        pg_loss = -float(np.minimum(surr1, surr2).sum()) / n
+        v_err = value - returns
+        value_loss = float(np.dot(v_err, v_err)) / n
         entropy_loss = -float(np.sum(0.5 + _LOG_SQRT_2PI + log_std))
         loss = pg_loss + ent_coef * entropy_loss + vf_coef * value_loss
-        approx_kl = float(np.mean((ratio - 1.0) - log_ratio))
-        clip_fraction = float(np.mean(np.abs(ratio - 1.0) > clip_range))
+        r1 = ratio - f32(1.0)
+        approx_kl = float((r1 - log_ratio).sum()) / n
+        clip_fraction = np.count_nonzero(np.abs(r1) > clip_range) / n
 
         # d loss / d ratio flows through the unclipped term where it is the smaller one. Ties
         # (ratio inside [lo, hi], where the two terms are equal): torch's min() gives each half
         # and clamp passes its half on, so the full gradient, as here.
-        live = surr1 <= surr2
-        d_log_prob = np.where(live, -adv * ratio / f32(n), f32(0.0))[:, None]
-        d_mu = d_log_prob * z * inv_std
-        self.g_log_std[:] = np.sum(d_log_prob * (z * z - 1.0), axis=0) - ent_coef
-        self.actor.backward(d_mu, acts_pi)
-        d_value = (f32(2.0 * vf_coef / n) * (value - returns))[:, None]
-        self.critic.backward(d_value, acts_vf)
+        d_log_prob = np.where(surr1 <= surr2, surr1, f32(0.0))  # adv * ratio = d surr1 / d log_prob
+        d_log_prob *= f32(-1.0 / n)
+        d_log_prob = d_log_prob[:, None]
+        zz -= f32(1.0)
+        zz *= d_log_prob
+        self.g_log_std[:] = np.sum(zz, axis=0) - ent_coef
+        d_mu = d_log_prob * z
+        d_mu *= inv_std
+        v_err *= f32(2.0 * vf_coef / n)
+        self.nets.backward(d_mu, v_err, cache)
 
-        g = self.grad
+        g, m, v, tmp, tmp2 = self.grad, self.m, self.v, self._tmp, self._tmp2
         total_norm = float(np.sqrt(np.dot(g, g)))
         coef = max_grad_norm / (total_norm + 1e-6)
         if coef < 1.0:
             g *= f32(coef)
+        # torch.optim.Adam (single-tensor path), in place:
+        # m.lerp_(g, 1 - b1); v.mul_(b2).addcmul_(g, g, 1 - b2); p.addcdiv_(m, sqrt(v) / bc2 + eps, -lr / bc1)
         b1, b2 = betas
         self.step += 1
-        self.m += (g - self.m) * f32(1.0 - b1)
-        self.v *= f32(b2)
-        self.v += f32(1.0 - b2) * g * g
-        step_size = lr / (1.0 - b1**self.step)
-        denom = np.sqrt(self.v) / f32(np.sqrt(1.0 - b2**self.step)) + f32(eps)
-        self.flat -= f32(step_size) * self.m / denom
+        np.subtract(g, m, out=tmp)
+        tmp *= f32(1.0 - b1)
+        m += tmp
+        v *= f32(b2)
+        np.multiply(g, g, out=tmp)
+        tmp *= f32(1.0 - b2)
+        v += tmp
+        np.sqrt(v, out=tmp)
+        tmp /= f32(np.sqrt(1.0 - b2**self.step))
+        tmp += f32(eps)
+        np.multiply(m, f32(lr / (1.0 - b1**self.step)), out=tmp2)
+        tmp2 /= tmp
+        self.flat -= tmp2
         return pg_loss, value_loss, entropy_loss, loss, approx_kl, clip_fraction
 
 

@@ -121,6 +121,7 @@ def train_policy(
 
     from .evaluate import validation_env_config
     from .numpy_ppo import NumpyPPO
+    from .vec_env import LeanDummyVecEnv
 
     out = Path(out_dir)
     torch.set_num_threads(cfg.torch_threads)
@@ -132,7 +133,10 @@ def train_policy(
     if cfg.fast_update and cfg.backend == "sb3":
         # SB3 sets Adam's eps to 1e-5 only when no optimizer_kwargs are given: keep it
         policy_kwargs["optimizer_kwargs"] = {"eps": 1e-5, "fused": True}
-    vec = make_vec_env(lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=DummyVecEnv)
+    # the sb3 backend stays stock SB3 throughout (the reference); the numpy backend skips
+    # DummyVecEnv's per-step deep copies (same values, rl/vec_env.py)
+    vec_cls = LeanDummyVecEnv if cfg.backend == "numpy" else DummyVecEnv
+    vec = make_vec_env(lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=vec_cls)
     vecnorm = None
     val_env = None
     try:

@@ -30,7 +30,7 @@ def _vec(twin_fmu, n_envs):
     return make_vec_env(lambda: Aero2PitchEnv(cfg), n_envs=n_envs, seed=0, vec_env_cls=DummyVecEnv)
 
 
-def _pair(twin_fmu, net_arch=(64, 64), n_envs=2, n_steps=128, **kw):
+def _pair(twin_fmu, net_arch=(64, 64), n_envs=2, n_steps=128, vf_arch=None, **kw):
     """A stock PPO and a NumpyPPO with the same weights, and one rollout collected by the stock one."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
@@ -38,7 +38,7 @@ def _pair(twin_fmu, net_arch=(64, 64), n_envs=2, n_steps=128, **kw):
 
     torch.set_num_threads(1)
     common = dict(n_steps=n_steps, seed=1, device="cpu",
-                  policy_kwargs={"net_arch": {"pi": list(net_arch), "vf": list(net_arch)}}, **kw)
+                  policy_kwargs={"net_arch": {"pi": list(net_arch), "vf": list(vf_arch or net_arch)}}, **kw)
     stock = PPO("MlpPolicy", _vec(twin_fmu, n_envs), **common)
     fast = NumpyPPO("MlpPolicy", _vec(twin_fmu, n_envs), **common)
     fast.policy.load_state_dict(stock.policy.state_dict())
@@ -76,11 +76,15 @@ def _train_both(stock, fast):
         ("three hidden layers", {"net_arch": (16, 16, 16)}),
         # 2 x 100 = 200 samples in minibatches of 64: the last one holds 8
         ("ragged minibatches", {"n_steps": 100, "batch_size": 64, "n_epochs": 2}),
+        # actor and critic of different shapes: computed as two nets instead of one stack
+        ("different actor and critic", {"net_arch": (32,), "vf_arch": (16, 24)}),
     ],
 )
 @pytest.mark.filterwarnings("ignore:You have specified a mini-batch size")  # the ragged case, on purpose
 def test_update_equals_stock_sb3(twin_fmu, case, kw):
     stock, fast = _pair(twin_fmu, **kw)
+    # the same-shape nets are computed as one stack, the others as two nets: both are checked
+    assert fast._np_engine.stacked is ("vf_arch" not in kw)
     init, after_stock, after_fast = _train_both(stock, fast)
     assert (after_stock - init).abs().max() > 1e-3, "the update moved the parameters: the comparison means something"
     assert (after_fast - after_stock).abs().max() < 2e-6, case
@@ -254,7 +258,7 @@ def test_saved_policy_is_a_plain_sb3_policy(tmp_path, twin_fmu):
     state = loaded.policy.optimizer.state
     m = torch.cat([state[p]["exp_avg"].flatten() for p in loaded.policy.parameters()]).numpy()
     assert float(state[next(iter(loaded.policy.parameters()))]["step"]) == 4
-    assert np.array_equal(m, fast._np_engine.m) and np.abs(m).max() > 0
+    assert np.array_equal(m, fast._np_engine.to_torch_order(fast._np_engine.m)) and np.abs(m).max() > 0
 
 
 @pytest.mark.parametrize(
