@@ -426,7 +426,7 @@ class NumpyPPO(PPO):
             obs = np.asarray(self._last_obs, np.float32).reshape(n_envs, -1)
             actions, values, log_probs = engine.act(obs, rng.standard_normal((n_envs, n_act), dtype=np.float32))
             actions = actions.reshape(act_shape)
-            clipped_actions = np.clip(actions, low, high)
+            clipped_actions = np.minimum(np.maximum(actions, low), high)  # = np.clip, without its dispatch
             new_obs, rewards, dones, infos = env.step(clipped_actions)
             self.num_timesteps += n_envs
             callback.update_locals(locals())
@@ -434,13 +434,14 @@ class NumpyPPO(PPO):
                 return False
             self._update_info_buffer(infos, dones)
             n_steps += 1
-            for idx in np.flatnonzero(dones):
-                info = infos[idx]
-                if info.get("terminal_observation") is not None and info.get("TimeLimit.truncated", False):
-                    terminal_obs = self.policy.obs_to_tensor(info["terminal_observation"])[0]
-                    with torch.no_grad():
-                        terminal_value = self.policy.predict_values(terminal_obs)[0]
-                    rewards[idx] += self.gamma * terminal_value
+            if dones.any():
+                for idx in np.flatnonzero(dones):
+                    info = infos[idx]
+                    if info.get("terminal_observation") is not None and info.get("TimeLimit.truncated", False):
+                        terminal_obs = self.policy.obs_to_tensor(info["terminal_observation"])[0]
+                        with torch.no_grad():
+                            terminal_value = self.policy.predict_values(terminal_obs)[0]
+                        rewards[idx] += self.gamma * terminal_value
             pos = buf.pos
             buf.observations[pos] = np.reshape(self._last_obs, obs_shape)
             buf.actions[pos] = actions.reshape(n_envs, buf.action_dim)
@@ -492,12 +493,15 @@ class NumpyPPO(PPO):
             normalize_advantage=bool(self.normalize_advantage),
         )
         pg, vl, el, cf = [], [], [], []
+        update = engine.update
         for _ in range(self.n_epochs):
             idx = np.random.permutation(n)
+            # one gather per epoch; the minibatches are then contiguous slices of it
+            o, a, ad, r, ol = obs[idx], act[idx], adv[idx], ret[idx], old[idx]
             kls = []
             for start in range(0, n, self.batch_size):
-                b = idx[start : start + self.batch_size]
-                p, v, e, loss, kl, c = engine.update(obs[b], act[b], adv[b], ret[b], old[b], **hyper)
+                b = slice(start, start + self.batch_size)
+                p, v, e, loss, kl, c = update(o[b], a[b], ad[b], r[b], ol[b], **hyper)
                 pg.append(p)
                 vl.append(v)
                 el.append(e)
