@@ -63,14 +63,15 @@ class _Timers:
         self.collect = self.update = 0.0
         self.minibatches = 0
         timers = self
-        orig_collect = OnPolicyAlgorithm.collect_rollouts
+        def timed_collect(orig_collect):
+            def collect(algo, *a, **k):
+                t = time.perf_counter()
+                try:
+                    return orig_collect(algo, *a, **k)
+                finally:
+                    timers.collect += time.perf_counter() - t
 
-        def collect(algo, *a, **k):
-            t = time.perf_counter()
-            try:
-                return orig_collect(algo, *a, **k)
-            finally:
-                timers.collect += time.perf_counter() - t
+            return collect
 
         def timed(orig_train):
             def train(algo):
@@ -84,7 +85,9 @@ class _Timers:
 
             return train
 
-        OnPolicyAlgorithm.collect_rollouts = collect  # NumpyPPO's calls it through super()
+        # NumpyPPO has its own loop (it does not call SB3's through super())
+        OnPolicyAlgorithm.collect_rollouts = timed_collect(OnPolicyAlgorithm.collect_rollouts)
+        NumpyPPO.collect_rollouts = timed_collect(NumpyPPO.collect_rollouts)
         PPO.train = timed(PPO.train)
         NumpyPPO.train = timed(NumpyPPO.train)
 
@@ -113,6 +116,13 @@ def run(cfg: TrainConfig, steps: int, timers: _Timers) -> dict:
         "ms_per_minibatch": round(1e3 * timers.update / timers.minibatches, 3),
         "load": round(os.getloadavg()[0], 2),
     }
+
+
+def _fmu_exporter() -> str:
+    """Which exporter built the twin FMU the trials step (the env's cost depends on it)."""
+    from twin.build import build_fmu
+
+    return build_fmu().exporter
 
 
 def main() -> None:
@@ -151,6 +161,7 @@ def main() -> None:
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "cpus": os.cpu_count(),
+        "twin_fmu_exporter": _fmu_exporter(),
         "best": best,
         "authors_150k_train_s": round(authors_150k, 2),
         "update_floor_s": {k: round(v, 2) for k, v in floors.items()},

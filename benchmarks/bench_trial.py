@@ -64,6 +64,13 @@ def run_trial_process(trial_dir: Path, train: dict, alpha: float, seed: int) -> 
     }
 
 
+def _fmu_exporter() -> str:
+    """Which exporter built the twin FMU the trials step (the env's cost depends on it)."""
+    from twin.build import build_fmu
+
+    return build_fmu().exporter
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--alphas", type=lambda s: [float(x) for x in s.split(",")], default=[0.5])
@@ -104,6 +111,7 @@ def main() -> None:
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "cpus": os.cpu_count(),
+        "twin_fmu_exporter": _fmu_exporter(),
         "configs": {k: v.to_dict() for k, v in setups.items()},
         "runs": rows,
     }
