@@ -4,7 +4,11 @@ This is the single Python statement of the plant equations of
 ``shared/plant.md``; ``fmus/Aero2Pitch.mo`` states the same equations in
 Modelica with the same parameter names and defaults. The pythonfmu fallback
 builder ships this very file inside the FMU, so it must stay free of
-third-party imports (only :mod:`math` and :mod:`dataclasses`).
+third-party imports (only :mod:`math` and :mod:`dataclasses`). The C FMU
+(``twin/_fmu/aero2pitch.c``) mirrors :meth:`Aero2Plant.step` and
+:func:`outputs` operation for operation; ``tests/twin/test_cfmu.py`` checks
+that both give bit-for-bit the same results, so change them together.
+``FMU_VARIABLES`` is the FMU interface both exporters are generated from.
 
 State ``x = (theta, omega, w0, w1)``:
 
@@ -24,7 +28,18 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
-__all__ = ["Aero2Params", "Aero2Plant", "PARAMETER_DOC", "derivatives", "outputs"]
+__all__ = [
+    "FMU_DESCRIPTION",
+    "FMU_VARIABLES",
+    "INITIAL_DOC",
+    "OUTPUT_DOC",
+    "PARAMETER_DOC",
+    "Aero2Params",
+    "Aero2Plant",
+    "FMUVariable",
+    "derivatives",
+    "outputs",
+]
 
 #: name -> (unit, description) of every parameter, shared by the FMU builder.
 PARAMETER_DOC: dict[str, tuple[str, str]] = {
@@ -73,6 +88,61 @@ class Aero2Params:
     def with_values(self, **values: float) -> Aero2Params:
         """A copy with some parameters changed; unknown names raise ``TypeError``."""
         return replace(self, **values)
+
+
+#: The FMU's one-line description (``modelDescription.xml``), both exporters.
+FMU_DESCRIPTION = "Quanser Aero 2, 1-DoF pitch (yaw locked); input u [V] on rotor 0, -u on rotor 1"
+
+#: name -> (unit, description, default) of the other FMU parameters: the
+#: initial state and the integration step of :class:`Aero2Plant`.
+INITIAL_DOC: dict[str, tuple[str, str, float]] = {
+    "theta0": ("rad", "initial pitch angle", 0.0),
+    "omega0": ("rad/s", "initial pitch rate", 0.0),
+    "inner_step": ("s", "RK4 integration step", 0.01),
+}
+
+#: name -> (unit, description) of the FMU outputs (the input is ``u`` [V]).
+OUTPUT_DOC: dict[str, tuple[str, str]] = {
+    "theta": ("rad", "pitch angle, positive = front rotor up"),
+    "omega": ("rad/s", "pitch rate"),
+    "power": ("W", "electrical power drawn by both motors"),
+    "i0": ("A", "armature current of rotor 0"),
+    "i1": ("A", "armature current of rotor 1"),
+    "w0": ("rad/s", "speed of rotor 0"),
+    "w1": ("rad/s", "speed of rotor 1"),
+}
+
+
+@dataclass(frozen=True)
+class FMUVariable:
+    """One variable of the twin FMU (all are FMI ``Real``)."""
+
+    name: str
+    causality: str  #: "parameter" (variability fixed), "input" or "output" (continuous)
+    unit: str
+    description: str
+    start: float | None  #: None for outputs (computed at initialization)
+
+    @property
+    def doc(self) -> str:
+        """The model description's text: ``description [unit]``."""
+        return f"{self.description} [{self.unit}]"
+
+
+def _fmu_variables() -> tuple[FMUVariable, ...]:
+    defaults = Aero2Params()
+    out = [FMUVariable(n, "parameter", unit, desc, getattr(defaults, n)) for n, (unit, desc) in PARAMETER_DOC.items()]
+    out += [FMUVariable(n, "parameter", unit, desc, start) for n, (unit, desc, start) in INITIAL_DOC.items()]
+    out.append(FMUVariable("u", "input", "V", "motor voltage command", 0.0))
+    out += [FMUVariable(n, "output", unit, desc, None) for n, (unit, desc) in OUTPUT_DOC.items()]
+    return tuple(out)
+
+
+#: The interface of the twin FMU in value-reference order (value reference =
+#: index). Both FMU exporters are generated from it: the pythonfmu slave
+#: registers these variables in this order, and :mod:`twin.build` writes the C
+#: FMU's model description and variable header from it.
+FMU_VARIABLES: tuple[FMUVariable, ...] = _fmu_variables()
 
 
 def _currents(p: Aero2Params, u: float, w0: float, w1: float) -> tuple[float, float, float]:

@@ -5,50 +5,32 @@ renamed ``aero2pitch_plant.py`` (a module name no other FMU will use, since
 two pythonfmu FMUs with the same module names collide in one process).
 The FMU integrates with RK4 at ``inner_step`` inside ``doStep`` and honours
 any communication step size.
+
+The variables are ``FMU_VARIABLES`` of the plant module, registered in its
+order, so the value references are the same as those of the C FMU
+(``twin/_fmu/aero2pitch.c``), whose model description is written from the
+same table.
 """
 
-from aero2pitch_plant import PARAMETER_DOC, Aero2Params, Aero2Plant
+from aero2pitch_plant import FMU_DESCRIPTION, FMU_VARIABLES, PARAMETER_DOC, Aero2Params, Aero2Plant
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
-_OUTPUTS = {
-    "theta": "pitch angle [rad], positive = front rotor up",
-    "omega": "pitch rate [rad/s]",
-    "power": "electrical power drawn by both motors [W]",
-    "i0": "armature current of rotor 0 [A]",
-    "i1": "armature current of rotor 1 [A]",
-    "w0": "speed of rotor 0 [rad/s]",
-    "w1": "speed of rotor 1 [rad/s]",
+_KIND = {
+    "parameter": dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed),
+    "input": dict(causality=Fmi2Causality.input, variability=Fmi2Variability.continuous),
+    "output": dict(causality=Fmi2Causality.output, variability=Fmi2Variability.continuous),
 }
 
 
 class Aero2Pitch(Fmi2Slave):
     author = "aero2-mobo-rl"
-    description = "Quanser Aero 2, 1-DoF pitch (yaw locked); input u [V] on rotor 0, -u on rotor 1"
+    description = FMU_DESCRIPTION
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = Aero2Params()
-        fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
-        for name, (unit, desc) in PARAMETER_DOC.items():
-            setattr(self, name, getattr(defaults, name))
-            self.register_variable(Real(name, description=f"{desc} [{unit}]", **fixed))
-        self.theta0 = 0.0
-        self.omega0 = 0.0
-        self.inner_step = 0.01
-        self.register_variable(Real("theta0", description="initial pitch angle [rad]", **fixed))
-        self.register_variable(Real("omega0", description="initial pitch rate [rad/s]", **fixed))
-        self.register_variable(Real("inner_step", description="RK4 integration step [s]", **fixed))
-        self.u = 0.0
-        self.register_variable(
-            Real("u", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                 description="motor voltage command [V]")
-        )
-        for name, desc in _OUTPUTS.items():
-            setattr(self, name, 0.0)
-            self.register_variable(
-                Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                     description=desc)
-            )
+        for var in FMU_VARIABLES:
+            setattr(self, var.name, 0.0 if var.start is None else var.start)
+            self.register_variable(Real(var.name, description=var.doc, **_KIND[var.causality]))
         self._plant = None
 
     def exit_initialization_mode(self):
