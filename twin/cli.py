@@ -2,7 +2,7 @@
 
 ::
 
-    python -m twin build [--exporter auto|pythonfmu|openmodelica] [--force]
+    python -m twin build [--exporter auto|openmodelica|c|pythonfmu] [--force]
     python -m twin run --out runs/twin [--fmu F --map M] [--skip-validation]
 
 ``run`` builds (or reuses) the built-in FMU unless ``--fmu`` names another
@@ -23,6 +23,9 @@ from typing import Any
 
 __all__ = ["main"]
 
+#: twin.build's exporters (not imported here: --help stays instant)
+_EXPORTERS = ("auto", "openmodelica", "c", "pythonfmu")
+
 SUMMARY_FILE = "summary.json"
 TRACE_FILE = "trace.csv"
 PLOT_FILE = "twin.png"
@@ -32,8 +35,9 @@ def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m twin", description="The Aero 2 pitch digital twin.")
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build", help="build fmus/build/Aero2Pitch.fmu (or reuse it if up to date)")
-    b.add_argument("--exporter", choices=("auto", "pythonfmu", "openmodelica"), default="auto",
-                   help="auto = OpenModelica if 'omc' is on PATH, else pythonfmu (default: auto)")
+    b.add_argument("--exporter", choices=_EXPORTERS, default="auto",
+                   help="auto = OpenModelica if 'omc' is on PATH, else the C FMU if a C compiler "
+                        "($CC, cc or gcc) is found, else pythonfmu (default: auto)")
     b.add_argument("--force", action="store_true", help="rebuild even if the sources are unchanged")
     b.add_argument("--build-dir", type=Path, default=None, help="output folder (default: fmus/build)")
     r = sub.add_parser("run", help="run the 80 s validation profile under PID; plot and summary")
@@ -41,7 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fmu", type=Path, default=None, help="an FMU to run instead of the built-in twin")
     r.add_argument("--map", type=Path, default=None,
                    help="variable map (TOML) of --fmu (default: the .toml beside it, else built-in names)")
-    r.add_argument("--exporter", choices=("auto", "pythonfmu", "openmodelica"), default="auto",
+    r.add_argument("--exporter", choices=_EXPORTERS, default="auto",
                    help="exporter for the built-in twin (default: auto)")
     r.add_argument("--dt", type=float, default=0.1, help="communication step [s] (default: 0.1)")
     r.add_argument("--skip-validation", action="store_true",

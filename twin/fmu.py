@@ -325,6 +325,11 @@ class FMU:
                 detail="an earlier call failed with status fatal; the instance is unusable (create a new FMU)",
             )
 
+    def _not_initialized(self) -> str:
+        if self._state[0] == "error":
+            return "an earlier call failed with status error; call initialize() first (it resets the FMU)"
+        return "call initialize() first"
+
     def _wrap(self, call: str, exc: Exception) -> FMUCallError:
         status = getattr(exc, "status", None)
         # fmpy's FMICallException only repeats call and status; the FMU's own
@@ -336,6 +341,8 @@ class FMU:
             detail = f"{detail}; the FMU said: {said}" if detail else f"the FMU said: {said}"
         if status == 4:  # fmi2Fatal / fmi3Fatal: FMI forbids any further call but freeInstance
             self._state[0] = "fatal"
+        elif status == 3:  # fmi2Error / fmi3Error: only getters, reset and freeInstance until a reset
+            self._state[0] = "error"
         return FMUCallError(self._label, call, self.time, status=status, detail=detail)
 
     # -- lifecycle -----------------------------------------------------------
@@ -349,7 +356,7 @@ class FMU:
         """
         self._check_alive("initialize")
         s = self._slave
-        if self._state[0] == "initialized":
+        if self._state[0] in ("initialized", "error"):
             self._call("reset", s.reset)
             self._state[0] = "instantiated"
         self.time = float(start_time)
@@ -377,7 +384,7 @@ class FMU:
         """Advance the FMU by one communication step ``dt`` [s]."""
         self._check_alive("doStep")
         if self._state[0] != "initialized":
-            raise FMUCallError(self._label, "doStep", self.time, detail="call initialize() first")
+            raise FMUCallError(self._label, "doStep", self.time, detail=self._not_initialized())
         if self.is_fmi3:
             _, terminate, _, _ = self._call("doStep", self._slave.doStep, self.time, dt)
             if terminate:
@@ -493,7 +500,7 @@ class Binding:
         fmu = self._fmu
         if fmu._state[0] != "initialized":
             fmu._check_alive("fmi3DoStep" if fmu.is_fmi3 else "fmi2DoStep")
-            raise FMUCallError(fmu._label, "doStep", fmu.time, detail="call initialize() first")
+            raise FMUCallError(fmu._label, "doStep", fmu.time, detail=fmu._not_initialized())
         c = fmu._slave.component
         val_in = self._val_in
         for i in range(self._n_in):

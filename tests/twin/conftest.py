@@ -1,4 +1,4 @@
-"""Fixtures of the twin tests: an FMI 3.0 "vendor" FMU and FMU-copy surgery."""
+"""Fixtures of the twin tests: the twin FMU of each exporter, an FMI 3.0 "vendor" FMU, FMU-copy surgery."""
 
 from __future__ import annotations
 
@@ -13,6 +13,43 @@ import pytest
 DATA = Path(__file__).resolve().parent / "data"
 ROOT = Path(__file__).resolve().parents[2]
 PITCHDEG_MAP = DATA / "pitchdeg.toml"
+
+
+def _exporter_here() -> str:
+    """What ``build_fmu()`` picks on this machine, leaving OpenModelica out."""
+    from twin.build import find_c_compiler
+
+    return "c" if find_c_compiler() is not None else "pythonfmu"
+
+
+@pytest.fixture(scope="session")
+def twin_fmu(tmp_path_factory) -> Path:
+    """The built-in twin FMU as the default build makes it: the C FMU when a C
+    compiler is found, else pythonfmu. (Overrides ``tests/conftest.py``'s
+    pythonfmu build for the twin tests. OpenModelica is never used here, even
+    where ``omc`` is installed: its CVODE solver does not give the Python
+    plant's numbers these tests pin.)"""
+    from twin.build import build_fmu
+
+    return build_fmu(tmp_path_factory.mktemp("fmu"), exporter=_exporter_here()).path
+
+
+@pytest.fixture(scope="session")
+def python_fmu(tmp_path_factory) -> Path:
+    """The twin FMU built by the pythonfmu exporter, for tests of that exporter."""
+    from twin.build import build_fmu
+
+    return build_fmu(tmp_path_factory.mktemp("pyfmu"), exporter="pythonfmu").path
+
+
+@pytest.fixture(scope="session")
+def c_fmu(tmp_path_factory) -> Path:
+    """The twin FMU built by the C exporter; skips where no C compiler is found."""
+    from twin.build import build_fmu, find_c_compiler
+
+    if find_c_compiler() is None:
+        pytest.skip("no C compiler found ($CC, cc or gcc): the C exporter cannot build here")
+    return build_fmu(tmp_path_factory.mktemp("cfmu"), exporter="c").path
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,7 @@
-"""The FMU builder: exporter selection, fake ``omc`` path, fingerprint rebuilds, validation fix."""
+"""The FMU builder: exporter selection, fake ``omc`` path, fingerprint rebuilds, validation fix.
+
+The C exporter's own tests (compiler lookup and failures, its fingerprint) are in test_cfmu.py.
+"""
 
 from __future__ import annotations
 
@@ -26,8 +29,12 @@ def _omc_at(name):
 
 
 # -- exporter selection --------------------------------------------------------
-def test_auto_picks_pythonfmu_without_omc():
+def test_auto_picks_pythonfmu_without_omc_or_a_c_compiler():
     assert select_exporter("auto", which=_no_omc) == "pythonfmu"
+
+
+def test_auto_picks_c_with_a_compiler_but_no_omc():
+    assert select_exporter("auto", which=lambda n: "/usr/bin/cc" if n == "cc" else None) == "c"
 
 
 def test_auto_picks_openmodelica_with_omc():
@@ -37,11 +44,18 @@ def test_auto_picks_openmodelica_with_omc():
 def test_explicit_choices():
     assert select_exporter("pythonfmu", which=_omc_at) == "pythonfmu"
     assert select_exporter("openmodelica", which=_omc_at) == "openmodelica"
+    assert select_exporter("c", which=lambda n: f"/usr/bin/{n}") == "c"
 
 
 def test_openmodelica_without_omc_is_a_clear_error():
     with pytest.raises(BuildError, match="'openmodelica' requested but 'omc' is not on PATH"):
         select_exporter("openmodelica", which=_no_omc)
+
+
+def test_cli_offers_every_exporter():
+    from twin import cli
+
+    assert cli._EXPORTERS == build.EXPORTERS  # kept apart so that --help imports nothing
 
 
 def test_unknown_exporter():
@@ -150,20 +164,26 @@ def test_corrupt_stamp_or_missing_fmu_rebuilds(tmp_path):
 def test_fingerprint_depends_on_exporter_and_modelica_source(tmp_path, monkeypatch):
     py, om = build._fingerprint("pythonfmu"), build._fingerprint("openmodelica")
     assert py != om
+    c = build._fingerprint("c") if build.find_c_compiler() else None
+    assert c not in (py, om)
     mo = tmp_path / "Aero2Pitch.mo"
     mo.write_text(build.MODELICA_SOURCE.read_text().replace("0.00104", "0.00172"))
     monkeypatch.setattr(build, "MODELICA_SOURCE", mo)
     assert build._fingerprint("openmodelica") != om
     assert build._fingerprint("pythonfmu") == py  # the fallback does not use the .mo
+    if c is not None:
+        assert build._fingerprint("c") == c  # nor does the C FMU
 
 
 # -- fmpy validation --------------------------------------------------------------
-def test_built_fmu_passes_fmpy_validation(twin_fmu):
-    assert validate_fmu(twin_fmu) == []
+@pytest.mark.parametrize("which", ["twin_fmu", "python_fmu"])
+def test_built_fmu_passes_fmpy_validation(which, request):
+    assert validate_fmu(request.getfixturevalue(which)) == []
 
 
-def test_initial_unknowns_fix(twin_fmu, edit_fmu):
+def test_initial_unknowns_fix(python_fmu, edit_fmu):
     """pythonfmu 0.7 omits InitialUnknowns; fmpy rejects that, the fix repairs it."""
+    twin_fmu = python_fmu
     stripped = edit_fmu(twin_fmu, xml=lambda x: re.sub(r"\s*<InitialUnknowns>.*?</InitialUnknowns>", "", x, flags=re.S))
     problems = validate_fmu(stripped)
     assert any("InitialUnknowns does not contain the expected set" in p for p in problems)

@@ -61,13 +61,14 @@ def test_fmi1_is_unsupported(twin_fmu, edit_fmu):
 
 def test_model_exchange_only(twin_fmu, edit_fmu):
     me_only = edit_fmu(twin_fmu, xml=lambda x: re.sub(
-        r"<CoSimulation [^>]*/>", '<ModelExchange modelIdentifier="Aero2Pitch"/>', x))
+        r"<CoSimulation [^>]*/>|<CoSimulation .*?</CoSimulation>", '<ModelExchange modelIdentifier="Aero2Pitch"/>',
+        x, flags=re.S))
     with pytest.raises(UnsupportedFMUError, match=r"no co-simulation interface \(the FMU offers: modelExchange\)"):
         FMU(me_only)
 
 
-def test_no_binary_for_this_platform(twin_fmu, edit_fmu):
-    stripped = edit_fmu(twin_fmu, drop="binaries/linux64/")
+def test_no_binary_for_this_platform(python_fmu, edit_fmu):
+    stripped = edit_fmu(python_fmu, drop="binaries/linux64/")  # pythonfmu also ships a win64 binary
     with pytest.raises(PlatformError, match=r"no binary for platform 'linux64' \(the FMU has: win64\)") as err:
         FMU(stripped)
     assert err.value.platform == "linux64" and err.value.available == ["win64"]
@@ -121,8 +122,10 @@ def test_variable_map_naming_a_missing_or_mistyped_variable(fmi3_fmu, twin_fmu, 
 
 
 # -- failing FMI calls --------------------------------------------------------------
-def test_failing_initialization_names_fmu_call_time_and_cause(twin_fmu):
-    with FMU(twin_fmu) as fmu:
+def test_failing_initialization_names_fmu_call_time_and_cause(python_fmu):
+    """A fatal status (pythonfmu turns the slave's exception into fmi2Fatal): the instance is
+    unusable afterwards. The C FMU's fmi2Error path is tested in test_cfmu.py."""
+    with FMU(python_fmu) as fmu:
         with pytest.raises(FMUCallError) as err:
             fmu.initialize({"K_sp": -1.0})
         e = err.value
@@ -133,8 +136,8 @@ def test_failing_initialization_names_fmu_call_time_and_cause(twin_fmu):
             fmu.initialize()
 
 
-def test_failing_do_step_names_the_time(twin_fmu):
-    with FMU(twin_fmu) as fmu:
+def test_failing_do_step_names_the_time(python_fmu):
+    with FMU(python_fmu) as fmu:
         fmu.initialize()
         for _ in range(3):
             fmu.step(0.1)
@@ -208,10 +211,11 @@ def test_two_instances_in_one_process_are_independent(twin_fmu):
         assert ta[0] > 0.05 and tb[0] == pytest.approx(-ta[0], abs=1e-12)
 
 
-def test_metadata(twin_fmu, fmi3_fmu):
-    with FMU(twin_fmu) as f2, FMU(fmi3_fmu) as f3:
+def test_metadata(twin_fmu, python_fmu, fmi3_fmu):
+    with FMU(twin_fmu) as f2, FMU(python_fmu) as py, FMU(fmi3_fmu) as f3:
         assert (f2.fmi_version, f2.model_name, f2.is_fmi3) == ("2.0", "Aero2Pitch", False)
-        assert f2.generation_tool.startswith("PythonFMU")
+        assert f2.generation_tool.startswith(("aero2-mobo-rl twin.build (hand-written C", "PythonFMU"))
+        assert py.generation_tool.startswith("PythonFMU")
         assert f2.variables["u"].causality == "input" and f2.variables["theta"].is_real
         assert (f3.fmi_version, f3.model_name, f3.is_fmi3) == ("3.0", "PitchDeg", True)
         assert f3.generation_tool.startswith("PythonFMU3")

@@ -56,7 +56,10 @@ def test_run_writes_plot_summary_and_trace(twin_fmu, tmp_path, capsys):
     assert code == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["fmu"] == str(twin_fmu.resolve()) and s["fmi_version"] == "2.0"
-    assert s["generation_tool"].startswith("PythonFMU") and s["exporter"] == "external"
+    from twin.fmu import FMU
+
+    with FMU(twin_fmu) as fmu:
+        assert s["generation_tool"] == fmu.generation_tool and s["exporter"] == "external"
     assert s["variables"]["mapped"]["input"] == {"name": "u", "scale": 1.0}
     assert "theta" in s["variables"]["by_causality"]["output"]
     assert s["fmpy_validation"] == [] and s["steps"] == 800 and s["duration_s"] == pytest.approx(80.0)
