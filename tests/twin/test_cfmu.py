@@ -625,3 +625,10 @@ def test_model_header_and_description_come_from_one_table():
         if var.start is not None:
             assert f"    {var.start!r}, /* {var.name} */" in header
     assert '#define A2_GUID "{g}"' in header and 'guid="{g}"' in md
+
+
+@needs_cc
+def test_the_c_source_compiles_without_warnings(tmp_path, caplog):
+    with caplog.at_level(logging.WARNING, logger="twin.build"):
+        build_fmu(tmp_path, exporter="c")
+    assert not [r for r in caplog.records if "warned compiling" in r.getMessage()], caplog.text

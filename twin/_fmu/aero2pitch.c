@@ -538,8 +538,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     if (m->state != ST_STEP)
         return fail(m, "fmi2DoStep called in %s (call fmi2ExitInitializationMode first)", STATE_NAME[m->state]);
     if (!(dt > 0) || !isfinite(dt))
-        return fail(m, "fmi2DoStep: step size must be positive and finite, got %s (at t = %s s)",
-                    repr(dt, b1, sizeof b1), repr(currentCommunicationPoint, b2, sizeof b2));
+        return fail(m, "fmi2DoStep: step size must be positive and finite, got %s (at t = %.9g s)",
+                    repr(dt, b1, sizeof b1), currentCommunicationPoint);
     /* n = max(1, math.ceil(dt / self.inner_step - 1e-9)) */
     q = ceil(dt / m->v[A2_VR_inner_step] - 1e-9);
     if (!(q <= A2_MAX_SUBSTEPS))
@@ -550,15 +550,14 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     bad = plant_step(m, m->v[A2_VR_u], dt, n);
     if (bad)
         return fail(m, "fmi2DoStep: the state diverged: sin(theta) of an infinite pitch in RK4 substep %ld of %ld "
-                    "of the step from t = %s s (math domain error, where the Python plant raises ValueError); "
-                    "check the parameters", bad, n, repr(m->time, b1, sizeof b1));
+                    "of the step from t = %.9g s (math domain error, where the Python plant raises ValueError); "
+                    "check the parameters", bad, n, m->time);
     m->time += dt;
     if (!m->warned_nonfinite && !(isfinite(m->v[A2_VR_theta]) && isfinite(m->v[A2_VR_omega])
                                   && isfinite(m->v[A2_VR_w0]) && isfinite(m->v[A2_VR_w1]))) {
         m->warned_nonfinite = 1;
-        log_msg(m, fmi2Warning, "fmi2DoStep: the state is not finite at t = %s s (theta = %s); "
-                "check the parameters and the input", repr(m->time, b1, sizeof b1),
-                repr(m->v[A2_VR_theta], b2, sizeof b2));
+        log_msg(m, fmi2Warning, "fmi2DoStep: the state is not finite at t = %.9g s (theta = %s); "
+                "check the parameters and the input", m->time, repr(m->v[A2_VR_theta], b2, sizeof b2));
         return fmi2Warning;
     }
     return fmi2OK;
