@@ -1,14 +1,16 @@
-"""Environment benchmark: steps/s through the FMU vs the Python plant, and the env's share of PPO time.
+"""Environment benchmark: steps/s through the twin FMUs vs the Python plant, and the env's share of PPO time.
 
-Two measurements, in one run:
+Both twin FMUs are built fresh into a temporary folder: the C FMU
+(``exporter="c"``, the default where a C compiler is found; left out where
+none is) and the pythonfmu FMU. Two measurements, in one run:
 
 1. Env steps per second (a fixed random action sequence, one env, no
-   learner, best of 5 interleaved passes) for ``backend="fmu"`` (the built-in twin through fmpy) and
-   ``backend="python"`` (:class:`twin.simulator.PythonPlant`), plus the bare
-   ``FMUPlant.step`` rate, so the env's own overhead shows.
+   learner, best of 5 interleaved passes) for ``backend="fmu"`` on each FMU
+   (through fmpy) and ``backend="python"`` (:class:`twin.simulator.PythonPlant`),
+   plus the bare ``FMUPlant.step`` rate of each FMU, so the env's own overhead shows.
 2. The share of PPO training time spent in the env: SB3 PPO (defaults but a
    2048-step rollout split over 4 DummyVecEnv workers, ``torch.set_num_threads(1)``)
-   trains a bounded number of steps on the FMU env and on a zero-cost env of
+   trains a bounded number of steps on each FMU env and on a zero-cost env of
    the same spaces, ``--repeats`` times each, interleaved (the fastest run of
    each counts). ``share_by_difference = (T_fmu - T_zero) / T_fmu``; a
    timing wrapper also measures the time inside ``step``/``reset`` directly
@@ -31,6 +33,7 @@ import json
 import os
 import platform
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -40,6 +43,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from twin.build import build_fmu, find_c_compiler  # noqa: E402
 from twin.env import Aero2PitchEnv, EnvConfig  # noqa: E402
 from twin.simulator import FMUPlant  # noqa: E402
 
@@ -122,29 +126,29 @@ def _with_inner_step(env: Aero2PitchEnv, inner_step: float) -> Aero2PitchEnv:
     return env
 
 
-def step_rates(actions: np.ndarray, repeats: int = 5) -> dict[str, float]:
-    """Best-of-``repeats`` steps/s of the FMU env, the Python env and the bare FMUPlant.
+def step_rates(actions: np.ndarray, fmus: dict[str, Path], repeats: int = 5) -> dict[str, float]:
+    """Best-of-``repeats`` steps/s of each FMU env, the Python env and each bare FMUPlant.
 
-    The three are measured interleaved (fmu, python, bare, fmu, ...) so that
-    load from other processes hits all of them alike; the best pass is the
-    least disturbed one.
+    All are measured interleaved (one pass of each, then again) so that load
+    from other processes hits all of them alike; the best pass is the least
+    disturbed one. The inner-step what-if runs on the pythonfmu FMU, whose
+    cost is the RK4 in Python.
     """
-    fmu_env = Aero2PitchEnv(EnvConfig(alpha=0.5))
-    py_env = Aero2PitchEnv(EnvConfig(alpha=0.5, backend="python"))
-    coarse_env = _with_inner_step(Aero2PitchEnv(EnvConfig(alpha=0.5)), COARSE_INNER_STEP)
-    plant = FMUPlant()
-    rates: dict[str, list[float]] = {"fmu": [], "python": [], "bare_fmu_plant": [], "fmu_coarse": []}
+    envs = {f"fmu_{ex}": Aero2PitchEnv(EnvConfig(alpha=0.5, fmu=str(path))) for ex, path in fmus.items()}
+    envs["python"] = Aero2PitchEnv(EnvConfig(alpha=0.5, backend="python"))
+    envs["fmu_pythonfmu_coarse"] = _with_inner_step(
+        Aero2PitchEnv(EnvConfig(alpha=0.5, fmu=str(fmus["pythonfmu"]))), COARSE_INNER_STEP)
+    plants = {f"bare_fmu_plant_{ex}": FMUPlant(path) for ex, path in fmus.items()}
+    rates: dict[str, list[float]] = {k: [] for k in (*envs, *plants)}
     try:
         for r in range(repeats):
-            rates["fmu"].append(_env_pass(fmu_env, actions, r))
-            rates["python"].append(_env_pass(py_env, actions, r))
-            rates["bare_fmu_plant"].append(_plant_pass(plant, actions))
-            rates["fmu_coarse"].append(_env_pass(coarse_env, actions, r))
+            for name, env in envs.items():
+                rates[name].append(_env_pass(env, actions, r))
+            for name, plant in plants.items():
+                rates[name].append(_plant_pass(plant, actions))
     finally:
-        fmu_env.close()
-        py_env.close()
-        coarse_env.close()
-        plant.close()
+        for obj in (*envs.values(), *plants.values()):
+            obj.close()
     return {k: max(v) for k, v in rates.items()}
 
 
@@ -181,36 +185,57 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
 
-    actions = np.random.default_rng(0).uniform(-1, 1, (args.env_steps, 1)).astype(np.float32)
-    rates = step_rates(actions)
-    fmu_rate, py_rate, bare = rates["fmu"], rates["python"], rates["bare_fmu_plant"]
-    print(f"env steps/s: fmu {fmu_rate:,.0f}  python {py_rate:,.0f}  (fmu/python = {fmu_rate / py_rate:.2f})")
-    print(f"bare FMUPlant.step/s: {bare:,.0f}  -> env overhead {1e6 / fmu_rate - 1e6 / bare:.1f} us/step")
-    coarse = rates["fmu_coarse"]
-    print(f"what-if FMU inner_step {COARSE_INNER_STEP} s: env {coarse:,.0f} steps/s ({coarse / fmu_rate:.2f}x)")
+    exporters = ["c", "pythonfmu"] if find_c_compiler() is not None else ["pythonfmu"]
+    with tempfile.TemporaryDirectory(prefix="bench_env_") as tmp:
+        fmus = {ex: build_fmu(Path(tmp) / ex, exporter=ex).path for ex in exporters}
+        return _measure(args, argv, fmus)
 
-    runs: dict[str, list[dict[str, float]]] = {"fmu": [], "zero": []}
-    for _ in range(args.repeats):  # interleaved, so other load hits both alike
+
+def _measure(args: argparse.Namespace, argv: list[str] | None, fmus: dict[str, Path]) -> dict:
+    actions = np.random.default_rng(0).uniform(-1, 1, (args.env_steps, 1)).astype(np.float32)
+    rates = step_rates(actions, fmus)
+    py_rate = rates["python"]
+    print(f"env steps/s: python {py_rate:,.0f}")
+    for ex in fmus:
+        r, bare = rates[f"fmu_{ex}"], rates[f"bare_fmu_plant_{ex}"]
+        print(f"env steps/s: fmu ({ex}) {r:,.0f} = {1e6 / r:.1f} us/step (fmu/python = {r / py_rate:.2f}); "
+              f"bare FMUPlant.step/s {bare:,.0f} -> env overhead {1e6 / r - 1e6 / bare:.1f} us/step")
+    coarse, py_fmu = rates["fmu_pythonfmu_coarse"], rates["fmu_pythonfmu"]
+    print(f"what-if pythonfmu inner_step {COARSE_INNER_STEP} s: env {coarse:,.0f} steps/s ({coarse / py_fmu:.2f}x)")
+
+    runs: dict[str, list[dict[str, float]]] = {"zero": [], **{f"fmu_{ex}": [] for ex in fmus}}
+    for _ in range(args.repeats):  # interleaved, so other load hits all alike
         runs["zero"].append(ppo_time(ZeroCostEnv, args.steps))
-        runs["fmu"].append(ppo_time(lambda: Aero2PitchEnv(alpha=0.5), args.steps))
+        for ex, path in fmus.items():
+            runs[f"fmu_{ex}"].append(ppo_time(lambda p=path: Aero2PitchEnv(alpha=0.5, fmu=str(p)), args.steps))
     # the least disturbed run of each (smallest CPU time)
-    fmu = min(runs["fmu"], key=lambda r: r["cpu_s"])
     zero = min(runs["zero"], key=lambda r: r["cpu_s"])
-    share_diff = (fmu["cpu_s"] - zero["cpu_s"]) / fmu["cpu_s"]
-    # each FMU run's own ratio, so a load burst in one run does not skew it; the median of them
-    share_meas = float(np.median([r["env_cpu_s"] / r["cpu_s"] for r in runs["fmu"]]))
-    print(f"PPO {fmu['timesteps']} steps: fmu env {fmu['cpu_s']:.1f} s CPU ({fmu['wall_s']:.1f} s wall), "
-          f"zero-cost env {zero['cpu_s']:.1f} s CPU ({zero['wall_s']:.1f} s wall)")
-    print(f"env share of PPO time: {share_meas:.1%} measured inside step (median of runs), "
-          f"{share_diff:.1%} by difference of the fastest runs (noisy under load); target <= 15%")
+    ppo: dict[str, dict] = {}
+    for ex in fmus:
+        fmu = min(runs[f"fmu_{ex}"], key=lambda r: r["cpu_s"])
+        share_diff = (fmu["cpu_s"] - zero["cpu_s"]) / fmu["cpu_s"]
+        # each FMU run's own ratio, so a load burst in one run does not skew it; the median of them
+        share_meas = float(np.median([r["env_cpu_s"] / r["cpu_s"] for r in runs[f"fmu_{ex}"]]))
+        ppo[ex] = {"fmu_env": fmu, "env_share_by_difference": share_diff, "env_share_measured": share_meas,
+                   "meets_target": bool(share_meas <= 0.15)}
+        print(f"PPO {fmu['timesteps']} steps on the {ex} FMU env: {fmu['cpu_s']:.1f} s CPU ({fmu['wall_s']:.1f} s "
+              f"wall); env share {share_meas:.1%} measured inside step (median of runs), {share_diff:.1%} by "
+              "difference of the fastest runs (noisy under load); target <= 15%")
+    print(f"PPO {zero['timesteps']} steps on the zero-cost env: {zero['cpu_s']:.1f} s CPU ({zero['wall_s']:.1f} s wall)")
     # the env's time shrinks by the rate ratio, the rest of PPO stays: projected share
-    x = share_meas * fmu_rate / coarse
-    share_coarse = x / (1.0 - share_meas + x)
-    print(f"projected share with inner_step {COARSE_INNER_STEP} s: {share_coarse:.1%}")
+    x = ppo["pythonfmu"]["env_share_measured"] * py_fmu / coarse
+    share_coarse = x / (1.0 - ppo["pythonfmu"]["env_share_measured"] + x)
+    print(f"projected share of the pythonfmu env with inner_step {COARSE_INNER_STEP} s: {share_coarse:.1%}")
 
     import stable_baselines3
     import torch
 
+    from twin.fmu import FMU
+
+    tools = {}
+    for ex, path in fmus.items():
+        with FMU(path) as f:
+            tools[ex] = f.generation_tool
     result = {
         "command": "nice .venv/bin/python benchmarks/bench_env.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -218,14 +243,14 @@ def main(argv: list[str] | None = None) -> dict:
                     "load_average_1_5_15": list(os.getloadavg())},
         "versions": {"numpy": np.__version__, "gymnasium": gym.__version__,
                      "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
-        "env_steps_per_s": {"fmu": fmu_rate, "python": py_rate, "fmu_over_python": fmu_rate / py_rate},
-        "bare_fmu_plant_steps_per_s": bare,
-        "what_if_inner_step": {"inner_step_s": COARSE_INNER_STEP, "env_steps_per_s": coarse,
-                               "speedup": coarse / fmu_rate, "projected_env_share": share_coarse},
+        "fmus": {ex: {"generation_tool": tools[ex], "built_in": "a temporary folder"} for ex in fmus},
+        "env_steps_per_s": {**{k: v for k, v in rates.items() if not k.startswith("bare")},
+                            **{f"fmu_{ex}_over_python": rates[f"fmu_{ex}"] / py_rate for ex in fmus}},
+        "bare_fmu_plant_steps_per_s": {ex: rates[f"bare_fmu_plant_{ex}"] for ex in fmus},
+        "what_if_inner_step": {"fmu": "pythonfmu", "inner_step_s": COARSE_INNER_STEP, "env_steps_per_s": coarse,
+                               "speedup": coarse / py_fmu, "projected_env_share": share_coarse},
         "ppo": {"settings": "SB3 PPO defaults, n_steps=512 x 4 DummyVecEnv envs, torch threads 1",
-                "fmu_env": fmu, "zero_cost_env": zero, "all_runs": runs,
-                "env_share_by_difference": share_diff, "env_share_measured": share_meas,
-                "target_share": 0.15, "meets_target": bool(share_meas <= 0.15)},
+                "zero_cost_env": zero, "by_fmu": ppo, "all_runs": runs, "target_share": 0.15},
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
