@@ -583,9 +583,9 @@ def build_fmu(
     if toolchain is not None:
         record.update(compiler=toolchain.version,
                       command=[Path(toolchain.compiler[0]).name, *toolchain.compiler[1:], *C_FLAGS, *_C_LIBS])
-    tmp_stamp = stamp.with_name(stamp.name + ".part")
-    tmp_stamp.write_text(json.dumps(record, indent=2) + "\n")
-    os.replace(tmp_stamp, stamp)
+    from .records import write_json_atomic
+
+    write_json_atomic(stamp, record)  # a unique temp file, renamed: concurrent builders are safe
     return BuildResult(fmu, chosen, rebuilt=True)
 
 

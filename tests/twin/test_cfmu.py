@@ -632,3 +632,20 @@ def test_the_c_source_compiles_without_warnings(tmp_path, caplog):
     with caplog.at_level(logging.WARNING, logger="twin.build"):
         build_fmu(tmp_path, exporter="c")
     assert not [r for r in caplog.records if "warned compiling" in r.getMessage()], caplog.text
+
+
+@needs_cc
+def test_concurrent_builds_into_one_folder(tmp_path):
+    """Trial workers may build the default FMU at the same time: every build succeeds, the FMU works."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from twin.build import build_fmu; "
+            "print(build_fmu(sys.argv[1], exporter='c', force=True).describe())")
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(3)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["Aero2Pitch.fmu", "Aero2Pitch.fmu.json"]
+    assert json.loads((tmp_path / "Aero2Pitch.fmu.json").read_text())["exporter"] == "c"
+    assert validate_fmu(tmp_path / "Aero2Pitch.fmu") == []
