@@ -305,23 +305,17 @@ def test_a_step_needing_too_many_substeps_is_refused(c_fmu):
 
 def test_invalid_parameters_are_refused_at_initialization(c_fmu):
     """Aero2Params' and Aero2Plant's own checks and words, as an fmi2Error; recoverable."""
+    cases = [("K_sp", -1.0), ("J_r", math.nan), ("i_max", 0.0), ("u_max", math.inf), ("inner_step", 0.0)]
     with FMU(c_fmu) as fmu:
-        for values, text in [({"K_sp": -1.0}, "Aero2Params.K_sp must be a finite positive number, got -1.0"),
-                             ({"J_r": math.nan}, "Aero2Params.J_r must be a finite positive number, got nan"),
-                             ({"i_max": 0.0}, "Aero2Params.i_max must be a finite positive number, got 0.0"),
-                             ({"inner_step": 0.0}, "inner_step must be a positive number of seconds, got 0.0")]:
-            for name, value in values.items():
-                with pytest.raises(ValueError, match=text.split(", got")[0].replace(".", r"\.")):
-                    if name == "inner_step":
-                        Aero2Plant(inner_step=value)
-                    else:
-                        Aero2Params(**{name: value})
+        for name, value in cases:
+            with pytest.raises(ValueError) as py_err:  # what the Python plant says
+                Aero2Plant(inner_step=value) if name == "inner_step" else Aero2Params(**{name: value})
             with pytest.raises(FMUCallError) as err:
-                fmu.initialize(values)
+                fmu.initialize({name: value})
             e = err.value
             assert (e.call, e.status) == ("fmi2ExitInitializationMode", 3)
-            assert f"the FMU said: [ERROR] fmi2ExitInitializationMode: {text}" in str(e)
-        fmu.initialize({"K_sp": 0.013})  # fixed values after an error work: fmi2Reset first
+            assert f"the FMU said: [ERROR] fmi2ExitInitializationMode: {py_err.value}" in str(e)
+        fmu.initialize({"K_sp": 0.013})  # valid values after an error work: fmi2Reset first
         assert fmu.get("K_sp") == 0.013
 
 
