@@ -9,10 +9,11 @@ import pytest
 
 @pytest.fixture(scope="session")
 def twin_fmu(tmp_path_factory) -> Path:
-    """The built-in twin FMU, built by the pythonfmu fallback into a temp folder."""
+    """The built-in twin FMU as a user gets it (the C exporter where a compiler is found, else
+    pythonfmu), built into a temp folder. Tests of one exporter build it explicitly."""
     from twin.build import build_fmu
 
-    return build_fmu(tmp_path_factory.mktemp("fmu"), exporter="pythonfmu").path
+    return build_fmu(tmp_path_factory.mktemp("fmu"), exporter="auto").path
 
 
 # -- process exit ------------------------------------------------------------------------------
