@@ -42,9 +42,10 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 
+from . import _kernels
+
 __all__ = ["NumpyPPO"]
 
-_LOG_SQRT_2PI = np.float32(0.5 * np.log(2.0 * np.pi))
 
 
 class _MLP:
@@ -186,8 +187,7 @@ class _Engine:
         self.grad = np.zeros(n, np.float32)
         self.m = np.zeros(n, np.float32)
         self.v = np.zeros(n, np.float32)
-        self._tmp = np.zeros(n, np.float32)
-        self._tmp2 = np.zeros(n, np.float32)
+        self._stats = np.zeros(6)
         self.step = 0
 
         def views(name: str, count: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -207,6 +207,20 @@ class _Engine:
 
             self.nets = _PairNets(mlp(actor), mlp(critic))
         self.log_std, self.g_log_std = views("log_std")
+        # the rollout's forward pass (a few rows per call) runs compiled on the parameters in
+        # place: a table of where each layer's weight and bias sit in the flat vector
+        if self.stacked:
+            layers = [((W[0], b[0]), (W[1], b[1])) for W, b in self.nets.layers]
+            actor_layers, critic_layers = [a for a, _ in layers], [c for _, c in layers]
+        else:
+            actor_layers, critic_layers = self.nets.actor.layers, self.nets.critic.layers
+
+        def table(layers: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+            base = self.flat.__array_interface__["data"][0]
+            offset = lambda a: (a.__array_interface__["data"][0] - base) // a.itemsize  # noqa: E731
+            return np.array([(offset(W), offset(b), W.shape[1], W.shape[0]) for W, b in layers], np.int64)
+
+        self._act_tables = (table(actor_layers), table(critic_layers))
         self.pull(policy, with_optimizer=True)
 
     # -- mirror <-> torch ---------------------------------------------------------------------------
@@ -258,13 +272,9 @@ class _Engine:
     # -- the two hot loops ----------------------------------------------------------------------------
     def act(self, obs: np.ndarray, noise: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Actions (mean + std * noise), values (B, 1) and the actions' log-probabilities."""
-        mu, value, _ = self.nets.forward(obs)
         if noise is None:  # deterministic: the mean
-            noise = np.zeros_like(mu)
-        log_std = self.log_std
-        actions = mu + np.exp(log_std) * noise
-        log_prob = np.sum(-0.5 * noise * noise - log_std - _LOG_SQRT_2PI, axis=1)
-        return actions, value[:, None], log_prob
+            noise = np.zeros((len(obs), self.log_std.size), np.float32)
+        return _kernels.act(np.ascontiguousarray(obs, np.float32), self.flat, *self._act_tables, self.log_std, noise)
 
     def update(
         self,
@@ -284,69 +294,19 @@ class _Engine:
         normalize_advantage: bool,
     ) -> tuple[float, float, float, float, float, float]:
         """One minibatch gradient step; returns (pg loss, value loss, entropy loss, loss, approx kl, clip fraction)."""
-        n = len(obs)
-        f32 = np.float32
         mu, value, cache = self.nets.forward(obs)
-        adv = advantages
-        if normalize_advantage and n > 1:
-            d = adv - adv.mean()
-            adv = d / (np.sqrt(np.dot(d, d) / f32(n - 1)) + f32(1e-8))  # torch's std: unbiased
-        log_std = self.log_std
-        inv_std = np.exp(-log_std)
-        z = (actions - mu) * inv_std
-        zz = z * z
-        log_prob = np.sum(zz, axis=1)
-        log_prob *= f32(-0.5)
-        log_prob -= np.sum(log_std + _LOG_SQRT_2PI)
-        log_ratio = log_prob - old_log_prob
-        ratio = np.exp(log_ratio)
-        surr1 = adv * ratio
-        surr2 = adv * np.minimum(np.maximum(ratio, f32(1.0 - clip_range)), f32(1.0 + clip_range))
-        pg_loss = -float(np.minimum(surr1, surr2).sum()) / n
-        v_err = value - returns
-        value_loss = float(np.dot(v_err, v_err)) / n
-        entropy_loss = -float(np.sum(0.5 + _LOG_SQRT_2PI + log_std))
-        loss = pg_loss + ent_coef * entropy_loss + vf_coef * value_loss
-        r1 = ratio - f32(1.0)
-        approx_kl = float((r1 - log_ratio).sum()) / n
-        clip_fraction = np.count_nonzero(np.abs(r1) > clip_range) / n
-
-        # d loss / d ratio flows through the unclipped term where it is the smaller one. Ties
-        # (ratio inside [lo, hi], where the two terms are equal): torch's min() gives each half
-        # and clamp passes its half on, so the full gradient, as here.
-        d_log_prob = np.where(surr1 <= surr2, surr1, f32(0.0))  # adv * ratio = d surr1 / d log_prob
-        d_log_prob *= f32(-1.0 / n)
-        d_log_prob = d_log_prob[:, None]
-        zz -= f32(1.0)
-        zz *= d_log_prob
-        self.g_log_std[:] = np.sum(zz, axis=0) - ent_coef
-        d_mu = d_log_prob * z
-        d_mu *= inv_std
-        v_err *= f32(2.0 * vf_coef / n)
-        self.nets.backward(d_mu, v_err, cache)
-
-        g, m, v, tmp, tmp2 = self.grad, self.m, self.v, self._tmp, self._tmp2
-        total_norm = float(np.sqrt(np.dot(g, g)))
-        coef = max_grad_norm / (total_norm + 1e-6)
-        if coef < 1.0:
-            g *= f32(coef)
-        # torch.optim.Adam (single-tensor path), in place:
-        # m.lerp_(g, 1 - b1); v.mul_(b2).addcmul_(g, g, 1 - b2); p.addcdiv_(m, sqrt(v) / bc2 + eps, -lr / bc1)
-        b1, b2 = betas
+        n = len(obs)
+        d_mu = np.empty_like(mu)
+        d_value = np.empty(n, np.float32)
+        stats = self._stats
+        # the elementwise rest of the step is two compiled loops (rl/_kernels.py)
+        _kernels.surrogate_loss(mu, value, actions, advantages, returns, old_log_prob, self.log_std, clip_range,
+                                ent_coef, vf_coef, normalize_advantage, d_mu, d_value, self.g_log_std, stats)
+        self.nets.backward(d_mu, d_value, cache)
         self.step += 1
-        np.subtract(g, m, out=tmp)
-        tmp *= f32(1.0 - b1)
-        m += tmp
-        v *= f32(b2)
-        np.multiply(g, g, out=tmp)
-        tmp *= f32(1.0 - b2)
-        v += tmp
-        np.sqrt(v, out=tmp)
-        tmp /= f32(np.sqrt(1.0 - b2**self.step))
-        tmp += f32(eps)
-        np.multiply(m, f32(lr / (1.0 - b1**self.step)), out=tmp2)
-        tmp2 /= tmp
-        self.flat -= tmp2
+        b1, b2 = betas
+        _kernels.clip_and_adam(self.flat, self.grad, self.m, self.v, self.step, max_grad_norm, lr, b1, b2, eps)
+        pg_loss, value_loss, entropy_loss, loss, approx_kl, clip_fraction = stats.tolist()
         return pg_loss, value_loss, entropy_loss, loss, approx_kl, clip_fraction
 
 

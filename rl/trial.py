@@ -50,7 +50,8 @@ __all__ = [
 log = logging.getLogger("rl")
 
 TRACE_FILE = "validation_trace.csv"
-_PACKAGES = ("aero2-mobo-rl", "stable-baselines3", "torch", "gymnasium", "numpy", "fmpy", "pythonfmu", "pydantic")
+_PACKAGES = ("aero2-mobo-rl", "stable-baselines3", "torch", "gymnasium", "numpy", "numba", "fmpy", "pythonfmu",
+             "pydantic")
 _ENV_OWNED = ("alpha", "fmu", "variable_map")
 
 
