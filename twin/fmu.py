@@ -447,6 +447,36 @@ class FMU:
         return Binding(self, ins, outs)
 
 
+class _StatusError(RuntimeError):
+    """An FMI call returned discard, error or fatal (what fmpy's FMICallException says)."""
+
+    def __init__(self, function: str, status: int):
+        super().__init__(f"{function} failed with status {status}")
+        self.function, self.status = function, status
+
+
+def _raw(slave: Any, name: str):
+    """``slave.<name>`` without fmpy's per-call Python layer, with the same status check.
+
+    fmpy's methods go through ``_FMU._call`` (a dict lookup, the optional FMI call logger,
+    the status check): about a microsecond per call, a third of a whole step of a compiled
+    FMU. The binding calls the same ctypes function (argument types set by fmpy) and raises
+    on a status above warning, as fmpy does. Deliberately bypassed: fmpy's call logger,
+    which twin never enables. Falls back to the public method if fmpy's internals change.
+    """
+    fn = getattr(slave, "_functions", {}).get(name)
+    if fn is None or getattr(slave, "fmiCallLogger", None) is not None:
+        return getattr(slave, name)
+
+    def call(*args):
+        res = fn(*args)
+        if res > 1:  # fmi2Warning / fmi3Warning
+            raise _StatusError(name, res)
+        return res
+
+    return call
+
+
 class Binding:
     """Set fixed real inputs, step, read fixed real outputs: the hot loop.
 
@@ -467,13 +497,13 @@ class Binding:
         self._val_out = (ctypes.c_double * n_out)()
         s = fmu._slave
         if fmu.is_fmi3:
-            self._set = s.fmi3SetFloat64
-            self._get = s.fmi3GetFloat64
+            self._set = _raw(s, "fmi3SetFloat64")
+            self._get = _raw(s, "fmi3GetFloat64")
             self._do = self._do3
         else:
-            self._set = s.fmi2SetReal
-            self._get = s.fmi2GetReal
-            self._do = s.fmi2DoStep
+            self._set = _raw(s, "fmi2SetReal")
+            self._get = _raw(s, "fmi2GetReal")
+            self._do = _raw(s, "fmi2DoStep")
 
     def _do3(self, c, t, dt, no_set):
         f = self._fmu._slave
