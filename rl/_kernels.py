@@ -182,3 +182,24 @@ def act(x, flat, actor_table, critic_table, log_std, noise):
             s += e * e
         log_prob[r] = np.float32(-0.5) * s - log_norm
     return mu, values, log_prob
+
+
+@_jit
+def tanh_backward(d, a):
+    """``d *= 1 - a * a`` in place (the gradient through ``a = tanh(x)``), any shape."""
+    df = d.reshape(-1)
+    af = a.reshape(-1)
+    one = np.float32(1.0)
+    for q in range(df.shape[0]):
+        df[q] *= one - af[q] * af[q]
+
+
+@_jit
+def sum_rows(d, out):
+    """``out = d.sum(axis=-2)`` for ``d`` of shape (..., rows, cols) flattened to (m, rows, cols)."""
+    for i in range(d.shape[0]):
+        for j in range(d.shape[2]):
+            out[i, j] = np.float32(0.0)
+        for r in range(d.shape[1]):
+            for j in range(d.shape[2]):
+                out[i, j] += d[i, r, j]

@@ -93,7 +93,14 @@ class _PairNets:
         value, acts_vf = self.critic.forward(x)
         return mu, value[:, 0], (acts_pi, acts_vf)
 
-    def backward(self, d_mu: np.ndarray, d_value: np.ndarray, cache: Any) -> None:
+    def output_grads(self, n: int) -> tuple[Any, np.ndarray, np.ndarray]:
+        """Buffers for d(loss)/d(action means) (n, n_act) and d(loss)/d(values) (n,)."""
+        d_mu = np.empty((n, self.actor.layers[-1][0].shape[0]), np.float32)
+        d_value = np.empty(n, np.float32)
+        return (d_mu, d_value), d_mu, d_value
+
+    def backward(self, dy: Any, cache: Any) -> None:
+        d_mu, d_value = dy
         self.actor.backward(d_mu, cache[0])
         self.critic.backward(d_value[:, None], cache[1])
 
@@ -123,19 +130,21 @@ class _StackedNets:
         out += b[:, None, :]
         return out[0], out[1, :, 0], acts
 
-    def backward(self, d_mu: np.ndarray, d_value: np.ndarray, acts: Any) -> None:
-        dy = np.empty((2, len(d_value), 1), np.float32)
-        dy[0] = d_mu
-        dy[1, :, 0] = d_value
+    def output_grads(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A (2, n, 1) buffer for d(loss)/d(outputs) and its actor (n, 1) and critic (n,) views."""
+        dy = np.empty((2, n, 1), np.float32)
+        return dy, dy[0], dy[1, :, 0]
+
+    def backward(self, dy: np.ndarray, acts: Any) -> None:
         for i in range(len(self.layers) - 1, -1, -1):
             W, _ = self.layers[i]
             gW, gb = self.grads[i]
             a = acts[i]
             np.matmul(dy.transpose(0, 2, 1), a, out=gW)
-            np.sum(dy, axis=1, out=gb)
+            _kernels.sum_rows(dy, gb)
             if i:
                 dy = np.matmul(dy, W)
-                dy *= 1.0 - a * a
+                _kernels.tanh_backward(dy, a)
 
 
 class _Engine:
@@ -295,14 +304,12 @@ class _Engine:
     ) -> tuple[float, float, float, float, float, float]:
         """One minibatch gradient step; returns (pg loss, value loss, entropy loss, loss, approx kl, clip fraction)."""
         mu, value, cache = self.nets.forward(obs)
-        n = len(obs)
-        d_mu = np.empty_like(mu)
-        d_value = np.empty(n, np.float32)
+        dy, d_mu, d_value = self.nets.output_grads(len(obs))
         stats = self._stats
         # the elementwise rest of the step is two compiled loops (rl/_kernels.py)
         _kernels.surrogate_loss(mu, value, actions, advantages, returns, old_log_prob, self.log_std, clip_range,
                                 ent_coef, vf_coef, normalize_advantage, d_mu, d_value, self.g_log_std, stats)
-        self.nets.backward(d_mu, d_value, cache)
+        self.nets.backward(dy, cache)
         self.step += 1
         b1, b2 = betas
         _kernels.clip_and_adam(self.flat, self.grad, self.m, self.v, self.step, max_grad_norm, lr, b1, b2, eps)
