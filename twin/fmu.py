@@ -552,4 +552,4 @@ class Binding:
                 self._get(c, self._vr_out, self._n_out, self._val_out)
         except Exception as exc:
             raise fmu._wrap(call, exc) from exc
-        return tuple(self._val_out)
+        return tuple(self._val_out[:])  # via a slice: half the cost of tuple() on the ctypes array
