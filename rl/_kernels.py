@@ -6,8 +6,10 @@ speed) what is left is some forty tiny elementwise numpy calls per minibatch
 (the clipped-surrogate loss and its gradient, the value loss, the logged
 statistics) and a dozen passes of Adam over the ~9k parameters, each call
 paying numpy's per-call overhead. Each kernel below does one of those groups
-in a single compiled loop. The matrix products and ``tanh`` stay in numpy:
-numpy's SIMD ``tanh`` is about 8x faster than the scalar one numba compiles.
+in a single compiled loop. The update's matrix products and ``tanh`` stay in
+numpy: numpy's ``tanh`` is vectorized, numba's is a scalar libm call per
+element. The rollout's forward pass (:func:`act`: four rows per call, where
+numpy's per-call overhead dominates) is compiled whole.
 
 The arithmetic is torch's, in float32 per sample as torch does it (sums are
 accumulated in float64, which only removes rounding), and
@@ -158,7 +160,7 @@ def _mlp(x, flat, table):
                     acc += h[r, k] * W[j, k]
                 acc += b[j]
                 # tanh as 1 - 2 / (exp(2x) + 1) in double precision: the float32 result is
-                # as accurate as tanhf's, and numba's tanhf is ~2x slower than exp
+                # as accurate as tanhf's, and numba's tanhf is slower than its exp
                 out[r, j] = np.float32(1.0 - 2.0 / (math.exp(2.0 * np.float64(acc)) + 1.0)) if i < last else acc
         h = out
     return h

@@ -1,31 +1,34 @@
-"""SB3's PPO with its two hot loops in numpy: :class:`NumpyPPO` (``TrainConfig.backend = "numpy"``).
+"""SB3's PPO with its hot loops out of torch: :class:`NumpyPPO` (``TrainConfig.backend = "numpy"``).
 
 Why: on this task the network is two 64x64 tanh MLPs and a minibatch is 64
 samples, so a stock PPO trial spends its time in torch's per-call overhead,
-not in arithmetic. The same forward pass, backward pass, gradient clipping
-and Adam step written as a few dozen numpy calls on the exact same arrays
-are 7x cheaper per minibatch step, and collection gets cheaper too
+not in arithmetic. Here the PPO update is a few numpy matrix products per
+layer (actor and critic stacked when they have the same shape) plus compiled
+numba kernels for everything elementwise (:mod:`rl._kernels`), and the
+rollout loop calls a compiled forward pass on numpy arrays directly
 (``benchmarks/bench_ppo.py``; figures in docs/rl.md, "Where the time goes").
 
 What is the same as ``stable_baselines3.PPO`` (and tested against it,
-``tests/rl/test_numpy_ppo.py``): the algorithm class, the rollout collection
-loop, the rollout buffer and its GAE, the minibatch permutation (drawn from
-numpy's global RNG exactly as ``RolloutBuffer.get`` draws it), the loss
-(clipped surrogate, per-minibatch advantage normalization with the unbiased
-std, MSE value loss, entropy bonus), the joint gradient-norm clipping over
-all parameters, torch's Adam arithmetic (bias corrections, ``eps`` outside
-the square root), the logged ``train/*`` values, the initialization (the
-torch policy is built by SB3 and its parameters read from it), and the saved
-``policy.zip``, which is a plain SB3 PPO policy with its Adam state.
+``tests/rl/test_numpy_ppo.py``): the algorithm class, the rollout loop step
+for step (its own copy of ``collect_rollouts``, which fills the buffer
+bit-for-bit as SB3's does), the rollout buffer and its GAE, the minibatch
+permutation (drawn from numpy's global RNG exactly as ``RolloutBuffer.get``
+draws it), the loss (clipped surrogate, per-minibatch advantage
+normalization with the unbiased std, MSE value loss, entropy bonus), the
+joint gradient-norm clipping over all parameters, torch's Adam arithmetic
+(bias corrections, ``eps`` outside the square root), the logged ``train/*``
+values, the initialization (the torch policy is built by SB3 and its
+parameters read from it), and the saved ``policy.zip``, which is a plain SB3
+PPO policy with its Adam state.
 
 What differs: the action noise in collection comes from a numpy generator
 seeded with the model's seed, not from torch's generator (so a run is
 reproducible, but not sample-for-sample equal to a stock run), and the
-update is computed in float32 by numpy/BLAS instead of torch kernels
+arithmetic is float32 numpy/BLAS and numba instead of torch kernels
 (rounding-level differences). Supported: ``MlpPolicy`` on a ``Box``
-observation and action space, separate or equal-width actor and critic
-networks with tanh activations (SB3's default), no gSDE, no value clipping,
-no ``target_kl``; anything else raises ``ValueError`` at construction.
+observation and action space, actor and critic networks of any widths with
+tanh activations (SB3's default), no gSDE, no value clipping, no
+``target_kl``; anything else raises ``ValueError`` at construction.
 
 This deliberately re-implements what torch's autograd and optimizer already
 do, for speed: the equivalence tests are what keep it honest.
@@ -45,7 +48,6 @@ from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from . import _kernels
 
 __all__ = ["NumpyPPO"]
-
 
 
 class _MLP:
@@ -209,24 +211,22 @@ class _Engine:
             pairs = [(views(f"{a}.weight", 2), views(f"{a}.bias", 2)) for a in actor]
             self.nets: _PairNets | _StackedNets = _StackedNets(
                 [(w[0], b[0]) for w, b in pairs], [(w[1], b[1]) for w, b in pairs])
+            actor_layers = [(w[0][0], b[0][0]) for w, b in pairs]
+            critic_layers = [(w[0][1], b[0][1]) for w, b in pairs]
         else:
             def mlp(names: list[str]) -> _MLP:
                 ws = [(views(f"{k}.weight"), views(f"{k}.bias")) for k in names]
                 return _MLP([(w[0], b[0]) for w, b in ws], [(w[1], b[1]) for w, b in ws])
 
             self.nets = _PairNets(mlp(actor), mlp(critic))
+            actor_layers, critic_layers = self.nets.actor.layers, self.nets.critic.layers
         self.log_std, self.g_log_std = views("log_std")
+
         # the rollout's forward pass (a few rows per call) runs compiled on the parameters in
         # place: a table of where each layer's weight and bias sit in the flat vector
-        if self.stacked:
-            layers = [((W[0], b[0]), (W[1], b[1])) for W, b in self.nets.layers]
-            actor_layers, critic_layers = [a for a, _ in layers], [c for _, c in layers]
-        else:
-            actor_layers, critic_layers = self.nets.actor.layers, self.nets.critic.layers
-
         def table(layers: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-            base = self.flat.__array_interface__["data"][0]
-            offset = lambda a: (a.__array_interface__["data"][0] - base) // a.itemsize  # noqa: E731
+            base = self.flat.ctypes.data
+            offset = lambda a: (a.ctypes.data - base) // a.itemsize  # noqa: E731
             return np.array([(offset(W), offset(b), W.shape[1], W.shape[0]) for W, b in layers], np.int64)
 
         self._act_tables = (table(actor_layers), table(critic_layers))
@@ -318,7 +318,7 @@ class _Engine:
 
 
 class NumpyPPO(PPO):
-    """``stable_baselines3.PPO`` whose rollout forward pass and PPO update run in numpy (module docstring)."""
+    """``stable_baselines3.PPO`` whose rollout loop and PPO update run without torch (module docstring)."""
 
     def _setup_model(self) -> None:
         super()._setup_model()
@@ -356,7 +356,8 @@ class NumpyPPO(PPO):
             a, v, lp = engine.act(x, noise)
             return torch.from_numpy(a.reshape((-1, *shape))), torch.from_numpy(v), torch.from_numpy(lp)
 
-        # the rollout loop (OnPolicyAlgorithm.collect_rollouts) calls policy(obs); an instance
+        # NumpyPPO's own rollout loop calls the engine directly; this keeps policy(obs) (e.g.
+        # SB3's stock loop, the tests) on the same numpy forward pass and noise. An instance
         # attribute keeps the saved policy a plain ActorCriticPolicy
         policy.forward = forward
 

@@ -3,9 +3,9 @@
 SB3's ``DummyVecEnv.step_wait`` deep-copies the list of info dicts and the
 observation buffer on every step. That protects against envs that reuse one
 info dict across steps; :class:`twin.env.Aero2PitchEnv` builds a fresh dict
-(and a fresh observation array) every step, so the copies only cost time:
-about a tenth of a PPO step's wall time with the numpy backend
-(``benchmarks/bench_env.py``). :class:`LeanDummyVecEnv` returns the same
+(and a fresh observation array) every step, so the copies only cost time,
+a noticeable share of a step once the policy and the twin are cheap (the
+numpy backend on the C FMU). :class:`LeanDummyVecEnv` returns the same
 values (``tests/rl/test_vec_env.py`` compares it with ``DummyVecEnv`` step for
 step, episode ends included) and copies only the arrays it reuses.
 """

@@ -459,8 +459,8 @@ def _raw(slave: Any, name: str):
     """``slave.<name>`` without fmpy's per-call Python layer, with the same status check.
 
     fmpy's methods go through ``_FMU._call`` (a dict lookup, the optional FMI call logger,
-    the status check): about a microsecond per call, a third of a whole step of a compiled
-    FMU. The binding calls the same ctypes function (argument types set by fmpy) and raises
+    the status check), a Python layer per call that is a sizeable part of a compiled FMU's
+    whole step. The binding calls the same ctypes function (argument types set by fmpy) and raises
     on a status above warning, as fmpy does. Deliberately bypassed: fmpy's call logger,
     which twin never enables. Falls back to the public method if fmpy's internals change.
     """
