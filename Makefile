@@ -49,6 +49,7 @@ test-fast: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check twin rl mobo tests benchmarks
+	$(BIN)/ruff format --check twin rl mobo tests benchmarks
 
 twin: $(STAMP)
 	$(BIN)/python -m twin run --out runs/twin

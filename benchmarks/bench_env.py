@@ -134,10 +134,13 @@ def step_rates(actions: np.ndarray, fmus: dict[str, Path], repeats: int = 5) -> 
     disturbed one. The inner-step what-if runs on the pythonfmu FMU, whose
     cost is the RK4 in Python.
     """
-    envs = {f"fmu_{ex}": Aero2PitchEnv(EnvConfig(alpha=0.5, fmu=str(path))) for ex, path in fmus.items()}
+    envs = {
+        f"fmu_{ex}": Aero2PitchEnv(EnvConfig(alpha=0.5, fmu=str(path))) for ex, path in fmus.items()
+    }
     envs["python"] = Aero2PitchEnv(EnvConfig(alpha=0.5, backend="python"))
     envs["fmu_pythonfmu_coarse"] = _with_inner_step(
-        Aero2PitchEnv(EnvConfig(alpha=0.5, fmu=str(fmus["pythonfmu"]))), COARSE_INNER_STEP)
+        Aero2PitchEnv(EnvConfig(alpha=0.5, fmu=str(fmus["pythonfmu"]))), COARSE_INNER_STEP
+    )
     plants = {f"bare_fmu_plant_{ex}": FMUPlant(path) for ex, path in fmus.items()}
     rates: dict[str, list[float]] = {k: [] for k in (*envs, *plants)}
     try:
@@ -181,7 +184,9 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20480, help="PPO timesteps per run (bounded)")
     ap.add_argument("--env-steps", type=int, default=10000, help="steps per env-rate pass")
-    ap.add_argument("--repeats", type=int, default=2, help="PPO runs per env, interleaved; the fastest counts")
+    ap.add_argument(
+        "--repeats", type=int, default=2, help="PPO runs per env, interleaved; the fastest counts"
+    )
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args(argv)
 
@@ -198,16 +203,22 @@ def _measure(args: argparse.Namespace, argv: list[str] | None, fmus: dict[str, P
     print(f"env steps/s: python {py_rate:,.0f}")
     for ex in fmus:
         r, bare = rates[f"fmu_{ex}"], rates[f"bare_fmu_plant_{ex}"]
-        print(f"env steps/s: fmu ({ex}) {r:,.0f} = {1e6 / r:.1f} us/step (fmu/python = {r / py_rate:.2f}); "
-              f"bare FMUPlant.step/s {bare:,.0f} -> env overhead {1e6 / r - 1e6 / bare:.1f} us/step")
+        print(
+            f"env steps/s: fmu ({ex}) {r:,.0f} = {1e6 / r:.1f} us/step (fmu/python = {r / py_rate:.2f}); "
+            f"bare FMUPlant.step/s {bare:,.0f} -> env overhead {1e6 / r - 1e6 / bare:.1f} us/step"
+        )
     coarse, py_fmu = rates["fmu_pythonfmu_coarse"], rates["fmu_pythonfmu"]
-    print(f"what-if pythonfmu inner_step {COARSE_INNER_STEP} s: env {coarse:,.0f} steps/s ({coarse / py_fmu:.2f}x)")
+    print(
+        f"what-if pythonfmu inner_step {COARSE_INNER_STEP} s: env {coarse:,.0f} steps/s ({coarse / py_fmu:.2f}x)"
+    )
 
     runs: dict[str, list[dict[str, float]]] = {"zero": [], **{f"fmu_{ex}": [] for ex in fmus}}
     for _ in range(args.repeats):  # interleaved, so other load hits all alike
         runs["zero"].append(ppo_time(ZeroCostEnv, args.steps))
         for ex, path in fmus.items():
-            runs[f"fmu_{ex}"].append(ppo_time(lambda p=path: Aero2PitchEnv(alpha=0.5, fmu=str(p)), args.steps))
+            runs[f"fmu_{ex}"].append(
+                ppo_time(lambda p=path: Aero2PitchEnv(alpha=0.5, fmu=str(p)), args.steps)
+            )
     # the least disturbed run of each (smallest CPU time)
     zero = min(runs["zero"], key=lambda r: r["cpu_s"])
     ppo: dict[str, dict] = {}
@@ -216,16 +227,26 @@ def _measure(args: argparse.Namespace, argv: list[str] | None, fmus: dict[str, P
         share_diff = (fmu["cpu_s"] - zero["cpu_s"]) / fmu["cpu_s"]
         # each FMU run's own ratio, so a load burst in one run does not skew it; the median of them
         share_meas = float(np.median([r["env_cpu_s"] / r["cpu_s"] for r in runs[f"fmu_{ex}"]]))
-        ppo[ex] = {"fmu_env": fmu, "env_share_by_difference": share_diff, "env_share_measured": share_meas,
-                   "meets_target": bool(share_meas <= 0.15)}
-        print(f"PPO {fmu['timesteps']} steps on the {ex} FMU env: {fmu['cpu_s']:.1f} s CPU ({fmu['wall_s']:.1f} s "
-              f"wall); env share {share_meas:.1%} measured inside step (median of runs), {share_diff:.1%} by "
-              "difference of the fastest runs (noisy under load); target <= 15%")
-    print(f"PPO {zero['timesteps']} steps on the zero-cost env: {zero['cpu_s']:.1f} s CPU ({zero['wall_s']:.1f} s wall)")
+        ppo[ex] = {
+            "fmu_env": fmu,
+            "env_share_by_difference": share_diff,
+            "env_share_measured": share_meas,
+            "meets_target": bool(share_meas <= 0.15),
+        }
+        print(
+            f"PPO {fmu['timesteps']} steps on the {ex} FMU env: {fmu['cpu_s']:.1f} s CPU ({fmu['wall_s']:.1f} s "
+            f"wall); env share {share_meas:.1%} measured inside step (median of runs), {share_diff:.1%} by "
+            "difference of the fastest runs (noisy under load); target <= 15%"
+        )
+    print(
+        f"PPO {zero['timesteps']} steps on the zero-cost env: {zero['cpu_s']:.1f} s CPU ({zero['wall_s']:.1f} s wall)"
+    )
     # the env's time shrinks by the rate ratio, the rest of PPO stays: projected share
     x = ppo["pythonfmu"]["env_share_measured"] * py_fmu / coarse
     share_coarse = x / (1.0 - ppo["pythonfmu"]["env_share_measured"] + x)
-    print(f"projected share of the pythonfmu env with inner_step {COARSE_INNER_STEP} s: {share_coarse:.1%}")
+    print(
+        f"projected share of the pythonfmu env with inner_step {COARSE_INNER_STEP} s: {share_coarse:.1%}"
+    )
 
     import stable_baselines3
     import torch
@@ -237,20 +258,43 @@ def _measure(args: argparse.Namespace, argv: list[str] | None, fmus: dict[str, P
         with FMU(path) as f:
             tools[ex] = f.generation_tool
     result = {
-        "command": "nice .venv/bin/python benchmarks/bench_env.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": "nice .venv/bin/python benchmarks/bench_env.py "
+        + " ".join(argv if argv is not None else sys.argv[1:]),
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "machine": {"platform": platform.platform(), "python": platform.python_version(), "cpus": os.cpu_count(),
-                    "load_average_1_5_15": list(os.getloadavg())},
-        "versions": {"numpy": np.__version__, "gymnasium": gym.__version__,
-                     "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
-        "fmus": {ex: {"generation_tool": tools[ex], "built_in": "a temporary folder"} for ex in fmus},
-        "env_steps_per_s": {**{k: v for k, v in rates.items() if not k.startswith("bare")},
-                            **{f"fmu_{ex}_over_python": rates[f"fmu_{ex}"] / py_rate for ex in fmus}},
+        "machine": {
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "cpus": os.cpu_count(),
+            "load_average_1_5_15": list(os.getloadavg()),
+        },
+        "versions": {
+            "numpy": np.__version__,
+            "gymnasium": gym.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+        },
+        "fmus": {
+            ex: {"generation_tool": tools[ex], "built_in": "a temporary folder"} for ex in fmus
+        },
+        "env_steps_per_s": {
+            **{k: v for k, v in rates.items() if not k.startswith("bare")},
+            **{f"fmu_{ex}_over_python": rates[f"fmu_{ex}"] / py_rate for ex in fmus},
+        },
         "bare_fmu_plant_steps_per_s": {ex: rates[f"bare_fmu_plant_{ex}"] for ex in fmus},
-        "what_if_inner_step": {"fmu": "pythonfmu", "inner_step_s": COARSE_INNER_STEP, "env_steps_per_s": coarse,
-                               "speedup": coarse / py_fmu, "projected_env_share": share_coarse},
-        "ppo": {"settings": "SB3 PPO defaults, n_steps=512 x 4 DummyVecEnv envs, torch threads 1",
-                "zero_cost_env": zero, "by_fmu": ppo, "all_runs": runs, "target_share": 0.15},
+        "what_if_inner_step": {
+            "fmu": "pythonfmu",
+            "inner_step_s": COARSE_INNER_STEP,
+            "env_steps_per_s": coarse,
+            "speedup": coarse / py_fmu,
+            "projected_env_share": share_coarse,
+        },
+        "ppo": {
+            "settings": "SB3 PPO defaults, n_steps=512 x 4 DummyVecEnv envs, torch threads 1",
+            "zero_cost_env": zero,
+            "by_fmu": ppo,
+            "all_runs": runs,
+            "target_share": 0.15,
+        },
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")

@@ -36,15 +36,23 @@ print(time.perf_counter() - t)
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--steps", type=int, default=256)
     a = p.parse_args()
     with tempfile.TemporaryDirectory(prefix="numba_cache_") as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         times = []
         for label in ("cold cache (compiles)", "warm cache (loads)"):
-            out = subprocess.run([sys.executable, "-c", _CHILD, str(a.steps)], cwd=ROOT, env=env, check=True,
-                                 capture_output=True, text=True).stdout
+            out = subprocess.run(
+                [sys.executable, "-c", _CHILD, str(a.steps)],
+                cwd=ROOT,
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+            ).stdout
             times.append(float(out.split()[-1]))
             print(f"{label}: learn({a.steps}) took {times[-1]:.2f} s")
     print(f"one-off compile cost: {times[0] - times[1]:.2f} s")

@@ -63,6 +63,7 @@ class _Timers:
         self.collect = self.update = 0.0
         self.minibatches = 0
         timers = self
+
         def timed_collect(orig_collect):
             def collect(algo, *a, **k):
                 t = time.perf_counter()
@@ -126,11 +127,17 @@ def _fmu_exporter() -> str:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--steps", type=int, default=20_480)
     p.add_argument("--repeats", type=int, default=2)
-    p.add_argument("--budget", type=int, default=TrainConfig().total_timesteps,
-                   help="budget for the update-floor projection (default: the default trial's)")
+    p.add_argument(
+        "--budget",
+        type=int,
+        default=TrainConfig().total_timesteps,
+        help="budget for the update-floor projection (default: the default trial's)",
+    )
     a = p.parse_args()
     timers = _Timers()
     settings = _settings()
@@ -144,19 +151,27 @@ def main() -> None:
                 best[name] = r
     authors = best["authors (stock SB3, 1 env)"]
     authors_150k = 150_000 / authors["steps_per_s"]
-    print(f"\n{'setting':32s} {'steps/s':>8s} {'collect s':>9s} {'update s':>9s} {'ms/minibatch':>12s}")
+    print(
+        f"\n{'setting':32s} {'steps/s':>8s} {'collect s':>9s} {'update s':>9s} {'ms/minibatch':>12s}"
+    )
     for name, r in best.items():
-        print(f"{name:32s} {r['steps_per_s']:8d} {r['collect_s']:9.2f} {r['update_s']:9.2f} "
-              f"{r['ms_per_minibatch']:12.3f}")
-    print(f"\nauthors' training time at 150k steps (from its steps/s): {authors_150k:.1f} s; a quarter: "
-          f"{authors_150k / 4:.1f} s")
+        print(
+            f"{name:32s} {r['steps_per_s']:8d} {r['collect_s']:9.2f} {r['update_s']:9.2f} "
+            f"{r['ms_per_minibatch']:12.3f}"
+        )
+    print(
+        f"\nauthors' training time at 150k steps (from its steps/s): {authors_150k:.1f} s; a quarter: "
+        f"{authors_150k / 4:.1f} s"
+    )
     floors = {}
     for backend in ("fast_update", "numpy"):
         fastest = min(r["ms_per_minibatch"] for n, r in best.items() if n.startswith(backend))
         floors[backend] = floor = a.budget / 2048 * 320 * fastest / 1e3
-        print(f"the authors' update alone at {a.budget} steps ({a.budget / 2048 * 320:.0f} minibatch steps x "
-              f"{fastest:.3f} ms, the cheapest {backend} setting): {floor:.1f} s = {floor / authors_150k:.2f} of the "
-              "authors' training time")
+        print(
+            f"the authors' update alone at {a.budget} steps ({a.budget / 2048 * 320:.0f} minibatch steps x "
+            f"{fastest:.3f} ms, the cheapest {backend} setting): {floor:.1f} s = {floor / authors_150k:.2f} of the "
+            "authors' training time"
+        )
     out = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "command": " ".join([Path(sys.executable).name, *sys.argv]),

@@ -35,8 +35,13 @@ FAKE = ROOT / "tests" / "mobo" / "fake_trial.py"
 
 def _sweep(tmp: Path, name: str, trials: int, executor) -> float:
     (tmp / "plant.fmu").write_bytes(b"stand-in")
-    cfg = StudyConfig(strategy="grid", budget=trials, reference_point=(20.0, 70.0), fmu=str(tmp / "plant.fmu"),
-                      trial_command=(sys.executable, str(FAKE), "{trial_dir}"))  # fmt: skip
+    cfg = StudyConfig(
+        strategy="grid",
+        budget=trials,
+        reference_point=(20.0, 70.0),
+        fmu=str(tmp / "plant.fmu"),
+        trial_command=(sys.executable, str(FAKE), "{trial_dir}"),
+    )
     t0 = time.perf_counter()
     run_sweep(tmp / name, cfg, executor=executor, out=None)
     return (time.perf_counter() - t0) / trials
@@ -71,8 +76,12 @@ def main() -> None:
     ray.shutdown()
     res = {
         "command": f"benchmarks/bench_ray.py --trials {args.trials} --repeats {args.repeats}",
-        "machine": {"cpus": os.cpu_count(), "load_avg_1m": os.getloadavg()[0], "python": platform.python_version(),
-                    "ray": ray.__version__},  # fmt: skip
+        "machine": {
+            "cpus": os.cpu_count(),
+            "load_avg_1m": os.getloadavg()[0],
+            "python": platform.python_version(),
+            "ray": ray.__version__,
+        },
         "ray_init_to_first_task_s": starts,
         "noop_task_round_trip_ms": task_rt * 1e3,
         "sweep_wall_per_trial_s": {"local": local, "ray": remote},

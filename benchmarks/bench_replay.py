@@ -37,9 +37,19 @@ def synthetic_table(path: Path) -> ReplayTable:
     for k in range(21):
         a = k / 20
         for s in range(3):
-            e, p = (2 + 16 * a * a) * rng.uniform(0.95, 1.05), (3 + 60 * (1 - a) ** 2) * rng.uniform(0.95, 1.05)
-            rows.append(TrialResult(trial_id=f"{k:04d}", status="completed", alpha=a, seed=s,
-                                    objectives=Objectives(tracking_error_deg=e, power_w=p)))  # fmt: skip
+            e, p = (
+                (2 + 16 * a * a) * rng.uniform(0.95, 1.05),
+                (3 + 60 * (1 - a) ** 2) * rng.uniform(0.95, 1.05),
+            )
+            rows.append(
+                TrialResult(
+                    trial_id=f"{k:04d}",
+                    status="completed",
+                    alpha=a,
+                    seed=s,
+                    objectives=Objectives(tracking_error_deg=e, power_w=p),
+                )
+            )
     t = ReplayTable(tuple(rows), tuple(f"synthetic-seed{r.seed}" for r in rows), (22.0, 70.0))
     t.save(path)
     return ReplayTable.load(path)

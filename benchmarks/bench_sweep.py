@@ -45,7 +45,12 @@ REF = (22.0, 105.6)
 def bench_suggestions(tmp: Path, repeats: int) -> dict:
     alphas = [0.4751, 0.5601, 0.9878, 0.0395, 0.2459, 0.0, 0.1385, 0.7092, 0.3409, 0.0883]
     gens = ["Sobol"] * 5 + ["BoTorch"] * 5
-    make_study(tmp / "recs", "mobo", [(a, g, fake_objectives(a)) for a, g in zip(alphas, gens, strict=True)], REF)
+    make_study(
+        tmp / "recs",
+        "mobo",
+        [(a, g, fake_objectives(a)) for a, g in zip(alphas, gens, strict=True)],
+        REF,
+    )
     recs = Study.load(tmp / "recs").records()
     strat = MoboStrategy(StudyConfig(budget=11), REF)
     t0 = time.perf_counter()
@@ -69,50 +74,81 @@ def bench_suggestions(tmp: Path, repeats: int) -> dict:
         sobol.append(time.perf_counter() - t0)
     flat = [t for v in per_k.values() for t in v]
     return {
-        "first_sobol_call_s_incl_ax_import": first_sobol, "first_bo_call_s": first_bo,
+        "first_sobol_call_s_incl_ax_import": first_sobol,
+        "first_bo_call_s": first_bo,
         "bo_seconds_by_completed_trials": {str(k): v for k, v in per_k.items()},
-        "bo_median_s": statistics.median(flat), "bo_mean_s": statistics.mean(flat), "bo_max_s": max(flat),
-        "sobol_median_s": statistics.median(sobol), "optimizer": dict(BO_OPTIMIZER),
-    }  # fmt: skip
+        "bo_median_s": statistics.median(flat),
+        "bo_mean_s": statistics.mean(flat),
+        "bo_max_s": max(flat),
+        "sobol_median_s": statistics.median(sobol),
+        "optimizer": dict(BO_OPTIMIZER),
+    }
 
 
 def bench_sweep(tmp: Path, strategy: str, trial_seconds: float) -> dict:
     fmu = tmp / "dummy.fmu"
     fmu.write_bytes(b"x")
-    config = StudyConfig(strategy=strategy, budget=11, fmu=str(fmu), reference_point=REF,
-                         trial_command=(sys.executable, str(FAKE_TRIAL), "{trial_dir}"),
-                         train={"fake": {"sleep_s": trial_seconds}})  # fmt: skip
+    config = StudyConfig(
+        strategy=strategy,
+        budget=11,
+        fmu=str(fmu),
+        reference_point=REF,
+        trial_command=(sys.executable, str(FAKE_TRIAL), "{trial_dir}"),
+        train={"fake": {"sleep_s": trial_seconds}},
+    )
     s = run_sweep(tmp / strategy, config, out=None)
     overhead = s.wall_seconds - s.trial_seconds
-    return {"strategy": strategy, "trials": 11, "trial_sleep_s": trial_seconds, "wall_s": s.wall_seconds,
-            "trials_wall_s": s.trial_seconds, "overhead_s": overhead,
-            "overhead_share": overhead / s.wall_seconds}  # fmt: skip
+    return {
+        "strategy": strategy,
+        "trials": 11,
+        "trial_sleep_s": trial_seconds,
+        "wall_s": s.wall_seconds,
+        "trials_wall_s": s.trial_seconds,
+        "overhead_s": overhead,
+        "overhead_share": overhead / s.wall_seconds,
+    }
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--trial-seconds", type=float, default=60.0, help="sleep of the fake trial (default 60)")
+    p.add_argument(
+        "--trial-seconds", type=float, default=60.0, help="sleep of the fake trial (default 60)"
+    )
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--skip-sweeps", action="store_true")
     p.add_argument("--strategies", default="grid,mobo", help="sweeps to time (default grid,mobo)")
     p.add_argument("--skip-suggestions", action="store_true")
-    p.add_argument("--out", type=Path, default=RESULTS, help="results JSON (default benchmarks/results/sweep.json)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=RESULTS,
+        help="results JSON (default benchmarks/results/sweep.json)",
+    )
     args = p.parse_args()
-    out: dict = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                             "load_before": os.getloadavg()}}  # fmt: skip
+    out: dict = {
+        "machine": {
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "load_before": os.getloadavg(),
+        }
+    }
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         if not args.skip_suggestions:
             out["suggestions"] = sug = bench_suggestions(tmp, args.repeats)
-            print(f"MOBO suggestion (qLogNEHVI, 5..10 completed trials): median {sug['bo_median_s']:.2f} s, "
-                  f"max {sug['bo_max_s']:.2f} s; Sobol {sug['sobol_median_s']:.3f} s; first BO call {sug['first_bo_call_s']:.2f} s")
+            print(
+                f"MOBO suggestion (qLogNEHVI, 5..10 completed trials): median {sug['bo_median_s']:.2f} s, "
+                f"max {sug['bo_max_s']:.2f} s; Sobol {sug['sobol_median_s']:.3f} s; first BO call {sug['first_bo_call_s']:.2f} s"
+            )
         if not args.skip_sweeps:
             out["sweeps"] = []
             for strategy in args.strategies.split(","):
                 r = bench_sweep(tmp, strategy, args.trial_seconds)
                 out["sweeps"].append(r)
-                print(f"{strategy}: wall {r['wall_s']:.1f} s, trials {r['trials_wall_s']:.1f} s, "
-                      f"overhead {r['overhead_s']:.2f} s = {100 * r['overhead_share']:.2f} %")
+                print(
+                    f"{strategy}: wall {r['wall_s']:.1f} s, trials {r['trials_wall_s']:.1f} s, "
+                    f"overhead {r['overhead_s']:.2f} s = {100 * r['overhead_share']:.2f} %"
+                )
     out["machine"]["load_after"] = os.getloadavg()
     from importlib import metadata
 

@@ -37,12 +37,18 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 def run_trial_process(trial_dir: Path, train: dict, alpha: float, seed: int) -> dict:
     """Run one trial in a fresh process; wall time, peak RSS and its result."""
-    write_request(trial_dir, TrialRequest(trial_id=trial_dir.name, alpha=alpha, seed=seed, train=train))
+    write_request(
+        trial_dir, TrialRequest(trial_id=trial_dir.name, alpha=alpha, seed=seed, train=train)
+    )
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     with open(trial_dir / "trial.log", "w") as log:
-        p = subprocess.Popen([sys.executable, "-m", "rl", "train", str(trial_dir), "--force", "--progress", "log"],
-                             cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+        p = subprocess.Popen(
+            [sys.executable, "-m", "rl", "train", str(trial_dir), "--force", "--progress", "log"],
+            cwd=ROOT,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
         _, status, usage = os.wait4(p.pid, 0)
         p.returncode = os.waitstatus_to_exitcode(status)
     wall = time.perf_counter() - t0
@@ -72,10 +78,14 @@ def _fmu_exporter() -> str:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--alphas", type=lambda s: [float(x) for x in s.split(",")], default=[0.5])
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--rounds", type=int, default=1, help="repeat, alternating the order (the load drifts)")
+    p.add_argument(
+        "--rounds", type=int, default=1, help="repeat, alternating the order (the load drifts)"
+    )
     p.add_argument("--out", default=str(ROOT / "runs" / "bench_trial"))
     a = p.parse_args()
     setups = {
@@ -97,15 +107,20 @@ def main() -> None:
                 print(f"alpha={alpha:g} round {k} {name}: {json.dumps(run)}", flush=True)
         for name in setups:
             runs = row["runs"][name]
-            row[name] = {key: round(sum(r[key] for r in runs) / len(runs), 2)
-                         for key in ("wall_s", "cpu_s", "train_s", "peak_rss_mb", "load_before")}
+            row[name] = {
+                key: round(sum(r[key] for r in runs) / len(runs), 2)
+                for key in ("wall_s", "cpu_s", "train_s", "peak_rss_mb", "load_before")
+            }
             row[name]["objectives"] = runs[-1]["objectives"]
         for name in setups:
             if name != "authors":
                 row[f"{name}_wall_ratio"] = round(row[name]["wall_s"] / row["authors"]["wall_s"], 3)
                 row[f"{name}_cpu_ratio"] = round(row[name]["cpu_s"] / row["authors"]["cpu_s"], 3)
-                print(f"alpha={alpha:g}: mean wall {name}/authors = {row[f'{name}_wall_ratio']:.3f}, "
-                      f"cpu {row[f'{name}_cpu_ratio']:.3f}", flush=True)
+                print(
+                    f"alpha={alpha:g}: mean wall {name}/authors = {row[f'{name}_wall_ratio']:.3f}, "
+                    f"cpu {row[f'{name}_cpu_ratio']:.3f}",
+                    flush=True,
+                )
         rows.append(row)
     out = {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),

@@ -134,17 +134,39 @@ def _c_model_only(fmu: Path, steps: int, repeats: int) -> float:
         (tmp / "driver.c").write_text(_DRIVER)
         flags = [f for f in C_FLAGS if f not in ("-shared", "-fPIC", "-fvisibility=hidden")]
         exe = tmp / "driver"
-        subprocess.run([*tc.compiler, *flags, "-I", str(tc.include_dir), "-I", str(tmp), "-o", str(exe),
-                        str(tmp / "driver.c"), str(tmp / "aero2pitch.c"), "-lm"], check=True)
-        return min(float(subprocess.run([str(exe), str(steps)], check=True, capture_output=True,
-                                        text=True).stdout.split()[0]) for _ in range(repeats))
+        subprocess.run(
+            [
+                *tc.compiler,
+                *flags,
+                "-I",
+                str(tc.include_dir),
+                "-I",
+                str(tmp),
+                "-o",
+                str(exe),
+                str(tmp / "driver.c"),
+                str(tmp / "aero2pitch.c"),
+                "-lm",
+            ],
+            check=True,
+        )
+        return min(
+            float(
+                subprocess.run(
+                    [str(exe), str(steps)], check=True, capture_output=True, text=True
+                ).stdout.split()[0]
+            )
+            for _ in range(repeats)
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000, help="steps per pass (default 20000)")
     ap.add_argument("--resets", type=int, default=500, help="resets per pass (default 500)")
-    ap.add_argument("--repeats", type=int, default=5, help="interleaved passes; the best counts (default 5)")
+    ap.add_argument(
+        "--repeats", type=int, default=5, help="interleaved passes; the best counts (default 5)"
+    )
     args = ap.parse_args(argv)
     if args.steps < 1 or args.repeats < 1 or args.resets < 1:
         ap.error("--steps, --resets and --repeats must be positive")
@@ -181,36 +203,66 @@ def main(argv: list[str] | None = None) -> int:
                     cpu, wall = _timed(_reset_loop, plant, args.resets)
                     if name not in best_reset or cpu < best_reset[name][0]:
                         best_reset[name] = (cpu, wall)
-            c_model = _c_model_only(built["c"].path, 50 * args.steps, args.repeats) if "c" in built else None
+            c_model = (
+                _c_model_only(built["c"].path, 50 * args.steps, args.repeats)
+                if "c" in built
+                else None
+            )
         finally:
             for obj in opened:
                 obj.close()
 
-    per_step = {k: {"cpu_us": 1e6 * c / args.steps, "wall_us": 1e6 * w / args.steps} for k, (c, w) in best.items()}
-    per_reset = {k: {"cpu_us": 1e6 * c / args.resets, "wall_us": 1e6 * w / args.resets}
-                 for k, (c, w) in best_reset.items()}
+    per_step = {
+        k: {"cpu_us": 1e6 * c / args.steps, "wall_us": 1e6 * w / args.steps}
+        for k, (c, w) in best.items()
+    }
+    per_reset = {
+        k: {"cpu_us": 1e6 * c / args.resets, "wall_us": 1e6 * w / args.resets}
+        for k, (c, w) in best_reset.items()
+    }
     if c_model is not None:
         per_step["c_model_only"] = {"cpu_us": c_model, "wall_us": None}
     python_us = per_step["python_plant"]["cpu_us"]
-    ratios = {f"{ex}_fmu_plant_over_python_plant": per_step[f"{ex}_fmu_plant"]["cpu_us"] / python_us
-              for ex in exporters}
+    ratios = {
+        f"{ex}_fmu_plant_over_python_plant": per_step[f"{ex}_fmu_plant"]["cpu_us"] / python_us
+        for ex in exporters
+    }
     if "c" in exporters:
         ratios["pythonfmu_fmu_plant_over_c_fmu_plant"] = (
-            per_step["pythonfmu_fmu_plant"]["cpu_us"] / per_step["c_fmu_plant"]["cpu_us"])
+            per_step["pythonfmu_fmu_plant"]["cpu_us"] / per_step["c_fmu_plant"]["cpu_us"]
+        )
     import pythonfmu
 
     from twin.build import _c_toolchain
 
     result = {
-        "command": " ".join(["nice .venv/bin/python benchmarks/bench_twin.py", *(argv or sys.argv[1:])]).strip(),
+        "command": " ".join(
+            ["nice .venv/bin/python benchmarks/bench_twin.py", *(argv or sys.argv[1:])]
+        ).strip(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "machine": {"platform": platform.platform(), "python": platform.python_version(),
-                    "cpus": os.cpu_count(), "load_average_1_5_15": list(os.getloadavg())},
-        "versions": {"fmpy": fmpy_version(), "pythonfmu": pythonfmu.__version__,
-                     "c_compiler": _c_toolchain().version if "c" in exporters else None},
-        "fmus": {ex: {"exporter": b.exporter, "built_in": "a temporary folder"} for ex, b in built.items()},
-        "settings": {"dt_s": DT, "inner_step_s": 0.01, "steps": args.steps, "resets": args.resets,
-                     "repeats": args.repeats, "statistic": "best pass, process CPU time"},
+        "machine": {
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "cpus": os.cpu_count(),
+            "load_average_1_5_15": list(os.getloadavg()),
+        },
+        "versions": {
+            "fmpy": fmpy_version(),
+            "pythonfmu": pythonfmu.__version__,
+            "c_compiler": _c_toolchain().version if "c" in exporters else None,
+        },
+        "fmus": {
+            ex: {"exporter": b.exporter, "built_in": "a temporary folder"}
+            for ex, b in built.items()
+        },
+        "settings": {
+            "dt_s": DT,
+            "inner_step_s": 0.01,
+            "steps": args.steps,
+            "resets": args.resets,
+            "repeats": args.repeats,
+            "statistic": "best pass, process CPU time",
+        },
         "cost_per_step": per_step,
         "cost_per_reset": per_reset,
         "ratios": ratios,

@@ -19,7 +19,9 @@ __all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m mobo", description="Grid and MOBO sweeps over the reward weight alpha.")
+    p = argparse.ArgumentParser(
+        prog="python -m mobo", description="Grid and MOBO sweeps over the reward weight alpha."
+    )
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("sweep", help="run or resume a sweep (a study folder)")
     s.add_argument("--study", required=True, help="study folder, e.g. runs/mobo")
@@ -28,7 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, help="trials at once (overrides the config)")
     s.add_argument("--budget", type=int, help="number of trials (overrides the config)")
     s.add_argument("--seed", type=int, help="seed (overrides the config)")
-    s.add_argument("--fresh", action="store_true", help="move an existing study aside and start over")
+    s.add_argument(
+        "--fresh", action="store_true", help="move an existing study aside and start over"
+    )
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     add_executor_args(s)
     c = sub.add_parser("compare", help="report comparing a grid study and a MOBO study")
@@ -45,13 +49,26 @@ def _sweep(args: argparse.Namespace) -> int:
     from .config import StudyConfig
     from .sweep import run_sweep
 
-    overrides = {"strategy": args.strategy, "workers": args.workers, "budget": args.budget, "seed": args.seed}
+    overrides = {
+        "strategy": args.strategy,
+        "workers": args.workers,
+        "budget": args.budget,
+        "seed": args.seed,
+    }
     if args.config:
         config = StudyConfig.from_toml(args.config, **overrides)
     else:
-        config = StudyConfig.from_dict({k: v for k, v in overrides.items() if v is not None}, source="command line")
+        config = StudyConfig.from_dict(
+            {k: v for k, v in overrides.items() if v is not None}, source="command line"
+        )
     executor = executor_from_args(args, config)
-    run_sweep(args.study, config, fresh=args.fresh, executor=executor, out=None if args.quiet else sys.stderr)
+    run_sweep(
+        args.study,
+        config,
+        fresh=args.fresh,
+        executor=executor,
+        out=None if args.quiet else sys.stderr,
+    )
     return 0
 
 
@@ -75,7 +92,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .errors import MoboError, SweepInterrupted
 
     try:
-        return {"sweep": _sweep, "compare": _compare, "status": _status, **COMMANDS}[args.command](args)
+        return {"sweep": _sweep, "compare": _compare, "status": _status, **COMMANDS}[args.command](
+            args
+        )
     except SweepInterrupted as exc:
         print(f"mobo: {exc}", file=sys.stderr)
         return 128 + exc.signum

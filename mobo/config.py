@@ -38,9 +38,18 @@ STRATEGIES = ("grid", "mobo")
 #: Fields that define a study's results; resuming with other values is refused.
 #: The rest (workers, trial command, timeout, retries) only say how to run it.
 IDENTITY_FIELDS = (
-    "strategy", "budget", "n_sobol", "seed", "seed_per_trial",
-    "reference_point", "reference_margin", "fmu", "variable_map", "train", "env",
-)  # fmt: skip
+    "strategy",
+    "budget",
+    "n_sobol",
+    "seed",
+    "seed_per_trial",
+    "reference_point",
+    "reference_margin",
+    "fmu",
+    "variable_map",
+    "train",
+    "env",
+)
 
 
 @dataclass(frozen=True)
@@ -167,15 +176,31 @@ class StudyConfig:
         if not any("{trial_dir}" in a for a in cmd):
             bad("trial_command", "must contain the placeholder {trial_dir}")
         t = self.trial_timeout_s
-        if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0 or not math.isfinite(t)):
+        if t is not None and (
+            isinstance(t, bool)
+            or not isinstance(t, (int, float))
+            or not t > 0
+            or not math.isfinite(t)
+        ):
             bad("trial_timeout_s", f"must be a positive number of seconds, got {t!r}")
         r = self.reference_point
         if r is not None:
-            ok = isinstance(r, tuple) and len(r) == 2 and all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0 for x in r
+            ok = (
+                isinstance(r, tuple)
+                and len(r) == 2
+                and all(
+                    isinstance(x, (int, float))
+                    and not isinstance(x, bool)
+                    and math.isfinite(x)
+                    and x > 0
+                    for x in r
+                )
             )
             if not ok:
-                bad("reference_point", f"must be [tracking_error_deg, power_w], two positive numbers, got {r!r}")
+                bad(
+                    "reference_point",
+                    f"must be [tracking_error_deg, power_w], two positive numbers, got {r!r}",
+                )
         m = self.reference_margin
         if isinstance(m, bool) or not isinstance(m, (int, float)) or not (0 <= m <= 10):
             bad("reference_margin", f"must be a number in [0, 10], got {m!r}")

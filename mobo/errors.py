@@ -51,7 +51,9 @@ class StudyMismatchError(StudyError):
 
     def __init__(self, path: str | Path, differences: dict[str, tuple[object, object]]):
         self.differences = differences
-        lines = "\n".join(f"  {k}: study has {a!r}, now asked {b!r}" for k, (a, b) in differences.items())
+        lines = "\n".join(
+            f"  {k}: study has {a!r}, now asked {b!r}" for k, (a, b) in differences.items()
+        )
         super().__init__(
             path,
             "refusing to resume: the study was started with a different config "

@@ -44,7 +44,9 @@ __all__ = ["Completion", "Executor", "LocalExecutor", "TrialHandle", "TrialSpec"
 Outcome = Literal["exited", "timeout", "lost"]
 
 
-def format_command(template: Sequence[str], trial_dir: str | Path, python: str = sys.executable) -> list[str]:
+def format_command(
+    template: Sequence[str], trial_dir: str | Path, python: str = sys.executable
+) -> list[str]:
     """Fill ``{python}`` and ``{trial_dir}`` in a trial-command template."""
     return [a.replace("{python}", python).replace("{trial_dir}", str(trial_dir)) for a in template]
 
@@ -118,7 +120,9 @@ class Executor(ABC):
 
 def _libc_prctl() -> object | None:
     try:
-        return ctypes.CDLL(None, use_errno=True).prctl  # resolved in the parent: no dlopen after fork
+        return ctypes.CDLL(
+            None, use_errno=True
+        ).prctl  # resolved in the parent: no dlopen after fork
     except (OSError, AttributeError):
         return None
 
@@ -182,10 +186,15 @@ class LocalExecutor(Executor):
         env.setdefault("PYTHONUNBUFFERED", "1")
         try:
             popen = subprocess.Popen(
-                argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env,
-                start_new_session=True, pass_fds=self.inherit_fds,
+                argv,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                start_new_session=True,
+                pass_fds=self.inherit_fds,
                 preexec_fn=_die_with_parent if _PRCTL is not None else None,
-            )  # fmt: skip
+            )
         except OSError:
             log.close()
             raise
@@ -212,7 +221,9 @@ class LocalExecutor(Executor):
                 p.log.close()
                 wall = now - p.handle.started
                 if p.killed_for_timeout:
-                    done.append(Completion(p.handle, "timeout", rc, wall, message=f"killed after {t} s"))
+                    done.append(
+                        Completion(p.handle, "timeout", rc, wall, message=f"killed after {t} s")
+                    )
                 elif rc < 0:
                     msg = f"killed by signal {signal.Signals(-rc).name}"
                     done.append(Completion(p.handle, "lost", rc, wall, message=msg))

@@ -25,14 +25,30 @@ __all__ = ["COMMANDS", "add_commands", "add_executor_args", "executor_from_args"
 def add_executor_args(p: argparse.ArgumentParser) -> None:
     """``--executor``, ``--address``, ``--num-cpus``, ``--max-retries``."""
     g = p.add_argument_group("where trials run")
-    g.add_argument("--executor", choices=("local", "ray"), default="local",
-                   help="local process pool (default) or a Ray cluster (pip install '.[ray]')")  # fmt: skip
-    g.add_argument("--address", default="auto",
-                   help="Ray cluster address: 'auto' (started with 'ray start'), 'host:6379', 'ray://host:10001', "
-                        "or 'local' to start a private Ray instance on this machine")  # fmt: skip
-    g.add_argument("--num-cpus", type=float, default=1.0, help="CPUs one trial reserves on the cluster (default 1)")
-    g.add_argument("--max-retries", type=int, default=3,
-                   help="Ray's re-runs of a trial whose worker died (default 3), before the sweep's own")  # fmt: skip
+    g.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="local process pool (default) or a Ray cluster (pip install '.[ray]')",
+    )
+    g.add_argument(
+        "--address",
+        default="auto",
+        help="Ray cluster address: 'auto' (started with 'ray start'), 'host:6379', 'ray://host:10001', "
+        "or 'local' to start a private Ray instance on this machine",
+    )
+    g.add_argument(
+        "--num-cpus",
+        type=float,
+        default=1.0,
+        help="CPUs one trial reserves on the cluster (default 1)",
+    )
+    g.add_argument(
+        "--max-retries",
+        type=int,
+        default=3,
+        help="Ray's re-runs of a trial whose worker died (default 3), before the sweep's own",
+    )
 
 
 def executor_from_args(args: argparse.Namespace, config: Any) -> Any:
@@ -42,7 +58,12 @@ def executor_from_args(args: argparse.Namespace, config: Any) -> Any:
     from .ray_executor import RayExecutor
 
     address = None if args.address == "local" else args.address
-    ex = RayExecutor(address=address, workers=config.workers, num_cpus=args.num_cpus, max_retries=args.max_retries)
+    ex = RayExecutor(
+        address=address,
+        workers=config.workers,
+        num_cpus=args.num_cpus,
+        max_retries=args.max_retries,
+    )
     ex.connect()  # fail before any study folder is written
     return ex
 
@@ -57,33 +78,58 @@ def executor_label(args: argparse.Namespace) -> str:
 def _config(args: argparse.Namespace, **overrides: Any) -> Any:
     from .config import StudyConfig
 
-    overrides = {"workers": args.workers, "budget": getattr(args, "budget", None), "seed": args.seed, **overrides}
+    overrides = {
+        "workers": args.workers,
+        "budget": getattr(args, "budget", None),
+        "seed": args.seed,
+        **overrides,
+    }
     if args.config:
         return StudyConfig.from_toml(args.config, **overrides)
-    return StudyConfig.from_dict({k: v for k, v in overrides.items() if v is not None}, source="command line")
+    return StudyConfig.from_dict(
+        {k: v for k, v in overrides.items() if v is not None}, source="command line"
+    )
 
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="study config TOML (default: the paper's settings)")
     p.add_argument("--workers", type=int, help="trials at once per sweep (overrides the config)")
     p.add_argument("--seed", type=int, help="first seed (overrides the config)")
-    p.add_argument("--fresh", action="store_true", help="start every sweep over (old folders are moved aside)")
+    p.add_argument(
+        "--fresh", action="store_true", help="start every sweep over (old folders are moved aside)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def add_commands(sub: Any) -> None:
     """Register ``repeat`` and ``dense`` on the CLI's subparsers."""
-    r = sub.add_parser("repeat", help="R grid and R MOBO sweeps with different seeds: mean and spread of the metrics")
+    r = sub.add_parser(
+        "repeat",
+        help="R grid and R MOBO sweeps with different seeds: mean and spread of the metrics",
+    )
     r.add_argument("--repeats", "-R", type=int, default=5, help="sweeps per strategy (default 5)")
-    r.add_argument("--root", help="folder of the sweeps and the report (default runs/repeat or runs/repeat-replay)")
-    r.add_argument("--replay", metavar="TABLE", help="replay trials from a dense table (see 'dense') instead of training")
+    r.add_argument(
+        "--root",
+        help="folder of the sweeps and the report (default runs/repeat or runs/repeat-replay)",
+    )
+    r.add_argument(
+        "--replay",
+        metavar="TABLE",
+        help="replay trials from a dense table (see 'dense') instead of training",
+    )
     r.add_argument("--budget", type=int, help="trials per sweep (overrides the config)")
     _common(r)
     add_executor_args(r)
-    d = sub.add_parser("dense", help="train the dense replay table: ALPHAS grid values x SEEDS seeds (real trials)")
+    d = sub.add_parser(
+        "dense", help="train the dense replay table: ALPHAS grid values x SEEDS seeds (real trials)"
+    )
     d.add_argument("--alphas", type=int, default=21, help="grid values in [0, 1] (default 21)")
     d.add_argument("--seeds", type=int, default=3, help="training seeds 0..SEEDS-1 (default 3)")
-    d.add_argument("--study", default="runs/dense", help="root folder (default runs/dense); table: <study>/replay_table.json")
+    d.add_argument(
+        "--study",
+        default="runs/dense",
+        help="root folder (default runs/dense); table: <study>/replay_table.json",
+    )
     _common(d)
     add_executor_args(d)
 
@@ -110,9 +156,16 @@ def _repeat(args: argparse.Namespace) -> int:
     root = args.root or ("runs/repeat-replay" if table is not None else "runs/repeat")
     config = _config(args)
     with _connected(args if table is None else None, config):
-        res = run_repeat(root, config, args.repeats, replay=table,
-                         executor_factory=lambda c: executor_from_args(args, c), executor_label=executor_label(args),
-                         fresh=args.fresh, out=None if args.quiet else sys.stderr)  # fmt: skip
+        res = run_repeat(
+            root,
+            config,
+            args.repeats,
+            replay=table,
+            executor_factory=lambda c: executor_from_args(args, c),
+            executor_label=executor_label(args),
+            fresh=args.fresh,
+            out=None if args.quiet else sys.stderr,
+        )
     print(res.report.read_text())
     print(f"report: {res.report}\nCSV: {res.runs_csv}, {res.summary_csv}")
     return 0
@@ -123,10 +176,18 @@ def _dense(args: argparse.Namespace) -> int:
 
     config = _config(args)
     with _connected(args, config):
-        table = build_dense(args.study, config, args.alphas, args.seeds,
-                            executor_factory=lambda c: executor_from_args(args, c),
-                            fresh=args.fresh, out=None if args.quiet else sys.stderr)  # fmt: skip
-    print(f"{args.study}/{TABLE_FILE}: {len(table.rows)} records at {len(table.alphas)} alpha values")
+        table = build_dense(
+            args.study,
+            config,
+            args.alphas,
+            args.seeds,
+            executor_factory=lambda c: executor_from_args(args, c),
+            fresh=args.fresh,
+            out=None if args.quiet else sys.stderr,
+        )
+    print(
+        f"{args.study}/{TABLE_FILE}: {len(table.rows)} records at {len(table.alphas)} alpha values"
+    )
     return 0
 
 

@@ -145,7 +145,9 @@ def front_metrics(points: object, reference: Sequence[float]) -> FrontMetrics:
     """Hypervolume, spacing and maximum spread of the Pareto front of ``points``."""
     F = _points(points)
     front = pareto_front(F)
-    return FrontMetrics(hypervolume(F, reference), spacing(front), maximum_spread(front), len(F), len(front))
+    return FrontMetrics(
+        hypervolume(F, reference), spacing(front), maximum_spread(front), len(F), len(front)
+    )
 
 
 def progression(
@@ -170,7 +172,9 @@ def progression(
     return out
 
 
-def trials_to_reach(hypervolumes: Sequence[float], target: float, rel_tol: float = 1e-9) -> int | None:
+def trials_to_reach(
+    hypervolumes: Sequence[float], target: float, rel_tol: float = 1e-9
+) -> int | None:
     """The number of trials after which the hypervolume first reaches ``target``.
 
     Args:

@@ -50,9 +50,14 @@ __all__ = ["RayExecutor", "RayUnavailableError", "import_ray"]
 
 #: Ray errors that mean the worker or its node went away (the trial may be re-run).
 _LOST_ERRORS = (
-    "WorkerCrashedError", "NodeDiedError", "LocalRayletDiedError", "ObjectLostError",
-    "OwnerDiedError", "ObjectReconstructionFailedError", "OutOfMemoryError",
-)  # fmt: skip
+    "WorkerCrashedError",
+    "NodeDiedError",
+    "LocalRayletDiedError",
+    "ObjectLostError",
+    "OwnerDiedError",
+    "ObjectReconstructionFailedError",
+    "OutOfMemoryError",
+)
 
 
 class RayUnavailableError(MoboError):
@@ -86,7 +91,9 @@ def _probe(address: str | None, timeout_s: float = 5.0) -> None:
     hostport = address.split("://", 1)[-1]
     host, _, port = hostport.rpartition(":")
     if not host or not port.isdigit():
-        raise ValueError(f"a Ray address is 'auto', 'host:port' or 'ray://host:port', got {address!r}")
+        raise ValueError(
+            f"a Ray address is 'auto', 'host:port' or 'ray://host:port', got {address!r}"
+        )
     try:
         socket.create_connection((host, int(port)), timeout=timeout_s).close()
     except OSError as exc:
@@ -148,19 +155,25 @@ class RayExecutor(Executor):
             kwargs = {"log_to_driver": False, **self.init_kwargs}
             if self.address is not None:
                 kwargs["address"] = self.address
-            hint = ("Start one with 'ray start --head' (workers: 'ray start --address=<head>:6379'), "
-                    "or pass --address of a running cluster.")  # fmt: skip
+            hint = (
+                "Start one with 'ray start --head' (workers: 'ray start --address=<head>:6379'), "
+                "or pass --address of a running cluster."
+            )
             try:
                 _probe(self.address)
                 ray.init(**kwargs)
             except (ConnectionError, RuntimeError, ValueError, OSError) as exc:
-                raise RayUnavailableError(f"cannot connect to the Ray cluster at {self.address!r}: {exc}. {hint}",
-                                          self.address) from exc  # fmt: skip
+                raise RayUnavailableError(
+                    f"cannot connect to the Ray cluster at {self.address!r}: {exc}. {hint}",
+                    self.address,
+                ) from exc
             self._owns_ray = True
         if self._remote is None:
             self._remote = ray.remote(_run_trial).options(
-                num_cpus=self.num_cpus, max_retries=self.max_retries, retry_exceptions=False,
-            )  # fmt: skip
+                num_cpus=self.num_cpus,
+                max_retries=self.max_retries,
+                retry_exceptions=False,
+            )
         return ray
 
     def _ship(self, ray: Any, path: str | None) -> tuple[str, str, Any] | None:
@@ -187,7 +200,13 @@ class RayExecutor(Executor):
         explicit_map = bool(data.get("variable_map"))
         handle = TrialHandle(spec, time.monotonic(), utc_now(), worker="ray")
         ref = self._remote.remote(
-            spec.trial_id, request, list(spec.command), spec.timeout_s, shipped, explicit_map, self.scratch_root
+            spec.trial_id,
+            request,
+            list(spec.command),
+            spec.timeout_s,
+            shipped,
+            explicit_map,
+            self.scratch_root,
         )
         self._tasks[spec.trial_id] = _Task(handle, ref)
         return handle
@@ -213,17 +232,33 @@ class RayExecutor(Executor):
         except Exception as exc:  # the task did not return: a lost worker, or a bug in _run_trial
             kind = type(exc).__name__
             if kind in _LOST_ERRORS or isinstance(exc, ray.exceptions.TaskCancelledError):
-                return Completion(h, "lost", None, wall, message=f"Ray worker lost ({kind}): {str(exc).splitlines()[0]}")
+                return Completion(
+                    h,
+                    "lost",
+                    None,
+                    wall,
+                    message=f"Ray worker lost ({kind}): {str(exc).splitlines()[0]}",
+                )
             log = f"=== {h.started_at} Ray task of trial {h.spec.trial_id} failed\n{exc}\n"
-            return Completion(h, "exited", None, wall, files=self._with_log(h, {LOG_FILE: log.encode()}),
-                              message=f"Ray task failed: {kind}")  # fmt: skip
+            return Completion(
+                h,
+                "exited",
+                None,
+                wall,
+                files=self._with_log(h, {LOG_FILE: log.encode()}),
+                message=f"Ray task failed: {kind}",
+            )
         files = self._with_log(h, out["files"])
         h = TrialHandle(h.spec, h.started, h.started_at, worker=f"ray:{out['node']}")
         rc = out["returncode"]
         if out["timed_out"]:
-            return Completion(h, "timeout", rc, wall, files=files, message=f"killed after {h.spec.timeout_s} s")
+            return Completion(
+                h, "timeout", rc, wall, files=files, message=f"killed after {h.spec.timeout_s} s"
+            )
         if rc is not None and rc < 0:
-            return Completion(h, "lost", rc, wall, files=files, message=f"trial process killed by signal {-rc}")
+            return Completion(
+                h, "lost", rc, wall, files=files, message=f"trial process killed by signal {-rc}"
+            )
         return Completion(h, "exited", rc, wall, files=files)
 
     @staticmethod
@@ -270,7 +305,9 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the trial process
 
 def _needs(path: str | None, shipped: tuple[str, str, Any] | None) -> bool:
     """Whether the worker lacks ``path`` (or holds another file there) and a copy was shipped."""
-    return shipped is not None and not (path and Path(path).is_file() and sha256_file(path) == shipped[1])
+    return shipped is not None and not (
+        path and Path(path).is_file() and sha256_file(path) == shipped[1]
+    )
 
 
 def _place(shipped: tuple[str, str, Any], dest: Path) -> str:
@@ -285,7 +322,9 @@ def _place(shipped: tuple[str, str, Any], dest: Path) -> str:
     return str(dest)
 
 
-def _scratch_request(request: bytes, shipped: dict[str, Any], explicit_map: bool, cache: Path) -> bytes:
+def _scratch_request(
+    request: bytes, shipped: dict[str, Any], explicit_map: bool, cache: Path
+) -> bytes:
     """The request for the worker: FMU / variable map re-pointed at shipped copies where needed."""
     data = json.loads(request)
     changed = False
@@ -321,9 +360,14 @@ def _remove_stale_scratch(root: Path) -> None:
 
 
 def _run_trial(
-    trial_id: str, request: bytes, command: list[str], timeout_s: float | None,
-    shipped: dict[str, Any], explicit_map: bool, scratch_root: str | None,
-) -> dict[str, Any]:  # fmt: skip
+    trial_id: str,
+    request: bytes,
+    command: list[str],
+    timeout_s: float | None,
+    shipped: dict[str, Any],
+    explicit_map: bool,
+    scratch_root: str | None,
+) -> dict[str, Any]:
     """The Ray task: run one trial command in a scratch folder, return the folder's files."""
     import shutil
     import signal
@@ -337,20 +381,34 @@ def _run_trial(
     try:
         root.mkdir(parents=True, exist_ok=True)
         _remove_stale_scratch(root)
-        scratch = Path(tempfile.mkdtemp(prefix=f"{_SCRATCH_PREFIX}{os.getpid()}-{trial_id}-", dir=root))
+        scratch = Path(
+            tempfile.mkdtemp(prefix=f"{_SCRATCH_PREFIX}{os.getpid()}-{trial_id}-", dir=root)
+        )
     except OSError as exc:
-        raise RuntimeError(f"trial {trial_id} on {node}: cannot create a scratch folder in {root}: {exc}") from None
+        raise RuntimeError(
+            f"trial {trial_id} on {node}: cannot create a scratch folder in {root}: {exc}"
+        ) from None
     try:
-        (scratch / REQUEST_FILE).write_bytes(_scratch_request(request, shipped, explicit_map, root / "aero2-fmu-cache"))
-        argv = [a.replace("{python}", sys.executable).replace("{trial_dir}", str(scratch)) for a in command]
+        (scratch / REQUEST_FILE).write_bytes(
+            _scratch_request(request, shipped, explicit_map, root / "aero2-fmu-cache")
+        )
+        argv = [
+            a.replace("{python}", sys.executable).replace("{trial_dir}", str(scratch))
+            for a in command
+        ]
         timed_out, rc = False, None
         with open(scratch / LOG_FILE, "ab") as log:
             log.write(f"=== {utc_now()} on {node} (Ray task): {' '.join(argv)}\n".encode())
             log.flush()
             proc = subprocess.Popen(
-                argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True, preexec_fn=_die_with_parent,
-            )  # fmt: skip
+                argv,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                start_new_session=True,
+                preexec_fn=_die_with_parent,
+            )
             try:
                 rc = proc.wait(timeout_s)
             except subprocess.TimeoutExpired:
@@ -371,6 +429,8 @@ def _run_trial(
         }
         return {"returncode": rc, "timed_out": timed_out, "files": files, "node": node}
     except OSError:
-        raise RuntimeError(f"trial {trial_id} on {node} (scratch {scratch}):\n{traceback.format_exc()}") from None
+        raise RuntimeError(
+            f"trial {trial_id} on {node} (scratch {scratch}):\n{traceback.format_exc()}"
+        ) from None
     finally:
         shutil.rmtree(scratch, ignore_errors=True)

@@ -28,11 +28,17 @@ def zero_voltage_error_deg(dt: float = 0.1, params: dict[str, float] | None = No
     from twin.references import validation_profile
     from twin.simulator import PythonPlant
 
-    trace = run_profile(PythonPlant(dt=dt, params=params), lambda theta, omega, theta_ref: 0.0, validation_profile(dt))
+    trace = run_profile(
+        PythonPlant(dt=dt, params=params),
+        lambda theta, omega, theta_ref: 0.0,
+        validation_profile(dt),
+    )
     return trace.mean_abs_error_deg
 
 
-def derive_reference_point(margin: float = 0.1, env: dict[str, Any] | None = None) -> dict[str, Any]:
+def derive_reference_point(
+    margin: float = 0.1, env: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """The reference point as stored in ``study.json`` (values and how they were derived).
 
     Args:

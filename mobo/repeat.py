@@ -34,7 +34,15 @@ from .executors import Executor
 from .metrics import front_metrics, progression, trials_to_reach
 from .study import Study, utc_now
 
-__all__ = ["METRICS", "RepeatResult", "RunMetrics", "run_metrics", "run_repeat", "summarize", "write_outputs"]
+__all__ = [
+    "METRICS",
+    "RepeatResult",
+    "RunMetrics",
+    "run_metrics",
+    "run_repeat",
+    "summarize",
+    "write_outputs",
+]
 
 #: (field of :class:`RunMetrics`, label with unit) reported per strategy.
 METRICS = (
@@ -74,8 +82,14 @@ class RepeatResult:
     summary_csv: Path
 
 
-def run_metrics(study_dir: str | Path, mode: str, strategy: str, repeat: int, seed: int,
-                grid_hv: float | None = None) -> RunMetrics:  # fmt: skip
+def run_metrics(
+    study_dir: str | Path,
+    mode: str,
+    strategy: str,
+    repeat: int,
+    seed: int,
+    grid_hv: float | None = None,
+) -> RunMetrics:
     """Metrics of one finished study; with ``grid_hv``, the trials it needed to reach it."""
     study = Study.load(study_dir)
     ref = study.reference_point
@@ -85,8 +99,21 @@ def run_metrics(study_dir: str | Path, mode: str, strategy: str, repeat: int, se
     reach = None
     if grid_hv is not None:
         reach = trials_to_reach([m.hypervolume for m in progression(objs, ref)], grid_hv)
-    return RunMetrics(mode, strategy, repeat, seed, study.path.name, len(objs), len(pts), fm.n_front,
-                      fm.hypervolume, fm.spacing, fm.maximum_spread, grid_hv, reach)  # fmt: skip
+    return RunMetrics(
+        mode,
+        strategy,
+        repeat,
+        seed,
+        study.path.name,
+        len(objs),
+        len(pts),
+        fm.n_front,
+        fm.hypervolume,
+        fm.spacing,
+        fm.maximum_spread,
+        grid_hv,
+        reach,
+    )
 
 
 def summarize(runs: Sequence[RunMetrics]) -> list[dict[str, Any]]:
@@ -102,11 +129,20 @@ def summarize(runs: Sequence[RunMetrics]) -> list[dict[str, Any]]:
             n = len(ok)
             mean = sum(ok) / n if n else math.nan
             std = math.sqrt(sum((v - mean) ** 2 for v in ok) / (n - 1)) if n > 1 else math.nan
-            out.append({
-                "mode": rs[0].mode if rs else "", "strategy": strategy, "metric": name, "label": label,
-                "n": n, "of": len(vals), "mean": mean, "std": std,
-                "min": min(ok) if ok else math.nan, "max": max(ok) if ok else math.nan,
-            })  # fmt: skip
+            out.append(
+                {
+                    "mode": rs[0].mode if rs else "",
+                    "strategy": strategy,
+                    "metric": name,
+                    "label": label,
+                    "n": n,
+                    "of": len(vals),
+                    "mean": mean,
+                    "std": std,
+                    "min": min(ok) if ok else math.nan,
+                    "max": max(ok) if ok else math.nan,
+                }
+            )
     return out
 
 
@@ -114,13 +150,19 @@ def _f(x: float | None, nd: int = 2) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
 
-def write_outputs(root: str | Path, runs: Sequence[RunMetrics], mode_text: str) -> tuple[Path, Path, Path]:
+def write_outputs(
+    root: str | Path, runs: Sequence[RunMetrics], mode_text: str
+) -> tuple[Path, Path, Path]:
     """``repeat_report.md``, ``repeat_runs.csv``, ``repeat_summary.csv`` in ``root``."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     summary = summarize(runs)
     mode = runs[0].mode if runs else "?"
-    runs_csv, summary_csv, report = root / "repeat_runs.csv", root / "repeat_summary.csv", root / "repeat_report.md"
+    runs_csv, summary_csv, report = (
+        root / "repeat_runs.csv",
+        root / "repeat_summary.csv",
+        root / "repeat_report.md",
+    )
     for path, rows in ((runs_csv, [asdict(r) for r in runs]), (summary_csv, summary)):
         with open(path, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -129,24 +171,45 @@ def write_outputs(root: str | Path, runs: Sequence[RunMetrics], mode_text: str) 
     n_grid = sum(r.strategy == "grid" for r in runs)
     lines = [
         f"# Repeated study ({mode} mode): {n_grid} grid and {len(runs) - n_grid} MOBO sweeps",
-        "", f"Written {utc_now()}. **Mode: {mode}.** {mode_text}", "",
-        f"## Mean and spread over the sweeps ({mode} mode)", "",
+        "",
+        f"Written {utc_now()}. **Mode: {mode}.** {mode_text}",
+        "",
+        f"## Mean and spread over the sweeps ({mode} mode)",
+        "",
         "std is the sample standard deviation (ddof = 1); n counts the sweeps where the metric is defined "
         "(spacing needs 2 front points; the trials-to-reach count is undefined when MOBO never reached the "
-        "grid's hypervolume). MOBO sweep k is paired with grid sweep k (same seed).", "",
-        "| strategy | metric | n | mean | std | min | max |", "|---|---|---|---|---|---|---|",
-    ]  # fmt: skip
+        "grid's hypervolume). MOBO sweep k is paired with grid sweep k (same seed).",
+        "",
+        "| strategy | metric | n | mean | std | min | max |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for s in summary:
-        lines.append(f"| {s['strategy']} | {s['label']} | {s['n']}/{s['of']} | {_f(s['mean'])} | {_f(s['std'])} | "
-                     f"{_f(s['min'])} | {_f(s['max'])} |")  # fmt: skip
-    lines += ["", f"## Every sweep ({mode} mode)", "",
-              "| strategy | seed | study | trials | completed | front | HV | spacing | max. spread | grid HV | trials to grid HV |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        lines.append(
+            f"| {s['strategy']} | {s['label']} | {s['n']}/{s['of']} | {_f(s['mean'])} | {_f(s['std'])} | "
+            f"{_f(s['min'])} | {_f(s['max'])} |"
+        )
+    lines += [
+        "",
+        f"## Every sweep ({mode} mode)",
+        "",
+        "| strategy | seed | study | trials | completed | front | HV | spacing | max. spread | grid HV | trials to grid HV |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in runs:
-        reach = "" if r.strategy == "grid" else ("never" if r.trials_to_grid_hv is None else str(r.trials_to_grid_hv))
-        lines.append(f"| {r.strategy} | {r.seed} | {r.study} | {r.n_trials} | {r.n_completed} | {r.n_front} | "
-                     f"{_f(r.hypervolume)} | {_f(r.spacing)} | {_f(r.maximum_spread)} | {_f(r.grid_hv)} | {reach} |")  # fmt: skip
-    lines += ["", f"CSV: `{runs_csv.name}` (one row per sweep), `{summary_csv.name}` (the first table).", ""]
+        reach = (
+            ""
+            if r.strategy == "grid"
+            else ("never" if r.trials_to_grid_hv is None else str(r.trials_to_grid_hv))
+        )
+        lines.append(
+            f"| {r.strategy} | {r.seed} | {r.study} | {r.n_trials} | {r.n_completed} | {r.n_front} | "
+            f"{_f(r.hypervolume)} | {_f(r.spacing)} | {_f(r.maximum_spread)} | {_f(r.grid_hv)} | {reach} |"
+        )
+    lines += [
+        "",
+        f"CSV: `{runs_csv.name}` (one row per sweep), `{summary_csv.name}` (the first table).",
+        "",
+    ]
     report.write_text("\n".join(lines))
     return report, runs_csv, summary_csv
 
@@ -161,19 +224,27 @@ def _claim(root: Path, mode: dict[str, Any], fresh: bool) -> None:
     if marker.exists() and not fresh:
         old = read_json(marker)
         if {k: old.get(k) for k in mode} != mode:
-            raise StudyError(root, f"holds a repeated study in {old.get('mode')} mode (table "
-                                   f"{old.get('replay_table_sha256')}), not {mode['mode']} (table "
-                                   f"{mode['replay_table_sha256']}): use another --root, or --fresh")  # fmt: skip
+            raise StudyError(
+                root,
+                f"holds a repeated study in {old.get('mode')} mode (table "
+                f"{old.get('replay_table_sha256')}), not {mode['mode']} (table "
+                f"{mode['replay_table_sha256']}): use another --root, or --fresh",
+            )
         return
     write_json_atomic(marker, {**mode, "created_at": utc_now()})
 
 
 def run_repeat(
-    root: str | Path, config: StudyConfig, repeats: int, *,
+    root: str | Path,
+    config: StudyConfig,
+    repeats: int,
+    *,
     replay: Any | None = None,
     executor_factory: Callable[[StudyConfig], Executor | None] = lambda c: None,
-    executor_label: str = "the local process pool", fresh: bool = False, out: TextIO | None = None,
-) -> RepeatResult:  # fmt: skip
+    executor_label: str = "the local process pool",
+    fresh: bool = False,
+    out: TextIO | None = None,
+) -> RepeatResult:
     """Run (or resume) ``repeats`` grid and MOBO sweeps and write the report.
 
     Args:
@@ -196,14 +267,22 @@ def run_repeat(
         from .replay import ReplayExecutor
 
         config = config.replace(reference_point=replay.reference_point)
-        mode_text = (f"Every trial result was replayed from the table `{replay.path}` (sha256 {replay.sha256[:12]}, "
-                     f"{len(replay.rows)} records at {len(replay.alphas)} alpha values, built {replay.created_at}): "
-                     "nearest table alpha, one of its seeds drawn at random (seeded). No policy was trained for "
-                     "these figures.")  # fmt: skip
+        mode_text = (
+            f"Every trial result was replayed from the table `{replay.path}` (sha256 {replay.sha256[:12]}, "
+            f"{len(replay.rows)} records at {len(replay.alphas)} alpha values, built {replay.created_at}): "
+            "nearest table alpha, one of its seeds drawn at random (seeded). No policy was trained for "
+            "these figures."
+        )
     else:
-        mode_text = (f"Every trial was trained for these figures by `{' '.join(config.trial_command)}` "
-                     f"on {executor_label} (train config: {config.train or 'rl defaults'}).")  # fmt: skip
-    _claim(root, {"mode": mode, "replay_table_sha256": replay.sha256 if replay is not None else None}, fresh)
+        mode_text = (
+            f"Every trial was trained for these figures by `{' '.join(config.trial_command)}` "
+            f"on {executor_label} (train config: {config.train or 'rl defaults'})."
+        )
+    _claim(
+        root,
+        {"mode": mode, "replay_table_sha256": replay.sha256 if replay is not None else None},
+        fresh,
+    )
     runs: list[RunMetrics] = []
     for k in range(repeats):
         seed = config.seed + k
@@ -211,7 +290,11 @@ def run_repeat(
         for strategy in ("grid", "mobo"):
             cfg = config.replace(strategy=strategy, seed=seed)
             d = root / f"{strategy}-s{seed}"
-            ex = ReplayExecutor(replay, seed, cfg.workers, salt=strategy) if replay is not None else executor_factory(cfg)
+            ex = (
+                ReplayExecutor(replay, seed, cfg.workers, salt=strategy)
+                if replay is not None
+                else executor_factory(cfg)
+            )
             run_sweep(d, cfg, fresh=fresh, executor=ex, out=out)
             m = run_metrics(d, mode, strategy, k, seed, hv.get("grid"))
             hv[strategy] = m.hypervolume

@@ -52,7 +52,14 @@ from .errors import MoboError
 from .executors import Completion, Executor, TrialHandle, TrialSpec
 from .study import Study, utc_now
 
-__all__ = ["TABLE_FILE", "TABLE_SCHEMA", "ReplayExecutor", "ReplayTable", "ReplayTableError", "build_dense"]
+__all__ = [
+    "TABLE_FILE",
+    "TABLE_SCHEMA",
+    "ReplayExecutor",
+    "ReplayTable",
+    "ReplayTableError",
+    "build_dense",
+]
 
 TABLE_SCHEMA = "aero2-replay-table/1"
 TABLE_FILE = "replay_table.json"
@@ -85,7 +92,9 @@ class ReplayTable:
             raise ReplayTableError(where, "rows and studies differ in length")
         bad = [r.trial_id for r in self.rows if r.status not in ("completed", "failed")]
         if bad:
-            raise ReplayTableError(where, f"only final records (completed or failed) belong in a table, not {bad}")
+            raise ReplayTableError(
+                where, f"only final records (completed or failed) belong in a table, not {bad}"
+            )
 
     # -- lookup -------------------------------------------------------------------
     @property
@@ -101,7 +110,9 @@ class ReplayTable:
         """Row indices at the nearest table alpha, ordered by training seed then study."""
         a = self.nearest_alpha(alpha)
         idx = [i for i, r in enumerate(self.rows) if r.alpha == a]
-        return sorted(idx, key=lambda i: (self.rows[i].seed, self.studies[i], self.rows[i].trial_id))
+        return sorted(
+            idx, key=lambda i: (self.rows[i].seed, self.studies[i], self.rows[i].trial_id)
+        )
 
     def draw(self, alpha: float, seed: int, key: str) -> int:
         """The row replayed for a trial: nearest alpha, one of its seeds drawn with ``(seed, key)``."""
@@ -114,7 +125,9 @@ class ReplayTable:
     @property
     def sha256(self) -> str:
         """Hash of the table's content (rows and reference point): names the table in reports."""
-        return hashlib.sha256(json.dumps(self._payload()["rows"], sort_keys=True).encode()).hexdigest()
+        return hashlib.sha256(
+            json.dumps(self._payload()["rows"], sort_keys=True).encode()
+        ).hexdigest()
 
     # -- files --------------------------------------------------------------------
     @classmethod
@@ -125,12 +138,21 @@ class ReplayTable:
             study = Study.load(d)
             r = study.reference_point
             if ref is not None and tuple(r) != tuple(ref):
-                raise ReplayTableError(d, f"reference point {r} differs from the other studies' {ref}")
+                raise ReplayTableError(
+                    d, f"reference point {r} differs from the other studies' {ref}"
+                )
             ref = tuple(r)
             cfg = study.meta.get("config", {})
-            sources.append({"study": study.name, "path": str(Path(d)), "fmu_sha256": study.meta.get("fmu_sha256"),
-                            "train": cfg.get("train", {}), "env": cfg.get("env", {}),
-                            "trial_command": cfg.get("trial_command")})  # fmt: skip
+            sources.append(
+                {
+                    "study": study.name,
+                    "path": str(Path(d)),
+                    "fmu_sha256": study.meta.get("fmu_sha256"),
+                    "train": cfg.get("train", {}),
+                    "env": cfg.get("env", {}),
+                    "trial_command": cfg.get("trial_command"),
+                }
+            )
             for rec in study.records():
                 if rec.final:
                     rows.append(rec.result)
@@ -145,7 +167,10 @@ class ReplayTable:
             "created_at": self.created_at,
             "reference_point": list(self.reference_point),
             "sources": list(self.sources),
-            "rows": [{"study": s, "record": r.model_dump(mode="json", by_alias=True)} for s, r in zip(self.studies, self.rows, strict=True)],
+            "rows": [
+                {"study": s, "record": r.model_dump(mode="json", by_alias=True)}
+                for s, r in zip(self.studies, self.rows, strict=True)
+            ],
         }
 
     def save(self, path: str | Path) -> Path:
@@ -164,17 +189,31 @@ class ReplayTable:
         if not isinstance(data, dict) or data.get("schema") != TABLE_SCHEMA:
             raise ReplayTableError(path, f"not a replay table (schema must be {TABLE_SCHEMA!r})")
         ref = data.get("reference_point")
-        if not (isinstance(ref, list) and len(ref) == 2 and all(isinstance(x, (int, float)) for x in ref)):
-            raise ReplayTableError(path, f"field 'reference_point' must be two numbers, got {ref!r}")
+        if not (
+            isinstance(ref, list)
+            and len(ref) == 2
+            and all(isinstance(x, (int, float)) for x in ref)
+        ):
+            raise ReplayTableError(
+                path, f"field 'reference_point' must be two numbers, got {ref!r}"
+            )
         rows, names = [], []
         for i, row in enumerate(data.get("rows") or []):
             try:
                 rows.append(TrialResult.model_validate(row["record"]))
                 names.append(str(row["study"]))
             except (KeyError, TypeError, ValueError) as exc:
-                raise ReplayTableError(path, f"row {i}: not a trial record: {str(exc).splitlines()[0]}") from None
-        return cls(tuple(rows), tuple(names), (float(ref[0]), float(ref[1])), tuple(data.get("sources") or ()),
-                   str(data.get("created_at", "")), path)  # fmt: skip
+                raise ReplayTableError(
+                    path, f"row {i}: not a trial record: {str(exc).splitlines()[0]}"
+                ) from None
+        return cls(
+            tuple(rows),
+            tuple(names),
+            (float(ref[0]), float(ref[1])),
+            tuple(data.get("sources") or ()),
+            str(data.get("created_at", "")),
+            path,
+        )
 
 
 class ReplayExecutor(Executor):
@@ -201,16 +240,35 @@ class ReplayExecutor(Executor):
         req = read_request(spec.trial_dir / REQUEST_FILE)
         i = self.table.draw(req.alpha, self.seed, f"{self.salt}/{req.trial_id}")
         row = self.table.rows[i]
-        replay = {"table": str(self.table.path) if self.table.path else None, "table_sha256": self.table.sha256,
-                  "study": self.table.studies[i], "trial_id": row.trial_id, "alpha": row.alpha, "seed": row.seed}  # fmt: skip
+        replay = {
+            "table": str(self.table.path) if self.table.path else None,
+            "table_sha256": self.table.sha256,
+            "study": self.table.studies[i],
+            "trial_id": row.trial_id,
+            "alpha": row.alpha,
+            "seed": row.seed,
+        }
         res = TrialResult(
-            trial_id=req.trial_id, status=row.status, alpha=req.alpha, seed=req.seed, objectives=row.objectives,
-            training_steps=row.training_steps, train_seconds=row.train_seconds, eval_seconds=row.eval_seconds,
-            wall_seconds=row.wall_seconds, started_at=handle.started_at, finished_at=utc_now(),
-            fmu_sha256=row.fmu_sha256, versions=row.versions, error=row.error, extra={"replay": replay},
-        )  # fmt: skip
+            trial_id=req.trial_id,
+            status=row.status,
+            alpha=req.alpha,
+            seed=req.seed,
+            objectives=row.objectives,
+            training_steps=row.training_steps,
+            train_seconds=row.train_seconds,
+            eval_seconds=row.eval_seconds,
+            wall_seconds=row.wall_seconds,
+            started_at=handle.started_at,
+            finished_at=utc_now(),
+            fmu_sha256=row.fmu_sha256,
+            versions=row.versions,
+            error=row.error,
+            extra={"replay": replay},
+        )
         body = json.dumps(res.model_dump(mode="json", by_alias=True), allow_nan=False).encode()
-        self._pending[spec.trial_id] = Completion(handle, "exited", 0, 0.0, files={RESULT_FILE: body})
+        self._pending[spec.trial_id] = Completion(
+            handle, "exited", 0, 0.0, files={RESULT_FILE: body}
+        )
         return handle
 
     def running(self) -> list[TrialHandle]:
@@ -225,10 +283,15 @@ class ReplayExecutor(Executor):
 
 
 def build_dense(
-    root: str | Path, config: StudyConfig, alphas: int = 21, seeds: int = 3, *,
+    root: str | Path,
+    config: StudyConfig,
+    alphas: int = 21,
+    seeds: int = 3,
+    *,
     executor_factory: Callable[[StudyConfig], Executor | None] = lambda c: None,
-    fresh: bool = False, out: TextIO | None = None,
-) -> ReplayTable:  # fmt: skip
+    fresh: bool = False,
+    out: TextIO | None = None,
+) -> ReplayTable:
     """Train the dense table: ``seeds`` grid sweeps of ``alphas`` values (``root/seed<k>``), then
     write ``root/replay_table.json``. Resumable like any sweep (run it again after a kill).
 
@@ -237,7 +300,9 @@ def build_dense(
     from .sweep import run_sweep
 
     if alphas < 2 or seeds < 1:
-        raise ReplayTableError(root, f"need alphas >= 2 and seeds >= 1, got alphas={alphas}, seeds={seeds}")
+        raise ReplayTableError(
+            root, f"need alphas >= 2 and seeds >= 1, got alphas={alphas}, seeds={seeds}"
+        )
     root = Path(root)
     dirs = []
     for s in range(seeds):

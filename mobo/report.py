@@ -40,7 +40,13 @@ __all__ = [
 ]
 
 TRACE_NAMES = ("validation_trace.csv", "validation.csv")
-_RAD_COLUMNS = {"time": "time_s", "theta": "theta_deg", "theta_ref": "theta_ref_deg", "u": "u_v", "power": "power_w"}
+_RAD_COLUMNS = {
+    "time": "time_s",
+    "theta": "theta_deg",
+    "theta_ref": "theta_ref_deg",
+    "u": "u_v",
+    "power": "power_w",
+}
 
 
 @dataclass(frozen=True)
@@ -82,15 +88,24 @@ class StudyData:
         return self.progression[-1] if self.progression else front_metrics([], self.reference)
 
 
-def load_study_data(path: str | Path, label: str | None = None, reference: tuple[float, float] | None = None) -> StudyData:
+def load_study_data(
+    path: str | Path, label: str | None = None, reference: tuple[float, float] | None = None
+) -> StudyData:
     """Read a study folder (read-only) and compute its metric progression."""
     study = Study.load(path)
     ref = reference or study.reference_point
     records = [r for r in study.records() if r.final]
     prog = progression([r.objectives for r in records], ref)
     strategy = str(study.meta.get("strategy", "?"))
-    return StudyData(label or f"{'Grid' if strategy == 'grid' else 'MOBO' if strategy == 'mobo' else strategy} ({study.path.name})",
-                     strategy, study.path, ref, records, prog)  # fmt: skip
+    return StudyData(
+        label
+        or f"{'Grid' if strategy == 'grid' else 'MOBO' if strategy == 'mobo' else strategy} ({study.path.name})",
+        strategy,
+        study.path,
+        ref,
+        records,
+        prog,
+    )
 
 
 def summary_rows(data: StudyData) -> list[dict[str, Any]]:
@@ -100,16 +115,31 @@ def summary_rows(data: StudyData) -> list[dict[str, Any]]:
     for rec, m in zip(data.records, data.progression, strict=True):
         res = rec.result
         obj = rec.objectives
-        rows.append({
-            "study": data.path.name, "strategy": data.strategy, "trial_id": rec.trial_id,
-            "trial": rec.number + 1, "alpha": rec.alpha, "seed": rec.request.seed, "generator": rec.generator,
-            "status": res.status if res else "pending",
-            "tracking_error_deg": obj[0] if obj else "", "power_w": obj[1] if obj else "",
-            "on_front": rec.trial_id in on_front, "hv_after": m.hypervolume,
-            "spacing_after": "" if math.isnan(m.spacing) else m.spacing, "max_spread_after": m.maximum_spread,
-            "training_steps": res.training_steps if res else "", "wall_seconds": res.wall_seconds if res else "",
-            "error": (res.error.message.splitlines()[0] if res and res.error and res.error.message else ""),
-        })  # fmt: skip
+        rows.append(
+            {
+                "study": data.path.name,
+                "strategy": data.strategy,
+                "trial_id": rec.trial_id,
+                "trial": rec.number + 1,
+                "alpha": rec.alpha,
+                "seed": rec.request.seed,
+                "generator": rec.generator,
+                "status": res.status if res else "pending",
+                "tracking_error_deg": obj[0] if obj else "",
+                "power_w": obj[1] if obj else "",
+                "on_front": rec.trial_id in on_front,
+                "hv_after": m.hypervolume,
+                "spacing_after": "" if math.isnan(m.spacing) else m.spacing,
+                "max_spread_after": m.maximum_spread,
+                "training_steps": res.training_steps if res else "",
+                "wall_seconds": res.wall_seconds if res else "",
+                "error": (
+                    res.error.message.splitlines()[0]
+                    if res and res.error and res.error.message
+                    else ""
+                ),
+            }
+        )
     return rows
 
 
@@ -139,8 +169,13 @@ def read_trace_csv(path: str | Path) -> dict[str, np.ndarray] | None:
         if {"time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w"} <= cols:
             return {k: np.array([float(r[k]) for r in rows]) for k in _RAD_COLUMNS.values()}
         if set(_RAD_COLUMNS) <= cols:
-            out = {new: np.array([float(r[old]) for r in rows]) for old, new in _RAD_COLUMNS.items()}
-            out["theta_deg"], out["theta_ref_deg"] = np.degrees(out["theta_deg"]), np.degrees(out["theta_ref_deg"])
+            out = {
+                new: np.array([float(r[old]) for r in rows]) for old, new in _RAD_COLUMNS.items()
+            }
+            out["theta_deg"], out["theta_ref_deg"] = (
+                np.degrees(out["theta_deg"]),
+                np.degrees(out["theta_ref_deg"]),
+            )
             return out
     except ValueError:
         return None
@@ -168,8 +203,11 @@ def classical_reference(dt: float = 0.1) -> dict[str, Any] | None:
     except ImportError:
         return None
     trace = run_profile(PythonPlant(dt=dt), PitchPID(dt=dt), validation_profile(dt))
-    return {"tracking_error_deg": trace.mean_abs_error_deg, "power_w": trace.mean_power_w,
-            "label": "PID (twin.control.PitchPID)"}  # fmt: skip
+    return {
+        "tracking_error_deg": trace.mean_abs_error_deg,
+        "power_w": trace.mean_power_w,
+        "label": "PID (twin.control.PitchPID)",
+    }
 
 
 def _fmt(x: float, nd: int = 2) -> str:
@@ -178,9 +216,11 @@ def _fmt(x: float, nd: int = 2) -> str:
 
 def _table(grid: StudyData, mobo: StudyData) -> str:
     g, m = grid.final, mobo.final
-    rows = [("Hypervolume [deg W]", g.hypervolume, m.hypervolume, True),
-            ("Spacing", g.spacing, m.spacing, False),
-            ("Maximum Spread", g.maximum_spread, m.maximum_spread, True)]  # fmt: skip
+    rows = [
+        ("Hypervolume [deg W]", g.hypervolume, m.hypervolume, True),
+        ("Spacing", g.spacing, m.spacing, False),
+        ("Maximum Spread", g.maximum_spread, m.maximum_spread, True),
+    ]
     out = ["| Metric | Grid Search | MOBO | Difference |", "|---|---:|---:|---:|"]
     for name, a, b, higher in rows:
         if math.isnan(a) or math.isnan(b):
@@ -194,8 +234,12 @@ def _table(grid: StudyData, mobo: StudyData) -> str:
     return "\n".join(out)
 
 
-def compare(grid_dir: str | Path, mobo_dir: str | Path, out: str | Path,
-            reference: tuple[float, float] | None = None) -> str:  # fmt: skip
+def compare(
+    grid_dir: str | Path,
+    mobo_dir: str | Path,
+    out: str | Path,
+    reference: tuple[float, float] | None = None,
+) -> str:
     """Build the report of a grid study against a MOBO study; returns the Markdown.
 
     Raises:
@@ -208,21 +252,34 @@ def compare(grid_dir: str | Path, mobo_dir: str | Path, out: str | Path,
     sg, sm = Study.load(grid_dir), Study.load(mobo_dir)
     if reference is None:
         if sg.reference_point != sm.reference_point:
-            raise StudyError(mobo_dir, f"reference point {sm.reference_point} differs from the grid study's "
-                             f"{sg.reference_point}: hypervolumes would not be comparable")  # fmt: skip
+            raise StudyError(
+                mobo_dir,
+                f"reference point {sm.reference_point} differs from the grid study's "
+                f"{sg.reference_point}: hypervolumes would not be comparable",
+            )
         reference = sg.reference_point
-    grid, mobo = load_study_data(grid_dir, reference=reference), load_study_data(mobo_dir, reference=reference)
+    grid, mobo = (
+        load_study_data(grid_dir, reference=reference),
+        load_study_data(mobo_dir, reference=reference),
+    )
     studies = [grid, mobo]
     dt = float(sg.config.env.get("dt", 0.1))
     pid = classical_reference(dt)
     plots.plot_front(studies, reference, out / "front.png", pid)
-    plots.plot_progression(studies, "hypervolume", "hypervolume [deg W]", out / "hv_progression.png")
-    plots.plot_progression(studies, "maximum_spread", "maximum spread", out / "spread_progression.png")
+    plots.plot_progression(
+        studies, "hypervolume", "hypervolume [deg W]", out / "hv_progression.png"
+    )
+    plots.plot_progression(
+        studies, "maximum_spread", "maximum spread", out / "spread_progression.png"
+    )
     plots.plot_alpha_objectives(studies, out / "alpha_objectives.png")
     trace_figs = []
     for s in studies:
-        traces = [(f"alpha={r.alpha:.3f} ({r.objectives[0]:.1f} deg, {r.objectives[1]:.1f} W)", tr)
-                  for r in s.front_records if (tr := _trace_of(r)) is not None]  # fmt: skip
+        traces = [
+            (f"alpha={r.alpha:.3f} ({r.objectives[0]:.1f} deg, {r.objectives[1]:.1f} W)", tr)
+            for r in s.front_records
+            if (tr := _trace_of(r)) is not None
+        ]
         if traces:
             name = f"validation_{s.path.name}.png"
             plots.plot_validation_traces(traces, out / name, f"of {s.label}")
@@ -232,34 +289,65 @@ def compare(grid_dir: str | Path, mobo_dir: str | Path, out: str | Path,
     g_hv = [p.hypervolume for p in grid.progression]
     m_hv = [p.hypervolume for p in mobo.progression]
     k_hv = trials_to_reach(m_hv, g_hv[-1]) if g_hv else None
-    k_ms = trials_to_reach([p.maximum_spread for p in mobo.progression], grid.final.maximum_spread) if g_hv else None
+    k_ms = (
+        trials_to_reach([p.maximum_spread for p in mobo.progression], grid.final.maximum_spread)
+        if g_hv
+        else None
+    )
     n = len(mobo.records)
     lines = [
-        f"# Grid search vs MOBO over alpha: {grid.path.name} vs {mobo.path.name}", "",
+        f"# Grid search vs MOBO over alpha: {grid.path.name} vs {mobo.path.name}",
+        "",
         f"Reference point r = ({reference[0]:.3f} deg, {reference[1]:.3f} W) "
-        f"({sg.meta['reference_point'].get('derivation', sg.meta['reference_point'].get('source', ''))}).", "",
+        f"({sg.meta['reference_point'].get('derivation', sg.meta['reference_point'].get('source', ''))}).",
+        "",
         "Objectives, both minimized: f1 = mean |theta - theta_ref| [deg], f2 = mean electrical power [W], "
-        "on the validation profile with the deterministic policy.", "",
-        f"## Table 1: Pareto-front quality after {len(grid.records)} (grid) and {n} (MOBO) trials", "",
-        _table(grid, mobo), "",
+        "on the validation profile with the deterministic policy.",
+        "",
+        f"## Table 1: Pareto-front quality after {len(grid.records)} (grid) and {n} (MOBO) trials",
+        "",
+        _table(grid, mobo),
+        "",
         f"Trials: grid {len(grid.completed)} completed of {len(grid.records)}, "
-        f"MOBO {len(mobo.completed)} completed of {n}; front sizes {grid.final.n_front} and {mobo.final.n_front}.", "",
-        "## Sample efficiency", "",
+        f"MOBO {len(mobo.completed)} completed of {n}; front sizes {grid.final.n_front} and {mobo.final.n_front}.",
+        "",
+        "## Sample efficiency",
+        "",
         f"- MOBO reached the grid's final hypervolume ({_fmt(g_hv[-1] if g_hv else math.nan)}) after "
-        + (f"**{k_hv}** trials ({100 * (1 - k_hv / len(grid.records)):.0f}% fewer than the grid's {len(grid.records)})."
-           if k_hv else "— never, within its budget."),
+        + (
+            f"**{k_hv}** trials ({100 * (1 - k_hv / len(grid.records)):.0f}% fewer than the grid's {len(grid.records)})."
+            if k_hv
+            else "— never, within its budget."
+        ),
         f"- MOBO reached the grid's final maximum spread ({_fmt(grid.final.maximum_spread)}) after "
         + (f"**{k_ms}** trials." if k_ms else "— never, within its budget."),
-        "" if pid is None else f"- Classical reference, {pid['label']}: {pid['tracking_error_deg']:.3f} deg, {pid['power_w']:.3f} W.",
-        "", "## Figures", "",
-        "![front](front.png)", "", "![hypervolume](hv_progression.png)", "",
-        "![maximum spread](spread_progression.png)", "", "![alpha](alpha_objectives.png)", "",
-    ]  # fmt: skip
-    lines += [f"Validation time series, {label}:\n\n![{label}]({name})\n" for label, name in trace_figs]
+        ""
+        if pid is None
+        else f"- Classical reference, {pid['label']}: {pid['tracking_error_deg']:.3f} deg, {pid['power_w']:.3f} W.",
+        "",
+        "## Figures",
+        "",
+        "![front](front.png)",
+        "",
+        "![hypervolume](hv_progression.png)",
+        "",
+        "![maximum spread](spread_progression.png)",
+        "",
+        "![alpha](alpha_objectives.png)",
+        "",
+    ]
+    lines += [
+        f"Validation time series, {label}:\n\n![{label}]({name})\n" for label, name in trace_figs
+    ]
     lines += ["## Pareto fronts", ""]
     for s in studies:
-        lines.append(f"**{s.label}**: " + ", ".join(
-            f"alpha={r.alpha:.3f} -> ({r.objectives[0]:.3f} deg, {r.objectives[1]:.3f} W)" for r in s.front_records))
+        lines.append(
+            f"**{s.label}**: "
+            + ", ".join(
+                f"alpha={r.alpha:.3f} -> ({r.objectives[0]:.3f} deg, {r.objectives[1]:.3f} W)"
+                for r in s.front_records
+            )
+        )
         lines.append("")
     lines += ["Per-trial data: [summary.csv](summary.csv).", ""]
     md = "\n".join(lines)
@@ -272,14 +360,18 @@ def status_text(study_dir: str | Path) -> str:
     study = Study.load(study_dir)
     recs = study.records()
     data = load_study_data(study_dir)
-    lines = [f"{study.path}: strategy {study.meta.get('strategy')}, budget {study.meta.get('budget')}, "
-             f"reference {study.reference_point}"]  # fmt: skip
+    lines = [
+        f"{study.path}: strategy {study.meta.get('strategy')}, budget {study.meta.get('budget')}, "
+        f"reference {study.reference_point}"
+    ]
     for r in recs:
         obj = r.objectives
         st = r.result.status if r.result else "pending"
         o = f"{obj[0]:8.3f} deg {obj[1]:8.3f} W" if obj else ""
         lines.append(f"  {r.trial_id} alpha={r.alpha:.4f} {r.generator:8s} {st:10s} {o}")
     f = data.final
-    lines.append(f"HV {f.hypervolume:.3f}, spacing {_fmt(f.spacing, 3)}, max spread {f.maximum_spread:.3f}, "
-                 f"front {f.n_front} of {f.n_points} completed")  # fmt: skip
+    lines.append(
+        f"HV {f.hypervolume:.3f}, spacing {_fmt(f.spacing, 3)}, max spread {f.maximum_spread:.3f}, "
+        f"front {f.n_front} of {f.n_points} completed"
+    )
     return "\n".join(lines)

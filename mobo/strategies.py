@@ -28,7 +28,15 @@ from typing import Any
 from .config import StudyConfig
 from .study import OBJECTIVES, TrialRecord
 
-__all__ = ["BO_OPTIMIZER", "BO_TORCH_THREADS", "GridStrategy", "MoboStrategy", "Strategy", "Suggestion", "make_strategy"]
+__all__ = [
+    "BO_OPTIMIZER",
+    "BO_TORCH_THREADS",
+    "GridStrategy",
+    "MoboStrategy",
+    "Strategy",
+    "Suggestion",
+    "make_strategy",
+]
 
 _E, _P = (o["name"] for o in OBJECTIVES)
 #: Acquisition optimizer settings. BoTorch's defaults (20 restarts, 1024 raw
@@ -71,7 +79,10 @@ class GridStrategy(Strategy):
 
     def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:
         start = len(records)
-        return [Suggestion(a, "grid", {"grid_index": start + i}) for i, a in enumerate(self.alphas[start : start + n])]
+        return [
+            Suggestion(a, "grid", {"grid_index": start + i})
+            for i, a in enumerate(self.alphas[start : start + n])
+        ]
 
 
 def _ensure_torch_extensions_dir() -> None:
@@ -84,7 +95,9 @@ def _ensure_torch_extensions_dir() -> None:
 def _quiet_ax() -> None:
     from ax.utils.common.logger import set_ax_logger_levels
 
-    set_ax_logger_levels(logging.ERROR)  # e.g. "2 trials requested but only 1 could be generated" is expected
+    set_ax_logger_levels(
+        logging.ERROR
+    )  # e.g. "2 trials requested but only 1 could be generated" is expected
 
 
 class MoboStrategy(Strategy):
@@ -102,7 +115,9 @@ class MoboStrategy(Strategy):
 
     name = "mobo"
 
-    def __init__(self, config: StudyConfig, reference: tuple[float, float], snapshot: Path | None = None):
+    def __init__(
+        self, config: StudyConfig, reference: tuple[float, float], snapshot: Path | None = None
+    ):
         self.seed = config.seed
         self.n_sobol = config.n_sobol
         self.reference = reference
@@ -122,7 +137,9 @@ class MoboStrategy(Strategy):
         _quiet_ax()
         client = Client(random_seed=self.seed)  # not in Ax's snapshot: set on every rebuild
         client.configure_experiment(
-            parameters=[RangeParameterConfig(name="alpha", parameter_type="float", bounds=(0.0, 1.0))],
+            parameters=[
+                RangeParameterConfig(name="alpha", parameter_type="float", bounds=(0.0, 1.0))
+            ],
             name="alpha_sweep",
         )
         r_e, r_p = self.reference
@@ -144,8 +161,12 @@ class MoboStrategy(Strategy):
                 GenerationStep(
                     generator=Generators.BOTORCH_MODULAR,
                     num_trials=-1,
-                    generator_kwargs={"botorch_acqf_class": qLogNoisyExpectedHypervolumeImprovement},
-                    generator_gen_kwargs={"model_gen_options": {"optimizer_kwargs": dict(BO_OPTIMIZER)}},
+                    generator_kwargs={
+                        "botorch_acqf_class": qLogNoisyExpectedHypervolumeImprovement
+                    },
+                    generator_gen_kwargs={
+                        "model_gen_options": {"optimizer_kwargs": dict(BO_OPTIMIZER)}
+                    },
                 ),
             ],
         )
@@ -172,7 +193,9 @@ class MoboStrategy(Strategy):
         threads = torch.get_num_threads()
         torch.set_num_threads(BO_TORCH_THREADS)
         try:
-            with warnings.catch_warnings():  # botorch's optimizer restarts warn; the result is still valid
+            with (
+                warnings.catch_warnings()
+            ):  # botorch's optimizer restarts warn; the result is still valid
                 warnings.simplefilter("ignore")
                 trials = client.get_next_trials(max_trials=n)
         except (DataRequiredError, MaxParallelismReachedException):
@@ -183,7 +206,13 @@ class MoboStrategy(Strategy):
         for index, params in sorted(trials.items()):
             gr = client._experiment.trials[index].generator_runs[0]
             node = str(getattr(gr, "_generation_node_name", "") or "")
-            generator = "Sobol" if "Sobol" in node else "BoTorch" if "BoTorch" in node else node or "unknown"
+            generator = (
+                "Sobol"
+                if "Sobol" in node
+                else "BoTorch"
+                if "BoTorch" in node
+                else node or "unknown"
+            )
             extra = {"ax_trial_index": index, "ax_node": node}
             if generator == "BoTorch":
                 extra["acquisition"] = "qLogNoisyExpectedHypervolumeImprovement"
@@ -198,7 +227,9 @@ class MoboStrategy(Strategy):
         return out
 
 
-def make_strategy(config: StudyConfig, reference: tuple[float, float], study_dir: Path | None = None) -> Strategy:
+def make_strategy(
+    config: StudyConfig, reference: tuple[float, float], study_dir: Path | None = None
+) -> Strategy:
     """The strategy a config asks for."""
     if config.strategy == "grid":
         return GridStrategy(config.budget)

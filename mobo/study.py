@@ -65,11 +65,19 @@ LOCK_FILE = ".lock"
 LOG_FILE = "trial.log"
 #: The two minimized objectives, in the order of every objective vector.
 OBJECTIVES: tuple[dict[str, str], ...] = (
-    {"name": "tracking_error_deg", "unit": "deg", "goal": "minimize",
-     "definition": "mean |theta - theta_ref| on the validation profile"},
-    {"name": "power_w", "unit": "W", "goal": "minimize",
-     "definition": "mean electrical power on the validation profile"},
-)  # fmt: skip
+    {
+        "name": "tracking_error_deg",
+        "unit": "deg",
+        "goal": "minimize",
+        "definition": "mean |theta - theta_ref| on the validation profile",
+    },
+    {
+        "name": "power_w",
+        "unit": "W",
+        "goal": "minimize",
+        "definition": "mean electrical power on the validation profile",
+    },
+)
 
 
 def utc_now() -> str:
@@ -187,7 +195,9 @@ class Study:
                     raise StudyMismatchError(path, diff)
                 study.meta = stored
             elif any((path / TRIALS_DIR).glob("*/" + REQUEST_FILE)):
-                raise StudyError(path, f"has trial folders but no {STUDY_FILE}: not resuming a foreign folder")
+                raise StudyError(
+                    path, f"has trial folders but no {STUDY_FILE}: not resuming a foreign folder"
+                )
             else:
                 write_json_atomic(path / STUDY_FILE, meta)
         except BaseException:
@@ -257,17 +267,23 @@ class Study:
             if (d / RESULT_FILE).exists():
                 try:
                     result = read_result(d / RESULT_FILE)
-                except RecordError as exc:  # e.g. a trial wrote junk and the sweep died before checking it
+                except (
+                    RecordError
+                ) as exc:  # e.g. a trial wrote junk and the sweep died before checking it
                     bad = str(exc)
             sugg = read_json(d / SUGGESTION_FILE) if (d / SUGGESTION_FILE).exists() else {}
             out.append(TrialRecord(int(d.name), d, request, result, sugg, bad))
         numbers = [r.number for r in out]
         if numbers != list(range(len(numbers))):
-            raise StudyError(root, f"trial folders must be numbered 0000.. without gaps, found {numbers}")
+            raise StudyError(
+                root, f"trial folders must be numbered 0000.. without gaps, found {numbers}"
+            )
         return out
 
     # -- writing ------------------------------------------------------------------------
-    def new_trial(self, number: int, request: TrialRequest, suggestion: dict[str, Any]) -> TrialRecord:
+    def new_trial(
+        self, number: int, request: TrialRequest, suggestion: dict[str, Any]
+    ) -> TrialRecord:
         """Create trial ``number``: ``suggestion.json`` first, then ``request.json`` (atomic)."""
         d = self.trial_dir(number)
         if (d / REQUEST_FILE).exists():

@@ -94,7 +94,9 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def study_meta(config: StudyConfig, name: str, reference: dict[str, Any], fmu: str, fmu_sha256: str) -> dict[str, Any]:
+def study_meta(
+    config: StudyConfig, name: str, reference: dict[str, Any], fmu: str, fmu_sha256: str
+) -> dict[str, Any]:
     """What ``study.json`` holds for a new study."""
     identity = {**config.identity(), "fmu_sha256": fmu_sha256}
     return {
@@ -123,7 +125,9 @@ def materialize_files(trial_dir: Path, files: dict[str, bytes]) -> None:
     for rel in sorted(files, key=lambda r: r == RESULT_FILE):
         p = Path(rel)
         if p.is_absolute() or ".." in p.parts:
-            raise SweepError(f"{trial_dir}: refusing to write file outside the trial folder: {rel!r}")
+            raise SweepError(
+                f"{trial_dir}: refusing to write file outside the trial folder: {rel!r}"
+            )
         dest = trial_dir / p
         if rel == RESULT_FILE:
             write_json_atomic(dest, json.loads(files[rel]))
@@ -147,10 +151,20 @@ class _Progress:
     def _status(self, records: list[TrialRecord]) -> str:
         elapsed = time.monotonic() - self.t0
         left = self.budget - sum(r.final for r in records)
-        walls = self.walls or [r.result.wall_seconds for r in records if r.final and r.result.wall_seconds > 0]
-        remaining = f"~{_hms(left * (sum(walls) / len(walls)) / self.workers)}" if walls and left else "?" if left else "0:00:00"
+        walls = self.walls or [
+            r.result.wall_seconds for r in records if r.final and r.result.wall_seconds > 0
+        ]
+        remaining = (
+            f"~{_hms(left * (sum(walls) / len(walls)) / self.workers)}"
+            if walls and left
+            else "?"
+            if left
+            else "0:00:00"
+        )
         pts = [r.objectives for r in records if r.objectives is not None]
-        return f"elapsed {_hms(elapsed)}, remaining {remaining} | HV {hypervolume(pts, self.ref):.2f}"
+        return (
+            f"elapsed {_hms(elapsed)}, remaining {remaining} | HV {hypervolume(pts, self.ref):.2f}"
+        )
 
     def say(self, text: str) -> None:
         if self.out is not None:
@@ -158,7 +172,9 @@ class _Progress:
 
     def started(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
         what = "re-run" if rerun else "started"
-        self.say(f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} ({rec.generator}) {what} | {self._status(records)}")
+        self.say(
+            f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} ({rec.generator}) {what} | {self._status(records)}"
+        )
 
     def finished(self, rec: TrialRecord, records: list[TrialRecord], wall: float) -> None:
         self.walls.append(wall)
@@ -167,9 +183,13 @@ class _Progress:
             e, p = rec.objectives
             what = f"completed in {_hms(wall)}: error {e:.3f} deg, power {p:.3f} W"
         else:
-            msg = res.error.message.splitlines()[0] if res and res.error and res.error.message else ""
+            msg = (
+                res.error.message.splitlines()[0] if res and res.error and res.error.message else ""
+            )
             what = f"{res.status if res else '?'} in {_hms(wall)}: {msg}"
-        self.say(f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} {what} | {self._status(records)}")
+        self.say(
+            f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} {what} | {self._status(records)}"
+        )
 
 
 def _hms(seconds: float) -> str:
@@ -198,11 +218,17 @@ def _signals_raise() -> Iterator[None]:
 
 def _failed(req: TrialRequest, kind: str, message: str, c: Completion | None) -> TrialResult:
     return TrialResult(
-        trial_id=req.trial_id, status="failed", alpha=req.alpha, seed=req.seed,
-        wall_seconds=c.wall_seconds if c else 0.0, started_at=c.handle.started_at if c else None,
-        finished_at=utc_now(), fmu_sha256=req.fmu_sha256,
-        error=TrialError(type=kind, message=message), extra={"written_by": "mobo.sweep"},
-    )  # fmt: skip
+        trial_id=req.trial_id,
+        status="failed",
+        alpha=req.alpha,
+        seed=req.seed,
+        wall_seconds=c.wall_seconds if c else 0.0,
+        started_at=c.handle.started_at if c else None,
+        finished_at=utc_now(),
+        fmu_sha256=req.fmu_sha256,
+        error=TrialError(type=kind, message=message),
+        extra={"written_by": "mobo.sweep"},
+    )
 
 
 def _log_tail(trial_dir: Path, n: int = 15) -> str:
@@ -214,7 +240,9 @@ def _log_tail(trial_dir: Path, n: int = 15) -> str:
 
 
 class _Driver:
-    def __init__(self, study: Study, config: StudyConfig, executor: Executor, out: TextIO | None, fmu: str):
+    def __init__(
+        self, study: Study, config: StudyConfig, executor: Executor, out: TextIO | None, fmu: str
+    ):
         self.study, self.config, self.executor = study, config, executor
         self.fmu = fmu  # resolved now (same sha256 as the study's, checked by identity); the folder may have moved
         self.strategy = make_strategy(config, study.reference_point, study.path)
@@ -223,10 +251,17 @@ class _Driver:
         self.trial_seconds = 0.0
 
     def _submit(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
-        if (rec.path / RESULT_FILE).exists():  # interrupted or unreadable: keep it beside, run again
+        if (
+            rec.path / RESULT_FILE
+        ).exists():  # interrupted or unreadable: keep it beside, run again
             n = len(list(rec.path.glob(f"{RESULT_FILE}.attempt*")))
             os.replace(rec.path / RESULT_FILE, rec.path / f"{RESULT_FILE}.attempt{n}")
-        spec = TrialSpec(rec.trial_id, rec.path.resolve(), tuple(self.config.trial_command), self.config.trial_timeout_s)
+        spec = TrialSpec(
+            rec.trial_id,
+            rec.path.resolve(),
+            tuple(self.config.trial_command),
+            self.config.trial_timeout_s,
+        )
         self.executor.submit(spec)
         self.progress.started(rec, records, rerun)
 
@@ -245,11 +280,16 @@ class _Driver:
                 suggested += 1
                 number = len(records)
                 req = TrialRequest(
-                    trial_id=f"{number:04d}", alpha=min(1.0, max(0.0, s.alpha)), seed=self.config.trial_seed(number),
-                    fmu=self.fmu, fmu_sha256=self.study.meta["fmu_sha256"],
-                    variable_map=self.config.variable_map, train=self.config.train, env=self.config.env,
+                    trial_id=f"{number:04d}",
+                    alpha=min(1.0, max(0.0, s.alpha)),
+                    seed=self.config.trial_seed(number),
+                    fmu=self.fmu,
+                    fmu_sha256=self.study.meta["fmu_sha256"],
+                    variable_map=self.config.variable_map,
+                    train=self.config.train,
+                    env=self.config.env,
                     study=self.study.name,
-                )  # fmt: skip
+                )
                 rec = self.study.new_trial(number, req, {"generator": s.generator, **s.extra})
                 records.append(rec)
                 self._submit(rec, records, rerun=False)
@@ -258,13 +298,17 @@ class _Driver:
         if not self.executor.running():
             if all(r.final for r in records) and len(records) >= self.config.budget:
                 return False
-            raise SweepError(f"{self.study.path}: the strategy suggested no trial and none is running")
+            raise SweepError(
+                f"{self.study.path}: the strategy suggested no trial and none is running"
+            )
         ended = self.executor.wait(timeout=60.0)
         for c in ended:
             self._finish(c)
         if not ended:
             now = time.monotonic()
-            busy = ", ".join(f"{h.spec.trial_id} for {_hms(now - h.started)}" for h in self.executor.running())
+            busy = ", ".join(
+                f"{h.spec.trial_id} for {_hms(now - h.started)}" for h in self.executor.running()
+            )
             self.progress.say(f"running: {busy} | {self.progress._status(records)}")
         return True
 
@@ -280,7 +324,10 @@ class _Driver:
             try:
                 result = read_result(d)
                 if result.trial_id != req.trial_id or abs(result.alpha - req.alpha) > 1e-12:
-                    raise RecordError(d / RESULT_FILE, f"result is for trial {result.trial_id} alpha {result.alpha}, not this request")
+                    raise RecordError(
+                        d / RESULT_FILE,
+                        f"result is for trial {result.trial_id} alpha {result.alpha}, not this request",
+                    )
             except RecordError as exc:
                 os.replace(d / RESULT_FILE, d / f"{RESULT_FILE}.invalid")
                 result = _failed(req, "InvalidResult", f"{exc} (kept as {RESULT_FILE}.invalid)", c)
@@ -288,7 +335,9 @@ class _Driver:
         # The record is the truth: a trial whose process died after writing a
         # completed result (e.g. a crash at interpreter exit) is not re-run.
         completed = result is not None and result.status == "completed"
-        retry = (c.outcome == "lost" and not completed) or (result is not None and result.status == "interrupted")
+        retry = (c.outcome == "lost" and not completed) or (
+            result is not None and result.status == "interrupted"
+        )
         if retry:
             self.retries[req.trial_id] += 1
             why = c.message or "trial reported interrupted"
@@ -300,12 +349,16 @@ class _Driver:
             result = _failed(req, "TrialLost", f"{why}, {self.retries[req.trial_id]} times", c)
             write_result(d, result)
         elif c.outcome == "timeout" and (result is None or result.status != "completed"):
-            result = _failed(req, "TrialTimeout", f"trial ran longer than {c.spec.timeout_s} s and was killed", c)
+            result = _failed(
+                req, "TrialTimeout", f"trial ran longer than {c.spec.timeout_s} s and was killed", c
+            )
             write_result(d, result)
         elif result is None:
             tail = _log_tail(d)
             msg = f"trial command exited with code {c.returncode} without writing {RESULT_FILE}"
-            result = _failed(req, "TrialCommandError", msg + (f"; end of {LOG_FILE}:\n{tail}" if tail else ""), c)
+            result = _failed(
+                req, "TrialCommandError", msg + (f"; end of {LOG_FILE}:\n{tail}" if tail else ""), c
+            )
             write_result(d, result)
         records = self.study.records()
         self.progress.finished(records[number], records, c.wall_seconds)
@@ -337,7 +390,9 @@ def run_sweep(
     meta = study_meta(config, study_dir.name, reference, fmu, sha)
     study = Study.create_or_resume(study_dir, meta, fresh=fresh)
     if executor is None:
-        executor = LocalExecutor(config.workers, inherit_fds=(study.lock_fd,) if study.lock_fd is not None else ())
+        executor = LocalExecutor(
+            config.workers, inherit_fds=(study.lock_fd,) if study.lock_fd is not None else ()
+        )
     try:
         driver = _Driver(study, config, executor, out, fmu)
         with _signals_raise():
@@ -346,9 +401,13 @@ def run_sweep(
         records = study.records()
         pts = [r.objectives for r in records if r.objectives is not None]
         summary = SweepSummary(
-            study.path, len(pts), sum(r.final and not r.completed for r in records),
-            hypervolume(pts, study.reference_point), time.monotonic() - t0, driver.trial_seconds,
-        )  # fmt: skip
+            study.path,
+            len(pts),
+            sum(r.final and not r.completed for r in records),
+            hypervolume(pts, study.reference_point),
+            time.monotonic() - t0,
+            driver.trial_seconds,
+        )
         try:
             from .report import load_study_data, summary_rows, write_summary_csv
 

@@ -32,8 +32,23 @@ _jit = numba.njit(cache=True, error_model="numpy", nogil=True)
 
 
 @_jit
-def surrogate_loss(mu, value, actions, advantages, returns, old_log_prob, log_std, clip_range, ent_coef, vf_coef,
-                   normalize_advantage, d_mu, d_value, g_log_std, stats):
+def surrogate_loss(
+    mu,
+    value,
+    actions,
+    advantages,
+    returns,
+    old_log_prob,
+    log_std,
+    clip_range,
+    ent_coef,
+    vf_coef,
+    normalize_advantage,
+    d_mu,
+    d_value,
+    g_log_std,
+    stats,
+):
     """PPO's clipped-surrogate loss, value loss and entropy bonus, and their gradients.
 
     Writes d(loss)/d(mu) into ``d_mu`` (B, n_act), d(loss)/d(value) into ``d_value`` (B,)
@@ -150,8 +165,8 @@ def _mlp(x, flat, table):
     last = table.shape[0] - 1
     for i in range(table.shape[0]):
         n_in, n_out = table[i, 2], table[i, 3]
-        W = flat[table[i, 0]:table[i, 0] + n_out * n_in].reshape((n_out, n_in))
-        b = flat[table[i, 1]:table[i, 1] + n_out]
+        W = flat[table[i, 0] : table[i, 0] + n_out * n_in].reshape((n_out, n_in))
+        b = flat[table[i, 1] : table[i, 1] + n_out]
         out = np.empty((h.shape[0], n_out), np.float32)
         for r in range(h.shape[0]):
             for j in range(n_out):
@@ -161,7 +176,11 @@ def _mlp(x, flat, table):
                 acc += b[j]
                 # tanh as 1 - 2 / (exp(2x) + 1) in double precision: the float32 result is
                 # as accurate as tanhf's, and numba's tanhf is slower than its exp
-                out[r, j] = np.float32(1.0 - 2.0 / (math.exp(2.0 * np.float64(acc)) + 1.0)) if i < last else acc
+                out[r, j] = (
+                    np.float32(1.0 - 2.0 / (math.exp(2.0 * np.float64(acc)) + 1.0))
+                    if i < last
+                    else acc
+                )
         h = out
     return h
 

@@ -78,7 +78,9 @@ class ValidationCurveCallback(BaseCallback):
         path: the CSV (header :data:`CURVE_COLUMNS`), created fresh.
     """
 
-    def __init__(self, every: int, evaluate: Callable[[Any], dict[str, float]], path: str | os.PathLike[str]):
+    def __init__(
+        self, every: int, evaluate: Callable[[Any], dict[str, float]], path: str | os.PathLike[str]
+    ):
         super().__init__()
         self._every = every
         self._evaluate = evaluate
@@ -112,7 +114,13 @@ class ValidationCurveCallback(BaseCallback):
         }
         self.rows.append(row)
         with open(self._path, "a", encoding="utf-8") as f:
-            f.write(",".join(repr(row[c]) if isinstance(row[c], float) else str(row[c]) for c in CURVE_COLUMNS) + "\n")
+            f.write(
+                ",".join(
+                    repr(row[c]) if isinstance(row[c], float) else str(row[c])
+                    for c in CURVE_COLUMNS
+                )
+                + "\n"
+            )
             f.flush()
         for k, v in obj.items():
             self.logger.record(f"validation/{k}", v)
@@ -156,8 +164,15 @@ class ProgressCallback(BaseCallback):
             dt = max(time.perf_counter() - self._t0, 1e-9)
             rate = n / dt
             eta = (self._total - n) / rate if rate > 0 else float("nan")
-            log.info("%s: %d/%d steps (%d%%), %.0f steps/s, eta %.0f s", self._label, n, self._total,
-                     100 * n // self._total, rate, max(eta, 0.0))
+            log.info(
+                "%s: %d/%d steps (%d%%), %.0f steps/s, eta %.0f s",
+                self._label,
+                n,
+                self._total,
+                100 * n // self._total,
+                rate,
+                max(eta, 0.0),
+            )
             while self._next_pct * self._total <= n * 100:
                 self._next_pct += 10
         return True

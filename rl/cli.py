@@ -24,20 +24,36 @@ __all__ = ["main"]
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m rl", description="Train and evaluate one PPO trial.")
+    p = argparse.ArgumentParser(
+        prog="python -m rl", description="Train and evaluate one PPO trial."
+    )
     sub = p.add_subparsers(dest="command", required=True)
-    t = sub.add_parser("train", help="train the trial in TRIAL_DIR (reads request.json, writes result.json)")
+    t = sub.add_parser(
+        "train", help="train the trial in TRIAL_DIR (reads request.json, writes result.json)"
+    )
     t.add_argument("trial_dir")
-    t.add_argument("--force", action="store_true", help="re-run even if the trial already completed")
-    t.add_argument("--progress", choices=("auto", "bar", "log", "none"), default=None,
-                   help="override TrainConfig.progress (default: bar on a TTY, log lines otherwise)")
-    e = sub.add_parser("evaluate", help="re-evaluate the saved policy of TRIAL_DIR, e.g. on a vendor FMU")
+    t.add_argument(
+        "--force", action="store_true", help="re-run even if the trial already completed"
+    )
+    t.add_argument(
+        "--progress",
+        choices=("auto", "bar", "log", "none"),
+        default=None,
+        help="override TrainConfig.progress (default: bar on a TTY, log lines otherwise)",
+    )
+    e = sub.add_parser(
+        "evaluate", help="re-evaluate the saved policy of TRIAL_DIR, e.g. on a vendor FMU"
+    )
     e.add_argument("trial_dir")
     e.add_argument("--fmu", default=None, help="FMU to evaluate on (default: the trial's own)")
     e.add_argument("--map", dest="variable_map", default=None, help="variable-map TOML of that FMU")
-    e.add_argument("--label", default=None, help="name of this evaluation (default: the FMU's stem)")
+    e.add_argument(
+        "--label", default=None, help="name of this evaluation (default: the FMU's stem)"
+    )
     d = sub.add_parser("defaults", help="print the default TrainConfig as JSON")
-    d.add_argument("--authors", action="store_true", help="the authors' setup (SB3 PPO defaults, 150k steps)")
+    d.add_argument(
+        "--authors", action="store_true", help="the authors' setup (SB3 PPO defaults, 150k steps)"
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")
     return p
 
@@ -45,8 +61,11 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = _parser().parse_args(argv)
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=logging.WARNING if args.quiet else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        stream=sys.stderr,
+    )
     if args.command == "defaults":
         from .config import TrainConfig
 
@@ -63,13 +82,17 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             show_bar = None
             if args.progress is not None:
-                show_bar = args.progress == "bar" or (args.progress == "auto" and sys.stderr.isatty())
+                show_bar = args.progress == "bar" or (
+                    args.progress == "auto" and sys.stderr.isatty()
+                )
                 if args.progress in ("log", "none"):
                     show_bar = False
             return exit_code(run_trial(args.trial_dir, force=args.force, show_bar=show_bar))
         from .reevaluate import evaluate_trial
 
-        entry = evaluate_trial(args.trial_dir, fmu=args.fmu, variable_map=args.variable_map, label=args.label)
+        entry = evaluate_trial(
+            args.trial_dir, fmu=args.fmu, variable_map=args.variable_map, label=args.label
+        )
         print(json.dumps(entry["objectives"]))
         return 0
     except RecordError as exc:

@@ -108,7 +108,14 @@ class TrainConfig:
     """``"bar"`` (tqdm), ``"log"`` (a log line every 10 %), ``"none"``; ``"auto"`` = bar on a TTY, else log."""
 
     def __post_init__(self) -> None:
-        positive_int = ("total_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs", "torch_threads")
+        positive_int = (
+            "total_timesteps",
+            "n_envs",
+            "n_steps",
+            "batch_size",
+            "n_epochs",
+            "torch_threads",
+        )
         for name in positive_int:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -116,8 +123,14 @@ class TrainConfig:
         f = self.sde_sample_freq
         if isinstance(f, bool) or not isinstance(f, int) or (f < 1 and f != -1):
             raise ConfigError("sde_sample_freq", f"must be a positive integer or -1, got {f!r}")
-        if isinstance(self.eval_every, bool) or not isinstance(self.eval_every, int) or self.eval_every < 0:
-            raise ConfigError("eval_every", f"must be a non-negative integer, got {self.eval_every!r}")
+        if (
+            isinstance(self.eval_every, bool)
+            or not isinstance(self.eval_every, int)
+            or self.eval_every < 0
+        ):
+            raise ConfigError(
+                "eval_every", f"must be a non-negative integer, got {self.eval_every!r}"
+            )
         floats = {
             "learning_rate": (0.0, math.inf, False),
             "gamma": (0.0, 1.0, True),
@@ -144,29 +157,47 @@ class TrainConfig:
             or not arch
             or any(isinstance(w, bool) or not isinstance(w, int) or w < 1 for w in arch)
         ):
-            raise ConfigError("net_arch", f"must be a non-empty list of positive integers, got {self.net_arch!r}")
+            raise ConfigError(
+                "net_arch", f"must be a non-empty list of positive integers, got {self.net_arch!r}"
+            )
         object.__setattr__(self, "net_arch", arch)
         for name in ("normalize", "fast_update", "use_sde"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be true or false, got {getattr(self, name)!r}")
         m = self.max_train_seconds
-        if m is not None and (isinstance(m, bool) or not isinstance(m, int | float) or not m > 0 or not math.isfinite(m)):
-            raise ConfigError("max_train_seconds", f"must be a positive number of seconds or null, got {m!r}")
+        if m is not None and (
+            isinstance(m, bool)
+            or not isinstance(m, int | float)
+            or not m > 0
+            or not math.isfinite(m)
+        ):
+            raise ConfigError(
+                "max_train_seconds", f"must be a positive number of seconds or null, got {m!r}"
+            )
         if m is not None:
             object.__setattr__(self, "max_train_seconds", float(m))
         if self.backend not in _BACKENDS:
-            raise ConfigError("backend", f"must be one of {', '.join(_BACKENDS)}, got {self.backend!r}")
+            raise ConfigError(
+                "backend", f"must be one of {', '.join(_BACKENDS)}, got {self.backend!r}"
+            )
         if self.use_sde and self.backend == "numpy":
-            raise ConfigError("use_sde", 'gSDE needs backend "sb3" (the numpy backend samples Gaussian noise only)')
+            raise ConfigError(
+                "use_sde",
+                'gSDE needs backend "sb3" (the numpy backend samples Gaussian noise only)',
+            )
         if self.progress not in _PROGRESS:
-            raise ConfigError("progress", f"must be one of {', '.join(_PROGRESS)}, got {self.progress!r}")
+            raise ConfigError(
+                "progress", f"must be one of {', '.join(_PROGRESS)}, got {self.progress!r}"
+            )
         if self.batch_size > self.rollout_size:
             raise ConfigError(
                 "batch_size",
                 f"{self.batch_size} exceeds the rollout size n_envs * n_steps = {self.rollout_size}",
             )
         if self.rollout_size < 2:
-            raise ConfigError("n_steps", "n_envs * n_steps must be at least 2 (advantage normalization)")
+            raise ConfigError(
+                "n_steps", "n_envs * n_steps must be at least 2 (advantage normalization)"
+            )
 
     @property
     def rollout_size(self) -> int:
@@ -202,7 +233,14 @@ class TrainConfig:
         missed the 5 % per-alpha criterion at alpha 0.25-0.75 (one seed did
         not learn at alpha 0.5 within the budget), so it is not the default.
         """
-        base = dict(total_timesteps=102_400, n_envs=8, n_steps=256, batch_size=64, n_epochs=5, learning_rate=3e-4)
+        base = dict(
+            total_timesteps=102_400,
+            n_envs=8,
+            n_steps=256,
+            batch_size=64,
+            n_epochs=5,
+            learning_rate=3e-4,
+        )
         base.update(overrides)
         return cls(**base)
 
@@ -219,11 +257,15 @@ class TrainConfig:
                 names it.
         """
         if not isinstance(data, Mapping):
-            raise ConfigError(prefix.rstrip(".") or "train", f"must be an object, got {type(data).__name__}")
+            raise ConfigError(
+                prefix.rstrip(".") or "train", f"must be an object, got {type(data).__name__}"
+            )
         names = {f.name for f in dataclasses.fields(cls)}
         for key in data:
             if key not in names:
-                raise ConfigError(f"{prefix}{key}", f"unknown field (known: {', '.join(sorted(names))})")
+                raise ConfigError(
+                    f"{prefix}{key}", f"unknown field (known: {', '.join(sorted(names))})"
+                )
         try:
             return cls(**dict(data))
         except ConfigError as exc:

@@ -53,7 +53,11 @@ __all__ = ["NumpyPPO"]
 class _MLP:
     """A tanh MLP whose weights are views into a flat parameter vector (torch layout, ``y = x W^T + b``)."""
 
-    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], grads: list[tuple[np.ndarray, np.ndarray]]):
+    def __init__(
+        self,
+        layers: list[tuple[np.ndarray, np.ndarray]],
+        grads: list[tuple[np.ndarray, np.ndarray]],
+    ):
         self.layers = layers
         self.grads = grads
 
@@ -115,7 +119,11 @@ class _StackedNets:
     of :class:`_PairNets`, the same arithmetic (each product is still its own GEMM).
     """
 
-    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], grads: list[tuple[np.ndarray, np.ndarray]]):
+    def __init__(
+        self,
+        layers: list[tuple[np.ndarray, np.ndarray]],
+        grads: list[tuple[np.ndarray, np.ndarray]],
+    ):
         self.layers = layers
         self.grads = grads
 
@@ -164,7 +172,10 @@ class _Engine:
         named = list(policy.named_parameters())
         sizes = [p.numel() for _, p in named]
         offsets = np.cumsum([0, *sizes])
-        where = {name: (int(lo), tuple(p.shape)) for (name, p), lo in zip(named, offsets[:-1], strict=True)}
+        where = {
+            name: (int(lo), tuple(p.shape))
+            for (name, p), lo in zip(named, offsets[:-1], strict=True)
+        }
 
         def layer_names(prefix: str, head: str) -> list[str]:
             idx = sorted({int(k.split(".")[2]) for k in where if k.startswith(prefix)})
@@ -173,8 +184,10 @@ class _Engine:
         actor = layer_names("mlp_extractor.policy_net.", "action_net")
         critic = layer_names("mlp_extractor.value_net.", "value_net")
         self.stacked = len(actor) == len(critic) and all(
-            where[f"{a}.{k}"][1] == where[f"{c}.{k}"][1] for a, c in zip(actor, critic, strict=True)
-            for k in ("weight", "bias"))
+            where[f"{a}.{k}"][1] == where[f"{c}.{k}"][1]
+            for a, c in zip(actor, critic, strict=True)
+            for k in ("weight", "bias")
+        )
         # the engine's order: the stacked pairs first (or torch's order), then whatever is left
         groups: list[list[str]] = []
         if self.stacked:
@@ -210,10 +223,12 @@ class _Engine:
         if self.stacked:
             pairs = [(views(f"{a}.weight", 2), views(f"{a}.bias", 2)) for a in actor]
             self.nets: _PairNets | _StackedNets = _StackedNets(
-                [(w[0], b[0]) for w, b in pairs], [(w[1], b[1]) for w, b in pairs])
+                [(w[0], b[0]) for w, b in pairs], [(w[1], b[1]) for w, b in pairs]
+            )
             actor_layers = [(w[0][0], b[0][0]) for w, b in pairs]
             critic_layers = [(w[0][1], b[0][1]) for w, b in pairs]
         else:
+
             def mlp(names: list[str]) -> _MLP:
                 ws = [(views(f"{k}.weight"), views(f"{k}.bias")) for k in names]
                 return _MLP([(w[0], b[0]) for w, b in ws], [(w[1], b[1]) for w, b in ws])
@@ -227,7 +242,9 @@ class _Engine:
         def table(layers: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
             base = self.flat.ctypes.data
             offset = lambda a: (a.ctypes.data - base) // a.itemsize  # noqa: E731
-            return np.array([(offset(W), offset(b), W.shape[1], W.shape[0]) for W, b in layers], np.int64)
+            return np.array(
+                [(offset(W), offset(b), W.shape[1], W.shape[0]) for W, b in layers], np.int64
+            )
 
         self._act_tables = (table(actor_layers), table(critic_layers))
         self.pull(policy, with_optimizer=True)
@@ -249,8 +266,12 @@ class _Engine:
         state = policy.optimizer.state
         if all(p in state and "exp_avg" in state[p] for p in self.params):
             with torch.no_grad():
-                self.m[:] = torch.cat([state[p]["exp_avg"].flatten() for p in self.params]).numpy()[order]
-                self.v[:] = torch.cat([state[p]["exp_avg_sq"].flatten() for p in self.params]).numpy()[order]
+                self.m[:] = torch.cat([state[p]["exp_avg"].flatten() for p in self.params]).numpy()[
+                    order
+                ]
+                self.v[:] = torch.cat(
+                    [state[p]["exp_avg_sq"].flatten() for p in self.params]
+                ).numpy()[order]
             self.step = int(float(state[self.params[0]]["step"]))
         else:
             self.m[:] = 0.0
@@ -279,11 +300,15 @@ class _Engine:
                 lo = hi
 
     # -- the two hot loops ----------------------------------------------------------------------------
-    def act(self, obs: np.ndarray, noise: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def act(
+        self, obs: np.ndarray, noise: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Actions (mean + std * noise), values (B, 1) and the actions' log-probabilities."""
         if noise is None:  # deterministic: the mean
             noise = np.zeros((len(obs), self.log_std.size), np.float32)
-        return _kernels.act(np.ascontiguousarray(obs, np.float32), self.flat, *self._act_tables, self.log_std, noise)
+        return _kernels.act(
+            np.ascontiguousarray(obs, np.float32), self.flat, *self._act_tables, self.log_std, noise
+        )
 
     def update(
         self,
@@ -307,12 +332,29 @@ class _Engine:
         dy, d_mu, d_value = self.nets.output_grads(len(obs))
         stats = self._stats
         # the elementwise rest of the step is two compiled loops (rl/_kernels.py)
-        _kernels.surrogate_loss(mu, value, actions, advantages, returns, old_log_prob, self.log_std, clip_range,
-                                ent_coef, vf_coef, normalize_advantage, d_mu, d_value, self.g_log_std, stats)
+        _kernels.surrogate_loss(
+            mu,
+            value,
+            actions,
+            advantages,
+            returns,
+            old_log_prob,
+            self.log_std,
+            clip_range,
+            ent_coef,
+            vf_coef,
+            normalize_advantage,
+            d_mu,
+            d_value,
+            self.g_log_std,
+            stats,
+        )
         self.nets.backward(dy, cache)
         self.step += 1
         b1, b2 = betas
-        _kernels.clip_and_adam(self.flat, self.grad, self.m, self.v, self.step, max_grad_norm, lr, b1, b2, eps)
+        _kernels.clip_and_adam(
+            self.flat, self.grad, self.m, self.v, self.step, max_grad_norm, lr, b1, b2, eps
+        )
         pg_loss, value_loss, entropy_loss, loss, approx_kl, clip_fraction = stats.tolist()
         return pg_loss, value_loss, entropy_loss, loss, approx_kl, clip_fraction
 
@@ -329,7 +371,9 @@ class NumpyPPO(PPO):
             problems.append("clip_range_vf")
         if self.target_kl is not None:
             problems.append("target_kl")
-        if not isinstance(self.action_space, spaces.Box) or not isinstance(self.observation_space, spaces.Box):
+        if not isinstance(self.action_space, spaces.Box) or not isinstance(
+            self.observation_space, spaces.Box
+        ):
             problems.append("non-Box spaces")
         policy = self.policy
         if not isinstance(policy.features_extractor, FlattenExtractor) or policy.squash_output:
@@ -340,10 +384,16 @@ class NumpyPPO(PPO):
                 if not isinstance(layer, want):
                     problems.append(f"layer {layer!r} (only Linear/Tanh MLPs)")
         opt = policy.optimizer
-        if type(opt) is not torch.optim.Adam or opt.defaults.get("weight_decay") or opt.defaults.get("amsgrad"):
+        if (
+            type(opt) is not torch.optim.Adam
+            or opt.defaults.get("weight_decay")
+            or opt.defaults.get("amsgrad")
+        ):
             problems.append(f"optimizer {type(opt).__name__} (only plain Adam)")
         if problems:
-            raise ValueError(f"NumpyPPO does not support {', '.join(problems)}: use stable_baselines3.PPO")
+            raise ValueError(
+                f"NumpyPPO does not support {', '.join(problems)}: use stable_baselines3.PPO"
+            )
         self._np_engine = _Engine(policy)
         self._np_rng = np.random.default_rng(self.seed)
         engine, rng = self._np_engine, self._np_rng
@@ -352,9 +402,17 @@ class NumpyPPO(PPO):
         def forward(obs: Any, deterministic: bool = False) -> tuple[Any, Any, Any]:
             x = obs.numpy() if isinstance(obs, torch.Tensor) else np.asarray(obs, np.float32)
             x = x.reshape(len(x), -1).astype(np.float32, copy=False)
-            noise = None if deterministic else rng.standard_normal((len(x), engine.log_std.size), dtype=np.float32)
+            noise = (
+                None
+                if deterministic
+                else rng.standard_normal((len(x), engine.log_std.size), dtype=np.float32)
+            )
             a, v, lp = engine.act(x, noise)
-            return torch.from_numpy(a.reshape((-1, *shape))), torch.from_numpy(v), torch.from_numpy(lp)
+            return (
+                torch.from_numpy(a.reshape((-1, *shape))),
+                torch.from_numpy(v),
+                torch.from_numpy(lp),
+            )
 
         # NumpyPPO's own rollout loop calls the engine directly; this keeps policy(obs) (e.g.
         # SB3's stock loop, the tests) on the same numpy forward pass and noise. An instance
@@ -364,7 +422,9 @@ class NumpyPPO(PPO):
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_np_engine", "_np_rng"]
 
-    def collect_rollouts(self, env: Any, callback: Any, rollout_buffer: Any, n_rollout_steps: int) -> bool:
+    def collect_rollouts(
+        self, env: Any, callback: Any, rollout_buffer: Any, n_rollout_steps: int
+    ) -> bool:
         """``OnPolicyAlgorithm.collect_rollouts`` with the per-step torch round trips taken out.
 
         Step for step the loop of SB3 2.x: the same policy calls in the same order (so the
@@ -392,9 +452,13 @@ class NumpyPPO(PPO):
         obs_shape = (n_envs, *buf.obs_shape)
         while n_steps < n_rollout_steps:
             obs = np.asarray(self._last_obs, np.float32).reshape(n_envs, -1)
-            actions, values, log_probs = engine.act(obs, rng.standard_normal((n_envs, n_act), dtype=np.float32))
+            actions, values, log_probs = engine.act(
+                obs, rng.standard_normal((n_envs, n_act), dtype=np.float32)
+            )
             actions = actions.reshape(act_shape)
-            clipped_actions = np.minimum(np.maximum(actions, low), high)  # = np.clip, without its dispatch
+            clipped_actions = np.minimum(
+                np.maximum(actions, low), high
+            )  # = np.clip, without its dispatch
             new_obs, rewards, dones, infos = env.step(clipped_actions)
             self.num_timesteps += n_envs
             callback.update_locals(locals())
@@ -405,7 +469,9 @@ class NumpyPPO(PPO):
             if dones.any():
                 for idx in np.flatnonzero(dones):
                     info = infos[idx]
-                    if info.get("terminal_observation") is not None and info.get("TimeLimit.truncated", False):
+                    if info.get("terminal_observation") is not None and info.get(
+                        "TimeLimit.truncated", False
+                    ):
                         terminal_obs = self.policy.obs_to_tensor(info["terminal_observation"])[0]
                         with torch.no_grad():
                             terminal_value = self.policy.predict_values(terminal_obs)[0]

@@ -96,9 +96,14 @@ def evaluate_trial(
     evals.append(entry)
     extra["evaluations"] = evals
     write_result(d, result.model_copy(update={"extra": extra}))
-    log.info("%s: evaluation '%s': tracking %.3f deg, power %.3f W (original: %s)", d, label,
-             objectives["tracking_error_deg"], objectives["power_w"],
-             result.objectives.as_tuple() if result.objectives else "none")
+    log.info(
+        "%s: evaluation '%s': tracking %.3f deg, power %.3f W (original: %s)",
+        d,
+        label,
+        objectives["tracking_error_deg"],
+        objectives["power_w"],
+        result.objectives.as_tuple() if result.objectives else "none",
+    )
     return entry
 
 

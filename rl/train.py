@@ -125,7 +125,9 @@ def train_policy(
 
     out = Path(out_dir)
     torch.set_num_threads(cfg.torch_threads)
-    validate_args = torch.distributions.Distribution._validate_args  # process-wide default; restored below
+    validate_args = (
+        torch.distributions.Distribution._validate_args
+    )  # process-wide default; restored below
     policy_kwargs: dict[str, Any] = {
         "net_arch": {"pi": list(cfg.net_arch), "vf": list(cfg.net_arch)},
         "log_std_init": cfg.log_std_init,
@@ -136,7 +138,9 @@ def train_policy(
     # the sb3 backend stays stock SB3 throughout (the reference); the numpy backend skips
     # DummyVecEnv's per-step deep copies (same values, rl/vec_env.py)
     vec_cls = LeanDummyVecEnv if cfg.backend == "numpy" else DummyVecEnv
-    vec = make_vec_env(lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=vec_cls)
+    vec = make_vec_env(
+        lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=vec_cls
+    )
     vecnorm = None
     val_env = None
     try:
@@ -229,7 +233,9 @@ def save_policy(outcome: TrainOutcome, trial_dir: str | os.PathLike[str]) -> dic
     return artifacts
 
 
-def load_policy(trial_dir: str | os.PathLike[str], env: Any) -> tuple[Any, Callable[[np.ndarray], np.ndarray] | None]:
+def load_policy(
+    trial_dir: str | os.PathLike[str], env: Any
+) -> tuple[Any, Callable[[np.ndarray], np.ndarray] | None]:
     """Load a trial's policy and its observation normalizer.
 
     Args:

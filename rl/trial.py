@@ -50,8 +50,17 @@ __all__ = [
 log = logging.getLogger("rl")
 
 TRACE_FILE = "validation_trace.csv"
-_PACKAGES = ("aero2-mobo-rl", "stable-baselines3", "torch", "gymnasium", "numpy", "numba", "fmpy", "pythonfmu",
-             "pydantic")
+_PACKAGES = (
+    "aero2-mobo-rl",
+    "stable-baselines3",
+    "torch",
+    "gymnasium",
+    "numpy",
+    "numba",
+    "fmpy",
+    "pythonfmu",
+    "pydantic",
+)
 _ENV_OWNED = ("alpha", "fmu", "variable_map")
 
 
@@ -83,7 +92,9 @@ def _peak_rss_mb() -> float:
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)  # Linux: KiB
 
 
-def build_env_config(request: TrialRequest, fmu: str | None = None, variable_map: str | None = None) -> Any:
+def build_env_config(
+    request: TrialRequest, fmu: str | None = None, variable_map: str | None = None
+) -> Any:
     """The training :class:`twin.env.EnvConfig` of a request.
 
     ``request.env`` holds EnvConfig fields; ``alpha``, ``fmu`` and
@@ -97,10 +108,17 @@ def build_env_config(request: TrialRequest, fmu: str | None = None, variable_map
     from twin.env import EnvConfig
 
     d = dict(request.env)
-    top = {"alpha": request.alpha, "fmu": fmu or request.fmu, "variable_map": variable_map or request.variable_map}
+    top = {
+        "alpha": request.alpha,
+        "fmu": fmu or request.fmu,
+        "variable_map": variable_map or request.variable_map,
+    }
     for key in _ENV_OWNED:
         if key in d and d[key] != top[key] and not (fmu or variable_map):
-            raise ConfigError(f"env.{key}", f"{d[key]!r} conflicts with the request's top-level {key} {top[key]!r}")
+            raise ConfigError(
+                f"env.{key}",
+                f"{d[key]!r} conflicts with the request's top-level {key} {top[key]!r}",
+            )
         d[key] = top[key]
     try:
         return EnvConfig.from_dict(d)
@@ -170,7 +188,9 @@ def _existing_result(trial_dir: Path) -> TrialResult | None:
         return None
 
 
-def run_trial(trial_dir: str | os.PathLike[str], force: bool = False, show_bar: bool | None = None) -> TrialResult:
+def run_trial(
+    trial_dir: str | os.PathLike[str], force: bool = False, show_bar: bool | None = None
+) -> TrialResult:
     """Run the trial in ``trial_dir`` and write its ``result.json``.
 
     Args:
@@ -196,8 +216,12 @@ def run_trial(trial_dir: str | os.PathLike[str], force: bool = False, show_bar: 
     if show_bar is None:
         show_bar = sys.stderr.isatty()
     base: dict[str, Any] = dict(
-        trial_id=request.trial_id, alpha=request.alpha, seed=request.seed, started_at=started_at,
-        versions=package_versions(), fmu_sha256=None,
+        trial_id=request.trial_id,
+        alpha=request.alpha,
+        seed=request.seed,
+        started_at=started_at,
+        versions=package_versions(),
+        fmu_sha256=None,
     )
     stop = _StopFlag()
     with stop.installed():
@@ -216,8 +240,15 @@ def run_trial(trial_dir: str | os.PathLike[str], force: bool = False, show_bar: 
                 base["fmu_sha256"] = file_sha256(fmu)
                 if request.fmu_sha256 and request.fmu_sha256.lower() != base["fmu_sha256"]:
                     raise FMUChecksumError(fmu, request.fmu_sha256, base["fmu_sha256"])
-            log.info("%s: alpha=%g seed=%d, %d steps (%d envs x %d)", d, request.alpha, request.seed,
-                     cfg.trained_timesteps, cfg.n_envs, cfg.n_steps)
+            log.info(
+                "%s: alpha=%g seed=%d, %d steps (%d envs x %d)",
+                d,
+                request.alpha,
+                request.seed,
+                cfg.trained_timesteps,
+                cfg.n_envs,
+                cfg.n_steps,
+            )
             outcome = train_policy(cfg, env_cfg, request.seed, d, stop, show_bar=show_bar)
             base["training_steps"] = outcome.timesteps
             base["train_seconds"] = round(outcome.train_seconds, 3)
@@ -239,32 +270,52 @@ def run_trial(trial_dir: str | os.PathLike[str], force: bool = False, show_bar: 
             artifacts.update(validation_trace=TRACE_FILE, learning_curve=f"{LOG_DIR}/progress.csv")
             if cfg.eval_every > 0:
                 with open(d / CURVE_FILE, "a", encoding="utf-8") as f:
-                    f.write(f"{outcome.timesteps},{outcome.train_seconds:.3f},"
-                            f"{objectives['tracking_error_deg']!r},{objectives['power_w']!r}\n")
+                    f.write(
+                        f"{outcome.timesteps},{outcome.train_seconds:.3f},"
+                        f"{objectives['tracking_error_deg']!r},{objectives['power_w']!r}\n"
+                    )
                 artifacts["validation_curve"] = CURVE_FILE
             result = TrialResult(
-                status="completed", objectives=objectives, artifacts=artifacts, finished_at=_now(),
+                status="completed",
+                objectives=objectives,
+                artifacts=artifacts,
+                finished_at=_now(),
                 wall_seconds=round(time.perf_counter() - t_start, 3),
-                extra={"peak_rss_mb": _peak_rss_mb(), "curve_eval_seconds": round(outcome.curve_eval_seconds, 3)},
+                extra={
+                    "peak_rss_mb": _peak_rss_mb(),
+                    "curve_eval_seconds": round(outcome.curve_eval_seconds, 3),
+                },
                 **base,
             )
-            log.info("%s: completed: tracking %.3f deg, power %.3f W (train %.1f s, eval %.1f s)", d,
-                     objectives["tracking_error_deg"], objectives["power_w"], base["train_seconds"],
-                     base["eval_seconds"])
+            log.info(
+                "%s: completed: tracking %.3f deg, power %.3f W (train %.1f s, eval %.1f s)",
+                d,
+                objectives["tracking_error_deg"],
+                objectives["power_w"],
+                base["train_seconds"],
+                base["eval_seconds"],
+            )
         except BaseException as exc:  # noqa: BLE001 - every failure becomes a record
             exc_in = exc
-            interrupted = stop() is not None or isinstance(exc, TrialInterrupted | KeyboardInterrupt)
+            interrupted = stop() is not None or isinstance(
+                exc, TrialInterrupted | KeyboardInterrupt
+            )
             if interrupted and not isinstance(exc, TrialInterrupted):
                 exc = TrialInterrupted(stop() or "SIGINT")
             status = "interrupted" if interrupted else "failed"
             if "training_steps" not in base and hasattr(exc_in, "rl_timesteps"):
                 base["training_steps"] = exc_in.rl_timesteps  # steps done before the failure
             result = TrialResult(
-                status=status, error=_error(exc), finished_at=_now(),
+                status=status,
+                error=_error(exc),
+                finished_at=_now(),
                 wall_seconds=round(time.perf_counter() - t_start, 3),
-                extra={"peak_rss_mb": _peak_rss_mb()}, **base,
+                extra={"peak_rss_mb": _peak_rss_mb()},
+                **base,
             )
-            (log.warning if interrupted else log.error)("%s: %s: %s: %s", d, status, type(exc).__name__, exc)
+            (log.warning if interrupted else log.error)(
+                "%s: %s: %s: %s", d, status, type(exc).__name__, exc
+            )
             if not isinstance(exc, Exception | TrialInterrupted):
                 write_result(d, result)
                 raise

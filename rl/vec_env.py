@@ -28,7 +28,9 @@ class LeanDummyVecEnv(DummyVecEnv):
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]]):
         super().__init__(list(env_fns))
         if self.keys != [None]:
-            raise ValueError(f"LeanDummyVecEnv needs a Box observation space, got {self.observation_space}")
+            raise ValueError(
+                f"LeanDummyVecEnv needs a Box observation space, got {self.observation_space}"
+            )
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         obs_buf = self.buf_obs[None]

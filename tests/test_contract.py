@@ -21,18 +21,37 @@ from twin.records import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = {"total_timesteps": 256, "n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1, "progress": "none"}
+TINY = {
+    "total_timesteps": 256,
+    "n_envs": 2,
+    "n_steps": 64,
+    "batch_size": 64,
+    "n_epochs": 1,
+    "progress": "none",
+}
 
 
 def _train(d: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rl", "train", str(d)], cwd=ROOT, capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "rl", "train", str(d)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def test_sweep_request_to_rl_result_to_sweep(tmp_path, twin_fmu):
     d = tmp_path / "trials" / "0007"
-    req = TrialRequest(trial_id="0007", alpha=0.25, seed=3, fmu=str(twin_fmu), train=TINY,
-                       env={"episode_seconds": 50.0}, study="contract")
+    req = TrialRequest(
+        trial_id="0007",
+        alpha=0.25,
+        seed=3,
+        fmu=str(twin_fmu),
+        train=TINY,
+        env={"episode_seconds": 50.0},
+        study="contract",
+    )
     write_request(d, req)
     done = _train(d)
     assert done.returncode == 0, done.stderr
@@ -50,8 +69,18 @@ def test_minimal_hand_written_request(tmp_path, twin_fmu):
     """A request as a non-Python sweep would write it: required fields only, plain JSON."""
     d = tmp_path / "t"
     d.mkdir()
-    (d / "request.json").write_text(json.dumps({"schema": REQUEST_SCHEMA, "trial_id": "t", "alpha": 1.0, "seed": 0,
-                                                "fmu": str(twin_fmu), "train": TINY}))
+    (d / "request.json").write_text(
+        json.dumps(
+            {
+                "schema": REQUEST_SCHEMA,
+                "trial_id": "t",
+                "alpha": 1.0,
+                "seed": 0,
+                "fmu": str(twin_fmu),
+                "train": TINY,
+            }
+        )
+    )
     assert _train(d).returncode == 0
     raw = json.loads((d / "result.json").read_text())
     assert raw["schema"] == RESULT_SCHEMA and raw["status"] == "completed"
@@ -60,7 +89,12 @@ def test_minimal_hand_written_request(tmp_path, twin_fmu):
 
 def test_failed_result_is_readable_by_the_sweep(tmp_path):
     d = tmp_path / "t"
-    write_request(d, TrialRequest(trial_id="t", alpha=0.5, seed=0, fmu=str(tmp_path / "missing.fmu"), train=TINY))
+    write_request(
+        d,
+        TrialRequest(
+            trial_id="t", alpha=0.5, seed=0, fmu=str(tmp_path / "missing.fmu"), train=TINY
+        ),
+    )
     done = _train(d)
     res = read_result(d)
     assert done.returncode == 1 and res.status == "failed" and res.objectives is None
@@ -69,7 +103,9 @@ def test_failed_result_is_readable_by_the_sweep(tmp_path):
 
 def test_records_module_is_light():
     code = "import sys, twin.records; print(any(m in sys.modules for m in ('torch', 'stable_baselines3', 'rl')))"
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
     assert out.stdout.strip() == "False"
 
 

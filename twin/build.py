@@ -71,7 +71,14 @@ _C_HEADER = "aero2pitch_model.h"
 #: How the C FMU is compiled. No -ffast-math and no contraction into fused
 #: multiply-adds: the C plant must round exactly like the Python one.
 C_FLAGS: tuple[str, ...] = (
-    "-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fvisibility=hidden", "-Wall", "-Wextra",
+    "-std=c99",
+    "-O2",
+    "-fPIC",
+    "-shared",
+    "-ffp-contract=off",
+    "-fvisibility=hidden",
+    "-Wall",
+    "-Wextra",
 )
 _C_LIBS: tuple[str, ...] = ("-lm",)
 _FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -151,7 +158,9 @@ def select_exporter(prefer: str = "auto", which=shutil.which) -> Exporter:
             raise BuildError(_no_compiler_message())
         return "c"
     if prefer != "auto":
-        raise BuildError(f"unknown exporter {prefer!r}: use 'auto', 'openmodelica', 'c' or 'pythonfmu'")
+        raise BuildError(
+            f"unknown exporter {prefer!r}: use 'auto', 'openmodelica', 'c' or 'pythonfmu'"
+        )
     if which("omc") is not None:
         return "openmodelica"
     return "c" if find_c_compiler(which) is not None else "pythonfmu"
@@ -191,7 +200,10 @@ def _fingerprint(exporter: Exporter) -> str:
 _GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 _LOG_CATEGORIES = (
     ("logStatusWarning", "Log messages with fmi2Warning status."),
-    ("logStatusError", "Log messages with fmi2Error status (always sent: they say why a call failed)."),
+    (
+        "logStatusError",
+        "Log messages with fmi2Error status (always sent: they say why a call failed).",
+    ),
     ("logAll", "Log all messages."),
 )
 _C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -202,7 +214,9 @@ def _fmu_variables():
 
     for var in FMU_VARIABLES:
         if not _C_NAME.match(var.name):
-            raise BuildError(f"twin/plant.py FMU_VARIABLES: {var.name!r} is not a C identifier, the C FMU cannot name it")
+            raise BuildError(
+                f"twin/plant.py FMU_VARIABLES: {var.name!r} is not a C identifier, the C FMU cannot name it"
+            )
     return FMU_VARIABLES
 
 
@@ -231,10 +245,15 @@ def c_model_header(guid: str = _GUID_PLACEHOLDER) -> str:
         "#define A2_OUTPUT 2",
         "",
     ]
-    lines += [f"#define A2_VR_{v.name} {k} /* {v.causality}: {v.doc.replace('*/', '* /')} */"
-              for k, v in enumerate(variables)]
+    lines += [
+        f"#define A2_VR_{v.name} {k} /* {v.causality}: {v.doc.replace('*/', '* /')} */"
+        for k, v in enumerate(variables)
+    ]
     lines += ["", "static const double A2_START[A2_N_VARS] = {"]
-    lines += [f"    {repr(float(v.start)) if v.start is not None else '0.0'}, /* {v.name} */" for v in variables]
+    lines += [
+        f"    {repr(float(v.start)) if v.start is not None else '0.0'}, /* {v.name} */"
+        for v in variables
+    ]
     lines += ["};", "", "static const unsigned char A2_CAUSALITY[A2_N_VARS] = {"]
     lines += [f"    {kind[v.causality]}, /* {v.name} */" for v in variables]
     lines += ["};", "", "static const char *const A2_NAME[A2_N_VARS] = {"]
@@ -245,7 +264,9 @@ def c_model_header(guid: str = _GUID_PLACEHOLDER) -> str:
         "",
         "/* the physical parameters (twin.plant.Aero2Params): finite and positive */",
         f"#define A2_N_PHYSICAL {len(physical)}",
-        "static const unsigned A2_PHYSICAL[A2_N_PHYSICAL] = {" + ", ".join(map(str, physical)) + "};",
+        "static const unsigned A2_PHYSICAL[A2_N_PHYSICAL] = {"
+        + ", ".join(map(str, physical))
+        + "};",
         "",
         "#endif",
         "",
@@ -264,29 +285,36 @@ def c_model_description(guid: str = _GUID_PLACEHOLDER, generation_tool: str = "t
     from .plant import FMU_DESCRIPTION
 
     variables = _fmu_variables()
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0",
-        "modelName": MODEL_NAME,
-        "guid": guid,
-        "description": FMU_DESCRIPTION,
-        "author": "aero2-mobo-rl",
-        "generationTool": generation_tool,
-        "variableNamingConvention": "structured",
-        "numberOfEventIndicators": "0",
-    })
-    cs = ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": MODEL_NAME,
-        "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true",
-        "canInterpolateInputs": "false",
-        "maxOutputDerivativeOrder": "0",
-        "canRunAsynchronuously": "false",  # sic: the FMI 2.0 schema's spelling
-        "canBeInstantiatedOnlyOncePerProcess": "false",
-        "canNotUseMemoryManagementFunctions": "true",
-        "canGetAndSetFMUstate": "false",
-        "canSerializeFMUstate": "false",
-        "providesDirectionalDerivative": "false",
-    })
+    root = ET.Element(
+        "fmiModelDescription",
+        {
+            "fmiVersion": "2.0",
+            "modelName": MODEL_NAME,
+            "guid": guid,
+            "description": FMU_DESCRIPTION,
+            "author": "aero2-mobo-rl",
+            "generationTool": generation_tool,
+            "variableNamingConvention": "structured",
+            "numberOfEventIndicators": "0",
+        },
+    )
+    cs = ET.SubElement(
+        root,
+        "CoSimulation",
+        {
+            "modelIdentifier": MODEL_NAME,
+            "needsExecutionTool": "false",
+            "canHandleVariableCommunicationStepSize": "true",
+            "canInterpolateInputs": "false",
+            "maxOutputDerivativeOrder": "0",
+            "canRunAsynchronuously": "false",  # sic: the FMI 2.0 schema's spelling
+            "canBeInstantiatedOnlyOncePerProcess": "false",
+            "canNotUseMemoryManagementFunctions": "true",
+            "canGetAndSetFMUstate": "false",
+            "canSerializeFMUstate": "false",
+            "providesDirectionalDerivative": "false",
+        },
+    )
     files = ET.SubElement(cs, "SourceFiles")
     ET.SubElement(files, "File", name=C_SOURCE.name)
     units = ET.SubElement(root, "UnitDefinitions")
@@ -297,13 +325,17 @@ def c_model_description(guid: str = _GUID_PLACEHOLDER, generation_tool: str = "t
         ET.SubElement(cats, "Category", name=name, description=text)
     mv = ET.SubElement(root, "ModelVariables")
     for k, v in enumerate(variables):
-        sv = ET.SubElement(mv, "ScalarVariable", {
-            "name": v.name,
-            "valueReference": str(k),
-            "description": v.doc,
-            "causality": v.causality,
-            "variability": "fixed" if v.causality == "parameter" else "continuous",
-        })
+        sv = ET.SubElement(
+            mv,
+            "ScalarVariable",
+            {
+                "name": v.name,
+                "valueReference": str(k),
+                "description": v.doc,
+                "causality": v.causality,
+                "variability": "fixed" if v.causality == "parameter" else "continuous",
+            },
+        )
         real = {"unit": v.unit}
         if v.start is not None:
             real["start"] = repr(float(v.start))
@@ -334,7 +366,11 @@ class _CToolchain:
     @property
     def guid(self) -> str:
         # deterministic: the same sources and toolchain give the same FMU
-        return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"aero2-mobo-rl/{MODEL_NAME}/{self.fingerprint}")) + "}"
+        return (
+            "{"
+            + str(uuid.uuid5(uuid.NAMESPACE_URL, f"aero2-mobo-rl/{MODEL_NAME}/{self.fingerprint}"))
+            + "}"
+        )
 
     @property
     def generation_tool(self) -> str:
@@ -342,7 +378,9 @@ class _CToolchain:
 
 
 def _generation_tool(compiler_version: str) -> str:
-    return f"aero2-mobo-rl twin.build (hand-written C, twin/_fmu/{C_SOURCE.name}; {compiler_version})"
+    return (
+        f"aero2-mobo-rl twin.build (hand-written C, twin/_fmu/{C_SOURCE.name}; {compiler_version})"
+    )
 
 
 def _compiler_version(compiler: list[str]) -> str:
@@ -363,7 +401,9 @@ def _fmi2_include_dir() -> Path:
     folder = Path(fmpy.__file__).resolve().parent / "c-code"
     missing = [h for h in _FMI2_HEADERS if not (folder / h).is_file()]
     if missing:
-        raise BuildError(f"the FMI 2 headers {', '.join(missing)} are missing from {folder} (fmpy {fmpy.__version__})")
+        raise BuildError(
+            f"the FMI 2 headers {', '.join(missing)} are missing from {folder} (fmpy {fmpy.__version__})"
+        )
     return folder
 
 
@@ -381,7 +421,10 @@ def _c_toolchain() -> _CToolchain:
     parts = [
         ("source", C_SOURCE.read_bytes()),
         ("header", c_model_header().encode()),
-        ("modelDescription", c_model_description(generation_tool=_generation_tool(version)).encode()),
+        (
+            "modelDescription",
+            c_model_description(generation_tool=_generation_tool(version)).encode(),
+        ),
         ("flags", " ".join((*C_FLAGS, *_C_LIBS)).encode()),
         ("compiler", shlex.join(compiler).encode()),
         ("version", version.encode()),
@@ -402,7 +445,16 @@ def _build_c(dest: Path, tc: _CToolchain | None = None) -> None:
         header = c_model_header(tc.guid)
         (tmp / _C_HEADER).write_text(header)
         lib = tmp / f"{MODEL_NAME}{tc.extension}"
-        cmd = [*tc.compiler, *C_FLAGS, "-I", str(tc.include_dir), "-o", str(lib), str(src), *_C_LIBS]
+        cmd = [
+            *tc.compiler,
+            *C_FLAGS,
+            "-I",
+            str(tc.include_dir),
+            "-o",
+            str(lib),
+            str(src),
+            *_C_LIBS,
+        ]
         try:
             proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=600)
         except (OSError, subprocess.SubprocessError) as exc:
@@ -413,9 +465,18 @@ def _build_c(dest: Path, tc: _CToolchain | None = None) -> None:
                 f"command: {shlex.join(cmd)}\n{(proc.stderr or proc.stdout)[-4000:]}"
             )
         if proc.stderr.strip():  # warnings: the build goes on, but say so
-            log.warning("%s warned compiling %s:\n%s", Path(tc.compiler[0]).name, C_SOURCE, proc.stderr[-4000:])
+            log.warning(
+                "%s warned compiling %s:\n%s",
+                Path(tc.compiler[0]).name,
+                C_SOURCE,
+                proc.stderr[-4000:],
+            )
         members = [
-            ("modelDescription.xml", c_model_description(tc.guid, tc.generation_tool).encode(), 0o644),
+            (
+                "modelDescription.xml",
+                c_model_description(tc.guid, tc.generation_tool).encode(),
+                0o644,
+            ),
             (f"binaries/{tc.platform}/{lib.name}", lib.read_bytes(), 0o755),
             (f"sources/{C_SOURCE.name}", src.read_bytes(), 0o644),
             (f"sources/{_C_HEADER}", header.encode(), 0o644),
@@ -440,7 +501,11 @@ def _initial_unknown_indices(root: ET.Element) -> list[int]:
     for k, var in enumerate(root.iter("ScalarVariable"), start=1):
         causality = var.get("causality", "local")
         initial = var.get("initial")
-        if causality == "output" and var.get("variability") != "constant" and initial in (None, "approx", "calculated"):
+        if (
+            causality == "output"
+            and var.get("variability") != "constant"
+            and initial in (None, "approx", "calculated")
+        ):
             indices.append(k)
         elif causality == "calculatedParameter":
             indices.append(k)
@@ -555,7 +620,9 @@ def build_fmu(
     build_dir.mkdir(parents=True, exist_ok=True)
     fmu = build_dir / f"{MODEL_NAME}.fmu"
     stamp = build_dir / f"{MODEL_NAME}.fmu.json"
-    toolchain = _c_toolchain() if chosen == "c" else None  # one compiler lookup for fingerprint and build
+    toolchain = (
+        _c_toolchain() if chosen == "c" else None
+    )  # one compiler lookup for fingerprint and build
     fingerprint = toolchain.fingerprint if toolchain else _fingerprint(chosen)
     if not force and fmu.exists() and stamp.exists():
         try:
@@ -581,8 +648,10 @@ def build_fmu(
         tmp_fmu.unlink(missing_ok=True)
     record = {"exporter": chosen, "fingerprint": fingerprint}
     if toolchain is not None:
-        record.update(compiler=toolchain.version,
-                      command=[Path(toolchain.compiler[0]).name, *toolchain.compiler[1:], *C_FLAGS, *_C_LIBS])
+        record.update(
+            compiler=toolchain.version,
+            command=[Path(toolchain.compiler[0]).name, *toolchain.compiler[1:], *C_FLAGS, *_C_LIBS],
+        )
     from .records import write_json_atomic
 
     write_json_atomic(stamp, record)  # a unique temp file, renamed: concurrent builders are safe

@@ -32,38 +32,68 @@ PLOT_FILE = "twin.png"
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m twin", description="The Aero 2 pitch digital twin.")
+    ap = argparse.ArgumentParser(
+        prog="python -m twin", description="The Aero 2 pitch digital twin."
+    )
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build", help="build fmus/build/Aero2Pitch.fmu (or reuse it if up to date)")
-    b.add_argument("--exporter", choices=_EXPORTERS, default="auto",
-                   help="auto = OpenModelica if 'omc' is on PATH, else the C FMU if a C compiler "
-                        "($CC, cc or gcc) is found, else pythonfmu (default: auto)")
+    b.add_argument(
+        "--exporter",
+        choices=_EXPORTERS,
+        default="auto",
+        help="auto = OpenModelica if 'omc' is on PATH, else the C FMU if a C compiler "
+        "($CC, cc or gcc) is found, else pythonfmu (default: auto)",
+    )
     b.add_argument("--force", action="store_true", help="rebuild even if the sources are unchanged")
-    b.add_argument("--build-dir", type=Path, default=None, help="output folder (default: fmus/build)")
+    b.add_argument(
+        "--build-dir", type=Path, default=None, help="output folder (default: fmus/build)"
+    )
     r = sub.add_parser("run", help="run the 80 s validation profile under PID; plot and summary")
-    r.add_argument("--out", type=Path, default=Path("runs/twin"), help="output folder (default: runs/twin)")
-    r.add_argument("--fmu", type=Path, default=None, help="an FMU to run instead of the built-in twin")
-    r.add_argument("--map", type=Path, default=None,
-                   help="variable map (TOML) of --fmu (default: the .toml beside it, else built-in names)")
-    r.add_argument("--exporter", choices=_EXPORTERS, default="auto",
-                   help="exporter for the built-in twin (default: auto)")
+    r.add_argument(
+        "--out", type=Path, default=Path("runs/twin"), help="output folder (default: runs/twin)"
+    )
+    r.add_argument(
+        "--fmu", type=Path, default=None, help="an FMU to run instead of the built-in twin"
+    )
+    r.add_argument(
+        "--map",
+        type=Path,
+        default=None,
+        help="variable map (TOML) of --fmu (default: the .toml beside it, else built-in names)",
+    )
+    r.add_argument(
+        "--exporter",
+        choices=_EXPORTERS,
+        default="auto",
+        help="exporter for the built-in twin (default: auto)",
+    )
     r.add_argument("--dt", type=float, default=0.1, help="communication step [s] (default: 0.1)")
-    r.add_argument("--skip-validation", action="store_true",
-                   help="run even if fmpy's validation reports problems")
+    r.add_argument(
+        "--skip-validation",
+        action="store_true",
+        help="run even if fmpy's validation reports problems",
+    )
     return ap
 
 
 def _build(args: argparse.Namespace) -> int:
     from .build import DEFAULT_BUILD_DIR, build_fmu
 
-    result = build_fmu(args.build_dir or DEFAULT_BUILD_DIR, exporter=args.exporter, force=args.force)
+    result = build_fmu(
+        args.build_dir or DEFAULT_BUILD_DIR, exporter=args.exporter, force=args.force
+    )
     print(f"FMU: {result.describe()}")
     return 0
 
 
 def _variables(fmu, vmap) -> dict[str, Any]:
-    roles = {role: getattr(vmap, role) for role in ("input", "theta", "omega", "power", "current0", "current1")}
-    mapped = {role: {"name": s.name, "scale": s.scale} for role, s in roles.items() if s is not None}
+    roles = {
+        role: getattr(vmap, role)
+        for role in ("input", "theta", "omega", "power", "current0", "current1")
+    }
+    mapped = {
+        role: {"name": s.name, "scale": s.scale} for role, s in roles.items() if s is not None
+    }
     by_causality: dict[str, list[str]] = {}
     for v in fmu.variables.values():
         by_causality.setdefault(v.causality, []).append(v.name)
@@ -79,8 +109,15 @@ def _plot(trace, path: Path, title: str) -> None:
 
     t = np.concatenate([[0.0], trace.time])
     fig, ax = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True, constrained_layout=True)
-    ax[0].step(t, np.degrees(np.concatenate([trace.theta_ref[:1], trace.theta_ref])), where="pre",
-               color="k", ls="--", lw=1.2, label="reference")
+    ax[0].step(
+        t,
+        np.degrees(np.concatenate([trace.theta_ref[:1], trace.theta_ref])),
+        where="pre",
+        color="k",
+        ls="--",
+        lw=1.2,
+        label="reference",
+    )
     ax[0].plot(trace.time, np.degrees(trace.theta), color="tab:blue", lw=1.5, label="pitch")
     ax[0].set_ylabel("pitch [deg]")
     ax[0].legend(loc="upper right")
@@ -116,7 +153,9 @@ def _run(args: argparse.Namespace) -> int:
     else:
         fmu_path, exporter = args.fmu, "external"
     reference = validation_profile(args.dt)
-    with FMUPlant(fmu_path, args.map, dt=args.dt) as plant:  # typed errors for a bad FMU or map first
+    with FMUPlant(
+        fmu_path, args.map, dt=args.dt
+    ) as plant:  # typed errors for a bad FMU or map first
         problems = validate_fmu(fmu_path)
         for p in problems:
             print(f"fmpy validation: {p}", file=sys.stderr)
@@ -124,7 +163,9 @@ def _run(args: argparse.Namespace) -> int:
             raise TwinError(
                 f"{fmu_path}: fmpy's validation found {len(problems)} problem(s) (--skip-validation to run anyway)"
             )
-        print(f"fmpy validation: {'passed' if not problems else f'{len(problems)} problem(s), skipped'}")
+        print(
+            f"fmpy validation: {'passed' if not problems else f'{len(problems)} problem(s), skipped'}"
+        )
         trace = run_profile(plant, PitchPID(args.dt), reference)
         fmu = plant.fmu
         summary = {
@@ -146,10 +187,18 @@ def _run(args: argparse.Namespace) -> int:
         }
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    np.savetxt(out / TRACE_FILE, np.column_stack([trace.time, trace.theta, trace.theta_ref, trace.u, trace.power]),
-               delimiter=",", header="time_s,theta_rad,theta_ref_rad,u_V,power_W", comments="", fmt="%.9g")
-    title = (f"{fmu.model_name} ({exporter}, FMI {summary['fmi_version']}): "
-             f"mean |error| {summary['mean_abs_error_deg']:.2f} deg, mean power {summary['mean_power_w']:.2f} W")
+    np.savetxt(
+        out / TRACE_FILE,
+        np.column_stack([trace.time, trace.theta, trace.theta_ref, trace.u, trace.power]),
+        delimiter=",",
+        header="time_s,theta_rad,theta_ref_rad,u_V,power_W",
+        comments="",
+        fmt="%.9g",
+    )
+    title = (
+        f"{fmu.model_name} ({exporter}, FMI {summary['fmi_version']}): "
+        f"mean |error| {summary['mean_abs_error_deg']:.2f} deg, mean power {summary['mean_power_w']:.2f} W"
+    )
     _plot(trace, out / PLOT_FILE, title)
     write_json_atomic(out / SUMMARY_FILE, summary)
     _print_summary(summary, out)
@@ -159,7 +208,9 @@ def _run(args: argparse.Namespace) -> int:
 def _print_summary(s: dict[str, Any], out: Path) -> None:
     mapped = ", ".join(f"{role}={v['name']}" for role, v in s["variables"]["mapped"].items())
     print(f"FMU:               {s['fmu']}")
-    print(f"FMI version:       {s['fmi_version']}  (exporter: {s['exporter']}, tool: {s['generation_tool']})")
+    print(
+        f"FMI version:       {s['fmi_version']}  (exporter: {s['exporter']}, tool: {s['generation_tool']})"
+    )
     print(f"variables:         {mapped}")
     print(f"profile:           {s['steps']} steps of {s['dt_s']} s ({s['duration_s']:.0f} s)")
     print(f"mean |error|:      {s['mean_abs_error_deg']:.3f} deg")

@@ -57,7 +57,9 @@ class Trace:
         return 1e6 * self.step_seconds / max(1, len(self.time))
 
 
-def run_profile(plant, controller: Controller, reference: Sequence[float], theta0: float = 0.0) -> Trace:
+def run_profile(
+    plant, controller: Controller, reference: Sequence[float], theta0: float = 0.0
+) -> Trace:
     """Track ``reference`` (one value per step of ``plant.dt``) from rest at ``theta0``.
 
     Args:

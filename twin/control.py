@@ -92,7 +92,9 @@ class PitchPID:
     per sample with the measured pitch, pitch rate and the reference.
     """
 
-    def __init__(self, dt: float = 0.1, gains: PIDGains | None = None, params: Aero2Params | None = None):
+    def __init__(
+        self, dt: float = 0.1, gains: PIDGains | None = None, params: Aero2Params | None = None
+    ):
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
         self.dt = float(dt)

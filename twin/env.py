@@ -42,7 +42,9 @@ class NonFiniteStateError(TwinError, RuntimeError):
 
     def __init__(self, time: float, theta: float, omega: float):
         self.time, self.theta, self.omega = time, theta, omega
-        super().__init__(f"non-finite plant state at t = {time:.6g} s: theta = {theta!r}, omega = {omega!r}")
+        super().__init__(
+            f"non-finite plant state at t = {time:.6g} s: theta = {theta!r}, omega = {omega!r}"
+        )
 
 
 class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -117,10 +119,17 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
 
     metadata = {"render_modes": [], "render_fps": 10}
 
-    def __init__(self, config: EnvConfig | Mapping[str, Any] | None = None, *, render_mode: str | None = None,
-                 **overrides: Any):
+    def __init__(
+        self,
+        config: EnvConfig | Mapping[str, Any] | None = None,
+        *,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ):
         if render_mode is not None:
-            raise EnvConfigError("render_mode", f"this environment does not render, got {render_mode!r}")
+            raise EnvConfigError(
+                "render_mode", f"this environment does not render, got {render_mode!r}"
+            )
         if config is None:
             config = EnvConfig.from_dict(overrides)
         elif isinstance(config, Mapping):
@@ -129,7 +138,9 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             if overrides:
                 config = EnvConfig.from_dict({**config.to_dict(), **overrides})
         else:
-            raise EnvConfigError("<config>", f"expected an EnvConfig or a mapping, got {type(config).__name__}")
+            raise EnvConfigError(
+                "<config>", f"expected an EnvConfig or a mapping, got {type(config).__name__}"
+            )
         self.config: EnvConfig = config
         self.render_mode = None
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -185,10 +196,16 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         options = dict(options or {})
         unknown = sorted(set(options) - set(_RESET_OPTIONS))
         if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; known: {', '.join(_RESET_OPTIONS)}")
+            raise ValueError(
+                f"unknown reset option(s) {unknown}; known: {', '.join(_RESET_OPTIONS)}"
+            )
         self._ref = make_reference(cfg.reference, rng, cfg.episode_seconds, cfg.dt)
         self._ref_list = self._ref.tolist()
-        theta0 = math.radians(rng.uniform(-cfg.init_theta_deg, cfg.init_theta_deg)) if cfg.init_theta_deg else 0.0
+        theta0 = (
+            math.radians(rng.uniform(-cfg.init_theta_deg, cfg.init_theta_deg))
+            if cfg.init_theta_deg
+            else 0.0
+        )
         drawn = {name: float(rng.uniform(lo, hi)) for name, (lo, hi) in self._ranges}
         if "theta0_deg" in options:
             theta0 = math.radians(float(options["theta0_deg"]))

@@ -88,7 +88,9 @@ def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
 
 def _plant_param_name(name: str, key: Any) -> str:
     if key not in PARAMETER_DOC:
-        raise EnvConfigError(name, f"unknown plant parameter {key!r}; known: {', '.join(PARAMETER_DOC)}")
+        raise EnvConfigError(
+            name, f"unknown plant parameter {key!r}; known: {', '.join(PARAMETER_DOC)}"
+        )
     return key
 
 
@@ -137,14 +139,19 @@ class EnvConfig:
         if self.backend == "python":
             for name in ("fmu", "variable_map"):
                 if getattr(self, name) is not None:
-                    raise EnvConfigError(name, "is only used with backend='fmu' (the python backend has no FMU)")
+                    raise EnvConfigError(
+                        name, "is only used with backend='fmu' (the python backend has no FMU)"
+                    )
         dt = _positive("dt", self.dt)
         set_(self, "dt", dt)
         seconds = _positive("episode_seconds", self.episode_seconds)
         set_(self, "episode_seconds", seconds)
         steps = seconds / dt
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps) or round(steps) < 1:
-            raise EnvConfigError("episode_seconds", f"must be a whole number of steps dt = {dt:g} s, got {seconds:g} s")
+            raise EnvConfigError(
+                "episode_seconds",
+                f"must be a whole number of steps dt = {dt:g} s, got {seconds:g} s",
+            )
         _choice("reference", self.reference, REFERENCE_KINDS)
         if self.reference == "validation" and round(steps) > round(VALIDATION_DURATION_S / dt):
             raise EnvConfigError(
@@ -161,7 +168,9 @@ class EnvConfig:
         if self.param_ranges and self.params:
             both = sorted(set(self.param_ranges) & set(self.params))
             if both:
-                raise EnvConfigError("param_ranges", f"{both} also fixed in params; give each parameter once")
+                raise EnvConfigError(
+                    "param_ranges", f"{both} also fixed in params; give each parameter once"
+                )
         _choice("power_model", self.power_model, POWER_MODELS)
         set_(self, "omega_max", _positive("omega_max", self.omega_max))
 
@@ -170,12 +179,18 @@ class EnvConfig:
         if ranges is None:
             return None
         if not isinstance(ranges, Mapping):
-            raise EnvConfigError("param_ranges", f"must be a mapping name -> (low, high), got {ranges!r}")
+            raise EnvConfigError(
+                "param_ranges", f"must be a mapping name -> (low, high), got {ranges!r}"
+            )
         out: dict[str, tuple[float, float]] = {}
         for key, bounds in ranges.items():
             where = f"param_ranges[{key!r}]"
             _plant_param_name("param_ranges", key)
-            if isinstance(bounds, (str, bytes)) or not hasattr(bounds, "__len__") or len(bounds) != 2:
+            if (
+                isinstance(bounds, (str, bytes))
+                or not hasattr(bounds, "__len__")
+                or len(bounds) != 2
+            ):
                 raise EnvConfigError(where, f"must be (low, high), got {bounds!r}")
             lo, hi = _positive(where, bounds[0]), _positive(where, bounds[1])
             if lo > hi:
@@ -189,7 +204,10 @@ class EnvConfig:
             return None
         if not isinstance(params, Mapping):
             raise EnvConfigError("params", f"must be a mapping name -> value, got {params!r}")
-        return {_plant_param_name("params", k): _positive(f"params[{k!r}]", v) for k, v in params.items()}
+        return {
+            _plant_param_name("params", k): _positive(f"params[{k!r}]", v)
+            for k, v in params.items()
+        }
 
     # -- derived values -------------------------------------------------------
     @property
@@ -211,7 +229,11 @@ class EnvConfig:
     @classmethod
     def validation(cls, alpha: float, **overrides: Any) -> EnvConfig:
         """The evaluation setting: the 80 s validation profile, from rest at 0."""
-        values: dict[str, Any] = {"reference": "validation", "init_theta_deg": 0.0, "episode_seconds": 80.0}
+        values: dict[str, Any] = {
+            "reference": "validation",
+            "init_theta_deg": 0.0,
+            "episode_seconds": 80.0,
+        }
         values.update(overrides)
         return cls.from_dict({"alpha": alpha, **values})
 
@@ -228,7 +250,9 @@ class EnvConfig:
     def from_dict(cls, data: Mapping[str, Any]) -> EnvConfig:
         """Inverse of :meth:`to_dict`; unknown or missing fields raise :class:`EnvConfigError`."""
         if not isinstance(data, Mapping):
-            raise EnvConfigError("<config>", f"must be a mapping of field -> value, got {type(data).__name__}")
+            raise EnvConfigError(
+                "<config>", f"must be a mapping of field -> value, got {type(data).__name__}"
+            )
         known = {f.name for f in fields(cls)}
         for key in data:
             if key not in known:
@@ -236,4 +260,3 @@ class EnvConfig:
         if "alpha" not in data:
             raise EnvConfigError("alpha", "is required (the reward weight in [0, 1])")
         return cls(**dict(data))
-

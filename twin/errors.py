@@ -104,7 +104,9 @@ class FMUCallError(TwinError):
         status: the FMI status code (3 = error, 4 = fatal), if known.
     """
 
-    def __init__(self, fmu: str, call: str, time: float, status: int | None = None, detail: str = ""):
+    def __init__(
+        self, fmu: str, call: str, time: float, status: int | None = None, detail: str = ""
+    ):
         self.fmu = fmu
         self.call = call
         self.time = time

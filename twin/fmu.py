@@ -68,8 +68,10 @@ def _log_sink(label: str) -> tuple[collections.deque[str], Any]:
 def _instantiate(slave: Any, fmi3: bool, sink: Any) -> None:
     """Instantiate ``slave`` with ``sink(status, category, message)`` as its logger."""
     if fmi3:
-        slave.instantiate(loggingOn=True,
-                          logMessage=lambda env, status, category, message: sink(status, category, message))
+        slave.instantiate(
+            loggingOn=True,
+            logMessage=lambda env, status, category, message: sink(status, category, message),
+        )
         return
     from fmpy import calloc, free
     from fmpy.fmi2 import (
@@ -136,10 +138,14 @@ def _declared_fmi_version(path: Path, xml: bytes) -> str:
     try:
         root = ET.fromstring(xml)
     except ET.ParseError as exc:
-        raise ModelDescriptionError(path, f"modelDescription.xml is not well-formed XML: {exc}") from None
+        raise ModelDescriptionError(
+            path, f"modelDescription.xml is not well-formed XML: {exc}"
+        ) from None
     version = root.get("fmiVersion")
     if root.tag != "fmiModelDescription" or not version:
-        raise ModelDescriptionError(path, "modelDescription.xml has no <fmiModelDescription fmiVersion=...> root")
+        raise ModelDescriptionError(
+            path, "modelDescription.xml has no <fmiModelDescription fmiVersion=...> root"
+        )
     return version
 
 
@@ -205,17 +211,27 @@ class FMU:
                 raise ModelDescriptionError(self.path, "the archive has no modelDescription.xml")
             version = _declared_fmi_version(self.path, z.read("modelDescription.xml"))
         if not (version.startswith("2.") or version.startswith("3.")):
-            raise UnsupportedFMUError(self.path, f"FMI {version} is not supported (use FMI 2.0 or 3.0)")
+            raise UnsupportedFMUError(
+                self.path, f"FMI {version} is not supported (use FMI 2.0 or 3.0)"
+            )
         try:
             md = fmpy.read_model_description(str(self.path), validate=False)
         except Exception as exc:
-            raise ModelDescriptionError(self.path, f"cannot read modelDescription.xml: {exc}") from exc
+            raise ModelDescriptionError(
+                self.path, f"cannot read modelDescription.xml: {exc}"
+            ) from exc
         self.model_description = md
         self.fmi_version: str = md.fmiVersion
         if not (self.fmi_version.startswith("2.") or self.fmi_version.startswith("3.")):
-            raise UnsupportedFMUError(self.path, f"FMI {self.fmi_version} is not supported (use FMI 2.0 or 3.0)")
+            raise UnsupportedFMUError(
+                self.path, f"FMI {self.fmi_version} is not supported (use FMI 2.0 or 3.0)"
+            )
         if md.coSimulation is None:
-            kinds = [k for k in ("modelExchange", "scheduledExecution") if getattr(md, k, None) is not None]
+            kinds = [
+                k
+                for k in ("modelExchange", "scheduledExecution")
+                if getattr(md, k, None) is not None
+            ]
             raise UnsupportedFMUError(
                 self.path,
                 f"no co-simulation interface (the FMU offers: {', '.join(kinds) or 'nothing'}); "
@@ -229,7 +245,9 @@ class FMU:
         with zipfile.ZipFile(self.path) as z:
             names = z.namelist()
         if binary not in names:
-            folders = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            folders = sorted(
+                {n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2}
+            )
             raise PlatformError(self.path, this, folders)
         self.model_name: str = md.modelName
         self.generation_tool: str | None = md.generationTool
@@ -266,7 +284,9 @@ class FMU:
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
             raise FMUCallError(self._label, "instantiate", 0.0, detail=str(exc)) from exc
         self._state[0] = "instantiated"
-        self._finalizer = weakref.finalize(self, _cleanup, self._slave, self._state, self._unzip_dir)
+        self._finalizer = weakref.finalize(
+            self, _cleanup, self._slave, self._state, self._unzip_dir
+        )
 
     # -- context manager ---------------------------------------------------
     def __enter__(self) -> FMU:
@@ -310,10 +330,14 @@ class FMU:
         allowed = tuple(causalities)
         if var.causality not in allowed:
             raise VariableKindError(
-                self._label, name, f"has causality '{var.causality}', expected {' or '.join(allowed)}"
+                self._label,
+                name,
+                f"has causality '{var.causality}', expected {' or '.join(allowed)}",
             )
         if real and not var.is_real:
-            raise VariableKindError(self._label, name, f"is of type {var.type}, expected a real (float) variable")
+            raise VariableKindError(
+                self._label, name, f"is of type {var.type}, expected a real (float) variable"
+            )
         return var
 
     def _check_alive(self, call: str) -> None:
@@ -321,7 +345,9 @@ class FMU:
             raise FMUCallError(self._label, call, self.time, detail="the FMU instance is closed")
         if self._state[0] == "fatal":
             raise FMUCallError(
-                self._label, call, self.time,
+                self._label,
+                call,
+                self.time,
                 detail="an earlier call failed with status fatal; the instance is unusable (create a new FMU)",
             )
 
@@ -341,12 +367,16 @@ class FMU:
             detail = f"{detail}; the FMU said: {said}" if detail else f"the FMU said: {said}"
         if status == 4:  # fmi2Fatal / fmi3Fatal: FMI forbids any further call but freeInstance
             self._state[0] = "fatal"
-        elif status == 3:  # fmi2Error / fmi3Error: only getters, reset and freeInstance until a reset
+        elif (
+            status == 3
+        ):  # fmi2Error / fmi3Error: only getters, reset and freeInstance until a reset
             self._state[0] = "error"
         return FMUCallError(self._label, call, self.time, status=status, detail=detail)
 
     # -- lifecycle -----------------------------------------------------------
-    def initialize(self, start_values: Mapping[str, float] | None = None, start_time: float = 0.0) -> None:
+    def initialize(
+        self, start_values: Mapping[str, float] | None = None, start_time: float = 0.0
+    ) -> None:
         """(Re)initialize: reset if needed, set start values, run initialization mode.
 
         Args:
@@ -363,7 +393,9 @@ class FMU:
         if start_values:
             self.set_many(start_values)
         if self.is_fmi3:
-            self._call("enterInitializationMode", lambda: s.enterInitializationMode(startTime=self.time))
+            self._call(
+                "enterInitializationMode", lambda: s.enterInitializationMode(startTime=self.time)
+            )
         else:
             self._call("setupExperiment", lambda: s.setupExperiment(startTime=self.time))
             self._call("enterInitializationMode", s.enterInitializationMode)
@@ -388,7 +420,9 @@ class FMU:
         if self.is_fmi3:
             _, terminate, _, _ = self._call("doStep", self._slave.doStep, self.time, dt)
             if terminate:
-                raise FMUCallError(self._label, "fmi3DoStep", self.time, detail="the FMU asked to terminate")
+                raise FMUCallError(
+                    self._label, "fmi3DoStep", self.time, detail="the FMU asked to terminate"
+                )
         else:
             self._call("doStep", self._slave.doStep, self.time, dt)
         self.time += dt
@@ -403,8 +437,16 @@ class FMU:
         self._check_alive("set")
         for name, value in values.items():
             var = self.variable(name)
-            if var.causality not in ("parameter", "input", "local", "calculatedParameter", "structuralParameter"):
-                raise VariableKindError(self._label, name, f"has causality '{var.causality}' and cannot be set")
+            if var.causality not in (
+                "parameter",
+                "input",
+                "local",
+                "calculatedParameter",
+                "structuralParameter",
+            ):
+                raise VariableKindError(
+                    self._label, name, f"has causality '{var.causality}' and cannot be set"
+                )
             setter = self._setter(var.type)
             self._call("set" + var.type, setter, [var.value_reference], [value])
 
@@ -426,15 +468,25 @@ class FMU:
         s = self._slave
         if self.is_fmi3:
             return getattr(s, f"set{typ}")
-        return {"Real": s.setReal, "Integer": s.setInteger, "Enumeration": s.setInteger,
-                "Boolean": s.setBoolean, "String": s.setString}[typ]
+        return {
+            "Real": s.setReal,
+            "Integer": s.setInteger,
+            "Enumeration": s.setInteger,
+            "Boolean": s.setBoolean,
+            "String": s.setString,
+        }[typ]
 
     def _getter(self, typ: str):
         s = self._slave
         if self.is_fmi3:
             return getattr(s, f"get{typ}")
-        return {"Real": s.getReal, "Integer": s.getInteger, "Enumeration": s.getInteger,
-                "Boolean": s.getBoolean, "String": s.getString}[typ]
+        return {
+            "Real": s.getReal,
+            "Integer": s.getInteger,
+            "Enumeration": s.getInteger,
+            "Boolean": s.getBoolean,
+            "String": s.getString,
+        }[typ]
 
     def binding(self, inputs: Sequence[str], outputs: Sequence[str]) -> Binding:
         """A fast set-inputs / doStep / get-outputs path for real variables.
@@ -508,7 +560,16 @@ class Binding:
     def _do3(self, c, t, dt, no_set):
         f = self._fmu._slave
         ev, term, early, last = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()
-        f.fmi3DoStep(c, t, dt, no_set, ctypes.byref(ev), ctypes.byref(term), ctypes.byref(early), ctypes.byref(last))
+        f.fmi3DoStep(
+            c,
+            t,
+            dt,
+            no_set,
+            ctypes.byref(ev),
+            ctypes.byref(term),
+            ctypes.byref(early),
+            ctypes.byref(last),
+        )
         if term.value:
             raise RuntimeError("the FMU asked to terminate")
 
@@ -518,7 +579,9 @@ class Binding:
         fmu._check_alive("get")
         try:
             if fmu.is_fmi3:
-                self._get(fmu._slave.component, self._vr_out, self._n_out, self._val_out, self._n_out)
+                self._get(
+                    fmu._slave.component, self._vr_out, self._n_out, self._val_out, self._n_out
+                )
             else:
                 self._get(fmu._slave.component, self._vr_out, self._n_out, self._val_out)
         except Exception as exc:

@@ -79,7 +79,9 @@ class Aero2Params:
         for f in fields(self):
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ValueError(f"Aero2Params.{f.name} must be a finite positive number, got {value!r}")
+                raise ValueError(
+                    f"Aero2Params.{f.name} must be a finite positive number, got {value!r}"
+                )
 
     def as_dict(self) -> dict[str, float]:
         """The parameters as ``{name: value}``."""
@@ -131,8 +133,14 @@ class FMUVariable:
 
 def _fmu_variables() -> tuple[FMUVariable, ...]:
     defaults = Aero2Params()
-    out = [FMUVariable(n, "parameter", unit, desc, getattr(defaults, n)) for n, (unit, desc) in PARAMETER_DOC.items()]
-    out += [FMUVariable(n, "parameter", unit, desc, start) for n, (unit, desc, start) in INITIAL_DOC.items()]
+    out = [
+        FMUVariable(n, "parameter", unit, desc, getattr(defaults, n))
+        for n, (unit, desc) in PARAMETER_DOC.items()
+    ]
+    out += [
+        FMUVariable(n, "parameter", unit, desc, start)
+        for n, (unit, desc, start) in INITIAL_DOC.items()
+    ]
     out.append(FMUVariable("u", "input", "V", "motor voltage command", 0.0))
     out += [FMUVariable(n, "output", unit, desc, None) for n, (unit, desc) in OUTPUT_DOC.items()]
     return tuple(out)
@@ -201,10 +209,17 @@ class Aero2Plant:
         self.inner_step = float(inner_step)
         self.reset(theta0, omega0)
 
-    def reset(self, theta0: float = 0.0, omega0: float = 0.0, w0: float = 0.0, w1: float = 0.0) -> None:
+    def reset(
+        self, theta0: float = 0.0, omega0: float = 0.0, w0: float = 0.0, w1: float = 0.0
+    ) -> None:
         """Set the state; rotors at rest by default."""
         self.time = 0.0
-        self.theta, self.omega, self.w0, self.w1 = float(theta0), float(omega0), float(w0), float(w1)
+        self.theta, self.omega, self.w0, self.w1 = (
+            float(theta0),
+            float(omega0),
+            float(w0),
+            float(w1),
+        )
         self.u = 0.0
         self.power, self.i0, self.i1 = outputs(self.params, self.w0, self.w1, 0.0)
 

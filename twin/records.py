@@ -78,7 +78,9 @@ class _Record(BaseModel):
 class Objectives(_Record):
     """The two minimized objectives, from the raw validation trace."""
 
-    tracking_error_deg: float = Field(description="mean |theta - theta_ref| [deg] on the validation profile")
+    tracking_error_deg: float = Field(
+        description="mean |theta - theta_ref| [deg] on the validation profile"
+    )
     power_w: float = Field(description="mean electrical power [W] on the validation profile")
 
     @field_validator("tracking_error_deg", "power_w")
@@ -98,13 +100,21 @@ class TrialRequest(_Record):
 
     schema_: Literal["aero2-trial-request/1"] = Field(REQUEST_SCHEMA, alias="schema")
     trial_id: str = Field(description="folder-safe id, e.g. '0003'")
-    alpha: float = Field(ge=0.0, le=1.0, description="reward weight: 0 = tracking only, 1 = energy only")
+    alpha: float = Field(
+        ge=0.0, le=1.0, description="reward weight: 0 = tracking only, 1 = energy only"
+    )
     seed: int = Field(ge=0, description="seed of training and of the training references")
-    fmu: str | None = Field(None, description="FMU path; None = the built-in twin (built on demand)")
+    fmu: str | None = Field(
+        None, description="FMU path; None = the built-in twin (built on demand)"
+    )
     fmu_sha256: str | None = Field(None, description="sha256 of the FMU file, checked by the trial")
     variable_map: str | None = Field(None, description="variable-map TOML beside a vendor FMU")
-    train: dict[str, Any] = Field(default_factory=dict, description="training config (rl.TrainConfig fields)")
-    env: dict[str, Any] = Field(default_factory=dict, description="env config (twin.EnvConfig fields)")
+    train: dict[str, Any] = Field(
+        default_factory=dict, description="training config (rl.TrainConfig fields)"
+    )
+    env: dict[str, Any] = Field(
+        default_factory=dict, description="env config (twin.EnvConfig fields)"
+    )
     study: str | None = Field(None, description="name of the study the trial belongs to")
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
@@ -149,11 +159,19 @@ class TrialResult(_Record):
     finished_at: str | None = Field(None, description="ISO 8601, UTC")
     fmu_sha256: str | None = None
     versions: dict[str, str] = Field(default_factory=dict)
-    artifacts: dict[str, str] = Field(default_factory=dict, description="name -> file in the trial folder")
-    train_config: dict[str, Any] = Field(default_factory=dict, description="the resolved rl.TrainConfig, every field")
-    env_config: dict[str, Any] = Field(default_factory=dict, description="the resolved twin.env.EnvConfig, every field")
+    artifacts: dict[str, str] = Field(
+        default_factory=dict, description="name -> file in the trial folder"
+    )
+    train_config: dict[str, Any] = Field(
+        default_factory=dict, description="the resolved rl.TrainConfig, every field"
+    )
+    env_config: dict[str, Any] = Field(
+        default_factory=dict, description="the resolved twin.env.EnvConfig, every field"
+    )
     error: TrialError | None = None
-    extra: dict[str, Any] = Field(default_factory=dict, description="free-form, e.g. re-evaluations")
+    extra: dict[str, Any] = Field(
+        default_factory=dict, description="free-form, e.g. re-evaluations"
+    )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
 
@@ -165,7 +183,9 @@ class TrialResult(_Record):
 
 
 def _file_mode() -> int:
-    umask = os.umask(0)  # the only way to read it; done once, at import, not per write (process-wide)
+    umask = os.umask(
+        0
+    )  # the only way to read it; done once, at import, not per write (process-wide)
     os.umask(umask)
     return 0o666 & ~umask
 
@@ -222,7 +242,9 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise RecordError(path, f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from None
+        raise RecordError(
+            path, f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
+        ) from None
 
 
 def _validate(model: type[_Record], data: Any, path: Path) -> Any:

@@ -140,7 +140,9 @@ def random_sine(rng: np.random.Generator, duration_s: float, dt: float = 0.1) ->
     return sine_profile(duration_s, dt, amplitude, period, phase)
 
 
-def make_reference(kind: str, rng: np.random.Generator, duration_s: float, dt: float = 0.1) -> np.ndarray:
+def make_reference(
+    kind: str, rng: np.random.Generator, duration_s: float, dt: float = 0.1
+) -> np.ndarray:
     """The reference of ``kind`` (one of :data:`REFERENCE_KINDS`) [rad].
 
     ``"validation"`` ignores ``rng`` and returns the first

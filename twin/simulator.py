@@ -46,7 +46,9 @@ class Signals:
     i1: float = math.nan
 
 
-def resolve_fmu(fmu: str | Path | None, variable_map: str | Path | VariableMap | None) -> tuple[Path, VariableMap]:
+def resolve_fmu(
+    fmu: str | Path | None, variable_map: str | Path | VariableMap | None
+) -> tuple[Path, VariableMap]:
     """The FMU path and its variable map.
 
     ``fmu=None`` means the built-in twin (built on demand) with its default
@@ -100,7 +102,9 @@ class FMUPlant:
         self.fmu = FMU(self.path)
         try:
             m = self.vmap
-            outs = [m.theta, m.omega] + [s for s in (m.power, m.current0, m.current1) if s is not None]
+            outs = [m.theta, m.omega] + [
+                s for s in (m.power, m.current0, m.current1) if s is not None
+            ]
             self._out_scales = [s.scale for s in outs]
             self._binding = self.fmu.binding([m.input.name], [s.name for s in outs])
             for theirs in m.parameters.values():
@@ -135,7 +139,9 @@ class FMUPlant:
         """Whether ``theta0`` and ``omega0`` are mapped (initial-state randomization)."""
         return "theta0" in self.vmap.parameters and "omega0" in self.vmap.parameters
 
-    def reset(self, theta0: float = 0.0, omega0: float = 0.0, params: Mapping[str, float] | None = None) -> Signals:
+    def reset(
+        self, theta0: float = 0.0, omega0: float = 0.0, params: Mapping[str, float] | None = None
+    ) -> Signals:
         """Re-initialize the FMU at ``t = 0`` with this initial state and parameters."""
         values = dict(self._base_params)
         values.update(params or {})
@@ -144,10 +150,14 @@ class FMUPlant:
         start = {m.parameters[k]: float(v) for k, v in values.items()}
         for name, value in (("theta0", theta0), ("omega0", omega0)):
             if name in m.parameters:
-                start[m.parameters[name]] = float(value) / (m.theta.scale if name == "theta0" else m.omega.scale)
+                start[m.parameters[name]] = float(value) / (
+                    m.theta.scale if name == "theta0" else m.omega.scale
+                )
             elif value != 0.0:
                 raise VariableMapError(
-                    m.source, f"a non-zero {name} needs '{name}' mapped in [parameters]", key=f"parameters.{name}"
+                    m.source,
+                    f"a non-zero {name} needs '{name}' mapped in [parameters]",
+                    key=f"parameters.{name}",
                 )
         start[m.input.name] = 0.0
         self.fmu.initialize(start)
@@ -188,7 +198,9 @@ class PythonPlant:
     power_available = True
     supports_initial_state = True
 
-    def __init__(self, dt: float = 0.1, params: Mapping[str, float] | None = None, inner_step: float = 0.01):
+    def __init__(
+        self, dt: float = 0.1, params: Mapping[str, float] | None = None, inner_step: float = 0.01
+    ):
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
         self.dt = float(dt)
@@ -196,10 +208,14 @@ class PythonPlant:
         self._inner_step = inner_step
         self._plant = Aero2Plant(Aero2Params(**self._base_params), inner_step=inner_step)
 
-    def reset(self, theta0: float = 0.0, omega0: float = 0.0, params: Mapping[str, float] | None = None) -> Signals:
+    def reset(
+        self, theta0: float = 0.0, omega0: float = 0.0, params: Mapping[str, float] | None = None
+    ) -> Signals:
         values = dict(self._base_params)
         values.update(params or {})
-        self._plant = Aero2Plant(Aero2Params(**values), inner_step=self._inner_step, theta0=theta0, omega0=omega0)
+        self._plant = Aero2Plant(
+            Aero2Params(**values), inner_step=self._inner_step, theta0=theta0, omega0=omega0
+        )
         p = self._plant
         return Signals(0.0, p.theta, p.omega, 0.0, p.power, p.i0, p.i1)
 

@@ -85,33 +85,45 @@ class VariableMap:
         """Build from the parsed TOML structure."""
         unknown = set(data) - {"signals", "parameters"}
         if unknown:
-            raise VariableMapError(source, f"unknown section(s) {sorted(unknown)}; expected [signals], [parameters]")
+            raise VariableMapError(
+                source, f"unknown section(s) {sorted(unknown)}; expected [signals], [parameters]"
+            )
         signals = data.get("signals")
         if not isinstance(signals, Mapping):
             raise VariableMapError(source, "missing [signals] table", key="signals")
         extra = set(signals) - set(_REQUIRED) - set(_OPTIONAL)
         if extra:
             raise VariableMapError(
-                source, f"unknown signal(s) {sorted(extra)}; known: {', '.join(_REQUIRED + _OPTIONAL)}", key="signals"
+                source,
+                f"unknown signal(s) {sorted(extra)}; known: {', '.join(_REQUIRED + _OPTIONAL)}",
+                key="signals",
             )
         parsed: dict[str, Signal | None] = {}
         for role in _REQUIRED + _OPTIONAL:
             if role not in signals:
                 if role in _REQUIRED:
-                    raise VariableMapError(source, f"required signal '{role}' is missing", key=f"signals.{role}")
+                    raise VariableMapError(
+                        source, f"required signal '{role}' is missing", key=f"signals.{role}"
+                    )
                 parsed[role] = None
                 continue
             parsed[role] = _signal(signals[role], source, f"signals.{role}")
         params = data.get("parameters", {})
         if not isinstance(params, Mapping):
-            raise VariableMapError(source, "must be a table of name = \"FMU variable\"", key="parameters")
+            raise VariableMapError(
+                source, 'must be a table of name = "FMU variable"', key="parameters"
+            )
         for name, value in params.items():
             if name not in _PARAMETERS:
                 raise VariableMapError(
-                    source, f"unknown plant parameter '{name}'; known: {', '.join(_PARAMETERS)}", key=f"parameters.{name}"
+                    source,
+                    f"unknown plant parameter '{name}'; known: {', '.join(_PARAMETERS)}",
+                    key=f"parameters.{name}",
                 )
             if not isinstance(value, str) or not value:
-                raise VariableMapError(source, "must be an FMU variable name (string)", key=f"parameters.{name}")
+                raise VariableMapError(
+                    source, "must be an FMU variable name (string)", key=f"parameters.{name}"
+                )
         return cls(parameters=dict(params), source=source, **parsed)  # type: ignore[arg-type]
 
     @property
@@ -129,14 +141,25 @@ def _signal(value: Any, source: Path | None, key: str) -> Signal:
     elif isinstance(value, Mapping):
         bad = set(value) - {"name", "scale"}
         if bad or "name" not in value:
-            raise VariableMapError(source, "must be a name or { name = \"...\", scale = number }", key=key)
+            raise VariableMapError(
+                source, 'must be a name or { name = "...", scale = number }', key=key
+            )
         name, scale = value["name"], value.get("scale", 1.0)
     else:
-        raise VariableMapError(source, "must be a name or { name = \"...\", scale = number }", key=key)
+        raise VariableMapError(
+            source, 'must be a name or { name = "...", scale = number }', key=key
+        )
     if not isinstance(name, str) or not name:
         raise VariableMapError(source, "variable name must be a non-empty string", key=key)
-    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) or scale == 0:
-        raise VariableMapError(source, f"scale must be a finite non-zero number, got {scale!r}", key=key)
+    if (
+        isinstance(scale, bool)
+        or not isinstance(scale, (int, float))
+        or not math.isfinite(scale)
+        or scale == 0
+    ):
+        raise VariableMapError(
+            source, f"scale must be a finite non-zero number, got {scale!r}", key=key
+        )
     return Signal(name, float(scale))
 
 

@@ -24,14 +24,27 @@ def dummy_fmu(tmp_path: Path) -> Path:
 def fake_config(dummy_fmu: Path, tmp_path: Path):
     """``fake_config(strategy="grid", budget=4, **fake)``: a config running the fake trial."""
 
-    def make(strategy: str = "grid", budget: int = 4, n_sobol: int = 2, workers: int = 1,
-             seed: int = 0, timeout: float | None = None, **fake: Any) -> StudyConfig:  # fmt: skip
+    def make(
+        strategy: str = "grid",
+        budget: int = 4,
+        n_sobol: int = 2,
+        workers: int = 1,
+        seed: int = 0,
+        timeout: float | None = None,
+        **fake: Any,
+    ) -> StudyConfig:
         fake.setdefault("calls_log", str(tmp_path / "calls.log"))
         return StudyConfig(
-            strategy=strategy, budget=budget, n_sobol=min(n_sobol, budget), workers=workers, seed=seed,
-            trial_command=(sys.executable, str(FAKE_TRIAL), "{trial_dir}"), trial_timeout_s=timeout,
-            fmu=str(dummy_fmu), train={"fake": fake}, reference_point=(22.0, 105.6),
-        )  # fmt: skip
+            strategy=strategy,
+            budget=budget,
+            n_sobol=min(n_sobol, budget),
+            workers=workers,
+            seed=seed,
+            trial_command=(sys.executable, str(FAKE_TRIAL), "{trial_dir}"),
+            trial_timeout_s=timeout,
+            fmu=str(dummy_fmu),
+            train={"fake": fake},
+            reference_point=(22.0, 105.6),
+        )
 
     return make
-

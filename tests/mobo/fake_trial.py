@@ -56,23 +56,38 @@ def main(trial_dir: str) -> int:
     if tid in fake.get("selfkill_ids", []):
         os.kill(os.getpid(), 9)
     if tid in fake.get("invalid_ids", []):
-        (d / "result.json").write_text('{"schema": "aero2-trial-result/1", "status": "completed"}\n')
+        (d / "result.json").write_text(
+            '{"schema": "aero2-trial-result/1", "status": "completed"}\n'
+        )
         return 0
-    common = dict(trial_id=tid, alpha=req.alpha, seed=req.seed, wall_seconds=time.time() - t0,
-                  train_seconds=time.time() - t0)  # fmt: skip
+    common = dict(
+        trial_id=tid,
+        alpha=req.alpha,
+        seed=req.seed,
+        wall_seconds=time.time() - t0,
+        train_seconds=time.time() - t0,
+    )
     if tid in fake.get("fail_ids", []):
-        res = TrialResult(status="failed", error=TrialError(type="FakeError", message="failed on purpose"), **common)
+        res = TrialResult(
+            status="failed",
+            error=TrialError(type="FakeError", message="failed on purpose"),
+            **common,
+        )
     else:
         e, p = objectives(req.alpha)
         trace = d / "validation_trace.csv"
         with open(trace, "w") as f:
             f.write("time_s,theta_deg,theta_ref_deg,u_v,power_w\n")
             for k in range(50):
-                f.write(f"{k * 0.1:.1f},{10 * (1 - req.alpha) * k / 50:.4f},10.0,{12 * (1 - req.alpha):.3f},{p:.3f}\n")
+                f.write(
+                    f"{k * 0.1:.1f},{10 * (1 - req.alpha) * k / 50:.4f},10.0,{12 * (1 - req.alpha):.3f},{p:.3f}\n"
+                )
         res = TrialResult(
-            status="completed", objectives=Objectives(tracking_error_deg=e, power_w=p),
-            artifacts={"validation_trace": "validation_trace.csv"}, **common,
-        )  # fmt: skip
+            status="completed",
+            objectives=Objectives(tracking_error_deg=e, power_w=p),
+            artifacts={"validation_trace": "validation_trace.csv"},
+            **common,
+        )
     write_result(d, res)
     _log(fake.get("calls_log"), f"done {tid}")
     if tid in fake.get("abort_after_ids", []):

@@ -20,7 +20,9 @@ def calls(tmp_path: Path) -> list[tuple[str, str]]:
     return [tuple(line.split()[:2]) for line in p.read_text().splitlines() if line.strip()]
 
 
-def make_study(path: Path, strategy: str, entries, reference=(22.0, 105.6), budget: int | None = None):
+def make_study(
+    path: Path, strategy: str, entries, reference=(22.0, 105.6), budget: int | None = None
+):
     """A study folder written by hand: ``entries`` = ``(alpha, generator, objectives | "failed" | None)``.
 
     ``None`` leaves the trial pending (request, no result). Returns the :class:`mobo.study.Study` (closed).
@@ -29,23 +31,55 @@ def make_study(path: Path, strategy: str, entries, reference=(22.0, 105.6), budg
     from mobo.study import Study
     from twin.records import Objectives, TrialError, TrialRequest, TrialResult, write_result
 
-    config = StudyConfig(strategy=strategy, budget=budget or max(1, len(entries)), n_sobol=1,
-                         reference_point=tuple(reference))  # fmt: skip
+    config = StudyConfig(
+        strategy=strategy,
+        budget=budget or max(1, len(entries)),
+        n_sobol=1,
+        reference_point=tuple(reference),
+    )
     meta = {
-        "schema": "aero2-study/1", "name": path.name, "strategy": strategy, "budget": config.budget,
-        "reference_point": {"tracking_error_deg": reference[0], "power_w": reference[1], "source": "config"},
-        "fmu": None, "fmu_sha256": None, "config": config.to_dict(), "identity": config.identity(),
-    }  # fmt: skip
+        "schema": "aero2-study/1",
+        "name": path.name,
+        "strategy": strategy,
+        "budget": config.budget,
+        "reference_point": {
+            "tracking_error_deg": reference[0],
+            "power_w": reference[1],
+            "source": "config",
+        },
+        "fmu": None,
+        "fmu_sha256": None,
+        "config": config.to_dict(),
+        "identity": config.identity(),
+    }
     study = Study.create_or_resume(path, meta)
     for k, (alpha, generator, obj) in enumerate(entries):
         tid = f"{k:04d}"
-        rec = study.new_trial(k, TrialRequest(trial_id=tid, alpha=alpha, seed=0), {"generator": generator})
+        rec = study.new_trial(
+            k, TrialRequest(trial_id=tid, alpha=alpha, seed=0), {"generator": generator}
+        )
         if obj == "failed":
-            write_result(rec.path, TrialResult(trial_id=tid, status="failed", alpha=alpha, seed=0,
-                                               error=TrialError(type="X", message="boom")))  # fmt: skip
+            write_result(
+                rec.path,
+                TrialResult(
+                    trial_id=tid,
+                    status="failed",
+                    alpha=alpha,
+                    seed=0,
+                    error=TrialError(type="X", message="boom"),
+                ),
+            )
         elif obj is not None:
             e, p = obj
-            write_result(rec.path, TrialResult(trial_id=tid, status="completed", alpha=alpha, seed=0,
-                                               objectives=Objectives(tracking_error_deg=e, power_w=p)))  # fmt: skip
+            write_result(
+                rec.path,
+                TrialResult(
+                    trial_id=tid,
+                    status="completed",
+                    alpha=alpha,
+                    seed=0,
+                    objectives=Objectives(tracking_error_deg=e, power_w=p),
+                ),
+            )
     study.close()
     return study

@@ -11,7 +11,9 @@ from mobo.errors import ConfigError
 def test_defaults_are_the_paper():
     c = StudyConfig()
     assert (c.strategy, c.budget, c.n_sobol, c.workers) == ("mobo", 11, 5, 1)
-    assert c.trial_command == ("{python}", "-m", "rl", "train", "{trial_dir}") == DEFAULT_TRIAL_COMMAND
+    assert (
+        c.trial_command == ("{python}", "-m", "rl", "train", "{trial_dir}") == DEFAULT_TRIAL_COMMAND
+    )
     assert c.reference_point is None and c.train == {} and c.env == {}
 
 

@@ -11,11 +11,19 @@ from mobo.report import compare
 from mobo.study import Study
 from mobo.sweep import run_sweep
 
-TINY_TRAIN = {"total_timesteps": 2048, "n_envs": 2, "n_steps": 256, "batch_size": 128, "n_epochs": 2}
+TINY_TRAIN = {
+    "total_timesteps": 2048,
+    "n_envs": 2,
+    "n_steps": 256,
+    "batch_size": 128,
+    "n_epochs": 2,
+}
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(importlib.util.find_spec("rl.trial") is None, reason="rl/ (the trial command) is not there yet")
+@pytest.mark.skipif(
+    importlib.util.find_spec("rl.trial") is None, reason="rl/ (the trial command) is not there yet"
+)
 def test_grid_and_mobo_through_real_ppo(tmp_path):
     results = {}
     for strategy in ("grid", "mobo"):

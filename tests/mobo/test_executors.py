@@ -31,7 +31,11 @@ class CopyingExecutor(Executor):
         with tempfile.TemporaryDirectory() as scratch:
             shutil.copy(spec.trial_dir / "request.json", scratch)
             rc = subprocess.run(spec.argv(scratch), capture_output=True).returncode
-            files = {str(p.relative_to(scratch)): p.read_bytes() for p in Path(scratch).rglob("*") if p.is_file()}
+            files = {
+                str(p.relative_to(scratch)): p.read_bytes()
+                for p in Path(scratch).rglob("*")
+                if p.is_file()
+            }
         files.pop("request.json")
         self._done.append(Completion(h, "exited", rc, time.monotonic() - h.started, files=files))
         return h
@@ -51,7 +55,9 @@ def test_remote_style_executor_gives_the_same_study(tmp_path, fake_config):
     run_sweep(tmp_path / "s", fake_config("grid", budget=3), executor=CopyingExecutor(), out=None)
     recs = Study.load(tmp_path / "s").records()
     assert all(r.completed for r in recs)
-    assert [r.objectives for r in recs] == [pytest.approx(fake_objectives(a)) for a in (0.0, 0.5, 1.0)]
+    assert [r.objectives for r in recs] == [
+        pytest.approx(fake_objectives(a)) for a in (0.0, 0.5, 1.0)
+    ]
     assert (recs[0].path / "validation_trace.csv").exists()  # the folder's content came back
 
 

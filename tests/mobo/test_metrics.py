@@ -61,7 +61,12 @@ def test_maximum_spread_by_hand():
 
 def test_front_metrics_use_the_front_only():
     m = front_metrics(POINTS, (6, 6))
-    assert (m.hypervolume, m.maximum_spread, m.n_points, m.n_front) == (pytest.approx(17.0), pytest.approx(5.0), 7, 3)
+    assert (m.hypervolume, m.maximum_spread, m.n_points, m.n_front) == (
+        pytest.approx(17.0),
+        pytest.approx(5.0),
+        7,
+        3,
+    )
     assert m.spacing == pytest.approx(spacing(FRONT))
     single = front_metrics([(2, 3), (2, 3)], (6, 6))
     assert single.n_front == 1 and math.isnan(single.spacing) and single.maximum_spread == 0.0
@@ -70,7 +75,11 @@ def test_front_metrics_use_the_front_only():
 def test_progression_keeps_failed_trials_in_place():
     prog = progression([(1, 5), None, (4, 1)], (6, 6))
     # (1,5) alone: 5 x 1 = 5; then + (4,1): [1,4) x 1 + [4,6) x 5 = 13
-    assert [p.hypervolume for p in prog] == [pytest.approx(5.0), pytest.approx(5.0), pytest.approx(13.0)]
+    assert [p.hypervolume for p in prog] == [
+        pytest.approx(5.0),
+        pytest.approx(5.0),
+        pytest.approx(13.0),
+    ]
     assert [p.n_points for p in prog] == [1, 1, 2]
 
 

@@ -47,9 +47,14 @@ def _config(tmp_path: Path, **fake) -> StudyConfig:
     plant.write_bytes(b"not a real FMU: the fake trial never opens it")
     fake.setdefault("calls_log", str(tmp_path / "calls.log"))
     return StudyConfig(
-        strategy="grid", budget=3, workers=2, reference_point=REF, fmu=str(plant),
-        trial_command=("{python}", str(FAKE), "{trial_dir}"), train={"fake": fake},
-    )  # fmt: skip
+        strategy="grid",
+        budget=3,
+        workers=2,
+        reference_point=REF,
+        fmu=str(plant),
+        trial_command=("{python}", str(FAKE), "{trial_dir}"),
+        train={"fake": fake},
+    )
 
 
 def _calls(tmp_path: Path) -> list[list[str]]:
@@ -62,12 +67,16 @@ def _check_study(study: Path) -> None:
         assert res.status == "completed"
         assert res.objectives.as_tuple() == pytest.approx((e, p), abs=1e-12)
         assert (study / "trials" / tid / "validation_trace.csv").is_file()
-        assert not list((study / "trials" / tid).glob("result.json.*"))  # no interrupted / invalid leftovers
+        assert not list(
+            (study / "trials" / tid).glob("result.json.*")
+        )  # no interrupted / invalid leftovers
 
 
 def test_tiny_sweep_through_ray(local_ray, tmp_path):
     study = tmp_path / "grid"
-    summary = run_sweep(study, _config(tmp_path), executor=RayExecutor(address=None, workers=2), out=None)
+    summary = run_sweep(
+        study, _config(tmp_path), executor=RayExecutor(address=None, workers=2), out=None
+    )
     assert summary.completed == 3 and summary.failed == 0
     assert summary.hypervolume == pytest.approx(EXPECTED_HV, rel=1e-12)
     _check_study(study)
@@ -91,7 +100,9 @@ def test_worker_death_is_retried_and_completes_once(local_ray, tmp_path, max_ret
     study = tmp_path / "grid"
     out = io.StringIO()
     cfg = _config(tmp_path, kill_worker_once={"0001": str(marker)})
-    ex = RayExecutor(address=None, workers=2, max_retries=max_retries, scratch_root=str(tmp_path / "node"))
+    ex = RayExecutor(
+        address=None, workers=2, max_retries=max_retries, scratch_root=str(tmp_path / "node")
+    )
     summary = run_sweep(study, cfg, executor=ex, out=out)
     assert marker.exists()
     assert summary.completed == 3 and summary.failed == 0
@@ -99,12 +110,17 @@ def test_worker_death_is_retried_and_completes_once(local_ray, tmp_path, max_ret
     calls = _calls(tmp_path)
     killed = [c for c in calls if c[0] == "killworker"]
     assert len(killed) == 1 and killed[0][1] == "0001"
-    assert not psutil.pid_exists(int(killed[0][2])) or psutil.Process(int(killed[0][2])).status() == psutil.STATUS_ZOMBIE
+    assert (
+        not psutil.pid_exists(int(killed[0][2]))
+        or psutil.Process(int(killed[0][2])).status() == psutil.STATUS_ZOMBIE
+    )
     assert [c[1] for c in calls if c[0] == "dir"].count("0001") == 2  # two attempts
     assert [c[1] for c in calls if c[0] == "done"].count("0001") == 1  # one completion
     assert sorted(c[1] for c in calls if c[0] == "done") == sorted(EXPECTED)
     assert ("re-running it" in out.getvalue()) == (max_retries == 0)
-    left = [p.name for p in (tmp_path / "node").iterdir()]  # at most the killed attempt's scratch folder
+    left = [
+        p.name for p in (tmp_path / "node").iterdir()
+    ]  # at most the killed attempt's scratch folder
     assert all(n.startswith(f"aero2-trial-{killed[0][2]}-0001-") for n in left), left
 
 
@@ -128,12 +144,16 @@ def test_shutdown_cancels_running_trials_and_their_processes(local_ray, tmp_path
     ex.submit(TrialSpec("0000", d, cfg.trial_command))
     assert ex.wait(timeout=0.1) == [] and len(ex.running()) == 1 and ex.free == 0
     deadline = time.monotonic() + 30
-    while not (tmp_path / "calls.log").exists() or not any(c[0] == "start" for c in _calls(tmp_path)):
+    while not (tmp_path / "calls.log").exists() or not any(
+        c[0] == "start" for c in _calls(tmp_path)
+    ):
         assert time.monotonic() < deadline, "the trial never started"
         time.sleep(0.1)
     pid = int(next(c for c in _calls(tmp_path) if c[0] == "start")[2])
     ex.shutdown(cancel=True)
-    assert ex.running() == [] and ray.is_initialized()  # the executor did not start Ray: it leaves it up
+    assert (
+        ex.running() == [] and ray.is_initialized()
+    )  # the executor did not start Ray: it leaves it up
     gone, alive = psutil.wait_procs([psutil.Process(pid)], timeout=15)
     assert not alive, "the cancelled trial's process still runs"
 
@@ -142,10 +162,17 @@ def test_request_is_repointed_at_shipped_fmu_when_the_worker_lacks_it(local_ray,
     fmu_bytes, map_bytes = b"FMU bytes", b"[map]\n"
     fmu_sha = sha256_file(_write(tmp_path / "src.fmu", fmu_bytes))
     map_sha = sha256_file(_write(tmp_path / "src.toml", map_bytes))
-    shipped = {"fmu": ("plant.fmu", fmu_sha, ray.put(fmu_bytes)), "variable_map": ("plant.toml", map_sha, ray.put(map_bytes))}
-    req = TrialRequest(trial_id="0000", alpha=0.5, seed=0, fmu="/nowhere/plant.fmu", fmu_sha256=fmu_sha)
+    shipped = {
+        "fmu": ("plant.fmu", fmu_sha, ray.put(fmu_bytes)),
+        "variable_map": ("plant.toml", map_sha, ray.put(map_bytes)),
+    }
+    req = TrialRequest(
+        trial_id="0000", alpha=0.5, seed=0, fmu="/nowhere/plant.fmu", fmu_sha256=fmu_sha
+    )
     raw = (req.model_dump_json(by_alias=True)).encode()
-    new = TrialRequest.model_validate_json(_scratch_request(raw, shipped, False, tmp_path / "cache"))
+    new = TrialRequest.model_validate_json(
+        _scratch_request(raw, shipped, False, tmp_path / "cache")
+    )
     assert new.fmu == str(tmp_path / "cache" / fmu_sha / "plant.fmu") and new.fmu_sha256 == fmu_sha
     assert Path(new.fmu).read_bytes() == fmu_bytes
     assert Path(new.fmu).with_suffix(".toml").read_bytes() == map_bytes  # the map beside the FMU
@@ -156,7 +183,11 @@ def test_request_is_repointed_at_shipped_fmu_when_the_worker_lacks_it(local_ray,
     assert _scratch_request(raw, shipped, False, tmp_path / "cache") == raw
     # An explicit variable map the worker lacks is shipped and re-pointed too.
     explicit = here.model_copy(update={"variable_map": "/nowhere/vendor.toml"})
-    new = TrialRequest.model_validate_json(_scratch_request(explicit.model_dump_json(by_alias=True).encode(), shipped, True, tmp_path / "cache"))
+    new = TrialRequest.model_validate_json(
+        _scratch_request(
+            explicit.model_dump_json(by_alias=True).encode(), shipped, True, tmp_path / "cache"
+        )
+    )
     assert new.fmu == str(tmp_path / "src.fmu") and Path(new.variable_map).read_bytes() == map_bytes
 
 
@@ -200,7 +231,9 @@ def test_import_is_lazy():
     import subprocess
 
     code = "import sys, mobo.ray_executor, mobo.cli; print('ray' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env={**os.environ})
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env={**os.environ}
+    )
     assert out.stdout.strip() == "False"
 
 
@@ -214,11 +247,27 @@ def test_cli_sweep_with_executor_ray(local_ray, tmp_path):
         f'trial_command = ["{{python}}", "{FAKE}", "{{trial_dir}}"]\n'
         f'[train.fake]\ncalls_log = "{tmp_path / "calls.log"}"\n'
     )
-    argv = ["sweep", "--study", str(tmp_path / "g"), "--config", str(toml), "--workers", "2",
-            "--executor", "ray", "--address", "local", "--num-cpus", "0.5", "--quiet"]  # fmt: skip
+    argv = [
+        "sweep",
+        "--study",
+        str(tmp_path / "g"),
+        "--config",
+        str(toml),
+        "--workers",
+        "2",
+        "--executor",
+        "ray",
+        "--address",
+        "local",
+        "--num-cpus",
+        "0.5",
+        "--quiet",
+    ]
     assert main(argv) == 0
     _check_study(tmp_path / "g")
-    assert all("(Ray task)" in (tmp_path / "g" / "trials" / t / "trial.log").read_text() for t in EXPECTED)
+    assert all(
+        "(Ray task)" in (tmp_path / "g" / "trials" / t / "trial.log").read_text() for t in EXPECTED
+    )
     assert ray.is_initialized()  # started by the fixture, so the sweep left it running
 
 
@@ -229,13 +278,22 @@ def test_trial_process_killed_by_a_signal_is_lost_then_recorded_failed(local_ray
     summary = run_sweep(tmp_path / "s", cfg, executor=RayExecutor(address=None), out=None)
     assert summary.failed == 1
     res = read_result(tmp_path / "s" / "trials" / "0000")
-    assert res.status == "failed" and res.error.type == "TrialLost" and "signal 9" in res.error.message
-    assert [c[1] for c in _calls(tmp_path) if c[0] == "start"] == ["0000", "0000"]  # first run + 1 re-run
+    assert (
+        res.status == "failed" and res.error.type == "TrialLost" and "signal 9" in res.error.message
+    )
+    assert [c[1] for c in _calls(tmp_path) if c[0] == "start"] == [
+        "0000",
+        "0000",
+    ]  # first run + 1 re-run
     assert (tmp_path / "s" / "trials" / "0000" / "trial.log").read_text().count("(Ray task)") == 2
 
 
-def test_a_task_that_cannot_start_the_trial_gives_a_failed_record_with_the_reason(local_ray, tmp_path):
-    cfg = _config(tmp_path).replace(budget=1, trial_command=(str(tmp_path / "no-such-program"), "{trial_dir}"))
+def test_a_task_that_cannot_start_the_trial_gives_a_failed_record_with_the_reason(
+    local_ray, tmp_path
+):
+    cfg = _config(tmp_path).replace(
+        budget=1, trial_command=(str(tmp_path / "no-such-program"), "{trial_dir}")
+    )
     summary = run_sweep(tmp_path / "s", cfg, executor=RayExecutor(address=None), out=None)
     assert summary.failed == 1
     res = read_result(tmp_path / "s" / "trials" / "0000")
@@ -254,8 +312,22 @@ def test_repeated_study_on_ray(local_ray, tmp_path):
         f'budget = 3\nn_sobol = 3\nreference_point = [20.0, 70.0]\nfmu = "{tmp_path / "plant.fmu"}"\n'
         f'trial_command = ["{{python}}", "{FAKE}", "{{trial_dir}}"]\n'
     )
-    argv = ["repeat", "-R", "1", "--root", str(tmp_path / "rep"), "--config", str(toml), "--workers", "2",
-            "--executor", "ray", "--address", "local", "--quiet"]  # fmt: skip
+    argv = [
+        "repeat",
+        "-R",
+        "1",
+        "--root",
+        str(tmp_path / "rep"),
+        "--config",
+        str(toml),
+        "--workers",
+        "2",
+        "--executor",
+        "ray",
+        "--address",
+        "local",
+        "--quiet",
+    ]
     assert main(argv) == 0
     with open(tmp_path / "rep" / "repeat_runs.csv") as f:
         rows = list(csv.DictReader(f))
@@ -263,7 +335,9 @@ def test_repeated_study_on_ray(local_ray, tmp_path):
     assert float(rows[0]["hypervolume"]) == EXPECTED_HV
     assert "on a Ray cluster" in (tmp_path / "rep" / "repeat_report.md").read_text()
     for study in ("grid-s0", "mobo-s0"):
-        assert "(Ray task)" in (tmp_path / "rep" / study / "trials" / "0000" / "trial.log").read_text()
+        assert (
+            "(Ray task)" in (tmp_path / "rep" / study / "trials" / "0000" / "trial.log").read_text()
+        )
     assert ray.is_initialized()
 
 
@@ -287,7 +361,10 @@ def test_worker_without_the_fmu_gets_the_shipped_copy(local_ray, tmp_path):
     assert summary.completed == 2
     assert not Path(cfg.fmu).exists()
     cached = tmp_path / "node" / "aero2-fmu-cache" / sha / "plant.fmu"
-    assert sorted(c[1:] for c in _calls(tmp_path) if c[0] == "fmu") == [["0000", str(cached), sha], ["0001", str(cached), sha]]
+    assert sorted(c[1:] for c in _calls(tmp_path) if c[0] == "fmu") == [
+        ["0000", str(cached), sha],
+        ["0001", str(cached), sha],
+    ]
     assert cached.with_suffix(".toml").read_text() == "[variables]\n"
     for tid in ("0000", "0001"):  # the driver's request is untouched
         assert read_request(tmp_path / "s" / "trials" / tid).fmu == str(Path(cfg.fmu).resolve())
@@ -300,11 +377,18 @@ def test_scratch_folders_of_dead_workers_are_removed(tmp_path):
 
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    for name in (f"aero2-trial-{dead.pid}-0003-abc", f"aero2-trial-{os.getpid()}-0004-def", "aero2-trial-x-0005-ghi", "other"):
+    for name in (
+        f"aero2-trial-{dead.pid}-0003-abc",
+        f"aero2-trial-{os.getpid()}-0004-def",
+        "aero2-trial-x-0005-ghi",
+        "other",
+    ):
         (tmp_path / name).mkdir()
         (tmp_path / name / "policy.zip").write_bytes(b"x")
     _remove_stale_scratch(tmp_path)
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([f"aero2-trial-{os.getpid()}-0004-def", "aero2-trial-x-0005-ghi", "other"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [f"aero2-trial-{os.getpid()}-0004-def", "aero2-trial-x-0005-ghi", "other"]
+    )
 
 
 def test_shutdown_without_cancel_keeps_the_finished_trials_files(local_ray, tmp_path):

@@ -15,7 +15,10 @@ def test_zero_voltage_error_is_the_mean_absolute_setpoint():
 
 def test_reference_point_values():
     r = derive_reference_point(0.1)
-    assert (r["tracking_error_deg"], r["power_w"]) == (pytest.approx(22.0), pytest.approx(1.1 * 2 * 24 * 2.0))
+    assert (r["tracking_error_deg"], r["power_w"]) == (
+        pytest.approx(22.0),
+        pytest.approx(1.1 * 2 * 24 * 2.0),
+    )
     stall = derive_reference_point(0.0, {"power_model": "stall"})
     assert stall["power_w"] == pytest.approx(2 * 24**2 / 8.4, rel=1e-6)
     assert "zero-voltage" in r["derivation"]

@@ -24,15 +24,25 @@ REF = (20.0, 70.0)
 
 
 def row(alpha: float, seed: int, e: float, p: float) -> TrialResult:
-    return TrialResult(trial_id=f"{seed:04d}", status="completed", alpha=alpha, seed=seed,
-                       objectives=Objectives(tracking_error_deg=e, power_w=p))  # fmt: skip
+    return TrialResult(
+        trial_id=f"{seed:04d}",
+        status="completed",
+        alpha=alpha,
+        seed=seed,
+        objectives=Objectives(tracking_error_deg=e, power_w=p),
+    )
 
 
 def _config(tmp_path: Path, **kw) -> StudyConfig:
     plant = tmp_path / "plant.fmu"
     plant.write_bytes(b"stand-in")
-    base = dict(budget=3, n_sobol=3, reference_point=REF, fmu=str(plant),
-                trial_command=(sys.executable, str(FAKE), "{trial_dir}"))  # fmt: skip
+    base = dict(
+        budget=3,
+        n_sobol=3,
+        reference_point=REF,
+        fmu=str(plant),
+        trial_command=(sys.executable, str(FAKE), "{trial_dir}"),
+    )
     return StudyConfig(**{**base, **kw})
 
 
@@ -71,8 +81,17 @@ def test_replay_repeat_with_bo_matches_pymoo_and_statistics(tmp_path):
     """alpha 0, .5, 1 with two seeds at .5: (6, 18) or (8, 20). A grid of 3 has HV 786 or 676 (by hand:
     4*7 + 12*52 + 2*67, 6*7 + 10*50 + 2*67) depending on the draw; MOBO (2 Sobol + 1 qLogNEHVI trial)
     is checked against pymoo's HV, and the summary against the statistics module."""
-    t = ReplayTable((row(0.0, 0, 2.0, 63.0), row(0.5, 0, 6.0, 18.0), row(0.5, 1, 8.0, 20.0), row(1.0, 0, 18.0, 3.0)),
-                    ("d",) * 4, REF, path=tmp_path / "t.json")  # fmt: skip
+    t = ReplayTable(
+        (
+            row(0.0, 0, 2.0, 63.0),
+            row(0.5, 0, 6.0, 18.0),
+            row(0.5, 1, 8.0, 20.0),
+            row(1.0, 0, 18.0, 3.0),
+        ),
+        ("d",) * 4,
+        REF,
+        path=tmp_path / "t.json",
+    )
     res = run_repeat(tmp_path / "rep", _config(tmp_path, n_sobol=2), 2, replay=t)
     for r in res.runs:
         study = tmp_path / "rep" / r.study
@@ -85,7 +104,9 @@ def test_replay_repeat_with_bo_matches_pymoo_and_statistics(tmp_path):
             hvs = [_pymoo(objs[: k + 1]) for k in range(3)]
             reach = next((k + 1 for k, h in enumerate(hvs) if h >= r.grid_hv * (1 - 1e-9)), None)
             assert r.trials_to_grid_hv == reach
-            assert r.grid_hv == next(g.hypervolume for g in res.runs if g.strategy == "grid" and g.seed == r.seed)
+            assert r.grid_hv == next(
+                g.hypervolume for g in res.runs if g.strategy == "grid" and g.seed == r.seed
+            )
             gens = [rec.generator for rec in Study.load(study).records()]
             assert gens == ["Sobol", "Sobol", "BoTorch"]
     s = {(x["strategy"], x["metric"]): x for x in res.summary}
@@ -93,7 +114,10 @@ def test_replay_repeat_with_bo_matches_pymoo_and_statistics(tmp_path):
         hv = [r.hypervolume for r in res.runs if r.strategy == strategy]
         assert s[strategy, "hypervolume"]["mean"] == pytest.approx(statistics.mean(hv))
         assert s[strategy, "hypervolume"]["std"] == pytest.approx(statistics.stdev(hv))
-        assert (s[strategy, "hypervolume"]["min"], s[strategy, "hypervolume"]["max"]) == (min(hv), max(hv))
+        assert (s[strategy, "hypervolume"]["min"], s[strategy, "hypervolume"]["max"]) == (
+            min(hv),
+            max(hv),
+        )
 
 
 def test_real_repeat_with_the_fake_trial_through_the_cli(tmp_path):
@@ -105,17 +129,41 @@ def test_real_repeat_with_the_fake_trial_through_the_cli(tmp_path):
         f'budget = 3\nn_sobol = 3\nreference_point = [20.0, 70.0]\nfmu = "{tmp_path / "plant.fmu"}"\n'
         f'trial_command = ["{sys.executable}", "{FAKE}", "{{trial_dir}}"]\n'
     )
-    assert main(["repeat", "--repeats", "2", "--root", str(tmp_path / "rep"), "--config", str(cfg), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "repeat",
+                "--repeats",
+                "2",
+                "--root",
+                str(tmp_path / "rep"),
+                "--config",
+                str(cfg),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     with open(tmp_path / "rep" / "repeat_runs.csv") as f:
         rows = list(csv.DictReader(f))
     assert [(r["strategy"], r["seed"], r["mode"]) for r in rows] == [
-        ("grid", "0", "real"), ("mobo", "0", "real"), ("grid", "1", "real"), ("mobo", "1", "real")]  # fmt: skip
+        ("grid", "0", "real"),
+        ("mobo", "0", "real"),
+        ("grid", "1", "real"),
+        ("mobo", "1", "real"),
+    ]
     assert [float(r["hypervolume"]) for r in rows if r["strategy"] == "grid"] == [786.0, 786.0]
     for r in rows:
         if r["strategy"] == "mobo":
-            assert float(r["hypervolume"]) == pytest.approx(_pymoo(_objectives(tmp_path / "rep" / r["study"])))
+            assert float(r["hypervolume"]) == pytest.approx(
+                _pymoo(_objectives(tmp_path / "rep" / r["study"]))
+            )
     text = (tmp_path / "rep" / "repeat_report.md").read_text()
-    assert "**Mode: real.**" in text and "trained for these figures" in text and "local process pool" in text
+    assert (
+        "**Mode: real.**" in text
+        and "trained for these figures" in text
+        and "local process pool" in text
+    )
 
 
 def test_repeat_cli_replay_and_bad_table(tmp_path, capsys):
@@ -124,7 +172,18 @@ def test_repeat_cli_replay_and_bad_table(tmp_path, capsys):
     (tmp_path / "plant.fmu").write_bytes(b"stand-in")
     cfg = tmp_path / "study.toml"
     cfg.write_text(f'budget = 2\nn_sobol = 2\nfmu = "{tmp_path / "plant.fmu"}"\n')
-    argv = ["repeat", "--replay", str(tmp_path / "t.json"), "-R", "1", "--root", str(tmp_path / "r"), "--config", str(cfg), "--quiet"]
+    argv = [
+        "repeat",
+        "--replay",
+        str(tmp_path / "t.json"),
+        "-R",
+        "1",
+        "--root",
+        str(tmp_path / "r"),
+        "--config",
+        str(cfg),
+        "--quiet",
+    ]
     assert main(argv) == 0
     assert "Mode: replay" in capsys.readouterr().out
     assert main(["repeat", "--replay", str(tmp_path / "nope.json"), "--quiet"]) == 1
@@ -133,7 +192,10 @@ def test_repeat_cli_replay_and_bad_table(tmp_path, capsys):
     argv2 = [a if a != str(tmp_path / "t.json") else str(tmp_path / "t2.json") for a in argv]
     assert main(argv2) == 1  # another table into the same root: refused
     assert "holds a repeated study in replay mode" in capsys.readouterr().err
-    assert main(["repeat", "-R", "1", "--root", str(tmp_path / "r"), "--config", str(cfg), "--quiet"]) == 1  # real
+    assert (
+        main(["repeat", "-R", "1", "--root", str(tmp_path / "r"), "--config", str(cfg), "--quiet"])
+        == 1
+    )  # real
     assert "not real" in capsys.readouterr().err
     with pytest.raises(ValueError, match="repeats"):
         run_repeat(tmp_path / "x", _config(tmp_path), 0, replay=t)

@@ -14,10 +14,20 @@ from mobo.errors import StudyError
 from mobo.report import compare, read_trace_csv, status_text
 
 REF = (22.0, 105.6)
-GRID = [(0.0, "grid", (2.0, 63.0)), (0.25, "grid", (3.0, 36.75)), (0.5, "grid", "failed"),
-        (0.75, "grid", (11.0, 6.75)), (1.0, "grid", (18.0, 3.0))]  # fmt: skip
-MOBO = [(0.1, "Sobol", (2.16, 51.6)), (0.3, "Sobol", (3.44, 32.4)), (0.5, "BoTorch", (6.0, 18.0)),
-        (0.3, "BoTorch", (3.44, 32.4)), (0.9, "BoTorch", (14.96, 3.6))]  # fmt: skip
+GRID = [
+    (0.0, "grid", (2.0, 63.0)),
+    (0.25, "grid", (3.0, 36.75)),
+    (0.5, "grid", "failed"),
+    (0.75, "grid", (11.0, 6.75)),
+    (1.0, "grid", (18.0, 3.0)),
+]
+MOBO = [
+    (0.1, "Sobol", (2.16, 51.6)),
+    (0.3, "Sobol", (3.44, 32.4)),
+    (0.5, "BoTorch", (6.0, 18.0)),
+    (0.3, "BoTorch", (3.44, 32.4)),
+    (0.9, "BoTorch", (14.96, 3.6)),
+]
 
 
 def _hv(points):
@@ -31,7 +41,9 @@ def studies(tmp_path):
     make_study(tmp_path / "grid", "grid", GRID, REF)
     make_study(tmp_path / "mobo", "mobo", MOBO, REF)
     trace = tmp_path / "grid" / "trials" / "0000" / "validation_trace.csv"
-    trace.write_text("time_s,theta_deg,theta_ref_deg,u_v,power_w\n0.1,0.0,10.0,5.0,2.0\n0.2,1.0,10.0,6.0,3.0\n")
+    trace.write_text(
+        "time_s,theta_deg,theta_ref_deg,u_v,power_w\n0.1,0.0,10.0,5.0,2.0\n0.2,1.0,10.0,6.0,3.0\n"
+    )
     return tmp_path
 
 
@@ -56,14 +68,26 @@ def test_table_1_and_sample_efficiency(studies):
 def test_report_files_and_summary_csv(studies):
     out = studies / "report"
     compare(studies / "grid", studies / "mobo", out)
-    for name in ("report.md", "front.png", "hv_progression.png", "spread_progression.png", "alpha_objectives.png",
-                 "validation_grid.png"):  # fmt: skip
+    for name in (
+        "report.md",
+        "front.png",
+        "hv_progression.png",
+        "spread_progression.png",
+        "alpha_objectives.png",
+        "validation_grid.png",
+    ):
         assert (out / name).stat().st_size > 1000, name
     assert not (out / "validation_mobo.png").exists()  # no traces there: skipped, not an error
     rows = list(csv.DictReader(open(out / "summary.csv")))
     assert len(rows) == 10
     mobo_rows = [r for r in rows if r["study"] == "mobo"]
-    assert [r["on_front"] for r in mobo_rows] == ["True", "True", "True", "False", "True"]  # duplicate once
+    assert [r["on_front"] for r in mobo_rows] == [
+        "True",
+        "True",
+        "True",
+        "False",
+        "True",
+    ]  # duplicate once
     assert [r["status"] for r in rows if r["study"] == "grid"][2] == "failed"
     assert float(mobo_rows[-1]["hv_after"]) == pytest.approx(_hv([o for _, _, o in MOBO]))
 

@@ -23,7 +23,9 @@ def test_grid_is_equally_spaced():
     g = GridStrategy(11)
     assert g.alphas == pytest.approx([k / 10 for k in range(11)])
     first = g.suggest([], 3)
-    assert [s.alpha for s in first] == pytest.approx([0.0, 0.1, 0.2]) and {s.generator for s in first} == {"grid"}
+    assert [s.alpha for s in first] == pytest.approx([0.0, 0.1, 0.2]) and {
+        s.generator for s in first
+    } == {"grid"}
 
 
 def test_driver_asks_for_as_many_candidates_as_free_workers(tmp_path, fake_config, monkeypatch):
@@ -48,11 +50,21 @@ def test_ax_client_rebuilt_from_records(tmp_path):
     recs = Study.load(tmp_path / "s").records()
     client = MoboStrategy(Study.load(tmp_path / "s").config, (22.0, 105.6)).build_client(recs)
     trials = client._experiment.trials
-    assert [trials[i].status for i in range(3)] == [TrialStatus.COMPLETED, TrialStatus.FAILED, TrialStatus.RUNNING]
+    assert [trials[i].status for i in range(3)] == [
+        TrialStatus.COMPLETED,
+        TrialStatus.FAILED,
+        TrialStatus.RUNNING,
+    ]
     df = client._experiment.lookup_data().df
-    assert sorted(df["metric_name"]) == ["power_w", "tracking_error_deg"]  # only the completed trial has data
+    assert sorted(df["metric_name"]) == [
+        "power_w",
+        "tracking_error_deg",
+    ]  # only the completed trial has data
     assert set(df["mean"]) == set(fake_objectives(0.1))
-    thresholds = {t.metric_names[0]: t.bound for t in client._experiment.optimization_config.objective_thresholds}
+    thresholds = {
+        t.metric_names[0]: t.bound
+        for t in client._experiment.optimization_config.objective_thresholds
+    }
     assert thresholds == {"tracking_error_deg": 22.0, "power_w": 105.6}
 
 
@@ -66,9 +78,16 @@ def mobo_study(tmp_path_factory):
 
     from mobo.config import StudyConfig
 
-    config = StudyConfig(strategy="mobo", budget=11, n_sobol=5, seed=0, fmu=str(fmu), reference_point=(22.0, 105.6),
-                         trial_command=(sys.executable, str(FAKE_TRIAL), "{trial_dir}"),
-                         train={"fake": {"calls_log": str(tmp / "calls.log")}})  # fmt: skip
+    config = StudyConfig(
+        strategy="mobo",
+        budget=11,
+        n_sobol=5,
+        seed=0,
+        fmu=str(fmu),
+        reference_point=(22.0, 105.6),
+        trial_command=(sys.executable, str(FAKE_TRIAL), "{trial_dir}"),
+        train={"fake": {"calls_log": str(tmp / "calls.log")}},
+    )
     run_sweep(tmp / "mobo", config, out=None)
     return tmp, config, Study.load(tmp / "mobo").records()
 
@@ -77,7 +96,9 @@ def test_mobo_runs_exactly_5_sobol_then_6_qlognehvi(mobo_study):
     tmp, _, recs = mobo_study
     assert len(recs) == 11 and all(r.completed for r in recs)
     assert [r.generator for r in recs] == ["Sobol"] * 5 + ["BoTorch"] * 6
-    assert {r.suggestion.get("acquisition") for r in recs[5:]} == {"qLogNoisyExpectedHypervolumeImprovement"}
+    assert {r.suggestion.get("acquisition") for r in recs[5:]} == {
+        "qLogNoisyExpectedHypervolumeImprovement"
+    }
     assert all(0.0 <= r.alpha <= 1.0 for r in recs)
     for r in recs:
         assert r.objectives == pytest.approx(fake_objectives(r.alpha))
@@ -98,13 +119,38 @@ def test_mobo_is_seeded(mobo_study):
 
 def test_mobo_killed_mid_trial_resumes_to_the_same_alphas(mobo_study, tmp_path):
     _, ref_config, ref = mobo_study
-    config = ref_config.replace(budget=8, train={"fake": {"calls_log": str(tmp_path / "calls.log"), "sleep_s": 1.0}})
+    config = ref_config.replace(
+        budget=8, train={"fake": {"calls_log": str(tmp_path / "calls.log"), "sleep_s": 1.0}}
+    )
     cfg = tmp_path / "study.toml"
     d = config.to_dict()
-    cfg.write_text("\n".join([f"{k} = {json.dumps(v)}" for k, v in d.items() if v is not None and not isinstance(v, dict)]
-                             + ["[train.fake]"] + [f"{k} = {json.dumps(v)}" for k, v in d["train"]["fake"].items()]) + "\n")  # fmt: skip
-    proc = subprocess.Popen([sys.executable, "-m", "mobo", "sweep", "--study", str(tmp_path / "m"), "--config", str(cfg)],
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    cfg.write_text(
+        "\n".join(
+            [
+                f"{k} = {json.dumps(v)}"
+                for k, v in d.items()
+                if v is not None and not isinstance(v, dict)
+            ]
+            + ["[train.fake]"]
+            + [f"{k} = {json.dumps(v)}" for k, v in d["train"]["fake"].items()]
+        )
+        + "\n"
+    )
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mobo",
+            "sweep",
+            "--study",
+            str(tmp_path / "m"),
+            "--config",
+            str(cfg),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         t0 = time.monotonic()
         while ("start", "0006") not in calls(tmp_path):  # the second BO trial is running
@@ -127,9 +173,13 @@ def test_mobo_killed_mid_trial_resumes_to_the_same_alphas(mobo_study, tmp_path):
 def test_mobo_two_candidates_at_a_time_and_waits_at_the_sobol_switch(mobo_study, tmp_path):
     _, config, recs = mobo_study
     two = MoboStrategy(config, (22.0, 105.6)).suggest(recs[:6], 2)
-    assert [s.generator for s in two] == ["BoTorch", "BoTorch"] and two[0].alpha != pytest.approx(two[1].alpha)
+    assert [s.generator for s in two] == ["BoTorch", "BoTorch"] and two[0].alpha != pytest.approx(
+        two[1].alpha
+    )
     # 5 Sobol trials suggested, one still running: BO needs all 5 observed, Sobol is used up -> nothing yet
-    entries = [(r.alpha, "Sobol", r.objectives) for r in recs[:4]] + [(recs[4].alpha, "Sobol", None)]
+    entries = [(r.alpha, "Sobol", r.objectives) for r in recs[:4]] + [
+        (recs[4].alpha, "Sobol", None)
+    ]
     make_study(tmp_path / "s", "mobo", entries)
     pending = Study.load(tmp_path / "s").records()
     assert MoboStrategy(config, (22.0, 105.6)).suggest(pending, 2) == []

@@ -29,7 +29,11 @@ def test_grid_sweep_writes_the_records(tmp_path, fake_config):
     for r in recs:
         req = read_request(r.path)
         assert (req.trial_id, req.seed, req.study) == (f"{r.number:04d}", 0, "grid")
-        assert req.train == config.train and req.fmu == str(Path(config.fmu).resolve()) and len(req.fmu_sha256) == 64
+        assert (
+            req.train == config.train
+            and req.fmu == str(Path(config.fmu).resolve())
+            and len(req.fmu_sha256) == 64
+        )
         assert r.objectives == pytest.approx(fake_objectives(r.alpha))
         assert r.generator == "grid"
     assert summary.completed == 5 and summary.failed == 0
@@ -42,7 +46,9 @@ def test_grid_sweep_writes_the_records(tmp_path, fake_config):
 
 
 def test_failed_trials_are_records_and_count_against_the_budget(tmp_path, fake_config):
-    config = fake_config("grid", budget=6, fail_ids=["0001"], crash_ids=["0002"], invalid_ids=["0003"])
+    config = fake_config(
+        "grid", budget=6, fail_ids=["0001"], crash_ids=["0002"], invalid_ids=["0003"]
+    )
     summary = run_sweep(tmp_path / "s", config, out=None)
     recs = Study.load(tmp_path / "s").records()
     assert len(recs) == 6 and all(r.final for r in recs)
@@ -59,7 +65,9 @@ def test_failed_trials_are_records_and_count_against_the_budget(tmp_path, fake_c
 
 
 def test_timeout_and_lost_worker(tmp_path, fake_config):
-    config = fake_config("grid", budget=2, timeout=1.5, sleep_s=0.0, selfkill_ids=["0001"]).replace(max_lost_retries=1)
+    config = fake_config("grid", budget=2, timeout=1.5, sleep_s=0.0, selfkill_ids=["0001"]).replace(
+        max_lost_retries=1
+    )
     slow = config.replace(train={"fake": {**config.train["fake"], "sleep_s": 30}})
     run_sweep(tmp_path / "t", slow.replace(budget=1), out=None)
     r = Study.load(tmp_path / "t").records()[0]
@@ -67,7 +75,9 @@ def test_timeout_and_lost_worker(tmp_path, fake_config):
     run_sweep(tmp_path / "l", config, out=None)
     recs = Study.load(tmp_path / "l").records()
     assert recs[0].completed and recs[1].result.error.type == "TrialLost"
-    assert [c for c in calls(tmp_path) if c == ("start", "0001")] == [("start", "0001")] * 2  # 1 + 1 retry
+    assert [c for c in calls(tmp_path) if c == ("start", "0001")] == [
+        ("start", "0001")
+    ] * 2  # 1 + 1 retry
 
 
 def test_completed_record_survives_a_crash_at_exit(tmp_path, fake_config):
@@ -91,8 +101,22 @@ def test_resume_with_other_config_is_refused_unless_fresh(tmp_path, fake_config)
     aside = [p for p in tmp_path.iterdir() if p.name.startswith("s.discarded-")]
     assert len(aside) == 1 and len(Study.load(aside[0]).records()) == 2  # moved aside, not deleted
     # the CLI explains the refusal
-    out = subprocess.run([sys.executable, "-m", "mobo", "sweep", "--strategy", "mobo", "--study", str(tmp_path / "s")],
-                         cwd=ROOT, capture_output=True, text=True, timeout=60)  # fmt: skip
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mobo",
+            "sweep",
+            "--strategy",
+            "mobo",
+            "--study",
+            str(tmp_path / "s"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 1 and "refusing to resume" in out.stderr
 
 
@@ -113,17 +137,29 @@ def test_a_study_is_locked_while_a_sweep_runs(tmp_path, fake_config):
 def _start_sweep(tmp_path: Path, config, study: Path) -> subprocess.Popen:
     cfg = tmp_path / "study.toml"
     d = config.to_dict()
-    lines = [f"{k} = {json.dumps(v)}" for k, v in d.items() if v is not None and not isinstance(v, dict)]
+    lines = [
+        f"{k} = {json.dumps(v)}" for k, v in d.items() if v is not None and not isinstance(v, dict)
+    ]
     lines += ["[train.fake]"] + [f"{k} = {json.dumps(v)}" for k, v in d["train"]["fake"].items()]
     cfg.write_text("\n".join(lines) + "\n")
-    return subprocess.Popen([sys.executable, "-m", "mobo", "sweep", "--study", str(study), "--config", str(cfg)],
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
+    return subprocess.Popen(
+        [sys.executable, "-m", "mobo", "sweep", "--study", str(study), "--config", str(cfg)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
 
 
-def _wait_for(tmp_path: Path, event: tuple[str, str], proc: subprocess.Popen, timeout: float = 60) -> int:
+def _wait_for(
+    tmp_path: Path, event: tuple[str, str], proc: subprocess.Popen, timeout: float = 60
+) -> int:
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        for line in (tmp_path / "calls.log").read_text().splitlines() if (tmp_path / "calls.log").exists() else []:
+        for line in (
+            (tmp_path / "calls.log").read_text().splitlines()
+            if (tmp_path / "calls.log").exists()
+            else []
+        ):
             if tuple(line.split()[:2]) == event:
                 return int(line.split()[2]) if event[0] == "start" else 0
         assert proc.poll() is None, proc.stderr.read().decode()
@@ -158,10 +194,14 @@ def test_sigkill_mid_trial_then_resume_repeats_nothing_and_loses_nothing(tmp_pat
     assert recs[0].completed and not recs[1].final  # request without result: pending
     run_sweep(tmp_path / "g", config, out=None)
     recs = Study.load(tmp_path / "g").records()
-    assert [r.trial_id for r in recs] == ["0000", "0001", "0002", "0003"] and all(r.completed for r in recs)
+    assert [r.trial_id for r in recs] == ["0000", "0001", "0002", "0003"] and all(
+        r.completed for r in recs
+    )
     done = [tid for ev, tid in calls(tmp_path) if ev == "done"]
     assert sorted(done) == ["0000", "0001", "0002", "0003"]  # each completed exactly once
-    assert [tid for ev, tid in calls(tmp_path) if ev == "start"].count("0001") == 2  # re-run, same folder
+    assert [tid for ev, tid in calls(tmp_path) if ev == "start"].count(
+        "0001"
+    ) == 2  # re-run, same folder
 
 
 def test_sigterm_stops_the_sweep_and_its_trials(tmp_path, fake_config):

@@ -17,12 +17,19 @@ def make_trial(tmp_path: Path, twin_fmu: Path) -> Callable[..., Path]:
     """``make_trial(alpha=.., train={..}, **request_fields) -> trial_dir`` with request.json written."""
     counter = iter(range(1000))
 
-    def make(alpha: float = 0.5, seed: int = 0, train: dict[str, Any] | None = None, **fields: Any) -> Path:
+    def make(
+        alpha: float = 0.5, seed: int = 0, train: dict[str, Any] | None = None, **fields: Any
+    ) -> Path:
         n = next(counter)
         d = tmp_path / f"trial{n:03d}"
         fields.setdefault("fmu", str(twin_fmu))
-        req = TrialRequest(trial_id=f"{n:04d}", alpha=alpha, seed=seed, train=dict(TINY if train is None else train),
-                           **fields)
+        req = TrialRequest(
+            trial_id=f"{n:04d}",
+            alpha=alpha,
+            seed=seed,
+            train=dict(TINY if train is None else train),
+            **fields,
+        )
         write_request(d, req)
         return d
 

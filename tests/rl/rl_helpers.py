@@ -11,8 +11,14 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[2]
 
 #: The smallest real training: 2 PPO iterations of 2 x 64 steps, one epoch.
-TINY: dict[str, Any] = {"total_timesteps": 256, "n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1,
-                        "progress": "none"}
+TINY: dict[str, Any] = {
+    "total_timesteps": 256,
+    "n_envs": 2,
+    "n_steps": 64,
+    "batch_size": 64,
+    "n_epochs": 1,
+    "progress": "none",
+}
 
 
 def rl_command(*args: str, tmpdir: Path | None = None, **kw: Any) -> subprocess.Popen:
@@ -20,5 +26,12 @@ def rl_command(*args: str, tmpdir: Path | None = None, **kw: Any) -> subprocess.
     env = dict(os.environ)
     if tmpdir is not None:
         env["TMPDIR"] = str(tmpdir)
-    return subprocess.Popen([sys.executable, "-m", "rl", *args], cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "rl", *args],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        **kw,
+    )

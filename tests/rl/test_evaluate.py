@@ -23,9 +23,13 @@ def _trace(n: int = 5) -> ValidationTrace:
 
 
 def test_objectives_are_means_of_the_raw_signals():
-    t = ValidationTrace(time_s=np.array([0.1, 0.2]), theta_deg=np.array([12.0, 7.0]),
-                        theta_ref_deg=np.array([10.0, 10.0]), u_v=np.array([1.0, -2.0]),
-                        power_w=np.array([0.5, 1.5]))
+    t = ValidationTrace(
+        time_s=np.array([0.1, 0.2]),
+        theta_deg=np.array([12.0, 7.0]),
+        theta_ref_deg=np.array([10.0, 10.0]),
+        u_v=np.array([1.0, -2.0]),
+        power_w=np.array([0.5, 1.5]),
+    )
     assert t.objectives() == {"tracking_error_deg": 2.5, "power_w": 1.0}
 
 

@@ -37,8 +37,13 @@ def _pair(twin_fmu, net_arch=(64, 64), n_envs=2, n_steps=128, vf_arch=None, **kw
     from stable_baselines3.common.logger import configure
 
     torch.set_num_threads(1)
-    common = dict(n_steps=n_steps, seed=1, device="cpu",
-                  policy_kwargs={"net_arch": {"pi": list(net_arch), "vf": list(vf_arch or net_arch)}}, **kw)
+    common = dict(
+        n_steps=n_steps,
+        seed=1,
+        device="cpu",
+        policy_kwargs={"net_arch": {"pi": list(net_arch), "vf": list(vf_arch or net_arch)}},
+        **kw,
+    )
     stock = PPO("MlpPolicy", _vec(twin_fmu, n_envs), **common)
     fast = NumpyPPO("MlpPolicy", _vec(twin_fmu, n_envs), **common)
     fast.policy.load_state_dict(stock.policy.state_dict())
@@ -80,13 +85,17 @@ def _train_both(stock, fast):
         ("different actor and critic", {"net_arch": (32,), "vf_arch": (16, 24)}),
     ],
 )
-@pytest.mark.filterwarnings("ignore:You have specified a mini-batch size")  # the ragged case, on purpose
+@pytest.mark.filterwarnings(
+    "ignore:You have specified a mini-batch size"
+)  # the ragged case, on purpose
 def test_update_equals_stock_sb3(twin_fmu, case, kw):
     stock, fast = _pair(twin_fmu, **kw)
     # the same-shape nets are computed as one stack, the others as two nets: both are checked
     assert fast._np_engine.stacked is ("vf_arch" not in kw)
     init, after_stock, after_fast = _train_both(stock, fast)
-    assert (after_stock - init).abs().max() > 1e-3, "the update moved the parameters: the comparison means something"
+    assert (after_stock - init).abs().max() > 1e-3, (
+        "the update moved the parameters: the comparison means something"
+    )
     assert (after_fast - after_stock).abs().max() < 2e-6, case
 
     a, b = stock.logger.name_to_value, fast.logger.name_to_value
@@ -109,7 +118,9 @@ def test_a_second_update_continues_from_the_same_adam_state(twin_fmu):
     """Across rollouts the numpy Adam continues from torch's state, as stock SB3's does."""
     stock, fast = _pair(twin_fmu)
     _train_both(stock, fast)
-    buf = copy.deepcopy(stock.rollout_buffer)  # a second pass over the same (already flattened) rollout
+    buf = copy.deepcopy(
+        stock.rollout_buffer
+    )  # a second pass over the same (already flattened) rollout
     fast.rollout_buffer = buf
     _, after_stock, after_fast = _train_both(stock, fast)
     assert (after_fast - after_stock).abs().max() < 2e-6
@@ -120,7 +131,9 @@ def test_rollout_forward_matches_the_torch_policy(twin_fmu):
     policy = fast.policy
     with torch.no_grad():
         policy.log_std.fill_(math.log(0.3))
-        policy.action_net.weight.mul_(50.0)  # a policy whose mean is not ~0 (SB3 initializes it with gain 0.01)
+        policy.action_net.weight.mul_(
+            50.0
+        )  # a policy whose mean is not ~0 (SB3 initializes it with gain 0.01)
     fast._np_engine.pull(policy, with_optimizer=False)
     obs = np.random.default_rng(0).uniform(-1, 1, (5, 3)).astype(np.float32)
     t_obs = torch.from_numpy(obs)
@@ -135,7 +148,9 @@ def test_rollout_forward_matches_the_torch_policy(twin_fmu):
     assert torch.allclose(v_det, values, atol=1e-5)
     ref_lp = torch.distributions.Normal(mean, std).log_prob(actions).sum(dim=1)
     assert torch.allclose(log_prob, ref_lp, atol=1e-5)
-    assert torch.allclose(lp_det, torch.distributions.Normal(mean, std).log_prob(mean).sum(dim=1), atol=1e-5)
+    assert torch.allclose(
+        lp_det, torch.distributions.Normal(mean, std).log_prob(mean).sum(dim=1), atol=1e-5
+    )
 
     # the exploration noise is N(0, std^2) around the mean
     many = torch.from_numpy(np.repeat(obs[:1], 20_000, axis=0))
@@ -158,9 +173,18 @@ class _Recorder:
 
             def _on_step(self):
                 loc = self.locals
-                self.seen.append((self.num_timesteps, loc["n_steps"], loc["new_obs"].copy(), loc["rewards"].copy(),
-                                  loc["dones"].copy(), np.asarray(loc["clipped_actions"]).copy(),
-                                  np.asarray(loc["values"]).reshape(-1).copy(), len(loc["infos"])))
+                self.seen.append(
+                    (
+                        self.num_timesteps,
+                        loc["n_steps"],
+                        loc["new_obs"].copy(),
+                        loc["rewards"].copy(),
+                        loc["dones"].copy(),
+                        np.asarray(loc["clipped_actions"]).copy(),
+                        np.asarray(loc["values"]).reshape(-1).copy(),
+                        len(loc["infos"]),
+                    )
+                )
                 return True
 
         return Recorder()
@@ -194,7 +218,9 @@ def test_lean_rollout_loop_fills_the_buffer_exactly_as_sb3s_loop(twin_fmu, n_env
     cfg = EnvConfig(alpha=0.3, fmu=str(twin_fmu), episode_seconds=4.0)
     models = []
     for _ in range(2):
-        vec = make_vec_env(lambda: Aero2PitchEnv(cfg), n_envs=n_envs, seed=5, vec_env_cls=DummyVecEnv)
+        vec = make_vec_env(
+            lambda: Aero2PitchEnv(cfg), n_envs=n_envs, seed=5, vec_env_cls=DummyVecEnv
+        )
         m = NumpyPPO("MlpPolicy", vec, n_steps=100, batch_size=50, seed=2, device="cpu")
         m.set_logger(configure(None, []))
         m._setup_learn(10_000)
@@ -205,12 +231,22 @@ def test_lean_rollout_loop_fills_the_buffer_exactly_as_sb3s_loop(twin_fmu, n_env
         assert _collect(stock_model, OnPolicyAlgorithm.collect_rollouts, 100, recs[0])
         assert _collect(lean_model, NumpyPPO.collect_rollouts, 100, recs[1])
         a, b = stock_model.rollout_buffer, lean_model.rollout_buffer
-        for name in ("observations", "actions", "rewards", "episode_starts", "values", "log_probs",
-                     "advantages", "returns"):
+        for name in (
+            "observations",
+            "actions",
+            "rewards",
+            "episode_starts",
+            "values",
+            "log_probs",
+            "advantages",
+            "returns",
+        ):
             np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
         assert b.full and b.pos == a.pos == 100
         np.testing.assert_array_equal(lean_model._last_obs, stock_model._last_obs)
-        np.testing.assert_array_equal(lean_model._last_episode_starts, stock_model._last_episode_starts)
+        np.testing.assert_array_equal(
+            lean_model._last_episode_starts, stock_model._last_episode_starts
+        )
     assert lean_model.num_timesteps == stock_model.num_timesteps == 200 * n_envs
     # episodes began at steps 120 and 160 of the second rollout; at the truncations (steps 119
     # and 159) the buffer holds the reward plus gamma * V(terminal obs), unlike the raw reward
@@ -219,7 +255,9 @@ def test_lean_rollout_loop_fills_the_buffer_exactly_as_sb3s_loop(twin_fmu, n_env
         raw = recs[1].seen[step][3]
         assert np.all(raw != b.rewards[step - 100])
         assert np.all(np.abs(raw - b.rewards[step - 100]) > 1e-3)
-    assert [e["r"] for e in lean_model.ep_info_buffer] == [e["r"] for e in stock_model.ep_info_buffer]
+    assert [e["r"] for e in lean_model.ep_info_buffer] == [
+        e["r"] for e in stock_model.ep_info_buffer
+    ]
     assert len(lean_model.ep_info_buffer) == 5 * n_envs
     assert len(recs[1].seen) == len(recs[0].seen) == 200
     for x, y in zip(recs[0].seen, recs[1].seen, strict=True):
@@ -247,23 +285,33 @@ def test_saved_policy_is_a_plain_sb3_policy(tmp_path, twin_fmu):
     """policy.zip loads with stock ``PPO.load``, acts the same, and holds the numpy Adam's state."""
     from stable_baselines3 import PPO
 
-    fast = NumpyPPO("MlpPolicy", _vec(twin_fmu, 2), n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    fast = NumpyPPO(
+        "MlpPolicy", _vec(twin_fmu, 2), n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu"
+    )
     fast.learn(256)
     assert fast._np_engine.step == 4  # 2 rollouts of 128 samples, 2 minibatches each, 1 epoch
     fast.save(tmp_path / "policy.zip")
     loaded = PPO.load(tmp_path / "policy.zip", device="cpu")
     assert type(loaded.policy).__name__ == "ActorCriticPolicy"
     obs = np.random.default_rng(1).uniform(-1, 1, (16, 3)).astype(np.float32)
-    assert np.array_equal(loaded.predict(obs, deterministic=True)[0], fast.predict(obs, deterministic=True)[0])
+    assert np.array_equal(
+        loaded.predict(obs, deterministic=True)[0], fast.predict(obs, deterministic=True)[0]
+    )
     state = loaded.policy.optimizer.state
     m = torch.cat([state[p]["exp_avg"].flatten() for p in loaded.policy.parameters()]).numpy()
     assert float(state[next(iter(loaded.policy.parameters()))]["step"]) == 4
-    assert np.array_equal(m, fast._np_engine.to_torch_order(fast._np_engine.m)) and np.abs(m).max() > 0
+    assert (
+        np.array_equal(m, fast._np_engine.to_torch_order(fast._np_engine.m)) and np.abs(m).max() > 0
+    )
 
 
 @pytest.mark.parametrize(
     ("kw", "what"),
-    [({"use_sde": True}, "gSDE"), ({"target_kl": 0.01}, "target_kl"), ({"clip_range_vf": 0.2}, "clip_range_vf")],
+    [
+        ({"use_sde": True}, "gSDE"),
+        ({"target_kl": 0.01}, "target_kl"),
+        ({"clip_range_vf": 0.2}, "clip_range_vf"),
+    ],
 )
 def test_unsupported_options_are_refused(twin_fmu, kw, what):
     with pytest.raises(ValueError, match=what):

@@ -12,8 +12,15 @@ from rl_helpers import rl_command
 from rl.trial import file_sha256
 from twin.records import read_result
 
-SMALL = {"total_timesteps": 4096, "n_envs": 2, "n_steps": 512, "batch_size": 128, "n_epochs": 4,
-         "eval_every": 2048, "progress": "log"}
+SMALL = {
+    "total_timesteps": 4096,
+    "n_envs": 2,
+    "n_steps": 512,
+    "batch_size": 128,
+    "n_epochs": 4,
+    "eval_every": 2048,
+    "progress": "log",
+}
 
 
 @pytest.fixture(scope="module")
@@ -22,8 +29,17 @@ def trained(tmp_path_factory, twin_fmu):
 
     d = tmp_path_factory.mktemp("e2e") / "0001"
     tmp = tmp_path_factory.mktemp("tmpdir")
-    write_request(d, TrialRequest(trial_id="0001", alpha=0.5, seed=1, fmu=str(twin_fmu),
-                                  fmu_sha256=file_sha256(twin_fmu), train=SMALL))
+    write_request(
+        d,
+        TrialRequest(
+            trial_id="0001",
+            alpha=0.5,
+            seed=1,
+            fmu=str(twin_fmu),
+            fmu_sha256=file_sha256(twin_fmu),
+            train=SMALL,
+        ),
+    )
     p = rl_command("train", str(d), tmpdir=tmp)
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 0, out
@@ -41,7 +57,9 @@ def test_train_writes_every_artifact(trained):
     trace = np.genfromtxt(d / r.artifacts["validation_trace"], delimiter=",", names=True)
     assert trace.dtype.names == ("time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w")
     assert len(trace) == 800 and trace["time_s"][-1] == pytest.approx(80.0)
-    assert r.objectives.tracking_error_deg == pytest.approx(np.abs(trace["theta_deg"] - trace["theta_ref_deg"]).mean())
+    assert r.objectives.tracking_error_deg == pytest.approx(
+        np.abs(trace["theta_deg"] - trace["theta_ref_deg"]).mean()
+    )
     assert r.objectives.power_w == pytest.approx(trace["power_w"].mean())
     with open(d / "logs" / "progress.csv") as f:
         progress = list(csv.DictReader(f))
@@ -78,7 +96,9 @@ def test_evaluate_on_a_copy_of_the_twin_reproduces_the_objectives(trained, tmp_p
     r = read_result(d)
     assert r.objectives == original.objectives  # original objectives untouched
     (entry,) = [e for e in r.extra["evaluations"] if e["label"] == "same_twin"]
-    assert entry["objectives"]["tracking_error_deg"] == pytest.approx(original.objectives.tracking_error_deg, rel=1e-9)
+    assert entry["objectives"]["tracking_error_deg"] == pytest.approx(
+        original.objectives.tracking_error_deg, rel=1e-9
+    )
     assert entry["objectives"]["power_w"] == pytest.approx(original.objectives.power_w, rel=1e-9)
     assert entry["fmu_sha256"] == original.fmu_sha256 and (d / entry["trace"]).is_file()
 
@@ -88,12 +108,16 @@ def test_evaluate_on_a_vendor_fmi3_fmu(trained, fmi3_fmu, pitchdeg_map):
     """Another exporter, names and units (FMI 3.0, degrees): same physics, same objectives."""
     d, _, _ = trained
     original = read_result(d)
-    p = rl_command("evaluate", str(d), "--fmu", str(fmi3_fmu), "--map", str(pitchdeg_map), "--label", "vendor")
+    p = rl_command(
+        "evaluate", str(d), "--fmu", str(fmi3_fmu), "--map", str(pitchdeg_map), "--label", "vendor"
+    )
     out, _ = p.communicate(timeout=120)
     assert p.returncode == 0, out
     (entry,) = [e for e in read_result(d).extra["evaluations"] if e["label"] == "vendor"]
     assert entry["fmu_sha256"] == file_sha256(fmi3_fmu) != original.fmu_sha256
-    assert entry["objectives"]["tracking_error_deg"] == pytest.approx(original.objectives.tracking_error_deg, rel=1e-3)
+    assert entry["objectives"]["tracking_error_deg"] == pytest.approx(
+        original.objectives.tracking_error_deg, rel=1e-3
+    )
     assert entry["objectives"]["power_w"] == pytest.approx(original.objectives.power_w, rel=1e-3)
 
 
@@ -102,8 +126,16 @@ def test_evaluate_without_policy_fails_cleanly(make_trial):
     from twin.records import TrialResult, write_result
 
     d = make_trial()
-    write_result(d, TrialResult(trial_id="x", status="completed", alpha=0.5, seed=0,
-                                objectives={"tracking_error_deg": 1.0, "power_w": 1.0}))
+    write_result(
+        d,
+        TrialResult(
+            trial_id="x",
+            status="completed",
+            alpha=0.5,
+            seed=0,
+            objectives={"tracking_error_deg": 1.0, "power_w": 1.0},
+        ),
+    )
     p = rl_command("evaluate", str(d))
     out, _ = p.communicate(timeout=120)
     assert p.returncode == 1 and "PolicyNotFoundError" in out

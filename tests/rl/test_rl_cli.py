@@ -15,18 +15,27 @@ from twin.records import read_result
 
 
 def test_help_is_fast_and_imports_nothing_heavy():
-    code = ("import sys, time; t = time.perf_counter(); from rl.cli import main\n"
-            "try:\n    main(['--help'])\nexcept SystemExit: pass\n"
-            "print(time.perf_counter() - t, 'torch' in sys.modules, 'stable_baselines3' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    code = (
+        "import sys, time; t = time.perf_counter(); from rl.cli import main\n"
+        "try:\n    main(['--help'])\nexcept SystemExit: pass\n"
+        "print(time.perf_counter() - t, 'torch' in sys.modules, 'stable_baselines3' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
     seconds, torch, sb3 = out.stdout.split()[-3:]
     assert "train" in out.stdout and torch == "False" and sb3 == "False"
     assert float(seconds) < 0.5
 
 
 def test_defaults_command_prints_the_config():
-    out = subprocess.run([sys.executable, "-m", "rl", "defaults", "--authors"], cwd=ROOT, capture_output=True,
-                         text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "rl", "defaults", "--authors"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert json.loads(out.stdout)["total_timesteps"] == 150_000
 
 
@@ -48,12 +57,16 @@ def test_broken_fmu_exits_1_with_failed_record(make_trial, tmp_path):
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_mid_training_writes_interrupted_record(make_trial, tmp_path, sig, code):
-    d = make_trial(train={**TINY, "total_timesteps": 10_000_000, "max_train_seconds": 120, "progress": "log"})
+    d = make_trial(
+        train={**TINY, "total_timesteps": 10_000_000, "max_train_seconds": 120, "progress": "log"}
+    )
     p = rl_command("train", str(d), tmpdir=tmp_path)
     try:
         progress = d / "logs" / "progress.csv"
         deadline = time.monotonic() + 90
-        while not (progress.exists() and len(progress.read_text().splitlines()) >= 3):  # 2 PPO iterations done
+        while not (
+            progress.exists() and len(progress.read_text().splitlines()) >= 3
+        ):  # 2 PPO iterations done
             assert p.poll() is None, p.stdout.read()
             assert time.monotonic() < deadline, "training did not start"
             time.sleep(0.1)

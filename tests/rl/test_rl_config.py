@@ -23,16 +23,38 @@ def test_authors_setup_is_sb3_ppo_defaults():
 
     sig = inspect.signature(PPO.__init__).parameters
     a = TrainConfig.authors()
-    for name in ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda", "clip_range",
-                 "ent_coef", "vf_coef", "max_grad_norm"):
+    for name in (
+        "n_steps",
+        "batch_size",
+        "n_epochs",
+        "learning_rate",
+        "gamma",
+        "gae_lambda",
+        "clip_range",
+        "ent_coef",
+        "vf_coef",
+        "max_grad_norm",
+    ):
         assert getattr(a, name) == sig[name].default, name
-    assert a.total_timesteps == 150_000 and a.n_envs == 1 and a.net_arch == (64, 64) and not a.normalize
-    assert a.use_sde is sig["use_sde"].default and a.sde_sample_freq == sig["sde_sample_freq"].default
-    assert a.fast_update is False  # stock SB3: its Adam (for-loop kernel) and validated distributions
+    assert (
+        a.total_timesteps == 150_000
+        and a.n_envs == 1
+        and a.net_arch == (64, 64)
+        and not a.normalize
+    )
+    assert (
+        a.use_sde is sig["use_sde"].default and a.sde_sample_freq == sig["sde_sample_freq"].default
+    )
+    assert (
+        a.fast_update is False
+    )  # stock SB3: its Adam (for-loop kernel) and validated distributions
     assert a.backend == "sb3"
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    assert a.log_std_init == inspect.signature(ActorCriticPolicy.__init__).parameters["log_std_init"].default
+    assert (
+        a.log_std_init
+        == inspect.signature(ActorCriticPolicy.__init__).parameters["log_std_init"].default
+    )
 
 
 @pytest.mark.parametrize(
@@ -78,7 +100,11 @@ def test_presets_keep_the_rollout_and_validate():
         assert cfg.rollout_size == 2048 and TrainConfig.from_dict(cfg.to_dict()) == cfg
     # the default is the authors' update on 4 envs (same 2048-sample rollout), computed by numpy
     same = TrainConfig.authors(
-        total_timesteps=TrainConfig().total_timesteps, backend="numpy", fast_update=True, n_envs=4, n_steps=512
+        total_timesteps=TrainConfig().total_timesteps,
+        backend="numpy",
+        fast_update=True,
+        n_envs=4,
+        n_steps=512,
     )
     assert TrainConfig() == same
     assert TrainConfig.from_dict({"use_sde": True, "backend": "sb3"}).use_sde

@@ -12,7 +12,10 @@ from rl.trial import run_trial
 
 def _curve(d):
     with open(d / "validation_curve.csv") as f:
-        return {int(r["timesteps"]): (float(r["tracking_error_deg"]), float(r["power_w"])) for r in csv.DictReader(f)}
+        return {
+            int(r["timesteps"]): (float(r["tracking_error_deg"]), float(r["power_w"]))
+            for r in csv.DictReader(f)
+        }
 
 
 def test_curve_point_equals_a_run_with_that_budget(make_trial):
@@ -42,14 +45,24 @@ def test_normalize_saves_and_uses_the_statistics(make_trial):
 
 
 def test_wall_time_bound_fails_the_trial(make_trial):
-    r = run_trial(make_trial(train={**TINY, "total_timesteps": 10_000_000, "max_train_seconds": 1.0}))
+    r = run_trial(
+        make_trial(train={**TINY, "total_timesteps": 10_000_000, "max_train_seconds": 1.0})
+    )
     assert r.status == "failed" and r.error.type == "TrainingTimeoutError"
     assert "1 s wall-time limit" in r.error.message
 
 
 #: Short training for the alpha test: enough for alpha = 0 to learn to track.
-ALPHA_TRAIN = {"total_timesteps": 40_960, "n_envs": 8, "n_steps": 256, "batch_size": 256, "n_epochs": 10,
-               "learning_rate": 1e-3, "log_std_init": -1.0, "progress": "none"}
+ALPHA_TRAIN = {
+    "total_timesteps": 40_960,
+    "n_envs": 8,
+    "n_steps": 256,
+    "batch_size": 256,
+    "n_epochs": 10,
+    "learning_rate": 1e-3,
+    "log_std_init": -1.0,
+    "progress": "none",
+}
 
 
 @pytest.mark.slow
@@ -81,11 +94,21 @@ def test_fast_update_is_the_stock_sb3_update(tmp_path, twin_fmu):
     from twin.env_config import EnvConfig
 
     env_cfg = EnvConfig(alpha=0.5, fmu=str(twin_fmu))
-    base = dict(total_timesteps=256, n_envs=1, n_steps=256, batch_size=64, n_epochs=1, progress="none", backend="sb3")
+    base = dict(
+        total_timesteps=256,
+        n_envs=1,
+        n_steps=256,
+        batch_size=64,
+        n_epochs=1,
+        progress="none",
+        backend="sb3",
+    )
     before = torch.distributions.Distribution._validate_args
 
     def params(**cfg):
-        out = train_policy(TrainConfig(**{**base, **cfg}), env_cfg, 3, tmp_path / str(len(seen)), lambda: None)
+        out = train_policy(
+            TrainConfig(**{**base, **cfg}), env_cfg, 3, tmp_path / str(len(seen)), lambda: None
+        )
         assert torch.distributions.Distribution._validate_args is before  # restored after training
         seen.append(out.model.policy.optimizer)
         return torch.cat([p.detach().flatten() for p in out.model.policy.parameters()])
@@ -94,5 +117,7 @@ def test_fast_update_is_the_stock_sb3_update(tmp_path, twin_fmu):
     stock, fast = params(fast_update=False), params(fast_update=True)
     assert not seen[0].defaults.get("fused") and seen[1].defaults.get("fused") is True
     init = params(fast_update=False, learning_rate=1e-12)
-    assert (stock - init).abs().max() > 5e-4  # 4 steps did move the parameters: the comparison means something
+    assert (
+        stock - init
+    ).abs().max() > 5e-4  # 4 steps did move the parameters: the comparison means something
     assert (fast - stock).abs().max() < 1e-6

@@ -15,10 +15,14 @@ def test_tiny_trial_completes_and_objectives_match_its_trace(make_trial):
     d = make_trial(alpha=0.3, seed=2)
     r = run_trial(d)
     assert r.status == "completed" and read_result(d) == r
-    assert r.training_steps == 256 and r.train_config["n_envs"] == 2 and r.env_config["alpha"] == 0.3
+    assert (
+        r.training_steps == 256 and r.train_config["n_envs"] == 2 and r.env_config["alpha"] == 0.3
+    )
     trace = np.genfromtxt(d / TRACE_FILE, delimiter=",", names=True)
     assert len(trace) == 800
-    assert r.objectives.tracking_error_deg == pytest.approx(np.mean(np.abs(trace["theta_deg"] - trace["theta_ref_deg"])))
+    assert r.objectives.tracking_error_deg == pytest.approx(
+        np.mean(np.abs(trace["theta_deg"] - trace["theta_ref_deg"]))
+    )
     assert r.objectives.power_w == pytest.approx(np.mean(trace["power_w"]))
     assert (d / "policy.zip").is_file() and (d / "logs" / "progress.csv").is_file()
     assert r.fmu_sha256 == file_sha256(r.env_config["fmu"])
@@ -71,7 +75,9 @@ def test_bad_config_gives_failed_record_naming_the_field(make_trial, where, trai
 def test_invalid_request_raises_record_error_naming_the_field(tmp_path):
     d = tmp_path / "t"
     d.mkdir()
-    (d / "request.json").write_text('{"schema": "aero2-trial-request/1", "trial_id": "1", "alpha": "x", "seed": 0}')
+    (d / "request.json").write_text(
+        '{"schema": "aero2-trial-request/1", "trial_id": "1", "alpha": "x", "seed": 0}'
+    )
     with pytest.raises(RecordError) as err:
         run_trial(d)
     assert err.value.field == "alpha" and not (d / "result.json").exists()
@@ -112,8 +118,13 @@ def test_nan_power_in_validation_gives_failed_record(make_trial, monkeypatch):
 
 
 def _fake_completed(d, request_alpha: float) -> TrialResult:
-    fake = TrialResult(trial_id=d.name, status="completed", alpha=request_alpha, seed=0,
-                       objectives={"tracking_error_deg": 1.0, "power_w": 2.0})
+    fake = TrialResult(
+        trial_id=d.name,
+        status="completed",
+        alpha=request_alpha,
+        seed=0,
+        objectives={"tracking_error_deg": 1.0, "power_w": 2.0},
+    )
     write_result(d, fake)
     return fake
 
@@ -138,8 +149,12 @@ def test_force_reruns_a_completed_trial(make_trial):
 @pytest.mark.parametrize("status", ["failed", "interrupted"])
 def test_failed_or_interrupted_trial_runs_again(make_trial, status):
     d = make_trial()
-    write_result(d, TrialResult(trial_id="x", status=status, alpha=0.5, seed=0,
-                                error={"type": "E", "message": "m"}))
+    write_result(
+        d,
+        TrialResult(
+            trial_id="x", status=status, alpha=0.5, seed=0, error={"type": "E", "message": "m"}
+        ),
+    )
     assert run_trial(d).status == "completed"
 
 

@@ -15,9 +15,13 @@ def _vecs(twin_fmu, n_envs):
     from twin.env import Aero2PitchEnv
     from twin.env_config import EnvConfig
 
-    cfg = EnvConfig(alpha=0.4, fmu=str(twin_fmu), episode_seconds=3.0)  # 30 steps: several episode ends
-    return [make_vec_env(lambda: Aero2PitchEnv(cfg), n_envs=n_envs, seed=3, vec_env_cls=cls)
-            for cls in (DummyVecEnv, LeanDummyVecEnv)]
+    cfg = EnvConfig(
+        alpha=0.4, fmu=str(twin_fmu), episode_seconds=3.0
+    )  # 30 steps: several episode ends
+    return [
+        make_vec_env(lambda: Aero2PitchEnv(cfg), n_envs=n_envs, seed=3, vec_env_cls=cls)
+        for cls in (DummyVecEnv, LeanDummyVecEnv)
+    ]
 
 
 def test_steps_return_what_dummy_vec_env_returns(twin_fmu):

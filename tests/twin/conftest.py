@@ -68,7 +68,9 @@ def fmi3_fmu(tmp_path_factory) -> Path:
     plant = src / "pitchdeg_plant.py"
     shutil.copy2(ROOT / "twin" / "plant.py", plant)
     try:
-        built = FmuBuilder.build_FMU(script, dest=tmp_path_factory.mktemp("fmi3"), project_files=[plant])
+        built = FmuBuilder.build_FMU(
+            script, dest=tmp_path_factory.mktemp("fmi3"), project_files=[plant]
+        )
     finally:  # the builder imports the script; keep the test process clean
         for mod in ("pitchdeg_fmi3_slave", "pitchdeg_plant"):
             sys.modules.pop(mod, None)

@@ -87,12 +87,16 @@ def fake_omc(tmp_path, monkeypatch, twin_fmu):
     seen = tmp_path / "seen.mos"
     monkeypatch.setenv("FAKE_OMC_FMU", str(twin_fmu))
     monkeypatch.setenv("FAKE_OMC_SEEN", str(seen))
-    _fake_omc(tmp_path, monkeypatch, (
-        'cp "$1" "$FAKE_OMC_SEEN"\n'
-        "grep -q 'buildModelFMU(Aero2Pitch' \"$1\" || { echo 'no buildModelFMU' >&2; exit 3; }\n"
-        'cp "$FAKE_OMC_FMU" Aero2Pitch.fmu\n'
-        'echo \'"Aero2Pitch.fmu"\'\n'
-    ))
+    _fake_omc(
+        tmp_path,
+        monkeypatch,
+        (
+            'cp "$1" "$FAKE_OMC_SEEN"\n'
+            "grep -q 'buildModelFMU(Aero2Pitch' \"$1\" || { echo 'no buildModelFMU' >&2; exit 3; }\n"
+            'cp "$FAKE_OMC_FMU" Aero2Pitch.fmu\n'
+            "echo '\"Aero2Pitch.fmu\"'\n"
+        ),
+    )
     return seen
 
 
@@ -116,8 +120,13 @@ def test_cli_build_says_which_path_it_took(fake_omc, tmp_path, capsys):
 
 
 def test_failing_omc_is_a_build_error(tmp_path, monkeypatch):
-    _fake_omc(tmp_path, monkeypatch, 'echo "Error: Failed to build model: Aero2Pitch" >&2\nexit 1\n')
-    with pytest.raises(BuildError, match=r"(?s)omc failed to export .*Aero2Pitch\.mo \(exit 1\).*Failed to build model"):
+    _fake_omc(
+        tmp_path, monkeypatch, 'echo "Error: Failed to build model: Aero2Pitch" >&2\nexit 1\n'
+    )
+    with pytest.raises(
+        BuildError,
+        match=r"(?s)omc failed to export .*Aero2Pitch\.mo \(exit 1\).*Failed to build model",
+    ):
         build_fmu(tmp_path / "out", exporter="openmodelica")
     assert not (tmp_path / "out" / "Aero2Pitch.fmu").exists()
 
@@ -184,7 +193,10 @@ def test_built_fmu_passes_fmpy_validation(which, request):
 def test_initial_unknowns_fix(python_fmu, edit_fmu):
     """pythonfmu 0.7 omits InitialUnknowns; fmpy rejects that, the fix repairs it."""
     twin_fmu = python_fmu
-    stripped = edit_fmu(twin_fmu, xml=lambda x: re.sub(r"\s*<InitialUnknowns>.*?</InitialUnknowns>", "", x, flags=re.S))
+    stripped = edit_fmu(
+        twin_fmu,
+        xml=lambda x: re.sub(r"\s*<InitialUnknowns>.*?</InitialUnknowns>", "", x, flags=re.S),
+    )
     problems = validate_fmu(stripped)
     assert any("InitialUnknowns does not contain the expected set" in p for p in problems)
     assert add_initial_unknowns(stripped) is True

@@ -32,7 +32,9 @@ from twin.plant import FMU_VARIABLES, PARAMETER_DOC, Aero2Params, Aero2Plant
 from twin.simulator import FMUPlant, PythonPlant
 
 OUTS = ("theta", "omega", "power", "i0", "i1", "w0", "w1")
-needs_cc = pytest.mark.skipif(find_c_compiler() is None, reason="no C compiler found ($CC, cc or gcc)")
+needs_cc = pytest.mark.skipif(
+    find_c_compiler() is None, reason="no C compiler found ($CC, cc or gcc)"
+)
 
 
 # -- helpers -----------------------------------------------------------------------------------
@@ -54,8 +56,10 @@ def _same(a: float, b: float) -> bool:
 def assert_exact(got, expected, where: str) -> None:
     for name, g, e in zip(OUTS, got, expected, strict=True):
         if not _same(g, e):
-            raise AssertionError(f"{where}: {name} = {g!r} from the FMU, {e!r} from the Python plant "
-                                 f"({_ulps(g, e)} ulp apart)")
+            raise AssertionError(
+                f"{where}: {name} = {g!r} from the FMU, {e!r} from the Python plant "
+                f"({_ulps(g, e)} ulp apart)"
+            )
 
 
 def _random_episode(rng: random.Random):
@@ -88,8 +92,12 @@ def _random_episode(rng: random.Random):
 
 def _run_both(fmu: FMU, io, params, start, steps, where):
     fmu.initialize({**params, **start})
-    plant = Aero2Plant(Aero2Params(**params), inner_step=start["inner_step"],
-                       theta0=start["theta0"], omega0=start["omega0"])
+    plant = Aero2Plant(
+        Aero2Params(**params),
+        inner_step=start["inner_step"],
+        theta0=start["theta0"],
+        omega0=start["omega0"],
+    )
     assert_exact(io.read(), _python_outputs(plant), f"{where}, after initialization")
     for k, (u, dt) in enumerate(steps):
         got = io.step([u], dt)
@@ -109,7 +117,9 @@ def test_random_episodes_equal_the_python_plant_exactly(c_fmu, seed):
         io = fmu.binding(["u"], list(OUTS))
         for episode in range(6):
             params, start, steps = _random_episode(rng)
-            n += _run_both(fmu, io, params, start, steps, f"seed {seed}, episode {episode} {params} {start}")
+            n += _run_both(
+                fmu, io, params, start, steps, f"seed {seed}, episode {episode} {params} {start}"
+            )
     assert n > 600
 
 
@@ -131,13 +141,17 @@ def test_current_limit_and_full_voltage_exactly(c_fmu):
         start = {"theta0": 0.0, "omega0": 0.0, "inner_step": 0.01}
         _run_both(fmu, io, {}, start, [(30.0, 0.01)], "full voltage")
         assert (fmu.get("i0"), fmu.get("i1"), fmu.get("power")) == (2.0, -2.0, 96.0)  # on the limit
-        _run_both(fmu, io, {"i_max": 0.5}, start, [(30.0, 0.01)] * 3 + [(-24.0, 0.1)] * 30, "i_max 0.5 A")
+        _run_both(
+            fmu, io, {"i_max": 0.5}, start, [(30.0, 0.01)] * 3 + [(-24.0, 0.1)] * 30, "i_max 0.5 A"
+        )
 
 
 def test_env_on_the_c_fmu_equals_the_python_backend(c_fmu):
     """Downstream: the gymnasium env on the C FMU and on PythonPlant, same seed and actions,
     randomized parameters and initial pitch: identical observations, rewards and infos."""
-    cfg = dict(alpha=0.4, episode_seconds=20.0, param_ranges={"K_sp": (0.01, 0.03), "D_p": (5e-4, 2e-3)})
+    cfg = dict(
+        alpha=0.4, episode_seconds=20.0, param_ranges={"K_sp": (0.01, 0.03), "D_p": (5e-4, 2e-3)}
+    )
     envs = [Aero2PitchEnv(fmu=str(c_fmu), **cfg), Aero2PitchEnv(backend="python", **cfg)]
     try:
         actions = np.random.default_rng(3).uniform(-1.2, 1.2, (450, 1)).astype(np.float32)
@@ -162,7 +176,10 @@ def test_fmu_plant_with_odd_communication_step_equals_python_plant(c_fmu):
     for dt in (0.037, 0.0037, 0.25):
         with FMUPlant(c_fmu, dt=dt) as fp:
             py = PythonPlant(dt=dt)
-            a, b = fp.reset(theta0=0.3, params={"k_f": 3e-6}), py.reset(theta0=0.3, params={"k_f": 3e-6})
+            a, b = (
+                fp.reset(theta0=0.3, params={"k_f": 3e-6}),
+                py.reset(theta0=0.3, params={"k_f": 3e-6}),
+            )
             assert a == b
             for k in range(200):
                 u = 20.0 * math.sin(0.1 * k)
@@ -253,15 +270,21 @@ def test_many_independent_instances_in_one_process(c_fmu):
 
 def test_parameters_and_initial_state_set_before_initialization_take_effect(c_fmu):
     with FMU(c_fmu) as fmu:
-        fmu.initialize({"theta0": -0.4, "omega0": 0.3, "inner_step": 0.05, "u_max": 12.0, "R_m": 4.0})
+        fmu.initialize(
+            {"theta0": -0.4, "omega0": 0.3, "inner_step": 0.05, "u_max": 12.0, "R_m": 4.0}
+        )
         assert (fmu.get("theta"), fmu.get("omega"), fmu.get("w0")) == (-0.4, 0.3, 0.0)
         io = fmu.binding(["u"], list(OUTS))
-        plant = Aero2Plant(Aero2Params(u_max=12.0, R_m=4.0), inner_step=0.05, theta0=-0.4, omega0=0.3)
+        plant = Aero2Plant(
+            Aero2Params(u_max=12.0, R_m=4.0), inner_step=0.05, theta0=-0.4, omega0=0.3
+        )
         for _ in range(20):
             got = io.step([20.0], 0.1)
             plant.step(20.0, 0.1)
         assert_exact(got, _python_outputs(plant), "u_max = 12 V, R_m = 4 Ohm")
-        assert fmu.get("u_max") == 12.0 and fmu.get("inner_step") == 0.05  # parameters stay readable
+        assert (
+            fmu.get("u_max") == 12.0 and fmu.get("inner_step") == 0.05
+        )  # parameters stay readable
 
 
 def test_reset_restores_the_start_values(c_fmu):
@@ -273,7 +296,14 @@ def test_reset_restores_the_start_values(c_fmu):
             if var.start is not None:
                 assert fmu.get(var.name) == var.start, var.name
         io = fmu.binding(["u"], list(OUTS))
-        _run_both(fmu, io, {}, {"theta0": 0.0, "omega0": 0.0, "inner_step": 0.01}, [(6.0, 0.1)] * 10, "after reset")
+        _run_both(
+            fmu,
+            io,
+            {},
+            {"theta0": 0.0, "omega0": 0.0, "inner_step": 0.01},
+            [(6.0, 0.1)] * 10,
+            "after reset",
+        )
 
 
 @pytest.mark.parametrize("dt", [0.0, -0.1, math.nan, math.inf, -math.inf])
@@ -305,11 +335,19 @@ def test_a_step_needing_too_many_substeps_is_refused(c_fmu):
 
 def test_invalid_parameters_are_refused_at_initialization(c_fmu):
     """Aero2Params' and Aero2Plant's own checks and words, as an fmi2Error; recoverable."""
-    cases = [("K_sp", -1.0), ("J_r", math.nan), ("i_max", 0.0), ("u_max", math.inf), ("inner_step", 0.0)]
+    cases = [
+        ("K_sp", -1.0),
+        ("J_r", math.nan),
+        ("i_max", 0.0),
+        ("u_max", math.inf),
+        ("inner_step", 0.0),
+    ]
     with FMU(c_fmu) as fmu:
         for name, value in cases:
             with pytest.raises(ValueError) as py_err:  # what the Python plant says
-                Aero2Plant(inner_step=value) if name == "inner_step" else Aero2Params(**{name: value})
+                Aero2Plant(inner_step=value) if name == "inner_step" else Aero2Params(
+                    **{name: value}
+                )
             with pytest.raises(FMUCallError) as err:
                 fmu.initialize({name: value})
             e = err.value
@@ -326,7 +364,10 @@ def test_fixed_parameters_cannot_be_set_after_initialization(c_fmu):
         with pytest.raises(FMUCallError) as err:
             fmu.set("K_sp", 0.013)
         assert err.value.status == 3 and err.value.call == "fmi2SetReal"
-        assert "'K_sp' (value reference 2) is a fixed parameter and cannot be set in step mode" in str(err.value)
+        assert (
+            "'K_sp' (value reference 2) is a fixed parameter and cannot be set in step mode"
+            in str(err.value)
+        )
         assert fmu.get("K_sp") == 0.0204  # unchanged, still readable
         fmu.initialize({"K_sp": 0.013})
         assert fmu.get("K_sp") == 0.013
@@ -334,17 +375,30 @@ def test_fixed_parameters_cannot_be_set_after_initialization(c_fmu):
 
 def test_unknown_value_reference_and_setting_an_output(c_fmu, edit_fmu):
     """A model description that does not match the binary: the C FMU names the problem."""
-    bad_vr = edit_fmu(c_fmu, xml=lambda x: x.replace('name="w1" valueReference="22"', 'name="w1" valueReference="99"'))
+    bad_vr = edit_fmu(
+        c_fmu,
+        xml=lambda x: x.replace('name="w1" valueReference="22"', 'name="w1" valueReference="99"'),
+    )
     with FMU(bad_vr) as fmu:
         fmu.initialize()
-        with pytest.raises(FMUCallError, match=r"fmi2GetReal: no Real variable with value reference 99 "
-                                               r"\(Aero2Pitch has 0 to 22\)"):
+        with pytest.raises(
+            FMUCallError,
+            match=r"fmi2GetReal: no Real variable with value reference 99 "
+            r"\(Aero2Pitch has 0 to 22\)",
+        ):
             fmu.get("w1")
-    as_input = edit_fmu(c_fmu, xml=lambda x: x.replace(
-        'name="theta" valueReference="16" description="pitch angle, positive = front rotor up [rad]" '
-        'causality="output"', 'name="theta" valueReference="16" description="x" causality="input"'))
+    as_input = edit_fmu(
+        c_fmu,
+        xml=lambda x: x.replace(
+            'name="theta" valueReference="16" description="pitch angle, positive = front rotor up [rad]" '
+            'causality="output"',
+            'name="theta" valueReference="16" description="x" causality="input"',
+        ),
+    )
     with FMU(as_input) as fmu:
-        with pytest.raises(FMUCallError, match=r"'theta' \(value reference 16\) is an output and cannot be set"):
+        with pytest.raises(
+            FMUCallError, match=r"'theta' \(value reference 16\) is an output and cannot be set"
+        ):
             fmu.set("theta", 1.0)
 
 
@@ -365,12 +419,17 @@ class _Raw:
         fmpy.extract(str(fmu), unzipdir=str(self.unzip))
         self.messages: list[tuple[int, str]] = []
         self.guid = md.guid
-        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip), modelIdentifier="Aero2Pitch",
-                               instanceName="raw")
+        self.slave = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=str(self.unzip),
+            modelIdentifier="Aero2Pitch",
+            instanceName="raw",
+        )
         callbacks = fmi2CallbackFunctions()
         # the FMU always passes its message as the one "%s" argument; fmpy's proxy formats it
         callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda env, name, status, cat, msg: self.messages.append((status, msg.decode())))
+            lambda env, name, status, cat, msg: self.messages.append((status, msg.decode()))
+        )
         addLoggerProxy(ctypes.byref(callbacks))
         self.callbacks = callbacks
         if instantiate:
@@ -401,7 +460,9 @@ def test_raw_lifecycle_terminate_and_states(c_fmu, tmp_path):
     assert raw.call("exitInitializationMode") == 0
     s.setReal([vr["u"]], [6.0])
     assert raw.call("doStep", 0.0, 0.1) == 0
-    assert s.getInteger([]) == [] and s.getBoolean([]) == []  # no such variables, nothing asked: fine
+    assert (
+        s.getInteger([]) == [] and s.getBoolean([]) == []
+    )  # no such variables, nothing asked: fine
     assert raw.call("getInteger", [0]) == 3 and "has no Integer variables" in raw.messages[-1][1]
     assert raw.call("terminate") == 3  # in the error state since the last call: only reset helps
     assert "error state" in raw.messages[-1][1]
@@ -411,14 +472,22 @@ def test_raw_lifecycle_terminate_and_states(c_fmu, tmp_path):
     assert raw.call("exitInitializationMode") == 0
     assert raw.call("doStep", 0.0, 0.1) == 0
     assert raw.call("terminate") == 0
-    assert raw.call("doStep", 0.1, 0.1) == 3 and "fmi2DoStep called in the terminated state" in raw.messages[-1][1]
-    assert s.getReal([vr["theta"], vr["u"]]) == [0.0, 0.0]  # getters still answer (reset: theta0 = u = 0)
+    assert (
+        raw.call("doStep", 0.1, 0.1) == 3
+        and "fmi2DoStep called in the terminated state" in raw.messages[-1][1]
+    )
+    assert s.getReal([vr["theta"], vr["u"]]) == [
+        0.0,
+        0.0,
+    ]  # getters still answer (reset: theta0 = u = 0)
     assert raw.call("reset") == 0
     assert raw.call("setDebugLogging", True, ["logAll"]) == 0
     assert raw.call("setDebugLogging", True, ["logEverything"]) == 3
     assert "unknown log category 'logEverything'" in raw.messages[-1][1]
     assert raw.call("reset") == 0
-    assert raw.call("getFMUstate") == 3 and "fmi2GetFMUstate is not supported" in raw.messages[-1][1]
+    assert (
+        raw.call("getFMUstate") == 3 and "fmi2GetFMUstate is not supported" in raw.messages[-1][1]
+    )
     s.freeInstance()
     assert all(status in (1, 3) for status, _ in raw.messages)
 
@@ -430,12 +499,18 @@ def test_raw_instantiate_refuses_a_wrong_guid_or_model_exchange(c_fmu, tmp_path)
     from fmpy.fmi2 import fmi2CoSimulation, fmi2ModelExchange
 
     raw = _Raw(c_fmu, tmp_path, instantiate=False)
-    for kind, guid, text in [(fmi2CoSimulation, b"{not-this-one}", "GUID '{not-this-one}' does not match"),
-                             (fmi2ModelExchange, raw.guid.encode(), "co-simulation FMU only")]:
-        comp = raw.slave.fmi2Instantiate(b"x", kind, guid, b"", ctypes.byref(raw.callbacks), False, False)
+    for kind, guid, text in [
+        (fmi2CoSimulation, b"{not-this-one}", "GUID '{not-this-one}' does not match"),
+        (fmi2ModelExchange, raw.guid.encode(), "co-simulation FMU only"),
+    ]:
+        comp = raw.slave.fmi2Instantiate(
+            b"x", kind, guid, b"", ctypes.byref(raw.callbacks), False, False
+        )
         assert not comp
         assert text in raw.messages[-1][1]
-    comp = raw.slave.fmi2Instantiate(b"x", fmi2CoSimulation, raw.guid.encode(), b"", None, False, False)
+    comp = raw.slave.fmi2Instantiate(
+        b"x", fmi2CoSimulation, raw.guid.encode(), b"", None, False, False
+    )
     assert comp  # no callbacks at all: works, silently
     raw.slave.fmi2FreeInstance(comp)
     raw.slave.freeLibrary()
@@ -446,8 +521,12 @@ def test_fmu_contents_model_description_and_validation(c_fmu, python_fmu):
     assert validate_fmu(c_fmu) == []
     with zipfile.ZipFile(c_fmu) as z:
         names = set(z.namelist())
-        assert names == {"modelDescription.xml", "binaries/linux64/Aero2Pitch.so",
-                         "sources/aero2pitch.c", "sources/aero2pitch_model.h"}
+        assert names == {
+            "modelDescription.xml",
+            "binaries/linux64/Aero2Pitch.so",
+            "sources/aero2pitch.c",
+            "sources/aero2pitch_model.h",
+        }
         assert z.read("sources/aero2pitch.c") == build.C_SOURCE.read_bytes()
         header = z.read("sources/aero2pitch_model.h").decode()
     with FMU(c_fmu) as c, FMU(python_fmu) as py:
@@ -456,8 +535,9 @@ def test_fmu_contents_model_description_and_validation(c_fmu, python_fmu):
         cs = c.model_description.coSimulation
         assert cs.canHandleVariableCommunicationStepSize and not cs.canGetAndSetFMUstate
         same = ("name", "value_reference", "type", "causality", "variability")
-        assert [[getattr(v, a) for a in same] for v in c.variables.values()] == \
-               [[getattr(v, a) for a in same] for v in py.variables.values()]
+        assert [[getattr(v, a) for a in same] for v in c.variables.values()] == [
+            [getattr(v, a) for a in same] for v in py.variables.values()
+        ]
         for name, v in c.variables.items():  # the same start values, as doubles
             w = py.variables[name]
             assert (v.start is None) == (w.start is None), name
@@ -476,7 +556,9 @@ def test_guid_and_fingerprint_are_deterministic(c_fmu, tmp_path):
             assert za.read(name) == zb.read(name), name
 
 
-@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake not found (fmpy recompiles sources/ with cmake)")
+@pytest.mark.skipif(
+    shutil.which("cmake") is None, reason="cmake not found (fmpy recompiles sources/ with cmake)"
+)
 def test_sources_recompile_elsewhere_with_fmpy(c_fmu, tmp_path):
     """``sources/`` is enough to rebuild the binary (fmpy's own CMake build, no -lm, no -ffp-contract)."""
     from fmpy.build import build_platform_binary
@@ -495,7 +577,9 @@ def test_sources_recompile_elsewhere_with_fmpy(c_fmu, tmp_path):
     rng = random.Random(5)
     params, start, steps = _random_episode(rng)
     with FMU(rebuilt) as fmu:
-        _run_both(fmu, fmu.binding(["u"], list(OUTS)), params, start, steps, "recompiled from sources/")
+        _run_both(
+            fmu, fmu.binding(["u"], list(OUTS)), params, start, steps, "recompiled from sources/"
+        )
 
 
 # -- the C exporter ----------------------------------------------------------------------------------
@@ -508,13 +592,20 @@ def _fake_tool(tmp_path: Path, name: str, body: str) -> Path:
 
 
 def test_find_c_compiler_order(monkeypatch):
-    paths = {"cc": "/usr/bin/cc", "gcc": "/usr/bin/gcc", "clang": "/opt/clang/bin/clang", "ccache": "/usr/bin/ccache"}
+    paths = {
+        "cc": "/usr/bin/cc",
+        "gcc": "/usr/bin/gcc",
+        "clang": "/opt/clang/bin/clang",
+        "ccache": "/usr/bin/ccache",
+    }
     which = paths.get
     assert find_c_compiler(which, {}) == ["/usr/bin/cc"]
     assert find_c_compiler(lambda n: None if n == "cc" else which(n), {}) == ["/usr/bin/gcc"]
     assert find_c_compiler(which, {"CC": "clang"}) == ["/opt/clang/bin/clang"]
     assert find_c_compiler(which, {"CC": "ccache gcc -m64"}) == ["/usr/bin/ccache", "gcc", "-m64"]
-    assert find_c_compiler(which, {"CC": "icc"}) == ["/usr/bin/cc"]  # not found: skipped (and logged)
+    assert find_c_compiler(which, {"CC": "icc"}) == [
+        "/usr/bin/cc"
+    ]  # not found: skipped (and logged)
     assert find_c_compiler(lambda n: None, {"CC": "icc"}) is None
 
 
@@ -530,8 +621,11 @@ def test_auto_prefers_omc_then_c_then_pythonfmu(monkeypatch):
 def test_c_without_a_compiler_is_a_clear_error(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("PATH", str(tmp_path))  # no cc, gcc or omc anywhere
     monkeypatch.delenv("CC", raising=False)
-    with pytest.raises(BuildError, match=r"exporter 'c' requested but no C compiler found: \$CC is not set, "
-                                         r"and neither 'cc' nor 'gcc' is on PATH"):
+    with pytest.raises(
+        BuildError,
+        match=r"exporter 'c' requested but no C compiler found: \$CC is not set, "
+        r"and neither 'cc' nor 'gcc' is on PATH",
+    ):
         build_fmu(tmp_path / "out", exporter="c")
     monkeypatch.setenv("CC", "clang-99")
     assert main(["build", "--exporter", "c", "--build-dir", str(tmp_path / "x")]) == 2
@@ -544,7 +638,9 @@ def test_c_without_a_compiler_is_a_clear_error(tmp_path, monkeypatch, capsys):
 @needs_cc
 def test_compiler_failure_shows_its_stderr_and_leaves_no_fmu(tmp_path, monkeypatch):
     bad = tmp_path / "aero2pitch.c"
-    bad.write_text(build.C_SOURCE.read_text().replace("static double py_max", "static double py_max oops", 1))
+    bad.write_text(
+        build.C_SOURCE.read_text().replace("static double py_max", "static double py_max oops", 1)
+    )
     monkeypatch.setattr(build, "C_SOURCE", bad)
     out = tmp_path / "out"
     with pytest.raises(BuildError) as err:
@@ -556,10 +652,16 @@ def test_compiler_failure_shows_its_stderr_and_leaves_no_fmu(tmp_path, monkeypat
 
 
 def test_a_failing_compiler_program(tmp_path, monkeypatch):
-    cc = _fake_tool(tmp_path, "fakecc", 'if [ "$1" = "--version" ]; then echo "fakecc 1.0"; exit 0; fi\n'
-                                        'echo "fakecc: internal compiler error: out of luck" >&2\nexit 4\n')
+    cc = _fake_tool(
+        tmp_path,
+        "fakecc",
+        'if [ "$1" = "--version" ]; then echo "fakecc 1.0"; exit 0; fi\n'
+        'echo "fakecc: internal compiler error: out of luck" >&2\nexit 4\n',
+    )
     monkeypatch.setenv("CC", str(cc))
-    with pytest.raises(BuildError, match=r"(?s)fakecc failed to compile .*aero2pitch\.c \(exit 4\).*out of luck"):
+    with pytest.raises(
+        BuildError, match=r"(?s)fakecc failed to compile .*aero2pitch\.c \(exit 4\).*out of luck"
+    ):
         build_fmu(tmp_path / "out", exporter="c")
     assert not (tmp_path / "out" / "Aero2Pitch.fmu").exists()
 
@@ -570,7 +672,9 @@ def test_rebuilds_when_source_flags_or_compiler_version_change(tmp_path, monkeyp
     first = build_fmu(out, exporter="c")
     assert first.rebuilt and first.describe().endswith("[c, built]")
     stamp = json.loads((out / "Aero2Pitch.fmu.json").read_text())
-    assert stamp["exporter"] == "c" and stamp["compiler"] and "-ffp-contract=off" in stamp["command"]
+    assert (
+        stamp["exporter"] == "c" and stamp["compiler"] and "-ffp-contract=off" in stamp["command"]
+    )
     assert not build_fmu(out, exporter="c").rebuilt
 
     edited = tmp_path / "aero2pitch.c"
@@ -587,8 +691,11 @@ def test_rebuilds_when_source_flags_or_compiler_version_change(tmp_path, monkeyp
     monkeypatch.undo()
 
     real = find_c_compiler()
-    cc = _fake_tool(tmp_path, "wrapcc", f'if [ "$1" = "--version" ]; then echo "wrapcc 2.0"; exit 0; fi\n'
-                                        f'exec {real[0]} "$@"\n')
+    cc = _fake_tool(
+        tmp_path,
+        "wrapcc",
+        f'if [ "$1" = "--version" ]; then echo "wrapcc 2.0"; exit 0; fi\nexec {real[0]} "$@"\n',
+    )
     monkeypatch.setenv("CC", str(cc))
     rebuilt = build_fmu(out, exporter="c")
     assert rebuilt.rebuilt
@@ -634,10 +741,19 @@ def test_concurrent_builds_into_one_folder(tmp_path):
     import subprocess
     import sys
 
-    code = ("import sys; from twin.build import build_fmu; "
-            "print(build_fmu(sys.argv[1], exporter='c', force=True).describe())")
-    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for _ in range(3)]
+    code = (
+        "import sys; from twin.build import build_fmu; "
+        "print(build_fmu(sys.argv[1], exporter='c', force=True).describe())"
+    )
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", code, str(tmp_path)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(3)
+    ]
     outs = [p.communicate(timeout=120) for p in procs]
     assert all(p.returncode == 0 for p in procs), outs
     assert sorted(p.name for p in tmp_path.iterdir()) == ["Aero2Pitch.fmu", "Aero2Pitch.fmu.json"]

@@ -71,7 +71,9 @@ def test_make_by_id_and_by_module_string(fmu):
 
 def test_import_twin_env_does_not_import_torch():
     code = "import sys, twin, twin.env; print('torch' in sys.modules, 'ax' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
     assert out.split() == ["False", "False"]
 
 
@@ -106,7 +108,9 @@ def test_pitch_rate_scale_is_omega_max(make):
     assert obs[1] == pytest.approx(info["omega_rad_s"] / 2.0, rel=1e-6)
 
 
-@pytest.mark.parametrize(("action", "volts"), [(0.5, 12.0), (-0.25, -6.0), (3.0, 24.0), (-7.0, -24.0)])
+@pytest.mark.parametrize(
+    ("action", "volts"), [(0.5, 12.0), (-0.25, -6.0), (3.0, 24.0), (-7.0, -24.0)]
+)
 def test_action_scaling_and_clipping(make, action, volts):
     env = _validation(make)
     env.reset()

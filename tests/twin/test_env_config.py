@@ -15,7 +15,12 @@ from twin.errors import TwinError
 
 def test_validation_config_helper():
     cfg = EnvConfig.validation(0.3)
-    assert (cfg.reference, cfg.init_theta_deg, cfg.episode_seconds, cfg.n_steps) == ("validation", 0.0, 80.0, 800)
+    assert (cfg.reference, cfg.init_theta_deg, cfg.episode_seconds, cfg.n_steps) == (
+        "validation",
+        0.0,
+        80.0,
+        800,
+    )
     with pytest.raises(EnvConfigError) as exc:
         EnvConfig(alpha=0.3, reference="validation")  # 200 s of an 80 s profile
     assert exc.value.field == "episode_seconds"
@@ -59,7 +64,10 @@ def test_gymnasium_make_rejects_bad_alpha(twin_fmu):
         ({"alpha": 0.5, "param_ranges": {"K_sp": [0.03, 0.01]}}, "param_ranges['K_sp']"),
         ({"alpha": 0.5, "param_ranges": {"K_sp": 0.02}}, "param_ranges['K_sp']"),
         ({"alpha": 0.5, "params": {"K_sp": -1.0}}, "params['K_sp']"),
-        ({"alpha": 0.5, "params": {"K_sp": 0.02}, "param_ranges": {"K_sp": [0.01, 0.03]}}, "param_ranges"),
+        (
+            {"alpha": 0.5, "params": {"K_sp": 0.02}, "param_ranges": {"K_sp": [0.01, 0.03]}},
+            "param_ranges",
+        ),
         ({"alpha": 0.5, "omega_max": 0}, "omega_max"),
         ({"alpha": 0.5, "fmu": 3}, "fmu"),
     ],
@@ -74,12 +82,19 @@ def test_from_dict_names_the_bad_field(data, field):
 def test_defaults_follow_plant_md():
     cfg = EnvConfig(alpha=0.5)
     assert (cfg.dt, cfg.episode_seconds, cfg.n_steps, cfg.reference) == (0.1, 200.0, 2000, "train")
-    assert (cfg.init_theta_deg, cfg.power_model, cfg.backend, cfg.fmu) == (40.0, "measured", "fmu", None)
+    assert (cfg.init_theta_deg, cfg.power_model, cfg.backend, cfg.fmu) == (
+        40.0,
+        "measured",
+        "fmu",
+        None,
+    )
     assert cfg.p_max_w == 2 * 24 * 2 and cfg.u_max_v == 24.0
 
 
 def test_to_dict_is_json_and_round_trips():
-    cfg = EnvConfig(alpha=0.25, fmu=Path("a/b.fmu"), param_ranges={"K_sp": (0.013, 0.025)}, params={"k_f": 3e-6})
+    cfg = EnvConfig(
+        alpha=0.25, fmu=Path("a/b.fmu"), param_ranges={"K_sp": (0.013, 0.025)}, params={"k_f": 3e-6}
+    )
     d = json.loads(json.dumps(cfg.to_dict()))
     assert d["fmu"] == "a/b.fmu" and d["param_ranges"] == {"K_sp": [0.013, 0.025]}
     assert EnvConfig.from_dict(d) == cfg

@@ -85,7 +85,9 @@ def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
     shutil.copy2(twin.plant.__file__, src / "vendor_pitch_plant.py")
     out = tmp_path_factory.mktemp("vendor")
     try:
-        fmu = FmuBuilder.build_FMU(src / "vendor_pitch_slave.py", dest=out, project_files=[src / "vendor_pitch_plant.py"])
+        fmu = FmuBuilder.build_FMU(
+            src / "vendor_pitch_slave.py", dest=out, project_files=[src / "vendor_pitch_plant.py"]
+        )
     finally:
         for mod in ("vendor_pitch_slave", "vendor_pitch_plant"):
             sys.modules.pop(mod, None)

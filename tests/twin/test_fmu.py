@@ -45,7 +45,9 @@ def test_zip_without_model_description(twin_fmu, edit_fmu):
 
 def test_broken_xml(twin_fmu, edit_fmu):
     broken = edit_fmu(twin_fmu, xml=lambda x: x[: len(x) // 2])
-    with pytest.raises(ModelDescriptionError, match="modelDescription.xml is not well-formed XML") as err:
+    with pytest.raises(
+        ModelDescriptionError, match="modelDescription.xml is not well-formed XML"
+    ) as err:
         FMU(broken)
     assert err.value.path == broken
     not_fmi = edit_fmu(twin_fmu, xml=lambda x: "<?xml version='1.0'?><html/>")
@@ -55,28 +57,42 @@ def test_broken_xml(twin_fmu, edit_fmu):
 
 def test_fmi1_is_unsupported(twin_fmu, edit_fmu):
     old = edit_fmu(twin_fmu, xml=lambda x: x.replace('fmiVersion="2.0"', 'fmiVersion="1.0"'))
-    with pytest.raises(UnsupportedFMUError, match=r"FMI 1\.0 is not supported \(use FMI 2\.0 or 3\.0\)"):
+    with pytest.raises(
+        UnsupportedFMUError, match=r"FMI 1\.0 is not supported \(use FMI 2\.0 or 3\.0\)"
+    ):
         FMU(old)
 
 
 def test_model_exchange_only(twin_fmu, edit_fmu):
-    me_only = edit_fmu(twin_fmu, xml=lambda x: re.sub(
-        r"<CoSimulation [^>]*/>|<CoSimulation .*?</CoSimulation>", '<ModelExchange modelIdentifier="Aero2Pitch"/>',
-        x, flags=re.S))
-    with pytest.raises(UnsupportedFMUError, match=r"no co-simulation interface \(the FMU offers: modelExchange\)"):
+    me_only = edit_fmu(
+        twin_fmu,
+        xml=lambda x: re.sub(
+            r"<CoSimulation [^>]*/>|<CoSimulation .*?</CoSimulation>",
+            '<ModelExchange modelIdentifier="Aero2Pitch"/>',
+            x,
+            flags=re.S,
+        ),
+    )
+    with pytest.raises(
+        UnsupportedFMUError, match=r"no co-simulation interface \(the FMU offers: modelExchange\)"
+    ):
         FMU(me_only)
 
 
 def test_no_binary_for_this_platform(python_fmu, edit_fmu):
     stripped = edit_fmu(python_fmu, drop="binaries/linux64/")  # pythonfmu also ships a win64 binary
-    with pytest.raises(PlatformError, match=r"no binary for platform 'linux64' \(the FMU has: win64\)") as err:
+    with pytest.raises(
+        PlatformError, match=r"no binary for platform 'linux64' \(the FMU has: win64\)"
+    ) as err:
         FMU(stripped)
     assert err.value.platform == "linux64" and err.value.available == ["win64"]
 
 
 def test_no_binary_for_this_platform_fmi3(fmi3_fmu, edit_fmu):
     stripped = edit_fmu(fmi3_fmu, drop="binaries/x86_64-linux/")
-    with pytest.raises(PlatformError, match=r"platform 'x86_64-linux' \(the FMU has: x86_64-windows\)"):
+    with pytest.raises(
+        PlatformError, match=r"platform 'x86_64-linux' \(the FMU has: x86_64-windows\)"
+    ):
         FMU(stripped)
 
 
@@ -97,18 +113,26 @@ def test_unknown_variable_lists_the_available_ones(twin_fmu):
 
 def test_wrong_causality(twin_fmu):
     with FMU(twin_fmu) as fmu:
-        with pytest.raises(VariableKindError, match=r"variable 'theta' has causality 'output', expected input"):
+        with pytest.raises(
+            VariableKindError, match=r"variable 'theta' has causality 'output', expected input"
+        ):
             fmu.binding(inputs=["theta"], outputs=["omega"])
-        with pytest.raises(VariableKindError, match=r"'u' has causality 'input', expected output or local"):
+        with pytest.raises(
+            VariableKindError, match=r"'u' has causality 'input', expected output or local"
+        ):
             fmu.binding(inputs=["u"], outputs=["u"])
-        with pytest.raises(VariableKindError, match=r"'power' has causality 'output' and cannot be set"):
+        with pytest.raises(
+            VariableKindError, match=r"'power' has causality 'output' and cannot be set"
+        ):
             fmu.set("power", 1.0)
 
 
 def test_wrong_type(fmi3_fmu):
     with FMU(fmi3_fmu) as fmu:
         assert fmu.variables["steps_taken"].type == "Int32"
-        with pytest.raises(VariableKindError, match=r"'steps_taken' is of type Int32, expected a real"):
+        with pytest.raises(
+            VariableKindError, match=r"'steps_taken' is of type Int32, expected a real"
+        ):
             fmu.binding(inputs=["drive"], outputs=["steps_taken"])
 
 
@@ -145,7 +169,9 @@ def test_failing_do_step_names_the_time(python_fmu):
             fmu.step(0.0)  # the slave's RK4 rejects a zero step
         e = err.value
         assert e.call == "fmi2DoStep" and e.time == pytest.approx(0.3) and e.status == 4
-        assert re.search(r"Aero2Pitch \(.*\): fmi2DoStep failed with status 4 \(fatal\) at t = 0\.3 s", str(e))
+        assert re.search(
+            r"Aero2Pitch \(.*\): fmi2DoStep failed with status 4 \(fatal\) at t = 0\.3 s", str(e)
+        )
         assert "step size must be positive" in str(e)
 
 
@@ -214,7 +240,9 @@ def test_two_instances_in_one_process_are_independent(twin_fmu):
 def test_metadata(twin_fmu, python_fmu, fmi3_fmu):
     with FMU(twin_fmu) as f2, FMU(python_fmu) as py, FMU(fmi3_fmu) as f3:
         assert (f2.fmi_version, f2.model_name, f2.is_fmi3) == ("2.0", "Aero2Pitch", False)
-        assert f2.generation_tool.startswith(("aero2-mobo-rl twin.build (hand-written C", "PythonFMU"))
+        assert f2.generation_tool.startswith(
+            ("aero2-mobo-rl twin.build (hand-written C", "PythonFMU")
+        )
         assert py.generation_tool.startswith("PythonFMU")
         assert f2.variables["u"].causality == "input" and f2.variables["theta"].is_real
         assert (f3.fmi_version, f3.model_name, f3.is_fmi3) == ("3.0", "PitchDeg", True)
@@ -223,14 +251,18 @@ def test_metadata(twin_fmu, python_fmu, fmi3_fmu):
 
 
 # -- FMI 3.0, another exporter, other names, through a variable map ---------------------
-def test_fmi3_fmu_through_its_variable_map_matches_the_builtin_twin(fmi3_fmu, twin_fmu, pitchdeg_map):
+def test_fmi3_fmu_through_its_variable_map_matches_the_builtin_twin(
+    fmi3_fmu, twin_fmu, pitchdeg_map
+):
     voltages = [8.0] * 15 + [24.0] * 5 + [-5.0] * 20 + [3.0] * 20
     with FMUPlant(fmi3_fmu, pitchdeg_map) as vendor, FMUPlant(twin_fmu) as ours:
         assert vendor.fmu.is_fmi3 and not ours.fmu.is_fmi3
         for params in ({}, {"K_sp": 0.013}):
             a = vendor.reset(theta0=0.3, omega0=-0.1, params=params)
             b = ours.reset(theta0=0.3, omega0=-0.1, params=params)
-            assert a.theta == pytest.approx(0.3, abs=1e-12) and a.omega == pytest.approx(-0.1, abs=1e-12)
+            assert a.theta == pytest.approx(0.3, abs=1e-12) and a.omega == pytest.approx(
+                -0.1, abs=1e-12
+            )
             for u in voltages:
                 a, b = vendor.step(u), ours.step(u)
                 assert a.theta == pytest.approx(b.theta, abs=1e-9)
@@ -245,7 +277,9 @@ def test_fmi3_fmu_through_its_variable_map_matches_the_builtin_twin(fmi3_fmu, tw
 
 def test_variable_map_parameter_errors(fmi3_fmu, tmp_path, pitchdeg_map):
     with FMUPlant(fmi3_fmu, pitchdeg_map) as plant:
-        with pytest.raises(VariableMapError, match=r"plant parameter 'k_f' is not mapped to an FMU variable"):
+        with pytest.raises(
+            VariableMapError, match=r"plant parameter 'k_f' is not mapped to an FMU variable"
+        ):
             plant.reset(params={"k_f": 3e-6})
     no_state = tmp_path / "no_state.toml"
     no_state.write_text(
@@ -256,5 +290,7 @@ def test_variable_map_parameter_errors(fmi3_fmu, tmp_path, pitchdeg_map):
     with FMUPlant(fmi3_fmu, no_state) as plant:
         assert not plant.supports_initial_state and not plant.power_available
         assert math.isnan(plant.reset().power)
-        with pytest.raises(VariableMapError, match=r"a non-zero theta0 needs 'theta0' mapped in \[parameters\]"):
+        with pytest.raises(
+            VariableMapError, match=r"a non-zero theta0 needs 'theta0' mapped in \[parameters\]"
+        ):
             plant.reset(theta0=0.1)

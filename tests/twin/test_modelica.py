@@ -24,21 +24,31 @@ ABS_TOL = 1e-5  # rad
 REL_TOL = 1e-5  # of |theta|, for the runs that flip the beam over the top
 
 
-def _rumoca_theta(u: float, horizon: float, dt: float, params: dict[str, float] | None = None) -> np.ndarray:
+def _rumoca_theta(
+    u: float, horizon: float, dt: float, params: dict[str, float] | None = None
+) -> np.ndarray:
     src = SOURCE + f"\nmodel T\n  Aero2Pitch p(u = {u!r});\nend T;\n"
     model = rumoca.Session().loads(src, model="T", filename="T.mo")
-    res = model.simulate((0.0, horizon), dt=dt, config=rumoca.SimConfig(rtol=1e-8, atol=1e-10),
-                         params={f"p.{k}": v for k, v in (params or {}).items()} or None)
+    res = model.simulate(
+        (0.0, horizon),
+        dt=dt,
+        config=rumoca.SimConfig(rtol=1e-8, atol=1e-10),
+        params={f"p.{k}": v for k, v in (params or {}).items()} or None,
+    )
     data = res.to_dict()["data"]
     assert len(data["p.theta"]) == int(round(horizon / dt)) + 1
     return np.asarray(data["p.theta"])
 
 
-def _fmu_theta(fmu_path, u: float, horizon: float, dt: float, params: dict[str, float] | None = None) -> np.ndarray:
+def _fmu_theta(
+    fmu_path, u: float, horizon: float, dt: float, params: dict[str, float] | None = None
+) -> np.ndarray:
     with FMU(fmu_path) as fmu:
         fmu.initialize(params or {})
         io = fmu.binding(["u"], ["theta"])
-        return np.array([io.read()[0]] + [io.step([u], dt)[0] for _ in range(int(round(horizon / dt)))])
+        return np.array(
+            [io.read()[0]] + [io.step([u], dt)[0] for _ in range(int(round(horizon / dt)))]
+        )
 
 
 def test_source_validates_and_declares_the_plant_parameters():

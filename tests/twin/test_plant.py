@@ -60,8 +60,20 @@ def test_hand_values_match_plant_md_checks():
 
 def test_defaults_are_plant_md():
     p = Aero2Params()
-    assert p.as_dict() == dict(J_p=J_p, D_p=D_p, K_sp=K_sp, D_t=D_t, R_m=R_m, k_t=k_t, k_m=k_m,
-                               J_r=J_r, k_d=k_d, k_f=k_f, i_max=i_max, u_max=u_max)
+    assert p.as_dict() == dict(
+        J_p=J_p,
+        D_p=D_p,
+        K_sp=K_sp,
+        D_t=D_t,
+        R_m=R_m,
+        k_t=k_t,
+        k_m=k_m,
+        J_r=J_r,
+        k_d=k_d,
+        k_f=k_f,
+        i_max=i_max,
+        u_max=u_max,
+    )
 
 
 @pytest.mark.parametrize("kind", BACKENDS)
@@ -151,8 +163,12 @@ def _rhs(t, x, u):
     i0 = min(max((u0 - k_m * w0) / R_m, -i_max), i_max)
     i1 = min(max((u1 - k_m * w1) / R_m, -i_max), i_max)
     f0, f1 = k_f * w0 * abs(w0), k_f * w1 * abs(w1)
-    return [omega, (D_t * (f0 - f1) - D_p * omega - K_sp * math.sin(theta)) / J_p,
-            (k_t * i0 - k_d * w0) / J_r, (k_t * i1 - k_d * w1) / J_r]
+    return [
+        omega,
+        (D_t * (f0 - f1) - D_p * omega - K_sp * math.sin(theta)) / J_p,
+        (k_t * i0 - k_d * w0) / J_r,
+        (k_t * i1 - k_d * w1) / J_r,
+    ]
 
 
 @pytest.mark.parametrize("kind", BACKENDS)
@@ -168,8 +184,16 @@ def test_any_communication_step_is_honoured(kind, twin_fmu):
         x = simulate(kind, twin_fmu, u, dt, n, theta0=theta0)
         assert x[-1, 0] == pytest.approx(horizon)
         finals[dt] = x[-1, 1:5]
-    ref = solve_ivp(_rhs, (0, horizon), [theta0, 0, 0, 0], args=(u,), method="DOP853",
-                    rtol=1e-11, atol=1e-11, max_step=0.005).y[:, -1]
+    ref = solve_ivp(
+        _rhs,
+        (0, horizon),
+        [theta0, 0, 0, 0],
+        args=(u,),
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-11,
+        max_step=0.005,
+    ).y[:, -1]
     for dt, final in finals.items():
         np.testing.assert_allclose(final[:2], ref[:2], rtol=0, atol=2e-6, err_msg=f"dt={dt}")
         np.testing.assert_allclose(final[2:], ref[2:], rtol=1e-6, err_msg=f"dt={dt}")
@@ -202,5 +226,8 @@ def test_inlined_rk4_matches_textbook_rk4_on_derivatives():
             k2 = derivatives(p, *[xi + h / 2 * ki for xi, ki in zip(x, k1, strict=True)], uc)
             k3 = derivatives(p, *[xi + h / 2 * ki for xi, ki in zip(x, k2, strict=True)], uc)
             k4 = derivatives(p, *[xi + h * ki for xi, ki in zip(x, k3, strict=True)], uc)
-            x = [xi + h / 6 * (a + 2 * b + 2 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
+            x = [
+                xi + h / 6 * (a + 2 * b + 2 * c + d)
+                for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)
+            ]
         assert plant.state == pytest.approx(tuple(x), rel=1e-12, abs=1e-12)

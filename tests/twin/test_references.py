@@ -28,7 +28,16 @@ def _runs(profile: np.ndarray) -> list[tuple[float, int]]:
 
 
 def test_validation_profile_is_the_eight_setpoints_ten_seconds_each():
-    expected_deg = [10] * 100 + [30] * 100 + [-20] * 100 + [0] * 100 + [40] * 100 + [-35] * 100 + [15] * 100 + [-10] * 100
+    expected_deg = (
+        [10] * 100
+        + [30] * 100
+        + [-20] * 100
+        + [0] * 100
+        + [40] * 100
+        + [-35] * 100
+        + [15] * 100
+        + [-10] * 100
+    )
     got = validation_profile(0.1)
     assert got.shape == (800,)
     np.testing.assert_allclose(np.degrees(got), expected_deg, rtol=0, atol=1e-12)
@@ -75,7 +84,9 @@ def test_sine_profile_values():
     assert s[0] == 0.0
     assert math.degrees(s[50]) == pytest.approx(30.0)  # quarter period
     assert math.degrees(s[150]) == pytest.approx(-30.0)
-    assert np.abs(np.diff(s)).max() < math.radians(30.0) * 2 * math.pi / 20.0 * 0.1 * 1.001  # smooth
+    assert (
+        np.abs(np.diff(s)).max() < math.radians(30.0) * 2 * math.pi / 20.0 * 0.1 * 1.001
+    )  # smooth
 
 
 def test_random_sine_ranges():

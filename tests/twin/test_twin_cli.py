@@ -23,7 +23,9 @@ def _python(code: str) -> subprocess.CompletedProcess:
 
 def test_help_is_fast_and_imports_nothing_heavy():
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "twin", "--help"], capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "twin", "--help"], capture_output=True, text=True, timeout=60
+    )
     elapsed = time.perf_counter() - t0
     assert proc.returncode == 0 and "build" in proc.stdout and "run" in proc.stdout
     assert elapsed < 3.0  # measured 0.08 s; generous for a loaded 2-core machine
@@ -39,7 +41,9 @@ def test_help_is_fast_and_imports_nothing_heavy():
 
 
 def test_import_twin_is_light():
-    proc = _python(f"import sys, twin\nprint(sorted(m for m in {('torch', 'ax', 'fmpy', 'matplotlib')!r} if m in sys.modules))")
+    proc = _python(
+        f"import sys, twin\nprint(sorted(m for m in {('torch', 'ax', 'fmpy', 'matplotlib')!r} if m in sys.modules))"
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
 
@@ -62,7 +66,9 @@ def test_run_writes_plot_summary_and_trace(twin_fmu, tmp_path, capsys):
         assert s["generation_tool"] == fmu.generation_tool and s["exporter"] == "external"
     assert s["variables"]["mapped"]["input"] == {"name": "u", "scale": 1.0}
     assert "theta" in s["variables"]["by_causality"]["output"]
-    assert s["fmpy_validation"] == [] and s["steps"] == 800 and s["duration_s"] == pytest.approx(80.0)
+    assert (
+        s["fmpy_validation"] == [] and s["steps"] == 800 and s["duration_s"] == pytest.approx(80.0)
+    )
     assert s["mean_abs_error_deg"] < 3.5 and 1.0 < s["mean_power_w"] < 10.0
     assert 0 < s["cost_per_step_us"] < 1e5
     for label in ("FMI version:", "mean |error|:", "mean power:", "cost per step:"):
@@ -75,18 +81,25 @@ def test_run_writes_plot_summary_and_trace(twin_fmu, tmp_path, capsys):
     theta = np.array([float(r["theta_rad"]) for r in rows])
     ref = np.array([float(r["theta_ref_rad"]) for r in rows])
     power = np.array([float(r["power_W"]) for r in rows])
-    assert np.degrees(np.mean(np.abs(theta - ref))) == pytest.approx(s["mean_abs_error_deg"], rel=1e-6)
+    assert np.degrees(np.mean(np.abs(theta - ref))) == pytest.approx(
+        s["mean_abs_error_deg"], rel=1e-6
+    )
     assert np.mean(power) == pytest.approx(s["mean_power_w"], rel=1e-6)
     png = (out / "twin.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
 
 
 def test_run_with_a_vendor_fmu_and_its_map(fmi3_fmu, pitchdeg_map, twin_fmu, tmp_path, capsys):
-    code, stdout, _ = _run(["run", "--fmu", str(fmi3_fmu), "--map", str(pitchdeg_map), "--out", str(tmp_path / "v")],
-                           capsys)
+    code, stdout, _ = _run(
+        ["run", "--fmu", str(fmi3_fmu), "--map", str(pitchdeg_map), "--out", str(tmp_path / "v")],
+        capsys,
+    )
     assert code == 0
     vendor = json.loads((tmp_path / "v" / "summary.json").read_text())
-    assert vendor["fmi_version"] == "3.0" and vendor["variables"]["mapped"]["theta"]["name"] == "pitch_deg"
+    assert (
+        vendor["fmi_version"] == "3.0"
+        and vendor["variables"]["mapped"]["theta"]["name"] == "pitch_deg"
+    )
     assert "theta=pitch_deg" in stdout
     assert main(["run", "--fmu", str(twin_fmu), "--out", str(tmp_path / "o")]) == 0
     ours = json.loads((tmp_path / "o" / "summary.json").read_text())
@@ -95,15 +108,22 @@ def test_run_with_a_vendor_fmu_and_its_map(fmi3_fmu, pitchdeg_map, twin_fmu, tmp
 
 
 def test_run_refuses_an_fmu_that_fails_validation(twin_fmu, edit_fmu, tmp_path, capsys):
-    bad = edit_fmu(twin_fmu, xml=lambda x: re.sub(r"\s*<InitialUnknowns>.*?</InitialUnknowns>", "", x, flags=re.S))
+    bad = edit_fmu(
+        twin_fmu,
+        xml=lambda x: re.sub(r"\s*<InitialUnknowns>.*?</InitialUnknowns>", "", x, flags=re.S),
+    )
     code, _, err = _run(["run", "--fmu", str(bad), "--out", str(tmp_path / "r")], capsys)
     assert code == 2
     assert "fmpy's validation found 1 problem(s)" in err and "InitialUnknowns" in err
     assert not (tmp_path / "r").exists()
-    code, stdout, _ = _run(["run", "--fmu", str(bad), "--out", str(tmp_path / "r"), "--skip-validation"], capsys)
+    code, stdout, _ = _run(
+        ["run", "--fmu", str(bad), "--out", str(tmp_path / "r"), "--skip-validation"], capsys
+    )
     assert code == 0 and "1 problem(s), skipped" in stdout
 
 
 def test_run_reports_bad_input_without_a_traceback(tmp_path, capsys):
-    code, _, err = _run(["run", "--fmu", str(tmp_path / "none.fmu"), "--out", str(tmp_path / "r")], capsys)
+    code, _, err = _run(
+        ["run", "--fmu", str(tmp_path / "none.fmu"), "--out", str(tmp_path / "r")], capsys
+    )
     assert code == 2 and err.startswith("error: ") and "file not found" in err

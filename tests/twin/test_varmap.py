@@ -21,7 +21,12 @@ def _write(tmp_path, text, name="m.toml"):
 def test_default_map_names_the_builtin_fmu_variables(twin_fmu):
     m = VariableMap.default()
     assert m.source == DEFAULT_MAP_PATH
-    assert (m.input, m.theta, m.omega, m.power) == (Signal("u"), Signal("theta"), Signal("omega"), Signal("power"))
+    assert (m.input, m.theta, m.omega, m.power) == (
+        Signal("u"),
+        Signal("theta"),
+        Signal("omega"),
+        Signal("power"),
+    )
     assert m.has_power and m.has_currents
     assert set(m.parameters) == set(PARAMETER_DOC) | {"theta0", "omega0"}
     with FMU(twin_fmu) as fmu:  # every mapped name exists with the right causality
@@ -37,7 +42,9 @@ def test_names_and_scales(tmp_path, pitchdeg_map):
     assert m.theta.name == "pitch_deg" and m.theta.scale == pytest.approx(math.pi / 180, rel=1e-15)
     assert m.power == Signal("P_el") and m.current0 is None and not m.has_currents
     assert m.parameters == {"theta0": "pitch0_deg", "omega0": "rate0_deg", "K_sp": "stiffness"}
-    minimal = VariableMap.from_toml(_write(tmp_path, '[signals]\ninput="a"\ntheta="b"\nomega="c"\n'))
+    minimal = VariableMap.from_toml(
+        _write(tmp_path, '[signals]\ninput="a"\ntheta="b"\nomega="c"\n')
+    )
     assert minimal.power is None and not minimal.has_power and minimal.parameters == {}
 
 
@@ -52,21 +59,55 @@ def test_map_beside_an_fmu(tmp_path):
 @pytest.mark.parametrize(
     "text, key, message",
     [
-        ('[signals]\ntheta="b"\nomega="c"\n', "signals.input", "required signal 'input' is missing"),
+        (
+            '[signals]\ntheta="b"\nomega="c"\n',
+            "signals.input",
+            "required signal 'input' is missing",
+        ),
         ('[signal]\ninput="a"\n', None, "unknown section(s) ['signal']"),
         ("[parameters]\n", "signals", "missing [signals] table"),
-        ('[signals]\ninput="a"\ntheta="b"\nomega="c"\nvoltage="d"\n', "signals", "unknown signal(s) ['voltage']"),
-        ('[signals]\ninput="a"\ntheta={name="b", scale=0}\nomega="c"\n', "signals.theta", "finite non-zero number, got 0"),
-        ('[signals]\ninput="a"\ntheta={name="b", scale=true}\nomega="c"\n', "signals.theta", "finite non-zero"),
-        ('[signals]\ninput="a"\ntheta={name="b", scale="2"}\nomega="c"\n', "signals.theta", "finite non-zero"),
-        ('[signals]\ninput="a"\ntheta={scale=2.0}\nomega="c"\n', "signals.theta", "must be a name or"),
-        ('[signals]\ninput="a"\ntheta={name="b", unit="deg"}\nomega="c"\n', "signals.theta", "must be a name or"),
+        (
+            '[signals]\ninput="a"\ntheta="b"\nomega="c"\nvoltage="d"\n',
+            "signals",
+            "unknown signal(s) ['voltage']",
+        ),
+        (
+            '[signals]\ninput="a"\ntheta={name="b", scale=0}\nomega="c"\n',
+            "signals.theta",
+            "finite non-zero number, got 0",
+        ),
+        (
+            '[signals]\ninput="a"\ntheta={name="b", scale=true}\nomega="c"\n',
+            "signals.theta",
+            "finite non-zero",
+        ),
+        (
+            '[signals]\ninput="a"\ntheta={name="b", scale="2"}\nomega="c"\n',
+            "signals.theta",
+            "finite non-zero",
+        ),
+        (
+            '[signals]\ninput="a"\ntheta={scale=2.0}\nomega="c"\n',
+            "signals.theta",
+            "must be a name or",
+        ),
+        (
+            '[signals]\ninput="a"\ntheta={name="b", unit="deg"}\nomega="c"\n',
+            "signals.theta",
+            "must be a name or",
+        ),
         ('[signals]\ninput=3\ntheta="b"\nomega="c"\n', "signals.input", "must be a name or"),
         ('[signals]\ninput=""\ntheta="b"\nomega="c"\n', "signals.input", "non-empty string"),
-        ('[signals]\ninput="a"\ntheta="b"\nomega="c"\n[parameters]\nmass="m"\n', "parameters.mass",
-         "unknown plant parameter 'mass'"),
-        ('[signals]\ninput="a"\ntheta="b"\nomega="c"\n[parameters]\nK_sp=1.0\n', "parameters.K_sp",
-         "must be an FMU variable name"),
+        (
+            '[signals]\ninput="a"\ntheta="b"\nomega="c"\n[parameters]\nmass="m"\n',
+            "parameters.mass",
+            "unknown plant parameter 'mass'",
+        ),
+        (
+            '[signals]\ninput="a"\ntheta="b"\nomega="c"\n[parameters]\nK_sp=1.0\n',
+            "parameters.K_sp",
+            "must be an FMU variable name",
+        ),
     ],
 )
 def test_malformed_maps_name_file_and_key(tmp_path, text, key, message):

@@ -35,8 +35,12 @@ class Aero2Pitch(Fmi2Slave):
 
     def exit_initialization_mode(self):
         params = Aero2Params(**{name: float(getattr(self, name)) for name in PARAMETER_DOC})
-        self._plant = Aero2Plant(params, inner_step=float(self.inner_step),
-                                 theta0=float(self.theta0), omega0=float(self.omega0))
+        self._plant = Aero2Plant(
+            params,
+            inner_step=float(self.inner_step),
+            theta0=float(self.theta0),
+            omega0=float(self.omega0),
+        )
         self._publish()
 
     def do_step(self, current_time, step_size):

@@ -27,32 +27,44 @@ class PitchDeg(Fmi3Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.time = 0.0
-        self.register_variable(Float64("time", causality=Fmi3Causality.independent,
-                                       variability=Fmi3Variability.continuous))
+        self.register_variable(
+            Float64(
+                "time", causality=Fmi3Causality.independent, variability=Fmi3Variability.continuous
+            )
+        )
         self.stiffness = Aero2Params().K_sp
         self.pitch0_deg = 0.0
         self.rate0_deg = 0.0
         for name in ("stiffness", "pitch0_deg", "rate0_deg"):
-            self.register_variable(Float64(name, causality=Fmi3Causality.parameter,
-                                           variability=Fmi3Variability.fixed))
+            self.register_variable(
+                Float64(name, causality=Fmi3Causality.parameter, variability=Fmi3Variability.fixed)
+            )
         self.drive = 0.0
-        self.register_variable(Float64("drive", causality=Fmi3Causality.input,
-                                       variability=Fmi3Variability.continuous))
+        self.register_variable(
+            Float64("drive", causality=Fmi3Causality.input, variability=Fmi3Variability.continuous)
+        )
         self.pitch_deg = 0.0
         self.pitch_rate_deg = 0.0
         self.P_el = 0.0
         for name in ("pitch_deg", "pitch_rate_deg", "P_el"):
-            self.register_variable(Float64(name, causality=Fmi3Causality.output,
-                                           variability=Fmi3Variability.continuous))
+            self.register_variable(
+                Float64(
+                    name, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous
+                )
+            )
         self.steps_taken = 0
-        self.register_variable(Int32("steps_taken", causality=Fmi3Causality.output,
-                                     variability=Fmi3Variability.discrete))
+        self.register_variable(
+            Int32(
+                "steps_taken", causality=Fmi3Causality.output, variability=Fmi3Variability.discrete
+            )
+        )
         self._plant = None
 
     def exit_initialization_mode(self):
         params = Aero2Params(K_sp=float(self.stiffness))
-        self._plant = Aero2Plant(params, theta0=math.radians(self.pitch0_deg),
-                                 omega0=math.radians(self.rate0_deg))
+        self._plant = Aero2Plant(
+            params, theta0=math.radians(self.pitch0_deg), omega0=math.radians(self.rate0_deg)
+        )
         self.steps_taken = 0
         self._publish()
 
