@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 from mobo.config import StudyConfig  # noqa: E402
 from mobo.repeat import run_repeat  # noqa: E402
 from mobo.replay import ReplayTable  # noqa: E402
-from twin.records import Objectives, TrialResult  # noqa: E402
+from records import Objectives, TrialResult  # noqa: E402
 
 
 def synthetic_table(path: Path) -> ReplayTable:

@@ -36,7 +36,7 @@ from mobo.config import StudyConfig  # noqa: E402
 from mobo.strategies import BO_OPTIMIZER, MoboStrategy  # noqa: E402
 from mobo.study import Study  # noqa: E402
 from mobo.sweep import run_sweep  # noqa: E402
-from twin.records import write_json_atomic  # noqa: E402
+from records import write_json_atomic  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "sweep.json"  # --out to write elsewhere
 REF = (22.0, 105.6)

@@ -42,9 +42,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from records import write_json_atomic  # noqa: E402
 from twin.build import build_fmu, find_c_compiler  # noqa: E402
 from twin.fmu import FMU, fmpy_version  # noqa: E402
-from twin.records import write_json_atomic  # noqa: E402
 from twin.simulator import FMUPlant, PythonPlant  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "twin.json"

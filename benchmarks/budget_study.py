@@ -47,8 +47,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from records import TrialRequest, read_result, write_request  # noqa: E402
 from rl.config import TrainConfig  # noqa: E402
-from twin.records import TrialRequest, read_result, write_request  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 OBJ = ("tracking_error_deg", "power_w")

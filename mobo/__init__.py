@@ -9,8 +9,8 @@ MOBO strategy runs, matplotlib only when a report is built.
 
 from .config import DEFAULT_TRIAL_COMMAND, StudyConfig
 from .errors import (
-    ConfigError,
     MoboError,
+    StudyConfigError,
     StudyError,
     StudyLockedError,
     StudyMismatchError,
@@ -38,7 +38,7 @@ from .sweep import SweepSummary, run_sweep
 __all__ = [
     "DEFAULT_TRIAL_COMMAND",
     "Completion",
-    "ConfigError",
+    "StudyConfigError",
     "Executor",
     "FrontMetrics",
     "LocalExecutor",

@@ -15,7 +15,7 @@ verbatim to every trial request::
 
     [env]                    # the environment config (twin.EnvConfig fields)
 
-Bad values raise :class:`mobo.errors.ConfigError` naming the field and the file.
+Bad values raise :class:`mobo.errors.StudyConfigError` naming the field and the file.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from .errors import StudyConfigError
 
 __all__ = ["DEFAULT_TRIAL_COMMAND", "IDENTITY_FIELDS", "STRATEGIES", "StudyConfig"]
 
@@ -99,7 +99,9 @@ class StudyConfig:
         names = {f.name for f in dataclasses.fields(cls)} - {"source"}
         for key in data:
             if key not in names:
-                raise ConfigError(key, f"unknown field (known: {', '.join(sorted(names))})", source)
+                raise StudyConfigError(
+                    key, f"unknown field (known: {', '.join(sorted(names))})", source
+                )
         values = dict(data)
         if "trial_command" in values and isinstance(values["trial_command"], list):
             values["trial_command"] = tuple(values["trial_command"])
@@ -114,9 +116,9 @@ class StudyConfig:
         try:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
-            raise ConfigError("<file>", "config file not found", path) from None
+            raise StudyConfigError("<file>", "config file not found", path) from None
         except tomllib.TOMLDecodeError as exc:
-            raise ConfigError("<file>", f"not valid TOML: {exc}", path) from None
+            raise StudyConfigError("<file>", f"not valid TOML: {exc}", path) from None
         data.update({k: v for k, v in overrides.items() if v is not None})
         return cls.from_dict(data, source=path)
 
@@ -152,7 +154,7 @@ class StudyConfig:
         src = self.source
 
         def bad(name: str, msg: str) -> None:
-            raise ConfigError(name, msg, src)
+            raise StudyConfigError(name, msg, src)
 
         def integer(name: str, lo: int) -> None:
             v = getattr(self, name)

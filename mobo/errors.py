@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
-    "ConfigError",
+    "StudyConfigError",
     "MoboError",
     "StudyError",
     "StudyLockedError",
@@ -19,7 +19,7 @@ class MoboError(Exception):
     """Base class of every error raised by :mod:`mobo`."""
 
 
-class ConfigError(MoboError, ValueError):
+class StudyConfigError(MoboError, ValueError):
     """A study config value is missing or bad.
 
     Attributes:

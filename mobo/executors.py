@@ -37,7 +37,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from .study import LOG_FILE, utc_now
+from records import utc_now
+
+from .study import LOG_FILE
 
 __all__ = ["Completion", "Executor", "LocalExecutor", "TrialHandle", "TrialSpec", "format_command"]
 

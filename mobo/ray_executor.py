@@ -40,11 +40,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from twin.records import REQUEST_FILE
+from records import REQUEST_FILE, sha256_file, utc_now
 
 from .errors import MoboError
 from .executors import Completion, Executor, TrialHandle, TrialSpec
-from .study import LOG_FILE, sha256_file, utc_now
+from .study import LOG_FILE
 
 __all__ = ["RayExecutor", "RayUnavailableError", "import_ray"]
 

@@ -29,10 +29,12 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from records import utc_now
+
 from .config import StudyConfig
 from .executors import Executor
 from .metrics import front_metrics, progression, trials_to_reach
-from .study import Study, utc_now
+from .study import Study
 
 __all__ = [
     "METRICS",
@@ -216,7 +218,7 @@ def write_outputs(
 
 def _claim(root: Path, mode: dict[str, Any], fresh: bool) -> None:
     """``root/repeat.json`` records the mode: real and replayed sweeps never share a root."""
-    from twin.records import read_json, write_json_atomic
+    from records import read_json, write_json_atomic
 
     from .errors import StudyError
 

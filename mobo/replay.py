@@ -25,7 +25,7 @@ Table file (``aero2-replay-table/1``)::
 
     {"schema": ..., "created_at": ..., "reference_point": [e, p],
      "sources": [{"study": ..., "path": ..., "fmu_sha256": ..., "train": {...}, "env": {...}}],
-     "rows": [{"study": <name>, "record": <twin.records.TrialResult as in result.json>}, ...]}
+     "rows": [{"study": <name>, "record": <records.TrialResult as in result.json>}, ...]}
 """
 
 from __future__ import annotations
@@ -38,19 +38,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from twin.records import (
+from records import (
     REQUEST_FILE,
     RESULT_FILE,
     TrialResult,
     read_json,
     read_request,
+    utc_now,
     write_json_atomic,
 )
 
 from .config import StudyConfig
 from .errors import MoboError
 from .executors import Completion, Executor, TrialHandle, TrialSpec
-from .study import Study, utc_now
+from .study import Study
 
 __all__ = [
     "TABLE_FILE",

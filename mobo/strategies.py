@@ -25,8 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from records import OBJECTIVES
+
 from .config import StudyConfig
-from .study import OBJECTIVES, TrialRecord
+from .study import TrialRecord
 
 __all__ = [
     "BO_OPTIMIZER",

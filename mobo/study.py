@@ -5,8 +5,8 @@ Layout (names are the constants below)::
     runs/<study>/study.json           config, identity, reference point, FMU, versions
     runs/<study>/.lock                held (flock) by the sweep that runs the study
     runs/<study>/trials/0003/suggestion.json   mobo: which generator chose alpha
-    runs/<study>/trials/0003/request.json      mobo (twin.records.TrialRequest)
-    runs/<study>/trials/0003/result.json       the trial (twin.records.TrialResult)
+    runs/<study>/trials/0003/request.json      mobo (records.TrialRequest)
+    runs/<study>/trials/0003/result.json       the trial (records.TrialResult)
     runs/<study>/trials/0003/trial.log         the trial command's stdout + stderr
 
 The trial records are the truth. A trial exists once its ``request.json``
@@ -19,15 +19,13 @@ its result is ``completed`` or ``failed``; otherwise (no result, or
 from __future__ import annotations
 
 import fcntl
-import hashlib
 import os
 import time
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from twin.records import (
+from records import (
     REQUEST_FILE,
     RESULT_FILE,
     RecordError,
@@ -36,6 +34,7 @@ from twin.records import (
     read_json,
     read_request,
     read_result,
+    utc_now,
     write_json_atomic,
     write_request,
 )
@@ -46,15 +45,12 @@ from .errors import StudyError, StudyLockedError, StudyMismatchError
 __all__ = [
     "LOCK_FILE",
     "LOG_FILE",
-    "OBJECTIVES",
     "STUDY_FILE",
     "STUDY_SCHEMA",
     "SUGGESTION_FILE",
     "TRIALS_DIR",
     "Study",
     "TrialRecord",
-    "sha256_file",
-    "utc_now",
 ]
 
 STUDY_FILE = "study.json"
@@ -63,34 +59,6 @@ TRIALS_DIR = "trials"
 SUGGESTION_FILE = "suggestion.json"
 LOCK_FILE = ".lock"
 LOG_FILE = "trial.log"
-#: The two minimized objectives, in the order of every objective vector.
-OBJECTIVES: tuple[dict[str, str], ...] = (
-    {
-        "name": "tracking_error_deg",
-        "unit": "deg",
-        "goal": "minimize",
-        "definition": "mean |theta - theta_ref| on the validation profile",
-    },
-    {
-        "name": "power_w",
-        "unit": "W",
-        "goal": "minimize",
-        "definition": "mean electrical power on the validation profile",
-    },
-)
-
-
-def utc_now() -> str:
-    """ISO 8601 UTC timestamp, seconds precision."""
-    return datetime.now(UTC).isoformat(timespec="seconds")
-
-
-def sha256_file(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 @dataclass(frozen=True)

@@ -31,14 +31,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from twin.records import (
+from records import (
+    OBJECTIVES,
     RESULT_FILE,
     RecordError,
     TrialError,
     TrialRequest,
     TrialResult,
+    package_versions,
     read_request,
     read_result,
+    sha256_file,
+    utc_now,
     write_json_atomic,
     write_result,
 )
@@ -49,7 +53,7 @@ from .executors import Completion, Executor, LocalExecutor, TrialSpec
 from .metrics import hypervolume
 from .reference import derive_reference_point
 from .strategies import make_strategy
-from .study import LOG_FILE, OBJECTIVES, STUDY_SCHEMA, Study, TrialRecord, sha256_file, utc_now
+from .study import LOG_FILE, STUDY_SCHEMA, Study, TrialRecord
 
 __all__ = ["SweepSummary", "materialize_files", "resolve_fmu", "run_sweep", "study_meta"]
 
@@ -75,23 +79,15 @@ def resolve_fmu(config: StudyConfig) -> tuple[str, str]:
     else:
         path = Path(config.fmu)
         if not path.is_file():
-            from .errors import ConfigError
+            from .errors import StudyConfigError
 
-            raise ConfigError("fmu", f"FMU file not found: {path}", config.source)
+            raise StudyConfigError("fmu", f"FMU file not found: {path}", config.source)
     path = path.resolve()
     return str(path), sha256_file(path)
 
 
 def _versions() -> dict[str, str]:
-    from importlib import metadata
-
-    out = {"python": sys.version.split()[0]}
-    for dist in ("aero2-mobo-rl", "ax-platform", "botorch", "torch", "numpy"):
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            pass
-    return out
+    return package_versions(("aero2-mobo-rl", "ax-platform", "botorch", "torch", "numpy"))
 
 
 def study_meta(

@@ -2,7 +2,7 @@
 
 ``import rl`` is light (no torch, no stable-baselines3); the names below load
 on first use. Knows nothing of sweeps: it reads ``request.json`` and writes
-``result.json`` (:mod:`twin.records`).
+``result.json`` (:mod:`records`).
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import importlib
 from typing import Any
 
 __all__ = [
-    "ConfigError",
+    "TrialConfigError",
     "FMUChecksumError",
     "NonFiniteError",
     "PolicyNotFoundError",

@@ -72,7 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         cfg = TrainConfig.authors() if args.authors else TrainConfig()
         print(json.dumps(cfg.to_dict(), indent=2))
         return 0
-    from twin.records import RecordError
+    from records import RecordError
 
     from .errors import RLError
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
-    "ConfigError",
+    "TrialConfigError",
     "FMUChecksumError",
     "NonFiniteError",
     "PolicyNotFoundError",
@@ -19,7 +19,7 @@ class RLError(Exception):
     """Base class of every error raised by :mod:`rl`."""
 
 
-class ConfigError(RLError, ValueError):
+class TrialConfigError(RLError, ValueError):
     """A training or env configuration is invalid.
 
     Attributes:

@@ -23,20 +23,17 @@ from typing import Any
 
 import numpy as np
 
-from twin.records import atomic_text_file
+from records import TRACE_COLUMNS, atomic_text_file
 
 from .errors import NonFiniteError, TrialInterrupted
 
 __all__ = [
-    "TRACE_COLUMNS",
     "ValidationTrace",
     "read_trace",
     "rollout",
     "validation_env_config",
 ]
 
-#: Columns of the validation-trace CSV: ``info`` keys of the env, one row per step.
-TRACE_COLUMNS: tuple[str, ...] = ("time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w")
 
 #: The validation episode (plant.md): 80 s from rest on the fixed profile.
 _VALIDATION = {"reference": "validation", "init_theta_deg": 0.0, "episode_seconds": 80.0}

@@ -17,9 +17,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from twin.records import read_request, read_result, write_result
+from records import read_request, read_result, sha256_file, utc_now, write_result
 
-from .errors import ConfigError
+from .errors import TrialConfigError
 
 __all__ = ["evaluate_trial"]
 
@@ -47,14 +47,14 @@ def evaluate_trial(
     Raises:
         RecordError: request or result missing or invalid.
         PolicyNotFoundError: no saved policy.
-        ConfigError: a bad label.
+        TrialConfigError: a bad label.
         twin.errors.TwinError: the FMU cannot be loaded or fails.
     """
     from twin.env import Aero2PitchEnv
 
     from .evaluate import rollout, validation_env_config
     from .train import load_policy
-    from .trial import build_env_config, file_sha256
+    from .trial import build_env_config
 
     d = Path(trial_dir)
     request = read_request(d)
@@ -64,7 +64,9 @@ def evaluate_trial(
     if label is None:
         label = Path(fmu_s).stem if fmu_s else "twin"
     if not _LABEL.match(label):
-        raise ConfigError("label", f"must match {_LABEL.pattern} (it names a file), got {label!r}")
+        raise TrialConfigError(
+            "label", f"must match {_LABEL.pattern} (it names a file), got {label!r}"
+        )
     env_cfg = validation_env_config(build_env_config(request, fmu=fmu_s, variable_map=map_s))
     t0 = time.perf_counter()
     env = Aero2PitchEnv(env_cfg)
@@ -80,7 +82,7 @@ def evaluate_trial(
     if env_cfg.backend == "fmu":
         from .trial import _fmu_file
 
-        sha = file_sha256(_fmu_file(env_cfg))
+        sha = sha256_file(_fmu_file(env_cfg))
     entry = {
         "label": label,
         "fmu": fmu_s,
@@ -88,7 +90,7 @@ def evaluate_trial(
         "variable_map": map_s,
         "objectives": objectives,
         "eval_seconds": round(time.perf_counter() - t0, 3),
-        "evaluated_at": _now(),
+        "evaluated_at": utc_now(),
         "trace": trace_file,
     }
     extra = dict(result.extra)
@@ -105,9 +107,3 @@ def evaluate_trial(
         result.objectives.as_tuple() if result.objectives else "none",
     )
     return entry
-
-
-def _now() -> str:
-    from .trial import _now as now
-
-    return now()

@@ -9,10 +9,8 @@ completed trial is not run again unless ``force=True``.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import logging
 import os
-import platform
 import resource
 import signal
 import sys
@@ -20,36 +18,37 @@ import threading
 import time
 import traceback
 from collections.abc import Iterator
-from datetime import UTC, datetime
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from twin.records import (
+from records import (
+    TRACE_FILE,
     RecordError,
+    TrainConfigError,
     TrialError,
     TrialRequest,
     TrialResult,
     read_request,
     read_result,
+    sha256_file,
+    utc_now,
     write_result,
 )
+from records import package_versions as _package_versions
 
 from .config import TrainConfig
-from .errors import ConfigError, FMUChecksumError, TrialInterrupted
+from .errors import FMUChecksumError, TrialConfigError, TrialInterrupted
 
 __all__ = [
-    "TRACE_FILE",
     "build_env_config",
+    "build_train_config",
     "exit_code",
-    "file_sha256",
     "package_versions",
     "run_trial",
 ]
 
 log = logging.getLogger("rl")
 
-TRACE_FILE = "validation_trace.csv"
 _PACKAGES = (
     "aero2-mobo-rl",
     "stable-baselines3",
@@ -64,28 +63,9 @@ _PACKAGES = (
 _ENV_OWNED = ("alpha", "fmu", "variable_map")
 
 
-def _now() -> str:
-    return datetime.now(UTC).isoformat(timespec="seconds")
-
-
-def file_sha256(path: str | os.PathLike[str]) -> str:
-    """Hex sha256 of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def package_versions() -> dict[str, str]:
     """Versions of Python and of the packages a trial's numbers depend on."""
-    out = {"python": platform.python_version()}
-    for name in _PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+    return _package_versions(_PACKAGES)
 
 
 def _peak_rss_mb() -> float:
@@ -102,7 +82,7 @@ def build_env_config(
     ``variable_map`` arguments override them, for re-evaluation).
 
     Raises:
-        ConfigError: a bad env field (``field`` is ``"env.<name>"``), or
+        TrialConfigError: a bad env field (``field`` is ``"env.<name>"``), or
             ``env`` repeats a top-level field with another value.
     """
     from twin.env import EnvConfig
@@ -115,18 +95,30 @@ def build_env_config(
     }
     for key in _ENV_OWNED:
         if key in d and d[key] != top[key] and not (fmu or variable_map):
-            raise ConfigError(
+            raise TrialConfigError(
                 f"env.{key}",
                 f"{d[key]!r} conflicts with the request's top-level {key} {top[key]!r}",
             )
         d[key] = top[key]
     try:
         return EnvConfig.from_dict(d)
-    except ConfigError:
+    except TrialConfigError:
         raise
     except (TypeError, ValueError) as exc:
         name = getattr(exc, "field", None) or getattr(exc, "key", None)
-        raise ConfigError(f"env.{name}" if name else "env", str(exc)) from exc
+        raise TrialConfigError(f"env.{name}" if name else "env", str(exc)) from exc
+
+
+def build_train_config(request: TrialRequest) -> TrainConfig:
+    """The resolved :class:`TrainConfig` of a request.
+
+    Raises:
+        TrialConfigError: a bad train field (``field`` is ``"train.<name>"``).
+    """
+    try:
+        return TrainConfig.from_dict(request.train, prefix="train.")
+    except TrainConfigError as exc:
+        raise TrialConfigError(exc.field, exc.reason) from None
 
 
 def _fmu_file(env_cfg: Any) -> Path | None:
@@ -206,7 +198,7 @@ def run_trial(
             written without its trial id, alpha and seed).
     """
     t_start = time.perf_counter()
-    started_at = _now()
+    started_at = utc_now()
     d = Path(trial_dir)
     request = read_request(d)
     existing = _existing_result(d)
@@ -229,7 +221,7 @@ def run_trial(
             from .evaluate import rollout, validation_env_config
             from .train import CURVE_FILE, LOG_DIR, load_policy, save_policy, train_policy
 
-            cfg = TrainConfig.from_dict(request.train, prefix="train.")
+            cfg = build_train_config(request)
             base["train_config"] = cfg.to_dict()
             env_cfg = build_env_config(request)
             base["env_config"] = env_cfg.to_dict()
@@ -237,7 +229,7 @@ def run_trial(
             if fmu is not None:
                 if not fmu.is_file():
                     raise FileNotFoundError(f"FMU not found: {fmu}")
-                base["fmu_sha256"] = file_sha256(fmu)
+                base["fmu_sha256"] = sha256_file(fmu)
                 if request.fmu_sha256 and request.fmu_sha256.lower() != base["fmu_sha256"]:
                     raise FMUChecksumError(fmu, request.fmu_sha256, base["fmu_sha256"])
             log.info(
@@ -279,7 +271,7 @@ def run_trial(
                 status="completed",
                 objectives=objectives,
                 artifacts=artifacts,
-                finished_at=_now(),
+                finished_at=utc_now(),
                 wall_seconds=round(time.perf_counter() - t_start, 3),
                 extra={
                     "peak_rss_mb": _peak_rss_mb(),
@@ -308,7 +300,7 @@ def run_trial(
             result = TrialResult(
                 status=status,
                 error=_error(exc),
-                finished_at=_now(),
+                finished_at=utc_now(),
                 wall_seconds=round(time.perf_counter() - t_start, 3),
                 extra={"peak_rss_mb": _peak_rss_mb()},
                 **base,

@@ -1,6 +1,6 @@
 """The trial-record contract: the sweep's side writes a request, rl reads it; rl writes the result, the sweep reads it.
 
-The sweep side uses only :mod:`twin.records` and JSON (it never imports rl,
+The sweep side uses only :mod:`records` and JSON (it never imports rl,
 torch or stable-baselines3); the trial side is the real ``python -m rl train``.
 """
 
@@ -11,7 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from twin.records import (
+from records import (
     REQUEST_SCHEMA,
     RESULT_SCHEMA,
     TrialRequest,
@@ -102,7 +102,7 @@ def test_failed_result_is_readable_by_the_sweep(tmp_path):
 
 
 def test_records_module_is_light():
-    code = "import sys, twin.records; print(any(m in sys.modules for m in ('torch', 'stable_baselines3', 'rl')))"
+    code = "import sys, records; print(any(m in sys.modules for m in ('torch', 'stable_baselines3', 'rl')))"
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
     )
@@ -114,7 +114,7 @@ def test_records_are_readable_by_others(tmp_path):
     import os
     import stat
 
-    from twin.records import write_json_atomic
+    from records import write_json_atomic
 
     old = os.umask(0o022)
     try:

@@ -652,7 +652,7 @@ def build_fmu(
             compiler=toolchain.version,
             command=[Path(toolchain.compiler[0]).name, *toolchain.compiler[1:], *C_FLAGS, *_C_LIBS],
         )
-    from .records import write_json_atomic
+    from records import write_json_atomic
 
     write_json_atomic(stamp, record)  # a unique temp file, renamed: concurrent builders are safe
     return BuildResult(fmu, chosen, rebuilt=True)

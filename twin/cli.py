@@ -137,12 +137,13 @@ def _plot(trace, path: Path, title: str) -> None:
 def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from records import write_json_atomic
+
     from .build import build_fmu
     from .closed_loop import run_profile
     from .control import PitchPID
     from .errors import TwinError
     from .fmu import validate_fmu
-    from .records import write_json_atomic
     from .references import validation_profile
     from .simulator import FMUPlant
 

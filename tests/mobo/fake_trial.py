@@ -1,6 +1,6 @@
 """A fake trial command for the sweep tests: ``python fake_trial.py <trial_dir>``.
 
-It reads ``request.json`` through :mod:`twin.records` like ``rl`` does, and
+It reads ``request.json`` through :mod:`records` like ``rl`` does, and
 writes ``result.json`` with objectives from a known function of alpha::
 
     tracking_error_deg = 2 + 16 * alpha**2
@@ -27,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from twin.records import Objectives, TrialError, TrialResult, read_request, write_result  # noqa: E402
+from records import Objectives, TrialError, TrialResult, read_request, write_result  # noqa: E402
 
 
 def objectives(alpha: float) -> tuple[float, float]:

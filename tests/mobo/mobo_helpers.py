@@ -29,7 +29,7 @@ def make_study(
     """
     from mobo.config import StudyConfig
     from mobo.study import Study
-    from twin.records import Objectives, TrialError, TrialRequest, TrialResult, write_result
+    from records import Objectives, TrialError, TrialRequest, TrialResult, write_result
 
     config = StudyConfig(
         strategy=strategy,

@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import fake_trial  # noqa: E402
 
-from twin.records import read_request  # noqa: E402
+from records import read_request  # noqa: E402
 
 
 def main(trial_dir: str) -> int:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from mobo.config import DEFAULT_TRIAL_COMMAND, StudyConfig
-from mobo.errors import ConfigError
+from mobo.errors import StudyConfigError
 
 
 def test_defaults_are_the_paper():
@@ -52,7 +52,7 @@ def test_toml_round_trip_and_overrides(tmp_path):
 def test_bad_values_name_field_and_file(tmp_path, text, field):
     p = tmp_path / "bad.toml"
     p.write_text(text + "\n")
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(StudyConfigError) as info:
         StudyConfig.from_toml(p)
     assert info.value.field == field
     assert info.value.path == p
@@ -60,10 +60,10 @@ def test_bad_values_name_field_and_file(tmp_path, text, field):
 
 
 def test_missing_and_invalid_files(tmp_path):
-    with pytest.raises(ConfigError, match="not found"):
+    with pytest.raises(StudyConfigError, match="not found"):
         StudyConfig.from_toml(tmp_path / "nope.toml")
     (tmp_path / "x.toml").write_text("budget = = 3\n")
-    with pytest.raises(ConfigError, match="not valid TOML"):
+    with pytest.raises(StudyConfigError, match="not valid TOML"):
         StudyConfig.from_toml(tmp_path / "x.toml")
 
 

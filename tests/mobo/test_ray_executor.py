@@ -13,9 +13,8 @@ import pytest
 from mobo.config import StudyConfig
 from mobo.executors import TrialSpec
 from mobo.ray_executor import RayExecutor, RayUnavailableError, _probe, _scratch_request, import_ray
-from mobo.study import sha256_file
 from mobo.sweep import run_sweep
-from twin.records import TrialRequest, read_request, read_result, write_request
+from records import TrialRequest, read_request, read_result, sha256_file, write_request
 
 ray = pytest.importorskip("ray")
 psutil = pytest.importorskip("psutil")

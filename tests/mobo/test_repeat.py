@@ -15,7 +15,7 @@ from mobo.config import StudyConfig
 from mobo.repeat import run_repeat
 from mobo.replay import ReplayTable
 from mobo.study import Study
-from twin.records import Objectives, TrialResult
+from records import Objectives, TrialResult
 
 pymoo_hv = pytest.importorskip("pymoo.indicators.hv")
 

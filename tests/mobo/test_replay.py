@@ -12,7 +12,7 @@ import pytest
 from mobo.config import StudyConfig
 from mobo.replay import ReplayExecutor, ReplayTable, ReplayTableError, build_dense
 from mobo.sweep import run_sweep
-from twin.records import Objectives, TrialError, TrialResult, read_result
+from records import Objectives, TrialError, TrialResult, read_result
 
 FAKE = Path(__file__).with_name("fake_trial.py")
 REF = (20.0, 70.0)

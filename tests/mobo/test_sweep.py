@@ -16,7 +16,7 @@ from mobo_helpers import calls, fake_objectives
 from mobo.errors import StudyLockedError, StudyMismatchError
 from mobo.study import Study
 from mobo.sweep import run_sweep
-from twin.records import read_request, read_result
+from records import read_request, read_result
 
 ROOT = Path(__file__).resolve().parents[2]
 

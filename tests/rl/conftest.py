@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from rl_helpers import TINY
 
-from twin.records import TrialRequest, write_request
+from records import TrialRequest, write_request
 
 
 @pytest.fixture

@@ -7,8 +7,9 @@ import os
 import numpy as np
 import pytest
 
+from records import TRACE_COLUMNS
 from rl.errors import NonFiniteError
-from rl.evaluate import TRACE_COLUMNS, ValidationTrace, read_trace
+from rl.evaluate import ValidationTrace, read_trace
 
 
 def _trace(n: int = 5) -> ValidationTrace:

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from rl_helpers import rl_command
 
-from rl.trial import file_sha256
-from twin.records import read_result
+from records import read_result, sha256_file
 
 SMALL = {
     "total_timesteps": 4096,
@@ -25,7 +24,7 @@ SMALL = {
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory, twin_fmu):
-    from twin.records import TrialRequest, write_request
+    from records import TrialRequest, write_request
 
     d = tmp_path_factory.mktemp("e2e") / "0001"
     tmp = tmp_path_factory.mktemp("tmpdir")
@@ -36,7 +35,7 @@ def trained(tmp_path_factory, twin_fmu):
             alpha=0.5,
             seed=1,
             fmu=str(twin_fmu),
-            fmu_sha256=file_sha256(twin_fmu),
+            fmu_sha256=sha256_file(twin_fmu),
             train=SMALL,
         ),
     )
@@ -114,7 +113,7 @@ def test_evaluate_on_a_vendor_fmi3_fmu(trained, fmi3_fmu, pitchdeg_map):
     out, _ = p.communicate(timeout=120)
     assert p.returncode == 0, out
     (entry,) = [e for e in read_result(d).extra["evaluations"] if e["label"] == "vendor"]
-    assert entry["fmu_sha256"] == file_sha256(fmi3_fmu) != original.fmu_sha256
+    assert entry["fmu_sha256"] == sha256_file(fmi3_fmu) != original.fmu_sha256
     assert entry["objectives"]["tracking_error_deg"] == pytest.approx(
         original.objectives.tracking_error_deg, rel=1e-3
     )
@@ -123,7 +122,7 @@ def test_evaluate_on_a_vendor_fmi3_fmu(trained, fmi3_fmu, pitchdeg_map):
 
 @pytest.mark.slow
 def test_evaluate_without_policy_fails_cleanly(make_trial):
-    from twin.records import TrialResult, write_result
+    from records import TrialResult, write_result
 
     d = make_trial()
     write_result(

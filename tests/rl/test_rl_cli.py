@@ -11,7 +11,7 @@ import time
 import pytest
 from rl_helpers import ROOT, TINY, rl_command
 
-from twin.records import read_result
+from records import read_result
 
 
 def test_help_is_fast_and_imports_nothing_heavy():

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from rl.trial import TRACE_FILE, file_sha256, run_trial
-from twin.records import RecordError, TrialResult, read_result, write_result
+from records import TRACE_FILE, RecordError, TrialResult, read_result, sha256_file, write_result
+from rl.trial import run_trial
 
 
 def test_tiny_trial_completes_and_objectives_match_its_trace(make_trial):
@@ -25,7 +25,7 @@ def test_tiny_trial_completes_and_objectives_match_its_trace(make_trial):
     )
     assert r.objectives.power_w == pytest.approx(np.mean(trace["power_w"]))
     assert (d / "policy.zip").is_file() and (d / "logs" / "progress.csv").is_file()
-    assert r.fmu_sha256 == file_sha256(r.env_config["fmu"])
+    assert r.fmu_sha256 == sha256_file(r.env_config["fmu"])
     assert r.versions["stable-baselines3"] and r.wall_seconds >= r.train_seconds + r.eval_seconds
 
 
@@ -49,11 +49,11 @@ def test_sha256_mismatch_fails_before_training(make_trial, twin_fmu):
     d = make_trial(fmu_sha256="0" * 64)
     r = run_trial(d)
     assert r.status == "failed" and r.error.type == "FMUChecksumError"
-    assert r.fmu_sha256 == file_sha256(twin_fmu) and not (d / "policy.zip").exists()
+    assert r.fmu_sha256 == sha256_file(twin_fmu) and not (d / "policy.zip").exists()
 
 
 def test_matching_sha256_is_accepted(make_trial, twin_fmu):
-    r = run_trial(make_trial(fmu_sha256=file_sha256(twin_fmu).upper()))
+    r = run_trial(make_trial(fmu_sha256=sha256_file(twin_fmu).upper()))
     assert r.status == "completed"
 
 
@@ -68,7 +68,7 @@ def test_matching_sha256_is_accepted(make_trial, twin_fmu):
 )
 def test_bad_config_gives_failed_record_naming_the_field(make_trial, where, train, env, field):
     r = run_trial(make_trial(train=train, env=env))
-    assert r.status == "failed" and r.error.type == "ConfigError"
+    assert r.status == "failed" and r.error.type == "TrialConfigError"
     assert field in r.error.message
 
 

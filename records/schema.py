@@ -18,17 +18,16 @@ use it without importing torch or stable-baselines3.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from .errors import RecordError
+from .io import read_json, write_json_atomic
 
 __all__ = [
     "REQUEST_FILE",
@@ -36,15 +35,11 @@ __all__ = [
     "REQUEST_SCHEMA",
     "RESULT_SCHEMA",
     "Objectives",
-    "RecordError",
     "TrialError",
     "TrialRequest",
     "TrialResult",
-    "atomic_text_file",
-    "read_json",
     "read_request",
     "read_result",
-    "write_json_atomic",
     "write_request",
     "write_result",
 ]
@@ -54,21 +49,6 @@ RESULT_FILE = "result.json"
 REQUEST_SCHEMA = "aero2-trial-request/1"
 RESULT_SCHEMA = "aero2-trial-result/1"
 _TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
-
-
-class RecordError(ValueError):
-    """A record file is missing, not JSON, or does not match its schema.
-
-    Attributes:
-        path: the file.
-        field: dotted name of the offending field, or ``None``.
-    """
-
-    def __init__(self, path: str | os.PathLike[str], message: str, field: str | None = None):
-        self.path = Path(path)
-        self.field = field
-        where = f" (field '{field}')" if field else ""
-        super().__init__(f"{self.path}{where}: {message}")
 
 
 class _Record(BaseModel):
@@ -180,71 +160,6 @@ class TrialResult(_Record):
             raise ValueError("a completed result needs objectives")
         if self.status != "completed" and self.error is None:
             raise ValueError(f"a {self.status} result needs an error")
-
-
-def _file_mode() -> int:
-    umask = os.umask(
-        0
-    )  # the only way to read it; done once, at import, not per write (process-wide)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
-#: Mode of written records: what ``open`` would give (mkstemp's 0600 would hide them from other users).
-_FILE_MODE = _file_mode()
-
-
-@contextmanager
-def atomic_text_file(path: str | os.PathLike[str], newline: str | None = None) -> Iterator[Any]:
-    """Open a temp file beside ``path`` for writing; on a clean exit it replaces ``path`` durably.
-
-    The temp file is fsynced, renamed over ``path`` and the folder fsynced; if
-    the block raises, the temp file is removed and ``path`` is untouched.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, _FILE_MODE)
-        with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
-
-
-def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` atomically and durably.
-
-    Raises:
-        ValueError: ``data`` holds NaN or infinity (JSON has no such values).
-    """
-    text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"
-    with atomic_text_file(path) as f:
-        f.write(text)
-
-
-def read_json(path: str | os.PathLike[str]) -> Any:
-    """Read a JSON file; errors name the file (and the line for bad JSON)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise RecordError(path, "file not found") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise RecordError(
-            path, f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
-        ) from None
 
 
 def _validate(model: type[_Record], data: Any, path: Path) -> Any:

@@ -1,4 +1,4 @@
-"""rl.config.TrainConfig: defaults, validation naming the field, round trip."""
+"""records.TrainConfig: defaults, validation naming the field, round trip."""
 
 from __future__ import annotations
 
@@ -7,8 +7,7 @@ import json
 
 import pytest
 
-from rl.config import TrainConfig
-from rl.errors import ConfigError
+from records import TrainConfig, TrainConfigError
 
 
 def test_defaults_are_valid_and_round_trip_through_json():
@@ -78,7 +77,7 @@ def test_authors_setup_is_sb3_ppo_defaults():
     ],
 )
 def test_bad_fields_are_named(data, field):
-    with pytest.raises(ConfigError) as err:
+    with pytest.raises(TrainConfigError) as err:
         TrainConfig.from_dict(data, prefix="train.")
     assert err.value.field == field
     assert field in str(err.value)
@@ -108,5 +107,5 @@ def test_presets_keep_the_rollout_and_validate():
     )
     assert TrainConfig() == same
     assert TrainConfig.from_dict({"use_sde": True, "backend": "sb3"}).use_sde
-    with pytest.raises(ConfigError, match="use_sde"):
+    with pytest.raises(TrainConfigError, match="use_sde"):
         TrainConfig(use_sde=True, backend="numpy")

@@ -1,0 +1,64 @@
+"""records: the contract every package shares, importable without torch.
+
+The trial records (``request.json`` / ``result.json``) between the sweep
+(:mod:`mobo`) and the trial command (:mod:`rl`), the training configuration
+they carry (:class:`TrainConfig`), the objectives and the validation-trace
+columns, and the durable file I/O and provenance helpers (atomic writes,
+sha256, UTC timestamps, package versions). ``docs/records.md`` documents every
+field. Imports only the standard library and pydantic.
+"""
+
+from .errors import RecordError, RecordsError, TrainConfigError
+from .io import (
+    atomic_text_file,
+    package_versions,
+    read_json,
+    sha256_file,
+    utc_now,
+    write_json_atomic,
+)
+from .objectives import OBJECTIVE_NAMES, OBJECTIVES, TRACE_COLUMNS, TRACE_FILE
+from .schema import (
+    REQUEST_FILE,
+    REQUEST_SCHEMA,
+    RESULT_FILE,
+    RESULT_SCHEMA,
+    Objectives,
+    TrialError,
+    TrialRequest,
+    TrialResult,
+    read_request,
+    read_result,
+    write_request,
+    write_result,
+)
+from .train_config import TrainConfig
+
+__all__ = [
+    "OBJECTIVES",
+    "OBJECTIVE_NAMES",
+    "REQUEST_FILE",
+    "REQUEST_SCHEMA",
+    "RESULT_FILE",
+    "RESULT_SCHEMA",
+    "TRACE_COLUMNS",
+    "TRACE_FILE",
+    "Objectives",
+    "RecordError",
+    "RecordsError",
+    "TrainConfig",
+    "TrainConfigError",
+    "TrialError",
+    "TrialRequest",
+    "TrialResult",
+    "atomic_text_file",
+    "package_versions",
+    "read_json",
+    "read_request",
+    "read_result",
+    "sha256_file",
+    "utc_now",
+    "write_json_atomic",
+    "write_request",
+    "write_result",
+]
