@@ -4,7 +4,7 @@
 
 Runs the same short NumpyPPO training (4 envs x 64 steps, 1 epoch) in two
 fresh processes that share an empty ``NUMBA_CACHE_DIR``: the first compiles
-the kernels of ``rl/_kernels.py`` and writes them to the cache, the second
+the kernels of ``rl/numpy_backend/kernels.py`` and writes them to the cache, the second
 loads them. Prints both ``learn()`` times and their difference, which is the
 one-off compile cost of a fresh clone's first trial.
 """
@@ -23,8 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 _CHILD = """
 import sys, time
 from stable_baselines3.common.env_util import make_vec_env
-from rl.numpy_ppo import NumpyPPO
-from rl.vec_env import LeanDummyVecEnv
+from rl.numpy_backend import LeanDummyVecEnv, NumpyPPO
 from twin.env import Aero2PitchEnv
 from twin.env_config import EnvConfig
 vec = make_vec_env(lambda: Aero2PitchEnv(EnvConfig(alpha=0.5)), n_envs=4, seed=0, vec_env_cls=LeanDummyVecEnv)

@@ -58,7 +58,7 @@ class _Timers:
         from stable_baselines3 import PPO
         from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
-        from rl.numpy_ppo import NumpyPPO
+        from rl.numpy_backend import NumpyPPO
 
         self.collect = self.update = 0.0
         self.minibatches = 0
@@ -86,7 +86,7 @@ class _Timers:
 
             return train
 
-        # NumpyPPO has its own loop (it does not call SB3's through super())
+        # NumpyPPO with SB3's MlpPolicy has its own loop (it does not call SB3's through super())
         OnPolicyAlgorithm.collect_rollouts = timed_collect(OnPolicyAlgorithm.collect_rollouts)
         NumpyPPO.collect_rollouts = timed_collect(NumpyPPO.collect_rollouts)
         PPO.train = timed(PPO.train)

@@ -85,7 +85,7 @@ class TrainConfig:
     """``torch.set_num_threads`` during training (``docs/benchmarks.md`` compares thread counts)."""
     backend: Backend = "numpy"
     """Who computes PPO's forward passes and updates. ``"sb3"``: stock ``stable_baselines3.PPO``
-    (torch). ``"numpy"``: :class:`rl.numpy_ppo.NumpyPPO`, the same SB3 algorithm with the rollout
+    (torch). ``"numpy"``: :class:`rl.numpy_backend.NumpyPPO`, the same SB3 algorithm with the rollout
     forward pass and the update in numpy (tested equal to stock SB3 up to rounding; the action
     noise comes from a numpy generator), faster per step (``docs/benchmarks.md``); no gSDE.
     ``authors()`` uses ``"sb3"``."""

@@ -111,63 +111,29 @@ def train_policy(
         twin.errors.TwinError: the FMU fails.
     """
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.logger import configure
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import VecNormalize
 
     from twin.env import Aero2PitchEnv
 
+    from .backends import get_backend
     from .evaluate import validation_env_config
-    from .numpy_ppo import NumpyPPO
-    from .vec_env import LeanDummyVecEnv
 
     out = Path(out_dir)
     torch.set_num_threads(cfg.torch_threads)
-    validate_args = (
-        torch.distributions.Distribution._validate_args
-    )  # process-wide default; restored below
-    policy_kwargs: dict[str, Any] = {
-        "net_arch": {"pi": list(cfg.net_arch), "vf": list(cfg.net_arch)},
-        "log_std_init": cfg.log_std_init,
-    }
-    if cfg.fast_update and cfg.backend == "sb3":
-        # SB3 sets Adam's eps to 1e-5 only when no optimizer_kwargs are given: keep it
-        policy_kwargs["optimizer_kwargs"] = {"eps": 1e-5, "fused": True}
-    # the sb3 backend stays stock SB3 throughout (the reference); the numpy backend skips
-    # DummyVecEnv's per-step deep copies (same values, rl/vec_env.py)
-    vec_cls = LeanDummyVecEnv if cfg.backend == "numpy" else DummyVecEnv
+    backend = get_backend(cfg.backend)  # rl/backends.py: builds the model, names its VecEnv class
+    vec_cls = backend.vec_env_class()
     vec = make_vec_env(
         lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=vec_cls
     )
     vecnorm = None
     val_env = None
     try:
-        if cfg.fast_update:
-            torch.distributions.Distribution.set_default_validate_args(False)
         if cfg.normalize:
             vec = vecnorm = VecNormalize(vec, norm_obs=True, norm_reward=True, gamma=cfg.gamma)
-        model = (NumpyPPO if cfg.backend == "numpy" else PPO)(
-            "MlpPolicy",
-            vec,
-            learning_rate=cfg.learning_rate,
-            n_steps=cfg.n_steps,
-            batch_size=cfg.batch_size,
-            n_epochs=cfg.n_epochs,
-            gamma=cfg.gamma,
-            gae_lambda=cfg.gae_lambda,
-            clip_range=cfg.clip_range,
-            ent_coef=cfg.ent_coef,
-            vf_coef=cfg.vf_coef,
-            max_grad_norm=cfg.max_grad_norm,
-            use_sde=cfg.use_sde,
-            sde_sample_freq=cfg.sde_sample_freq,
-            policy_kwargs=policy_kwargs,
-            seed=seed,
-            device="cpu",
-            verbose=0,
-        )
+        model = backend.build(cfg, vec, seed)
         model.set_logger(configure(str(out / LOG_DIR), _logger_formats()))
         progress = cfg.progress
         bar = progress == "bar" or (progress == "auto" and show_bar)
@@ -199,7 +165,6 @@ def train_policy(
             curve_eval_seconds=curve_eval,
         )
     finally:
-        torch.distributions.Distribution.set_default_validate_args(validate_args)
         if val_env is not None:
             val_env.close()
         vec.close()

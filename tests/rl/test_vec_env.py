@@ -1,11 +1,12 @@
-"""rl.vec_env.LeanDummyVecEnv against SB3's DummyVecEnv (the reference), step for step."""
+"""rl.numpy_backend.LeanDummyVecEnv against SB3's DummyVecEnv (the reference), step for step."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from box_env import box_vec
 
-from rl.vec_env import LeanDummyVecEnv
+from rl.numpy_backend import LeanDummyVecEnv
 
 
 def _vecs(twin_fmu, n_envs):
@@ -24,11 +25,10 @@ def _vecs(twin_fmu, n_envs):
     ]
 
 
-def test_steps_return_what_dummy_vec_env_returns(twin_fmu):
-    ref, lean = _vecs(twin_fmu, 3)
+def _assert_same_steps(ref, lean, actions):
+    """Step both with ``actions`` (steps, envs, n_act); returns (truncations, terminations)."""
     np.testing.assert_array_equal(lean.reset(), ref.reset())
-    actions = np.random.default_rng(0).uniform(-1.2, 1.2, (75, 3, 1)).astype(np.float32)
-    ends = 0
+    truncations = terminations = 0
     for a in actions:
         o1, r1, d1, i1 = ref.step(a)
         o2, r2, d2, i2 = lean.step(a)
@@ -45,9 +45,30 @@ def test_steps_return_what_dummy_vec_env_returns(twin_fmu):
                     assert (y[k]["r"], y[k]["l"]) == (v["r"], v["l"])
                 else:
                     assert y[k] == v, k
-        ends += int(d1.sum())
-    assert ends == 2 * 3  # episodes of 30 steps end at steps 30 and 60 in each env
+        for e in np.flatnonzero(d1):
+            if i1[e]["TimeLimit.truncated"]:
+                truncations += 1
+            else:
+                terminations += 1
     assert lean.reset_infos[0].keys() == ref.reset_infos[0].keys()
+    return truncations, terminations
+
+
+def test_steps_return_what_dummy_vec_env_returns(twin_fmu):
+    ref, lean = _vecs(twin_fmu, 3)
+    actions = np.random.default_rng(0).uniform(-1.2, 1.2, (75, 3, 1)).astype(np.float32)
+    # episodes of 30 steps end at steps 30 and 60 in each env
+    assert _assert_same_steps(ref, lean, actions) == (2 * 3, 0)
+
+
+def test_steps_return_what_dummy_vec_env_returns_on_a_box_env():
+    """3-d actions; episodes end by truncation and by termination."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    ref, lean = (box_vec(3, 3, seed=4, vec_env_cls=cls) for cls in (DummyVecEnv, LeanDummyVecEnv))
+    actions = np.random.default_rng(1).uniform(-0.6, 0.6, (100, 3, 3)).astype(np.float32)
+    truncations, terminations = _assert_same_steps(ref, lean, actions)
+    assert truncations > 0 and terminations > 0
 
 
 def test_returned_arrays_are_not_the_reused_buffers(twin_fmu):

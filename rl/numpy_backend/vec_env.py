@@ -7,7 +7,8 @@ info dict across steps; :class:`twin.env.Aero2PitchEnv` builds a fresh dict
 a noticeable share of a step once the policy and the twin are cheap (the
 numpy backend on the C FMU). :class:`LeanDummyVecEnv` returns the same
 values (``tests/rl/test_vec_env.py`` compares it with ``DummyVecEnv`` step for
-step, episode ends included) and copies only the arrays it reuses.
+step, episode ends included) and copies only the arrays it reuses. Its
+``step_wait`` mirrors SB3 2.9's (:mod:`rl.numpy_backend.sb3_internals`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env import DummyVecEnv
+
+from .sb3_internals import DummyVecEnv
 
 __all__ = ["LeanDummyVecEnv"]
 
@@ -33,6 +35,7 @@ class LeanDummyVecEnv(DummyVecEnv):
             )
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """``DummyVecEnv.step_wait``: (observations, rewards, dones, infos) of all envs, reset at episode ends."""
         obs_buf = self.buf_obs[None]
         infos: list[dict[str, Any]] = []
         for i, env in enumerate(self.envs):

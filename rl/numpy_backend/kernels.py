@@ -1,4 +1,4 @@
-"""Compiled (numba) kernels of :mod:`rl.numpy_ppo`: the elementwise parts of a PPO step.
+"""Compiled (numba) kernels of the numpy backend: the elementwise parts of a PPO step.
 
 Why numba here: on this task a minibatch is 64 samples and the networks are
 64 wide, so after the matrix products (numpy/BLAS, at the core's arithmetic
