@@ -17,11 +17,12 @@ differ only in the loop that collects the rollouts:
 
 Each round trains both for ``--steps`` steps, in alternating order, in this
 one process (the first round's kernel compilation is excluded by a warm-up
-run), timing ``collect_rollouts`` and the whole ``learn()``. Reported per
-setting: the median and range over rounds of the collection time, the
-training time, and the per-round ratios SB3 loop / numpy loop (both variants
-of a round run back to back, so a ratio sees nearly the same machine
-state). Writes ``benchmarks/results/rollout_loop.json``.
+run), timing ``collect_rollouts`` and the whole ``learn()`` in wall time
+and in process CPU time (the steadier figure on a shared machine: it does
+not count the time other processes hold the cores). Reported per setting:
+the median and range over rounds of each time, and of the per-round ratios
+SB3 loop / numpy loop (both variants of a round run back to back, so a ratio
+sees nearly the same machine state). Writes ``benchmarks/results/rollout_loop.json``.
 """
 
 from __future__ import annotations
@@ -63,23 +64,30 @@ def run(variant: str, cfg: TrainConfig, steps: int) -> dict[str, float]:
     model = NumpyPPO(policy, vec, **ppo_kwargs(cfg, 0))
     model.set_logger(configure(None, []))
     collect = model.collect_rollouts  # the bound method; the timer wraps this model's only
-    seconds = [0.0]
+    wall, cpu = [0.0], [0.0]
 
     def timed(*args, **kwargs):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         try:
             return collect(*args, **kwargs)
         finally:
-            seconds[0] += time.perf_counter() - t
+            wall[0] += time.perf_counter() - t
+            cpu[0] += time.process_time() - c
 
     model.collect_rollouts = timed
     try:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         model.learn(steps)
-        wall = time.perf_counter() - t0
+        train_wall, train_cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         vec.close()
-    return {"train_s": wall, "collect_s": seconds[0], "steps": int(model.num_timesteps)}
+    return {
+        "train_s": train_wall,
+        "collect_s": wall[0],
+        "train_cpu_s": train_cpu,
+        "collect_cpu_s": cpu[0],
+        "steps": int(model.num_timesteps),
+    }
 
 
 def _spread(xs: list[float]) -> dict[str, float]:
@@ -126,36 +134,32 @@ def main() -> None:
                 flush=True,
             )
     summary = {}
+    keys = ("collect_s", "train_s", "collect_cpu_s", "train_cpu_s")
     for name, rs in rounds.items():
         n_vec_steps = a.steps / settings[name].n_envs
-        s = {
-            v: {
-                "collect_s": _spread([r[v]["collect_s"] for r in rs]),
-                "train_s": _spread([r[v]["train_s"] for r in rs]),
-                "collect_us_per_vector_step": _spread(
-                    [1e6 * r[v]["collect_s"] / n_vec_steps for r in rs]
-                ),
-            }
-            for v in VARIANTS
+        s: dict[str, dict] = {
+            v: {k: _spread([r[v][k] for r in rs]) for k in keys} for v in VARIANTS
         }
-        s["ratio_collect_sb3_over_numpy"] = _spread(
-            [r["SB3 loop"]["collect_s"] / r["numpy loop"]["collect_s"] for r in rs]
-        )
-        s["ratio_train_sb3_over_numpy"] = _spread(
-            [r["SB3 loop"]["train_s"] / r["numpy loop"]["train_s"] for r in rs]
-        )
+        for v in VARIANTS:
+            s[v]["collect_cpu_us_per_vector_step"] = _spread(
+                [1e6 * r[v]["collect_cpu_s"] / n_vec_steps for r in rs]
+            )
+        s["ratio_sb3_over_numpy"] = {
+            k: _spread([r["SB3 loop"][k] / r["numpy loop"][k] for r in rs]) for k in keys
+        }
         summary[name] = s
         print(f"\n{name} ({a.rounds} rounds of {a.steps} steps; median [min, max])")
         for v in VARIANTS:
-            c, t, u = s[v]["collect_s"], s[v]["train_s"], s[v]["collect_us_per_vector_step"]
-            print(
-                f"  {v:10s} collect {c['median']:.3f} s [{c['min']:.3f}, {c['max']:.3f}]"
-                f" ({u['median']:.1f} us per vector step), train {t['median']:.3f} s"
-                f" [{t['min']:.3f}, {t['max']:.3f}]"
-            )
-        for key in ("ratio_collect_sb3_over_numpy", "ratio_train_sb3_over_numpy"):
-            x = s[key]
-            print(f"  {key}: {x['median']:.3f} [{x['min']:.3f}, {x['max']:.3f}]")
+            print(f"  {v}:")
+            for k in keys:
+                x = s[v][k]
+                print(f"    {k:14s} {x['median']:.3f} [{x['min']:.3f}, {x['max']:.3f}]")
+            u = s[v]["collect_cpu_us_per_vector_step"]
+            print(f"    collection CPU per vector step {u['median']:.1f} us")
+        print("  SB3 loop / numpy loop, per round:")
+        for k in keys:
+            x = s["ratio_sb3_over_numpy"][k]
+            print(f"    {k:14s} {x['median']:.3f} [{x['min']:.3f}, {x['max']:.3f}]")
     out = {
         "date": utc_now(),
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
