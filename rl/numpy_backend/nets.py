@@ -74,6 +74,7 @@ class PairNets:
         return (d_mu, d_value), d_mu, d_value
 
     def backward(self, dy: Any, cache: Any) -> None:
+        """Gradients of both nets from ``output_grads``' buffers and ``forward``'s cache."""
         d_mu, d_value = dy
         self.actor.backward(d_mu, cache[0])
         self.critic.backward(d_value[:, None], cache[1])
@@ -96,6 +97,7 @@ class StackedNets:
         self.grads = grads
 
     def forward(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, Any]:
+        """(action means (B, 1), values (B,), the activations (B, width) of both nets per layer)."""
         acts = [x]
         h = x  # (B, in), broadcast against both nets' first layer
         for W, b in self.layers[:-1]:
@@ -114,6 +116,7 @@ class StackedNets:
         return dy, dy[0], dy[1, :, 0]
 
     def backward(self, dy: np.ndarray, acts: Any) -> None:
+        """Gradients of both nets from d(loss)/d(outputs) ``dy`` (2, B, 1) and ``forward``'s activations."""
         for i in range(len(self.layers) - 1, -1, -1):
             W, _ = self.layers[i]
             gW, gb = self.grads[i]
