@@ -152,14 +152,17 @@ def clip_and_adam(flat, grad, m, v, step, max_grad_norm, lr, beta1, beta2, eps):
         flat[q] -= step_size * mq / (np.sqrt(vq) / bc2 + fe)
 
 
-# reassociation (and the sign of zero) only: lets the dot products below vectorize; NaN and
-# infinity keep their IEEE meaning (a NaN weight still gives a NaN action, which the env refuses)
-@numba.njit(cache=True, error_model="numpy", nogil=True, fastmath={"reassoc", "nsz"})
+@_jit
 def _mlp(x, flat, table):
     """A tanh MLP (identity output layer) on a handful of rows, weights in place.
 
     Layer ``i`` has its weight (out, in), torch's layout, at ``flat[table[i, 0]:]`` and its
     bias at ``flat[table[i, 1]:]``, with ``table[i, 2:4] = (in, out)``.
+
+    The products are BLAS's (``np.dot``), not loops the compiler may reassociate: with
+    ``fastmath`` reassociation, the kernel compiled in a process and the same kernel loaded
+    from numba's cache summed in different orders, so a fresh clone's first trial differed
+    from every later run of the same request.
     """
     h = x
     last = table.shape[0] - 1
@@ -167,13 +170,10 @@ def _mlp(x, flat, table):
         n_in, n_out = table[i, 2], table[i, 3]
         W = flat[table[i, 0] : table[i, 0] + n_out * n_in].reshape((n_out, n_in))
         b = flat[table[i, 1] : table[i, 1] + n_out]
-        out = np.empty((h.shape[0], n_out), np.float32)
+        out = np.dot(h, W.T)
         for r in range(h.shape[0]):
             for j in range(n_out):
-                acc = np.float32(0.0)
-                for k in range(n_in):
-                    acc += h[r, k] * W[j, k]
-                acc += b[j]
+                acc = out[r, j] + b[j]
                 # tanh as 1 - 2 / (exp(2x) + 1) in double precision: the float32 result is
                 # as accurate as tanhf's, and numba's tanhf is slower than its exp
                 out[r, j] = (

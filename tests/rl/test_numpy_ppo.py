@@ -449,13 +449,6 @@ print(hashlib.sha256(b"".join(o.tobytes() for o in out)).hexdigest())
 """
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="known defect: the forward-pass kernel compiled in this process (fastmath reassoc+nsz "
-    "_mlp) rounds differently from the same kernel loaded from numba's cache, so a trial that "
-    "compiles the kernels (a fresh clone's first) differs from the same request run again",
-)
 def test_a_freshly_compiled_forward_pass_computes_what_the_cached_one_computes(tmp_path):
     import os
     import subprocess
