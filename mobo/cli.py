@@ -1,6 +1,6 @@
 """``python -m mobo``: run sweeps and build reports.
 
-    python -m mobo sweep --strategy grid|mobo --study runs/grid [--config study.toml] [--workers N] [--fresh]
+    python -m mobo sweep --strategy grid|mobo|extremes|ols|... --study runs/grid [--config study.toml] [--workers N] [--fresh]
     python -m mobo compare runs/grid runs/mobo --out runs/report
     python -m mobo status runs/mobo
 
@@ -14,6 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from .launch import COMMANDS, add_commands, add_executor_args, executor_from_args
+from .strategies import STRATEGIES
 
 __all__ = ["main"]
 
@@ -25,7 +26,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("sweep", help="run or resume a sweep (a study folder)")
     s.add_argument("--study", required=True, help="study folder, e.g. runs/mobo")
-    s.add_argument("--strategy", choices=("grid", "mobo"), help="overrides the config's strategy")
+    s.add_argument("--strategy", choices=tuple(STRATEGIES), help="overrides the config's strategy")
     s.add_argument("--config", help="study config TOML (default: the paper's settings)")
     s.add_argument("--workers", type=int, help="trials at once (overrides the config)")
     s.add_argument("--budget", type=int, help="number of trials (overrides the config)")

@@ -3,7 +3,7 @@
 A config file holds the study's own fields at top level and two tables passed
 verbatim to every trial request::
 
-    strategy = "mobo"        # or "grid"
+    strategy = "mobo"        # a name of mobo.strategies.STRATEGIES: grid, mobo, extremes, ols, ...
     budget = 11
     n_sobol = 5
     seed = 0
@@ -30,17 +30,17 @@ from typing import Any
 
 from .errors import StudyConfigError
 
-__all__ = ["DEFAULT_TRIAL_COMMAND", "IDENTITY_FIELDS", "STRATEGIES", "StudyConfig"]
+__all__ = ["DEFAULT_TRIAL_COMMAND", "IDENTITY_FIELDS", "StudyConfig"]
 
 #: The trial command; ``{python}`` is this interpreter, ``{trial_dir}`` the trial folder.
 DEFAULT_TRIAL_COMMAND: tuple[str, ...] = ("{python}", "-m", "rl", "train", "{trial_dir}")
-STRATEGIES = ("grid", "mobo")
 #: Fields that define a study's results; resuming with other values is refused.
 #: The rest (workers, trial command, timeout, retries) only say how to run it.
 IDENTITY_FIELDS = (
     "strategy",
     "budget",
     "n_sobol",
+    "min_spacing",
     "seed",
     "seed_per_trial",
     "reference_point",
@@ -57,7 +57,7 @@ class StudyConfig:
     """One sweep over alpha. Defaults are the paper's experiment (Sect. 4.3)."""
 
     strategy: str = "mobo"
-    """``"grid"`` (``budget`` equally spaced alpha in [0, 1]) or ``"mobo"`` (Ax, qLogNEHVI)."""
+    """A name of :data:`mobo.strategies.STRATEGIES`: ``"grid"``, ``"mobo"`` (the paper's), ``"extremes"``, ..."""
     budget: int = 11
     """Trials with a final record (completed or failed); interrupted trials are re-run, not counted."""
     n_sobol: int = 5
@@ -86,6 +86,14 @@ class StudyConfig:
     """Training config passed verbatim to each trial (empty = rl's defaults, the paper's PPO)."""
     env: dict[str, Any] = field(default_factory=dict)
     """Environment config passed verbatim to each trial."""
+    min_spacing: float = 0.05
+    """Per-alpha strategies: no new alpha within this distance of a pending (or, if avoidable, any tried) one."""
+    ideal_point: tuple[float, ...] | None = None
+    """Normalization of the metrics: the ideal ``(tracking_error_deg, power_w)``; with ``nadir_point``."""
+    nadir_point: tuple[float, ...] | None = None
+    """Normalization of the metrics: the nadir; each coordinate larger than the ideal's."""
+    reference_front: str | None = None
+    """IGD+ reference front (and the normalization when no ideal/nadir is given): a replay table or a CSV."""
     source: str | None = field(default=None, compare=False)
     """The file the config was read from (for error messages); not part of the config."""
 
@@ -105,8 +113,9 @@ class StudyConfig:
         values = dict(data)
         if "trial_command" in values and isinstance(values["trial_command"], list):
             values["trial_command"] = tuple(values["trial_command"])
-        if isinstance(values.get("reference_point"), list):
-            values["reference_point"] = tuple(values["reference_point"])
+        for name in ("reference_point", "ideal_point", "nadir_point"):
+            if isinstance(values.get(name), list):
+                values[name] = tuple(values[name])
         return cls(**values, source=str(source) if source is not None else None)
 
     @classmethod
@@ -136,8 +145,13 @@ class StudyConfig:
         out = {name: copy.deepcopy(getattr(self, name)) for name in IDENTITY_FIELDS}
         if out["reference_point"] is not None:
             out["reference_point"] = list(out["reference_point"])
-        if self.strategy == "grid":
-            out.pop("n_sobol")
+        from .strategies import STRATEGIES
+
+        used = STRATEGIES[
+            self.strategy
+        ].fields  # a strategy's own settings: only where it uses them
+        for name in {f for info in STRATEGIES.values() for f in info.fields} - set(used):
+            out.pop(name, None)
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -145,8 +159,9 @@ class StudyConfig:
         out = {f.name: copy.deepcopy(getattr(self, f.name)) for f in dataclasses.fields(self)}
         out.pop("source")
         out["trial_command"] = list(self.trial_command)
-        if self.reference_point is not None:
-            out["reference_point"] = list(self.reference_point)
+        for name in ("reference_point", "ideal_point", "nadir_point"):
+            if getattr(self, name) is not None:
+                out[name] = list(getattr(self, name))
         return out
 
     # -- validation -----------------------------------------------------------------
@@ -160,6 +175,8 @@ class StudyConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 bad(name, f"must be an integer >= {lo}, got {v!r}")
+
+        from .strategies import STRATEGIES
 
         if self.strategy not in STRATEGIES:
             bad("strategy", f"must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
@@ -213,3 +230,37 @@ class StudyConfig:
         for name in ("train", "env"):
             if not isinstance(getattr(self, name), dict):
                 bad(name, f"must be a table, got {getattr(self, name)!r}")
+        self._validate_fronts(bad)
+
+    def _validate_fronts(self, bad: Any) -> None:
+        """``min_spacing`` and the metrics' normalization (``ideal_point``, ``nadir_point``, ``reference_front``)."""
+        d = self.min_spacing
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not (0 < d <= 0.5):
+            bad("min_spacing", f"must be a number in (0, 0.5], got {d!r}")
+        points = {}
+        for name in ("ideal_point", "nadir_point"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            if not (
+                isinstance(v, tuple)
+                and len(v) == 2
+                and all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                    for x in v
+                )
+            ):
+                bad(name, f"must be [tracking_error_deg, power_w], two finite numbers, got {v!r}")
+            points[name] = v
+        if len(points) == 1:
+            missing = ({"ideal_point", "nadir_point"} - set(points)).pop()
+            bad(missing, f"must be given with {next(iter(points))} (both or neither)")
+        if points and not all(
+            n > i for i, n in zip(points["ideal_point"], points["nadir_point"], strict=True)
+        ):
+            bad(
+                "nadir_point", f"must exceed ideal_point {points['ideal_point']} in every objective"
+            )
+        f = self.reference_front
+        if f is not None and (not isinstance(f, str) or not f):
+            bad("reference_front", f"must be a path string, got {f!r}")

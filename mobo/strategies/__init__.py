@@ -1,0 +1,115 @@
+"""How the next alpha is chosen: one registry table of strategies, chosen by name.
+
+Every strategy is a function of the trial records only (see
+:class:`~mobo.strategies.base.Strategy`): a resumed sweep suggests what the
+uninterrupted one would have. :data:`STRATEGIES` is the one table of them;
+``--strategy`` and the study config's ``strategy`` pick an entry by name, and
+:func:`make_strategy` builds it.
+
+=================  ==========================================================
+``grid``           the paper's: ``budget`` equally spaced alpha, ascending
+``grid-coarse``    the same values, coarse to fine (0, 1, 0.5, ...)
+``mobo``           the paper's: Ax, ``n_sobol`` Sobol then qLogNEHVI, fixed reference point
+``extremes``       alpha 0 and 1, then bisect the largest normalized front gap
+``ols``            alpha 0 and 1, then optimistic linear support corner weights
+``mobo-extremes``  alpha 0 and 1, then qLogNEHVI on normalized objectives
+=================  ==========================================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..config import StudyConfig
+from .ax_mobo import BO_OPTIMIZER, BO_TORCH_THREADS, MoboExtremesStrategy, MoboStrategy
+from .base import Observed, Strategy, Suggestion, free_points
+from .extremes import ExtremesStrategy, front_gaps
+from .grid import GridStrategy, coarse_to_fine
+from .ols import OLSStrategy, corner_weights, reward_scale
+
+__all__ = [
+    "BO_OPTIMIZER",
+    "BO_TORCH_THREADS",
+    "STRATEGIES",
+    "ExtremesStrategy",
+    "GridStrategy",
+    "MoboExtremesStrategy",
+    "MoboStrategy",
+    "OLSStrategy",
+    "Observed",
+    "Strategy",
+    "StrategyInfo",
+    "Suggestion",
+    "coarse_to_fine",
+    "corner_weights",
+    "free_points",
+    "front_gaps",
+    "make_strategy",
+    "reward_scale",
+]
+
+Factory = Callable[[StudyConfig, tuple[float, float], Path | None], Strategy]
+
+
+def _snapshot(study_dir: Path | None) -> Path | None:
+    return study_dir / "ax_snapshot.json" if study_dir is not None else None
+
+
+@dataclass(frozen=True)
+class StrategyInfo:
+    """One entry of :data:`STRATEGIES`.
+
+    Attributes:
+        build: ``(config, reference_point, study_dir) -> Strategy``.
+        fields: the study config fields the strategy reads beyond ``budget``
+            and ``seed``; they are part of the identity of its studies only.
+        summary: one line for help texts and docs.
+    """
+
+    build: Factory
+    fields: tuple[str, ...]
+    summary: str
+
+
+#: The strategies, by name. The one place a strategy is registered.
+STRATEGIES: dict[str, StrategyInfo] = {
+    "grid": StrategyInfo(
+        lambda c, r, d: GridStrategy(c.budget),
+        (),
+        "the paper's grid: budget equally spaced alpha in [0, 1], ascending",
+    ),
+    "grid-coarse": StrategyInfo(
+        lambda c, r, d: GridStrategy(c.budget, order="coarse-to-fine"),
+        (),
+        "the same grid values, coarse to fine (0, 1, 0.5, ...)",
+    ),
+    "mobo": StrategyInfo(
+        lambda c, r, d: MoboStrategy(c, r, _snapshot(d)),
+        ("n_sobol",),
+        "the paper's MOBO: Ax, n_sobol Sobol then qLogNEHVI, the fixed reference point",
+    ),
+    "extremes": StrategyInfo(
+        lambda c, r, d: ExtremesStrategy(c.min_spacing),
+        ("min_spacing",),
+        "alpha 0 and 1, then bisect the largest normalized gap between front points",
+    ),
+    "ols": StrategyInfo(
+        lambda c, r, d: OLSStrategy(c.min_spacing),
+        ("min_spacing",),
+        "alpha 0 and 1, then optimistic linear support corner weights (then gaps)",
+    ),
+    "mobo-extremes": StrategyInfo(
+        lambda c, r, d: MoboExtremesStrategy(c, r, _snapshot(d)),
+        ("min_spacing",),
+        "alpha 0 and 1, then qLogNEHVI on normalized objectives (reference from the data)",
+    ),
+}
+
+
+def make_strategy(
+    config: StudyConfig, reference: tuple[float, float], study_dir: Path | None = None
+) -> Strategy:
+    """The strategy a config asks for (``config.strategy``, an entry of :data:`STRATEGIES`)."""
+    return STRATEGIES[config.strategy].build(config, reference, study_dir)

@@ -1,0 +1,123 @@
+"""The strategy interface, and what the per-alpha strategies share: the records by alpha, spacing.
+
+A strategy is a pure function of the trial records on disk: :meth:`Strategy.suggest`
+gets every trial so far (final or pending) and returns up to ``n`` new alpha
+values, so a sweep resumed after a kill suggests what the uninterrupted one
+would have.
+
+The per-alpha strategies (``extremes``, ``ols``, ``mobo-extremes``) see the
+records as an :class:`Observed`: completed ``(alpha, objectives)``, failed
+alphas and pending alphas. They never put a trial within ``min_spacing`` of a
+pending one (so never two running trials at the same alpha), nor, while
+there is another choice, within ``min_spacing`` of any tried alpha: a failed
+alpha is not retried, and the free points around it still are.
+:func:`free_points` gives those candidates.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from ..study import TrialRecord
+
+__all__ = ["EPS", "Observed", "Strategy", "Suggestion", "free_points"]
+
+#: Two alphas closer than this are the same alpha.
+EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class Suggestion:
+    """A new alpha and who chose it (``grid``, ``Sobol``, ``BoTorch``, ``extremes``, ``gap``, ...)."""
+
+    alpha: float
+    generator: str
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class Strategy(ABC):
+    """Chooses alpha values from the records so far."""
+
+    name: str = ""
+
+    @abstractmethod
+    def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:
+        """Up to ``n`` new alpha values (fewer, even none, if the strategy must wait for data)."""
+
+
+@dataclass(frozen=True)
+class Observed:
+    """The trial records by alpha.
+
+    Attributes:
+        done: ``(alpha, objectives)`` of each completed trial, in trial order.
+        failed: alphas of failed trials.
+        pending: alphas of trials without a final record (running, or about to be).
+    """
+
+    done: tuple[tuple[float, tuple[float, ...]], ...] = ()
+    failed: tuple[float, ...] = ()
+    pending: tuple[float, ...] = ()
+
+    @classmethod
+    def of(cls, records: Sequence[TrialRecord]) -> Observed:
+        done, failed, pending = [], [], []
+        for r in records:
+            if r.objectives is not None:
+                done.append((float(r.alpha), tuple(map(float, r.objectives))))
+            elif r.final:
+                failed.append(float(r.alpha))
+            else:
+                pending.append(float(r.alpha))
+        return cls(tuple(done), tuple(failed), tuple(pending))
+
+    def plus_pending(self, alpha: float) -> Observed:
+        """The same, with one more pending trial (a suggestion made in this call)."""
+        return replace(self, pending=(*self.pending, float(alpha)))
+
+    @property
+    def tried(self) -> tuple[float, ...]:
+        """Every alpha with a trial (completed, failed or pending), ascending."""
+        return tuple(sorted({a for a, _ in self.done} | set(self.failed) | set(self.pending)))
+
+    def clearance(self, alpha: float, pending_only: bool = False) -> float:
+        """Distance from ``alpha`` to the nearest tried (or pending) alpha; ``inf`` if none."""
+        pool = self.pending if pending_only else self.tried
+        return min((abs(alpha - a) for a in pool), default=math.inf)
+
+    def is_tried(self, alpha: float) -> bool:
+        return self.clearance(alpha) <= EPS
+
+
+def free_points(taken: Sequence[float], lo: float, hi: float) -> list[tuple[float, float]]:
+    """The point of each free stretch of ``[lo, hi]`` farthest from the ``taken`` alphas.
+
+    The taken alphas inside ``[lo, hi]`` cut it into stretches; each gives its
+    midpoint, or its free end where the stretch ends at ``lo`` or ``hi``
+    without a taken alpha there.
+
+    Returns:
+        ``(alpha, clearance)`` pairs, clearance = distance to the nearest taken
+        alpha (``inf`` when none is taken), in the order of the stretches.
+    """
+    taken = sorted(taken)
+    cuts = [a for a in taken if lo + EPS < a < hi - EPS]
+
+    def is_taken(x: float) -> bool:
+        return any(abs(x - t) <= EPS for t in taken)
+
+    edges = [lo, *cuts, hi]
+    out = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        if b - a <= EPS:
+            continue
+        left, right = is_taken(a) or a != lo, is_taken(b) or b != hi
+        x = (a + b) / 2 if left == right else (b if left else a)
+        if not (left or right) and not taken:
+            x = a
+        out.append((x, min((abs(x - t) for t in taken), default=math.inf)))
+    return out
