@@ -11,21 +11,26 @@ export PIP_DISABLE_PIP_VERSION_CHECK := 1
 STUDY_GRID ?= runs/grid
 STUDY_MOBO ?= runs/mobo
 WORKERS    ?= 1
-# make repeat: R grid + R MOBO sweeps; REPLAY=<table> replays a dense table instead of training;
-# EXECUTOR=ray ADDRESS=auto runs the trials on a Ray cluster.
+# make sweep STRATEGY=<name>: any strategy of mobo.strategies.STRATEGIES, into runs/<name>.
+STRATEGY   ?= mobo
+STUDY      ?= runs/$(STRATEGY)
+# make repeat: R paired sweeps of each of STRATEGIES; REPLAY=<table> replays a dense table instead
+# of training; EXECUTOR=ray ADDRESS=auto runs the trials on a Ray cluster.
+STRATEGIES ?= grid,mobo
 REPEATS    ?= 5
 REPLAY     ?=
 EXECUTOR   ?= local
 ADDRESS    ?= auto
 
-.PHONY: help venv test test-fast lint twin sweep-grid sweep-mobo compare report benchmark bench repeat dense clean
+.PHONY: help venv test test-fast lint twin sweep sweep-grid sweep-mobo compare report benchmark bench repeat dense clean
 
 help:
 	@echo "make twin         build + validate the FMU, run the 80 s validation profile under PID, plot"
 	@echo "make sweep-grid   the paper's 11-point grid over alpha (real PPO)"
 	@echo "make sweep-mobo   the paper's MOBO sweep: 5 Sobol + 6 qLogNEHVI trials (real PPO)"
+	@echo "make sweep        any strategy, STRATEGY=grid|grid-coarse|mobo|extremes|ols|mobo-extremes (runs/<name>)"
 	@echo "make compare      report (Table 1 + figures) from the grid and MOBO studies"
-	@echo "make repeat       R grid + R MOBO sweeps, mean and spread of the metrics (REPEATS=5, REPLAY=table, EXECUTOR=ray)"
+	@echo "make repeat       R paired sweeps per strategy, metrics with intervals (STRATEGIES=grid,mobo, REPEATS=5, REPLAY=table, EXECUTOR=ray)"
 	@echo "make dense        train the dense replay table, 21 alpha x 3 seeds (real PPO, 63 trials)"
 	@echo "make test         the whole test suite (slow end-to-end tests included)"
 	@echo "make test-fast    the test suite without the slow tests"
@@ -54,6 +59,9 @@ lint: $(STAMP)
 twin: $(STAMP)
 	$(BIN)/python -m twin run --out runs/twin
 
+sweep: $(STAMP)
+	$(BIN)/python -m mobo sweep --strategy $(STRATEGY) --study $(STUDY) --workers $(WORKERS)
+
 sweep-grid: $(STAMP)
 	$(BIN)/python -m mobo sweep --strategy grid --study $(STUDY_GRID) --workers $(WORKERS)
 
@@ -64,7 +72,7 @@ compare report: $(STAMP)
 	$(BIN)/python -m mobo compare $(STUDY_GRID) $(STUDY_MOBO) --out runs/report
 
 repeat: $(STAMP)
-	$(BIN)/python -m mobo repeat --repeats $(REPEATS) --workers $(WORKERS) --executor $(EXECUTOR) --address $(ADDRESS) $(if $(REPLAY),--replay $(REPLAY))
+	$(BIN)/python -m mobo repeat --strategies $(STRATEGIES) --repeats $(REPEATS) --workers $(WORKERS) --executor $(EXECUTOR) --address $(ADDRESS) $(if $(REPLAY),--replay $(REPLAY))
 
 dense: $(STAMP)
 	$(BIN)/python -m mobo dense --alphas 21 --seeds 3 --study runs/dense --workers $(WORKERS) --executor $(EXECUTOR) --address $(ADDRESS)

@@ -1,4 +1,4 @@
-"""mobo: grid and multi-objective Bayesian sweeps over the reward weight alpha.
+"""mobo: sweeps over the reward weight alpha (grid, MOBO, per-alpha strategies), fronts, benchmarks.
 
 The outer loop of the paper: it writes trial requests, launches the trial
 command (``python -m rl train <trial_dir>``), reads trial results, and
@@ -20,8 +20,12 @@ from .errors import (
 from .executors import Completion, Executor, LocalExecutor, TrialHandle, TrialSpec
 from .metrics import (
     FrontMetrics,
+    Normalization,
+    best_point_share,
     front_metrics,
     hypervolume,
+    hypervolume_normalized,
+    igd_plus,
     maximum_spread,
     pareto_front,
     pareto_mask,
@@ -29,9 +33,11 @@ from .metrics import (
     spacing,
     trials_to_reach,
 )
+from .normalization import MetricBasis, ReferenceFrontError, metric_basis
 from .ray_executor import RayExecutor, RayUnavailableError
 from .repeat import run_repeat
 from .replay import ReplayExecutor, ReplayTable, ReplayTableError, build_dense
+from .strategies import STRATEGIES, Strategy, Suggestion, make_strategy
 from .study import Study, TrialRecord
 from .sweep import SweepSummary, run_sweep
 
@@ -42,12 +48,17 @@ __all__ = [
     "Executor",
     "FrontMetrics",
     "LocalExecutor",
+    "MetricBasis",
     "MoboError",
+    "Normalization",
     "RayExecutor",
     "RayUnavailableError",
+    "ReferenceFrontError",
     "ReplayExecutor",
     "ReplayTable",
     "ReplayTableError",
+    "STRATEGIES",
+    "Strategy",
     "Study",
     "StudyConfig",
     "StudyError",
@@ -56,13 +67,19 @@ __all__ = [
     "SweepError",
     "SweepInterrupted",
     "SweepSummary",
+    "Suggestion",
     "TrialHandle",
     "TrialRecord",
     "TrialSpec",
+    "best_point_share",
     "build_dense",
     "front_metrics",
     "hypervolume",
+    "hypervolume_normalized",
+    "igd_plus",
+    "make_strategy",
     "maximum_spread",
+    "metric_basis",
     "pareto_front",
     "pareto_mask",
     "progression",

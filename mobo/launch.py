@@ -6,6 +6,7 @@
 
     python -m mobo repeat --root runs/repeat --repeats 5 [--executor ray --address auto]
     python -m mobo repeat --replay runs/dense/replay_table.json --repeats 20 --root runs/repeat-replay
+    python -m mobo repeat --strategies grid,mobo,extremes,ols,mobo-extremes --repeats 30 --replay TABLE
     python -m mobo dense --alphas 21 --seeds 3 --study runs/dense [--executor ray --address auto]
 
 Only argparse is imported here; everything else when a command runs.
@@ -105,7 +106,19 @@ def add_commands(sub: Any) -> None:
     """Register ``repeat`` and ``dense`` on the CLI's subparsers."""
     r = sub.add_parser(
         "repeat",
-        help="R grid and R MOBO sweeps with different seeds: mean and spread of the metrics",
+        help="R paired sweeps of each strategy (seeds seed..seed+R-1): metrics with intervals, "
+        "paired comparison with the grid",
+    )
+    r.add_argument(
+        "--strategies",
+        default="grid,mobo",
+        help="comma-separated strategy names (default grid,mobo; the grid is the paired baseline)",
+    )
+    r.add_argument(
+        "--early",
+        type=int,
+        default=6,
+        help="the earlier checkpoint [trials] reported beside the full budget (default 6)",
     )
     r.add_argument("--repeats", "-R", type=int, default=5, help="sweeps per strategy (default 5)")
     r.add_argument(
@@ -160,6 +173,8 @@ def _repeat(args: argparse.Namespace) -> int:
             root,
             config,
             args.repeats,
+            strategies=[s.strip() for s in args.strategies.split(",") if s.strip()],
+            early=args.early,
             replay=table,
             executor_factory=lambda c: executor_from_args(args, c),
             executor_label=executor_label(args),
@@ -167,7 +182,7 @@ def _repeat(args: argparse.Namespace) -> int:
             out=None if args.quiet else sys.stderr,
         )
     print(res.report.read_text())
-    print(f"report: {res.report}\nCSV: {res.runs_csv}, {res.summary_csv}")
+    print(f"report: {res.report}\nCSV: {res.runs_csv}, {res.summary_csv}, {res.paired_csv}")
     return 0
 
 

@@ -6,6 +6,7 @@ and writes one PNG; none reads a study folder itself.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -13,16 +14,50 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "front_figure",
+    "place_labels",
     "plot_alpha_objectives",
     "plot_front",
+    "plot_hv_progression",
     "plot_progression",
+    "plot_repeat_progression",
     "plot_validation_traces",
 ]
 
 _STYLE = {
     "grid": {"color": "tab:blue", "marker": "o"},
     "mobo": {"color": "tab:orange", "marker": "^"},
+    "grid-coarse": {"color": "tab:cyan", "marker": "o"},
+    "extremes": {"color": "tab:green", "marker": "s"},
+    "ols": {"color": "tab:red", "marker": "D"},
+    "mobo-extremes": {"color": "tab:purple", "marker": "v"},
 }
+_OTHER = {"color": "tab:gray", "marker": "s"}
+#: Candidate label offsets from a point [points of the figure], tried in order: beside the
+#: point first, then farther out (those get a leader line).
+_OFFSETS = (
+    (4, 3),
+    (4, -10),
+    (-24, 3),
+    (-24, -10),
+    (6, 12),
+    (-14, 13),
+    (6, -20),
+    (-14, -21),
+    (16, -4),
+    (-36, -4),
+    (16, 16),
+    (-36, 16),
+    (16, -24),
+    (-36, -24),
+    (28, 4),
+    (-48, 4),
+)
+_NEAR = 4  # the first offsets, without leader line
+
+
+def _style(strategy: str) -> dict[str, str]:
+    return _STYLE.get(strategy, _OTHER)
 
 
 def _plt() -> Any:
@@ -35,10 +70,86 @@ def _plt() -> Any:
 
 
 def _save(fig: Any, path: Path) -> Path:
+    """Write the PNG atomically (a temp file beside it, then renamed over it)."""
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    _plt().close(fig)
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        fig.savefig(tmp, dpi=120, format="png")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        _plt().close(fig)
     return path
+
+
+def place_labels(
+    ax: Any,
+    labels: Sequence[tuple[float, float, str, str]],
+    fontsize: float = 7,
+    avoid: Sequence[Any] = (),
+    points: Sequence[tuple[float, float]] = (),
+) -> list[Any]:
+    """Put each label next to its point where it overlaps no other label, point or the axes edge.
+
+    Greedy, in the given order (put the important ones first): the first of a
+    few fixed offsets that collides with nothing placed so far; a label with
+    no free offset is left out. Written here rather than with adjustText
+    (not a dependency): this is deterministic, keeps every label beside its
+    point, and drops rather than stacks labels in a crowded spot.
+
+    Args:
+        ax: the axes, with its final limits set.
+        labels: ``(x, y, text, color)`` in data coordinates.
+        avoid: artists (e.g. other annotations) labels must not overlap.
+        points: more markers (data coordinates) labels must not cover.
+
+    Returns:
+        The placed text artists.
+    """
+    fig = ax.figure
+    renderer = fig.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
+    pts = [(x, y) for x, y, _, _ in labels] + list(points)
+    xy = ax.transData.transform(np.array(pts, dtype=float).reshape(-1, 2))
+    r = 4.0 * fig.dpi / 72.0  # marker half-size [px]
+    marks = [(px - r, py - r, px + r, py + r) for px, py in xy]
+    taken = [(b.x0, b.y0, b.x1, b.y1) for b in (a.get_window_extent(renderer) for a in avoid)]
+    placed = []
+
+    def free(b: Any) -> bool:
+        box = (b.x0, b.y0, b.x1, b.y1)
+        inside = frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0 and b.y1 <= frame.y1
+        return inside and not any(
+            box[0] < o[2] and o[0] < box[2] and box[1] < o[3] and o[1] < box[3]
+            for o in taken + marks
+        )
+
+    for x, y, text, color in labels:
+        for i, off in enumerate(_OFFSETS):
+            leader = None if i < _NEAR else {"arrowstyle": "-", "lw": 0.5, "color": color}
+            t = ax.annotate(
+                text,
+                (x, y),
+                textcoords="offset points",
+                xytext=off,
+                fontsize=fontsize,
+                color=color,
+                arrowprops=leader,
+            )
+            b = t.get_window_extent(renderer)
+            if free(b):
+                taken.append((b.x0, b.y0, b.x1, b.y1))
+                placed.append(t)
+                break
+            t.remove()
+    return placed
+
+
+def _limits(values: np.ndarray, pad: float = 0.06) -> tuple[float, float]:
+    lo, hi = float(np.min(values)), float(np.max(values))
+    span = hi - lo if hi > lo else max(abs(hi), 1.0)
+    return lo - pad * span, hi + pad * span
 
 
 def plot_front(
@@ -46,46 +157,70 @@ def plot_front(
     reference: tuple[float, float],
     path: Path,
     classical: dict[str, Any] | None = None,
+    normalization: Any | None = None,
 ) -> Path:
-    """All sampled points and each study's Pareto front in objective space."""
+    """All sampled points and each study's Pareto front, zoomed to the points.
+
+    The axes span the sampled points (and the PID and the normalized
+    reference point); the paper's reference point, usually far above, is
+    marked at the edge of the axes in its direction. Labels are alpha values,
+    placed by :func:`place_labels` (front points first).
+    """
+    fig, _ = front_figure(studies, reference, classical, normalization)
+    return _save(fig, path)
+
+
+def front_figure(
+    studies: Sequence[Any],
+    reference: tuple[float, float],
+    classical: dict[str, Any] | None = None,
+    normalization: Any | None = None,
+) -> tuple[Any, Any]:
+    """The figure of :func:`plot_front`, unsaved: ``(figure, axes)``."""
     from .metrics import pareto_front
 
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    fig, ax = plt.subplots(figsize=(10.5, 5.8))
+    shown = [s.points for s in studies if len(s.points)]
+    if classical is not None:
+        shown.append(np.array([[classical["tracking_error_deg"], classical["power_w"]]]))
+    norm_ref = tuple(normalization.raw_reference) if normalization is not None else None
+    if norm_ref is not None:
+        shown.append(np.array([norm_ref]))
+    allp = np.vstack(shown) if shown else np.array([reference])
+    xlim, ylim = _limits(allp[:, 0]), _limits(allp[:, 1])
+    front_labels, other_labels = [], []
     for s in studies:
-        st = _STYLE.get(s.strategy, {"color": "tab:gray", "marker": "s"})
+        st = _style(s.strategy)
         pts = s.points
-        if len(pts):
-            ax.scatter(
-                pts[:, 0],
-                pts[:, 1],
-                facecolors="none",
-                edgecolors=st["color"],
-                marker=st["marker"],
-                s=45,
-                label=f"{s.label}: all trials ({len(pts)})",
+        if not len(pts):
+            continue
+        ax.scatter(
+            pts[:, 0],
+            pts[:, 1],
+            facecolors="none",
+            edgecolors=st["color"],
+            marker=st["marker"],
+            s=45,
+            label=f"{s.label}: all trials ({len(pts)})",
+        )
+        f = pareto_front(pts)
+        on_front = {tuple(p) for p in f}
+        for (e, p), a in zip(pts, s.point_alphas, strict=True):
+            (front_labels if (e, p) in on_front else other_labels).append(
+                (e, p, f"{a:.2f}", st["color"])
             )
-            for (e, p), a in zip(pts, s.point_alphas, strict=True):
-                ax.annotate(
-                    f"{a:.2f}",
-                    (e, p),
-                    textcoords="offset points",
-                    xytext=(4, 3),
-                    fontsize=7,
-                    color=st["color"],
-                )
-            f = pareto_front(pts)
-            xs = np.concatenate([f[:, 0], [reference[0]]])
-            ys = np.concatenate([f[:, 1], [f[-1, 1]]])
-            ax.step(xs, ys, where="post", color=st["color"], lw=1.2, alpha=0.7)
-            ax.scatter(
-                f[:, 0],
-                f[:, 1],
-                color=st["color"],
-                marker=st["marker"],
-                s=45,
-                label=f"{s.label}: Pareto front ({len(f)})",
-            )
+        xs = np.concatenate([f[:, 0], [max(reference[0], xlim[1])]])
+        ys = np.concatenate([f[:, 1], [f[-1, 1]]])
+        ax.step(xs, ys, where="post", color=st["color"], lw=1.2, alpha=0.7)
+        ax.scatter(
+            f[:, 0],
+            f[:, 1],
+            color=st["color"],
+            marker=st["marker"],
+            s=45,
+            label=f"{s.label}: Pareto front ({len(f)})",
+        )
     if classical is not None:
         ax.scatter(
             [classical["tracking_error_deg"]],
@@ -96,30 +231,69 @@ def plot_front(
             label=classical.get("label", "classical controller"),
             zorder=5,
         )
-    ax.scatter(
-        [reference[0]], [reference[1]], marker="x", color="red", s=60, label="HV reference point"
-    )
+    if norm_ref is not None:
+        ax.scatter(
+            [norm_ref[0]],
+            [norm_ref[1]],
+            marker="P",
+            color="tab:red",
+            s=60,
+            label=f"normalized HV reference ({norm_ref[0]:.1f} deg, {norm_ref[1]:.1f} W)",
+        )
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    ref_note = _mark_reference(ax, reference, xlim, ylim)
     ax.set_xlabel("tracking error f1 [deg] (mean |theta - theta_ref|)")
     ax.set_ylabel("power f2 [W] (mean electrical power)")
     ax.set_title("Sampled policies and Pareto fronts (labels: alpha)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    extra = [tuple(p) for p in allp[len(allp) - (classical is not None) - (norm_ref is not None) :]]
+    place_labels(
+        ax, front_labels + other_labels, avoid=[ref_note] if ref_note else [], points=extra
+    )
+    return fig, ax
 
 
-def plot_progression(studies: Sequence[Any], attr: str, ylabel: str, path: Path) -> Path:
-    """A metric of the front after each trial, for each study."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+def _mark_reference(
+    ax: Any, reference: tuple[float, float], xlim: tuple[float, float], ylim: tuple[float, float]
+) -> Any:
+    """The paper's HV reference point: at its place if inside the axes, else on the edge toward it.
+
+    Returns:
+        The note beside an off-axes mark (for label placement), or ``None``.
+    """
+    rx, ry = reference
+    cx, cy = min(max(rx, xlim[0]), xlim[1]), min(max(ry, ylim[0]), ylim[1])
+    label = f"paper HV reference ({rx:.1f} deg, {ry:.1f} W)"
+    if (cx, cy) == (rx, ry):
+        ax.scatter([rx], [ry], marker="x", color="red", s=60, label=label)
+        return None
+    ax.scatter([cx], [cy], marker="x", color="red", s=60, clip_on=False, zorder=6)
+    return ax.annotate(
+        f"{label}: off the axes",
+        (cx, cy),
+        xytext=(-10, -30),
+        textcoords="offset points",
+        ha="right",
+        va="top",
+        fontsize=8,
+        color="red",
+        arrowprops={"arrowstyle": "->", "color": "red"},
+    )
+
+
+def _progression_axes(ax: Any, studies: Sequence[Any], attr: str, ylabel: str) -> None:
     for s in studies:
-        st = _STYLE.get(s.strategy, {"color": "tab:gray", "marker": "s"})
+        st = _style(s.strategy)
         ys = [getattr(m, attr) for m in s.progression]
         ax.plot(range(1, len(ys) + 1), ys, marker=st["marker"], color=st["color"], label=s.label)
     if studies and studies[0].progression:
         final = getattr(studies[0].progression[-1], attr)
         ax.axhline(
             final,
-            color=_STYLE.get(studies[0].strategy, {}).get("color", "gray"),
+            color=_style(studies[0].strategy)["color"],
             ls=":",
             lw=1,
             label=f"{studies[0].label} final",
@@ -128,6 +302,54 @@ def plot_progression(studies: Sequence[Any], attr: str, ylabel: str, path: Path)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+
+
+def plot_progression(studies: Sequence[Any], attr: str, ylabel: str, path: Path) -> Path:
+    """A metric of the front after each trial, for each study."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    _progression_axes(ax, studies, attr, ylabel)
+    return _save(fig, path)
+
+
+def plot_hv_progression(studies: Sequence[Any], path: Path) -> Path:
+    """The paper's hypervolume and the normalized hypervolume after each trial, side by side."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    _progression_axes(axes[0], studies, "hypervolume", "hypervolume [deg W] (paper, fixed r)")
+    _progression_axes(axes[1], studies, "hypervolume_normalized", "normalized hypervolume")
+    axes[0].set_title("paper's hypervolume")
+    axes[1].set_title("normalized hypervolume (reference 1.1)")
+    return _save(fig, path)
+
+
+def plot_repeat_progression(
+    bands: dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]],
+    labels: dict[str, str],
+    path: Path,
+    title: str = "",
+) -> Path:
+    """Metrics against trials over repeated sweeps: the mean and a band per strategy.
+
+    Args:
+        bands: metric -> strategy -> ``(trials, mean, low, high)``, each of length ``n_trials``.
+        labels: metric -> axis label.
+        title: figure title (e.g. the mode and the number of seeds).
+    """
+    plt = _plt()
+    metrics = list(bands)
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4.2), squeeze=False)
+    for ax, metric in zip(axes[0], metrics, strict=True):
+        for strategy, (k, mean, lo, hi) in bands[metric].items():
+            st = _style(strategy)
+            ax.plot(k, mean, marker=st["marker"], ms=4, color=st["color"], label=strategy)
+            ax.fill_between(k, lo, hi, color=st["color"], alpha=0.15, lw=0)
+        ax.set_xlabel("trials")
+        ax.set_ylabel(labels.get(metric, metric))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 
 
@@ -136,7 +358,7 @@ def plot_alpha_objectives(studies: Sequence[Any], path: Path) -> Path:
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for s in studies:
-        st = _STYLE.get(s.strategy, {"color": "tab:gray", "marker": "s"})
+        st = _style(s.strategy)
         for k, ax in enumerate(axes):
             if len(s.points):
                 ax.scatter(

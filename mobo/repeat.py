@@ -1,63 +1,114 @@
-"""The repeated study: R grid and R MOBO sweeps with different seeds, and the spread of their metrics.
+"""The strategy benchmark: paired sweeps of several strategies over seeds, and their statistics.
 
-The paper's comparison rests on one grid and one MOBO sweep. :func:`run_repeat`
-runs ``R`` of each (seeds ``seed, seed + 1, ...``; the seed drives the Sobol
-sequence, the BO and the trials' training), in ``root/grid-s<seed>`` and
-``root/mobo-s<seed>``, then computes with :mod:`mobo.metrics`, per sweep, the
-hypervolume, spacing and maximum spread of its front and, for each MOBO sweep,
-the number of trials it needed to reach the final hypervolume of the grid
-sweep with the same seed (paired: same training seed). The report gives mean,
-sample standard deviation (``ddof = 1``), min and max over the sweeps.
+:func:`run_repeat` runs, for ``k = 0 .. R-1`` and seed ``s = config.seed + k``,
+one sweep of every strategy asked for (default the paper's ``grid`` and
+``mobo``) in ``root/<strategy>-s<s>``. Sweeps of the same seed are
+**paired**: the seed drives the Sobol sequence, the BO and the trials'
+training seed. In replay mode they also share draws (the ``k``-th visit of a
+table alpha gets the same training seed in every strategy's sweep; see
+:mod:`mobo.replay`), so their differences come only from the alphas chosen.
 
-Mode: ``real`` sweeps train every trial (on the local pool or a Ray cluster);
-``replay`` sweeps answer every trial from a :class:`mobo.replay.ReplayTable`.
-The mode is in every CSV row and in the report's heading and table captions.
-Each sweep is a normal study folder, so a killed repeated study resumes.
+For every sweep and every trial count ``1 .. budget`` it computes (with
+:mod:`mobo.metrics`) the normalized hypervolume, the paper's hypervolume and
+the share of it from the lowest-error point, IGD+, spacing and maximum
+spread, plus the cost so far (training env steps, trial wall time). The
+normalization and the IGD+ reference front are fixed before the metrics are
+computed (:mod:`mobo.normalization`: the study config, else the replay
+table's non-dominated set, else the pooled results, said so).
+
+Per strategy, the report gives the mean and a 95 % interval of the metrics
+after ``early`` trials and after the full budget; against the grid, the
+paired differences, the win rate and a Wilcoxon signed-rank p
+(:mod:`mobo.paired`); and how often a strategy after ``early`` trials
+reaches the grid's normalized HV after the budget.
+
+Mode: ``real`` sweeps train every trial (local pool or Ray), ``replay``
+sweeps answer every trial from a :class:`mobo.replay.ReplayTable`; the mode
+is in every CSV row and in the report. Each sweep is a normal study folder,
+so a killed benchmark resumes.
 
 Outputs in ``root``: ``repeat_report.md``, ``repeat_runs.csv`` (one row per
-sweep), ``repeat_summary.csv`` (one row per strategy and metric), and
-``repeat.json`` naming the mode (and table): a root of replayed sweeps is
-never resumed as a real one, nor with another table, unless ``fresh``.
+sweep and trial count; ``final`` marks each sweep's last), ``repeat_summary.csv``
+(strategy x metric x trial count), ``repeat_paired.csv`` (strategy vs grid),
+``repeat_progression.png`` (metrics against trials, mean and 95 % band),
+``repeat_basis.json`` (the normalization and reference front used), and
+``repeat.json`` naming the mode, table and draw scheme: a root is never
+resumed in another mode, with another table or draw scheme, unless ``fresh``.
 """
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from records import utc_now
+from records import utc_now, write_json_atomic
 
 from .config import StudyConfig
 from .executors import Executor
-from .metrics import front_metrics, progression, trials_to_reach
+from .metrics import FrontMetrics, progression, trials_to_reach
+from .normalization import MetricBasis, metric_basis
+from .paired import mean_interval, paired_comparison
 from .study import Study
 
 __all__ = [
     "METRICS",
+    "PAIRED_METRICS",
+    "ProgressRow",
     "RepeatResult",
     "RunMetrics",
-    "run_metrics",
+    "paired_rows",
+    "progress_rows",
     "run_repeat",
-    "summarize",
-    "write_outputs",
+    "summary_rows",
 ]
 
-#: (field of :class:`RunMetrics`, label with unit) reported per strategy.
+#: (field, label, higher is better (None: not a quality)) of the per-strategy summary.
 METRICS = (
-    ("hypervolume", "hypervolume [deg W]"),
-    ("spacing", "spacing [raw objective units]"),
-    ("maximum_spread", "maximum spread [raw objective units]"),
-    ("trials_to_grid_hv", "trials MOBO needed to reach the grid's final HV"),
+    ("hypervolume_normalized", "normalized hypervolume (reference 1.1)", True),
+    ("hypervolume", "paper's hypervolume [deg W] (fixed reference point)", True),
+    ("igd_plus", "IGD+ (normalized objectives)", False),
+    ("best_point_share", "share of the paper's HV from the lowest-error point", None),
+    ("spacing", "spacing [raw objective units]", False),
+    ("maximum_spread", "maximum spread [raw objective units]", True),
 )
+#: The metrics compared with the grid, paired by seed.
+PAIRED_METRICS = ("hypervolume_normalized", "hypervolume", "igd_plus")
+#: Draw scheme of replayed benchmarks (recorded in ``repeat.json``).
+REPLAY_DRAWS = "shared"
+
+
+@dataclass(frozen=True)
+class ProgressRow:
+    """One sweep after ``trials`` trials: a row of ``repeat_runs.csv``."""
+
+    mode: str
+    strategy: str
+    repeat: int
+    seed: int
+    study: str
+    trials: int
+    final: bool
+    alpha: float  # of trial ``trials``
+    generator: str
+    status: str
+    n_completed: int
+    n_front: int
+    hypervolume: float
+    hypervolume_normalized: float
+    igd_plus: float
+    best_point_share: float
+    spacing: float
+    maximum_spread: float
+    env_steps: int  # training env steps of trials 1..trials
+    trial_seconds: float  # their wall time [s] (in replay: of the replayed trainings)
 
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """One sweep of a repeated study. ``trials_to_grid_hv`` is MOBO only (``None``: never reached)."""
+    """One finished sweep; ``trials_to_grid_*``: trials to reach the paired grid's final value."""
 
     mode: str
     strategy: str
@@ -68,157 +119,172 @@ class RunMetrics:
     n_completed: int
     n_front: int
     hypervolume: float
+    hypervolume_normalized: float
+    igd_plus: float
+    best_point_share: float
     spacing: float  # NaN when the front has < 2 points
     maximum_spread: float
+    env_steps: int
+    trial_seconds: float
     grid_hv: float | None = None
     trials_to_grid_hv: int | None = None
+    trials_to_grid_hv_normalized: int | None = None
 
 
 @dataclass(frozen=True)
 class RepeatResult:
     mode: str
     runs: tuple[RunMetrics, ...]
+    rows: tuple[ProgressRow, ...]
     summary: tuple[dict[str, Any], ...]
+    paired: tuple[dict[str, Any], ...]
+    basis: MetricBasis | None
     report: Path
     runs_csv: Path
     summary_csv: Path
+    paired_csv: Path
+    figure: Path | None
 
 
-def run_metrics(
+def progress_rows(
     study_dir: str | Path,
     mode: str,
     strategy: str,
     repeat: int,
     seed: int,
-    grid_hv: float | None = None,
-) -> RunMetrics:
-    """Metrics of one finished study; with ``grid_hv``, the trials it needed to reach it."""
+    basis: MetricBasis | None,
+) -> list[ProgressRow]:
+    """The metrics of a finished sweep after each of its trials."""
     study = Study.load(study_dir)
-    ref = study.reference_point
-    objs = [r.objectives for r in study.records()]
-    pts = [o for o in objs if o is not None]
-    fm = front_metrics(pts, ref)
-    reach = None
-    if grid_hv is not None:
-        reach = trials_to_reach([m.hypervolume for m in progression(objs, ref)], grid_hv)
+    recs = [r for r in study.records() if r.final]
+    norm, front = (basis.normalization, basis.front) if basis is not None else (None, None)
+    prog: list[FrontMetrics] = progression(
+        [r.objectives for r in recs], study.reference_point, norm, front
+    )
+    rows, steps, secs = [], 0, 0.0
+    for k, (rec, m) in enumerate(zip(recs, prog, strict=True), start=1):
+        steps += int(rec.result.training_steps or 0)
+        secs += float(rec.result.wall_seconds or 0.0)
+        rows.append(
+            ProgressRow(
+                mode,
+                strategy,
+                repeat,
+                seed,
+                study.path.name,
+                k,
+                k == len(recs),
+                float(rec.alpha),
+                rec.generator,
+                rec.result.status,
+                m.n_points,
+                m.n_front,
+                m.hypervolume,
+                m.hypervolume_normalized,
+                m.igd_plus,
+                m.best_point_share,
+                m.spacing,
+                m.maximum_spread,
+                steps,
+                secs,
+            )
+        )
+    return rows
+
+
+def _run(rows: Sequence[ProgressRow], grid: Sequence[ProgressRow] | None) -> RunMetrics:
+    f = rows[-1]
+    g = grid[-1] if grid else None
+
+    def reach(attr: str) -> int | None:
+        return trials_to_reach([getattr(r, attr) for r in rows], getattr(g, attr)) if g else None
+
     return RunMetrics(
-        mode,
-        strategy,
-        repeat,
-        seed,
-        study.path.name,
-        len(objs),
-        len(pts),
-        fm.n_front,
-        fm.hypervolume,
-        fm.spacing,
-        fm.maximum_spread,
-        grid_hv,
-        reach,
+        f.mode,
+        f.strategy,
+        f.repeat,
+        f.seed,
+        f.study,
+        f.trials,
+        f.n_completed,
+        f.n_front,
+        f.hypervolume,
+        f.hypervolume_normalized,
+        f.igd_plus,
+        f.best_point_share,
+        f.spacing,
+        f.maximum_spread,
+        f.env_steps,
+        f.trial_seconds,
+        g.hypervolume if g else None,
+        reach("hypervolume"),
+        reach("hypervolume_normalized"),
     )
 
 
-def summarize(runs: Sequence[RunMetrics]) -> list[dict[str, Any]]:
-    """Mean, sample std, min, max of each metric per strategy (NaN values and ``None`` left out, counted)."""
+def _at(rows: Sequence[ProgressRow], strategy: str, seeds: Sequence[int], trials: int, attr: str):
+    """``attr`` after ``trials`` trials of each seed's sweep of ``strategy`` (NaN when missing)."""
+    by = {(r.seed, r.trials): getattr(r, attr) for r in rows if r.strategy == strategy}
+    return [by.get((s, trials), math.nan) for s in seeds]
+
+
+def summary_rows(
+    rows: Sequence[ProgressRow], strategies: Sequence[str], checkpoints: Sequence[int]
+) -> list[dict[str, Any]]:
+    """Mean and 95 % interval of every metric, per strategy and checkpoint (trial count)."""
+    seeds = sorted({r.seed for r in rows})
+    mode = rows[0].mode if rows else ""
     out = []
-    for strategy in ("grid", "mobo"):
-        rs = [r for r in runs if r.strategy == strategy]
-        for name, label in METRICS:
-            if name == "trials_to_grid_hv" and strategy == "grid":
-                continue
-            vals = [getattr(r, name) for r in rs]
-            ok = [float(v) for v in vals if v is not None and not math.isnan(v)]
-            n = len(ok)
-            mean = sum(ok) / n if n else math.nan
-            std = math.sqrt(sum((v - mean) ** 2 for v in ok) / (n - 1)) if n > 1 else math.nan
+    for strategy in strategies:
+        for name, label, _ in METRICS:
+            for k in checkpoints:
+                stats = mean_interval(_at(rows, strategy, seeds, k, name))
+                out.append(
+                    {"mode": mode, "strategy": strategy, "metric": name, "label": label}
+                    | {"trials": k, **stats}
+                )
+    return out
+
+
+def paired_rows(
+    rows: Sequence[ProgressRow], strategies: Sequence[str], checkpoints: Sequence[int]
+) -> list[dict[str, Any]]:
+    """Each strategy against the grid over the same seeds, at each checkpoint; and the
+    strategy's normalized HV after the first checkpoint against the grid's after the last."""
+    if "grid" not in strategies:
+        return []
+    seeds = sorted({r.seed for r in rows})
+    mode = rows[0].mode if rows else ""
+    higher = {name: h for name, _, h in METRICS}
+    out = []
+    for strategy in [s for s in strategies if s != "grid"]:
+        for name in PAIRED_METRICS:
+            for k in checkpoints:
+                cmp = paired_comparison(
+                    _at(rows, strategy, seeds, k, name),
+                    _at(rows, "grid", seeds, k, name),
+                    bool(higher[name]),
+                )
+                out.append(
+                    {"mode": mode, "strategy": strategy, "metric": name, "trials": k}
+                    | {"grid_trials": k, **cmp}
+                )
+        if len(checkpoints) > 1:
+            early, final = checkpoints[0], checkpoints[-1]
+            cmp = paired_comparison(
+                _at(rows, strategy, seeds, early, "hypervolume_normalized"),
+                _at(rows, "grid", seeds, final, "hypervolume_normalized"),
+            )
             out.append(
-                {
-                    "mode": rs[0].mode if rs else "",
-                    "strategy": strategy,
-                    "metric": name,
-                    "label": label,
-                    "n": n,
-                    "of": len(vals),
-                    "mean": mean,
-                    "std": std,
-                    "min": min(ok) if ok else math.nan,
-                    "max": max(ok) if ok else math.nan,
-                }
+                {"mode": mode, "strategy": strategy, "metric": "hypervolume_normalized"}
+                | {"trials": early, "grid_trials": final, **cmp}
             )
     return out
 
 
-def _f(x: float | None, nd: int = 2) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
-
-
-def write_outputs(
-    root: str | Path, runs: Sequence[RunMetrics], mode_text: str
-) -> tuple[Path, Path, Path]:
-    """``repeat_report.md``, ``repeat_runs.csv``, ``repeat_summary.csv`` in ``root``."""
-    root = Path(root)
-    root.mkdir(parents=True, exist_ok=True)
-    summary = summarize(runs)
-    mode = runs[0].mode if runs else "?"
-    runs_csv, summary_csv, report = (
-        root / "repeat_runs.csv",
-        root / "repeat_summary.csv",
-        root / "repeat_report.md",
-    )
-    for path, rows in ((runs_csv, [asdict(r) for r in runs]), (summary_csv, summary)):
-        with open(path, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-    n_grid = sum(r.strategy == "grid" for r in runs)
-    lines = [
-        f"# Repeated study ({mode} mode): {n_grid} grid and {len(runs) - n_grid} MOBO sweeps",
-        "",
-        f"Written {utc_now()}. **Mode: {mode}.** {mode_text}",
-        "",
-        f"## Mean and spread over the sweeps ({mode} mode)",
-        "",
-        "std is the sample standard deviation (ddof = 1); n counts the sweeps where the metric is defined "
-        "(spacing needs 2 front points; the trials-to-reach count is undefined when MOBO never reached the "
-        "grid's hypervolume). MOBO sweep k is paired with grid sweep k (same seed).",
-        "",
-        "| strategy | metric | n | mean | std | min | max |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for s in summary:
-        lines.append(
-            f"| {s['strategy']} | {s['label']} | {s['n']}/{s['of']} | {_f(s['mean'])} | {_f(s['std'])} | "
-            f"{_f(s['min'])} | {_f(s['max'])} |"
-        )
-    lines += [
-        "",
-        f"## Every sweep ({mode} mode)",
-        "",
-        "| strategy | seed | study | trials | completed | front | HV | spacing | max. spread | grid HV | trials to grid HV |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in runs:
-        reach = (
-            ""
-            if r.strategy == "grid"
-            else ("never" if r.trials_to_grid_hv is None else str(r.trials_to_grid_hv))
-        )
-        lines.append(
-            f"| {r.strategy} | {r.seed} | {r.study} | {r.n_trials} | {r.n_completed} | {r.n_front} | "
-            f"{_f(r.hypervolume)} | {_f(r.spacing)} | {_f(r.maximum_spread)} | {_f(r.grid_hv)} | {reach} |"
-        )
-    lines += [
-        "",
-        f"CSV: `{runs_csv.name}` (one row per sweep), `{summary_csv.name}` (the first table).",
-        "",
-    ]
-    report.write_text("\n".join(lines))
-    return report, runs_csv, summary_csv
-
-
 def _claim(root: Path, mode: dict[str, Any], fresh: bool) -> None:
     """``root/repeat.json`` records the mode: real and replayed sweeps never share a root."""
-    from records import read_json, write_json_atomic
+    from records import read_json
 
     from .errors import StudyError
 
@@ -229,11 +295,24 @@ def _claim(root: Path, mode: dict[str, Any], fresh: bool) -> None:
             raise StudyError(
                 root,
                 f"holds a repeated study in {old.get('mode')} mode (table "
-                f"{old.get('replay_table_sha256')}), not {mode['mode']} (table "
-                f"{mode['replay_table_sha256']}): use another --root, or --fresh",
+                f"{old.get('replay_table_sha256')}, draws {old.get('draws')}), not {mode['mode']} "
+                f"(table {mode['replay_table_sha256']}, draws {mode['draws']}): use another --root, "
+                "or --fresh",
             )
         return
     write_json_atomic(marker, {**mode, "created_at": utc_now()})
+
+
+def _check_strategies(strategies: Sequence[str]) -> tuple[str, ...]:
+    from .strategies import STRATEGIES
+
+    names = tuple(strategies)
+    unknown = [s for s in names if s not in STRATEGIES]
+    if not names or unknown or len(set(names)) != len(names):
+        raise ValueError(
+            f"strategies must be distinct names of {', '.join(STRATEGIES)}, got {', '.join(names)!r}"
+        )
+    return names
 
 
 def run_repeat(
@@ -241,39 +320,52 @@ def run_repeat(
     config: StudyConfig,
     repeats: int,
     *,
+    strategies: Sequence[str] = ("grid", "mobo"),
+    early: int = 6,
     replay: Any | None = None,
     executor_factory: Callable[[StudyConfig], Executor | None] = lambda c: None,
     executor_label: str = "the local process pool",
     fresh: bool = False,
     out: TextIO | None = None,
 ) -> RepeatResult:
-    """Run (or resume) ``repeats`` grid and MOBO sweeps and write the report.
+    """Run (or resume) ``repeats`` paired sweeps of each strategy and write the report.
 
     Args:
         root: folder of the sweeps and the report.
         config: the base config; each sweep gets ``strategy`` and ``seed = config.seed + k``.
         repeats: R, sweeps per strategy.
+        strategies: names of :data:`mobo.strategies.STRATEGIES`; ``grid`` is the paired baseline.
+        early: the earlier checkpoint (trials) beside the full budget.
         replay: a :class:`mobo.replay.ReplayTable` for replay mode, ``None`` for real trials.
         executor_factory: the executor of a real sweep from its config (``None``: local pool).
         executor_label: where real trials ran, for the report.
         fresh: start every sweep over (moved aside, not deleted).
         out: progress lines of the sweeps (``None``: quiet).
+
+    Raises:
+        ValueError: bad ``repeats``, ``early`` or strategy names.
     """
     from .sweep import run_sweep
 
     if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 1:
         raise ValueError(f"repeats must be an integer >= 1, got {repeats!r}")
+    if isinstance(early, bool) or not isinstance(early, int) or early < 1:
+        raise ValueError(f"early must be an integer >= 1, got {early!r}")
+    strategies = _check_strategies(strategies)
     root = Path(root)
     mode = "real" if replay is None else "replay"
     if replay is not None:
         from .replay import ReplayExecutor
 
         config = config.replace(reference_point=replay.reference_point)
+        if config.reference_front is None and replay.path is not None and replay.path.is_file():
+            config = config.replace(reference_front=str(replay.path))
         mode_text = (
             f"Every trial result was replayed from the table `{replay.path}` (sha256 {replay.sha256[:12]}, "
             f"{len(replay.rows)} records at {len(replay.alphas)} alpha values, built {replay.created_at}): "
-            "nearest table alpha, one of its seeds drawn at random (seeded). No policy was trained for "
-            "these figures."
+            "nearest table alpha, with shared draws (the k-th visit of a table alpha in a sweep gets "
+            "the same training seed in every strategy's sweep of that seed). No policy was trained "
+            "for these figures."
         )
     else:
         mode_text = (
@@ -282,24 +374,46 @@ def run_repeat(
         )
     _claim(
         root,
-        {"mode": mode, "replay_table_sha256": replay.sha256 if replay is not None else None},
+        {
+            "mode": mode,
+            "replay_table_sha256": replay.sha256 if replay is not None else None,
+            "draws": REPLAY_DRAWS if replay is not None else None,
+        },
         fresh,
     )
-    runs: list[RunMetrics] = []
+    dirs: list[tuple[str, int, int, Path]] = []
     for k in range(repeats):
         seed = config.seed + k
-        hv = {}
-        for strategy in ("grid", "mobo"):
+        for strategy in strategies:
             cfg = config.replace(strategy=strategy, seed=seed)
             d = root / f"{strategy}-s{seed}"
             ex = (
-                ReplayExecutor(replay, seed, cfg.workers, salt=strategy)
+                ReplayExecutor(replay, seed, cfg.workers, shared=True)
                 if replay is not None
                 else executor_factory(cfg)
             )
             run_sweep(d, cfg, fresh=fresh, executor=ex, out=out)
-            m = run_metrics(d, mode, strategy, k, seed, hv.get("grid"))
-            hv[strategy] = m.hypervolume
-            runs.append(m)
-    report, runs_csv, summary_csv = write_outputs(root, runs, mode_text)
-    return RepeatResult(mode, tuple(runs), tuple(summarize(runs)), report, runs_csv, summary_csv)
+            dirs.append((strategy, k, seed, d))
+    pooled = [
+        r.objectives for *_, d in dirs for r in Study.load(d).records() if r.objectives is not None
+    ]
+    basis = metric_basis(config, pooled, table=replay, what=f"all {len(dirs)} sweeps")
+    rows = [row for s, k, seed, d in dirs for row in progress_rows(d, mode, s, k, seed, basis)]
+    by_sweep: dict[tuple[str, int], list[ProgressRow]] = {}
+    for r in rows:
+        by_sweep.setdefault((r.strategy, r.seed), []).append(r)
+    runs = [
+        _run(by_sweep[s, seed], by_sweep.get(("grid", seed)) if s != "grid" else None)
+        for s, _, seed, _ in dirs
+    ]
+    checkpoints = sorted({min(early, config.budget), config.budget})
+    summary = summary_rows(rows, strategies, checkpoints)
+    paired = paired_rows(rows, strategies, checkpoints)
+    from .repeat_report import write_report
+
+    paths = write_report(
+        root, mode, mode_text, strategies, checkpoints, rows, runs, summary, paired, basis, config
+    )
+    return RepeatResult(
+        mode, tuple(runs), tuple(rows), tuple(summary), tuple(paired), basis, *paths
+    )

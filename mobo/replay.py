@@ -13,7 +13,15 @@ that answers each trial from the table instead of training:
 * among that alpha's records (one per training seed, completed or failed),
   one is **drawn at random**, with a generator seeded by the study seed and
   the trial id, so a replayed sweep is reproducible (also when resumed) and
-  sweeps with different seeds draw differently.
+  sweeps with different seeds draw differently;
+* or, with **shared draws** (``ReplayExecutor(shared=True)``, what the
+  strategy benchmark uses), the ``k``-th visit of a table alpha within a
+  sweep gets the ``k``-th row of a permutation of that alpha's records seeded
+  by the sweep seed and the table alpha alone: sweeps of different strategies
+  with the same seed that visit a table alpha get the same training seeds in
+  the same order, so their differences come only from the alphas they chose.
+  Visits are counted over the sweep's earlier trial folders (their
+  requests), so a resumed sweep counts the same.
 
 The replayed ``result.json`` is the table record's status, objectives and
 error, re-labelled with the request's trial id, alpha and seed, and names the
@@ -114,6 +122,25 @@ class ReplayTable:
         return sorted(
             idx, key=lambda i: (self.rows[i].seed, self.studies[i], self.rows[i].trial_id)
         )
+
+    def draw_visit(self, alpha: float, seed: int, visit: int) -> int:
+        """The row of the ``visit``-th (0-based) visit of ``alpha``'s table alpha, shared draws.
+
+        A permutation of the nearest table alpha's rows seeded by ``(seed,
+        table alpha)``; visits beyond the number of rows start it over.
+        """
+        import numpy as np
+
+        a = self.nearest_alpha(alpha)
+        idx = self.candidates(a)
+        rng = np.random.default_rng([int(seed), zlib.crc32(f"{a:.12g}".encode())])
+        return idx[int(rng.permutation(len(idx))[visit % len(idx)])]
+
+    def front(self) -> Any:
+        """``k x 2`` raw objectives: the non-dominated set of the completed rows."""
+        from .metrics import pareto_front
+
+        return pareto_front([r.objectives.as_tuple() for r in self.rows if r.objectives])
 
     def draw(self, alpha: float, seed: int, key: str) -> int:
         """The row replayed for a trial: nearest alpha, one of its seeds drawn with ``(seed, key)``."""
@@ -226,20 +253,43 @@ class ReplayExecutor(Executor):
         workers: trials "running" at once (MOBO asks for this many candidates at a time).
         salt: mixed into each draw's key with the trial id (e.g. the strategy, so a grid and a
             MOBO sweep of the same seed do not draw the same seed for their trial 0000).
+        shared: shared draws instead (see the module docstring; ``salt`` is then unused).
     """
 
-    def __init__(self, table: ReplayTable, seed: int, workers: int = 1, salt: str = ""):
+    def __init__(
+        self,
+        table: ReplayTable,
+        seed: int,
+        workers: int = 1,
+        salt: str = "",
+        shared: bool = False,
+    ):
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.table, self.seed, self.capacity, self.salt = table, int(seed), workers, salt
+        self.shared = bool(shared)
         self._pending: dict[str, Completion] = {}
+
+    def _visit(self, trial_dir: Path, alpha: float) -> int:
+        """Earlier trials of this sweep (lower folder numbers) at the same table alpha."""
+        a = self.table.nearest_alpha(alpha)
+        n = 0
+        for d in trial_dir.parent.iterdir():
+            if d.name.isdigit() and int(d.name) < int(trial_dir.name):
+                if (d / REQUEST_FILE).exists():
+                    n += self.table.nearest_alpha(read_request(d / REQUEST_FILE).alpha) == a
+        return n
 
     def submit(self, spec: TrialSpec) -> TrialHandle:
         if spec.trial_id in self._pending:
             raise ValueError(f"trial {spec.trial_id} is already running")
         handle = TrialHandle(spec, 0.0, utc_now(), worker="replay")
         req = read_request(spec.trial_dir / REQUEST_FILE)
-        i = self.table.draw(req.alpha, self.seed, f"{self.salt}/{req.trial_id}")
+        if self.shared:
+            visit = self._visit(Path(spec.trial_dir), req.alpha)
+            i = self.table.draw_visit(req.alpha, self.seed, visit)
+        else:
+            visit, i = None, self.table.draw(req.alpha, self.seed, f"{self.salt}/{req.trial_id}")
         row = self.table.rows[i]
         replay = {
             "table": str(self.table.path) if self.table.path else None,
@@ -248,6 +298,8 @@ class ReplayExecutor(Executor):
             "trial_id": row.trial_id,
             "alpha": row.alpha,
             "seed": row.seed,
+            "draws": "shared" if self.shared else "independent",
+            "visit": visit,
         }
         res = TrialResult(
             trial_id=req.trial_id,

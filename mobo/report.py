@@ -1,17 +1,21 @@
-"""Reports: the paper's Table 1, figures and a per-trial CSV from a grid and a MOBO study.
+"""Reports: the paper's Table 1, figures and a per-trial CSV from a grid and another study.
 
 ``python -m mobo compare runs/grid runs/mobo --out runs/report`` writes::
 
-    runs/report/report.md              Table 1 (HV, spacing, max spread, difference), sample efficiency
+    runs/report/report.md              Table 1 (HV and its lowest-error share, normalized HV, IGD+,
+                                       spacing, max spread, difference), sample efficiency
     runs/report/summary.csv            one row per trial of both studies
-    runs/report/front.png              all sampled points, both fronts, reference point, PID
-    runs/report/hv_progression.png     hypervolume after each trial
+    runs/report/front.png              all sampled points, both fronts, reference points, PID
+    runs/report/hv_progression.png     both hypervolumes (paper's, normalized) after each trial
     runs/report/spread_progression.png maximum spread after each trial
     runs/report/alpha_objectives.png   alpha against each objective
     runs/report/validation_<study>.png validation time series of each front's policies
 
 Metrics are computed on completed trials in trial order; failed trials keep
-their place in the progression (the front does not change).
+their place in the progression (the front does not change). The normalized
+hypervolume and IGD+ use the studies' declared normalization and reference
+front (:mod:`mobo.normalization`); when none is declared, the pooled front of
+the two studies, and the report says so.
 """
 
 from __future__ import annotations
@@ -24,8 +28,11 @@ from typing import Any
 
 import numpy as np
 
+from records import atomic_text_file
+
 from .errors import StudyError
 from .metrics import FrontMetrics, front_metrics, pareto_mask, progression, trials_to_reach
+from .normalization import MetricBasis, metric_basis
 from .study import Study, TrialRecord
 
 __all__ = [
@@ -59,6 +66,7 @@ class StudyData:
     reference: tuple[float, float]
     records: list[TrialRecord]
     progression: list[FrontMetrics]
+    basis: MetricBasis | None = None
 
     @property
     def completed(self) -> list[TrialRecord]:
@@ -88,23 +96,45 @@ class StudyData:
         return self.progression[-1] if self.progression else front_metrics([], self.reference)
 
 
+def strategy_label(strategy: str) -> str:
+    """``Grid``, ``MOBO``, or the registry name."""
+    return {"grid": "Grid", "mobo": "MOBO"}.get(strategy, strategy)
+
+
+def _final_objectives(study: Study) -> list[tuple[float, float]]:
+    return [r.objectives for r in study.records() if r.objectives is not None]
+
+
 def load_study_data(
-    path: str | Path, label: str | None = None, reference: tuple[float, float] | None = None
+    path: str | Path,
+    label: str | None = None,
+    reference: tuple[float, float] | None = None,
+    basis: MetricBasis | None = None,
 ) -> StudyData:
-    """Read a study folder (read-only) and compute its metric progression."""
+    """Read a study folder (read-only) and compute its metric progression.
+
+    Args:
+        basis: normalization and IGD+ front; default the study's declared one,
+            else its own trials' front (said so in :attr:`MetricBasis.front_source`).
+    """
     study = Study.load(path)
     ref = reference or study.reference_point
     records = [r for r in study.records() if r.final]
-    prog = progression([r.objectives for r in records], ref)
+    if basis is None:
+        basis = metric_basis(
+            study.config, _final_objectives(study), what=f"study {study.path.name}'s own trials"
+        )
+    norm, front = (basis.normalization, basis.front) if basis is not None else (None, None)
+    prog = progression([r.objectives for r in records], ref, norm, front)
     strategy = str(study.meta.get("strategy", "?"))
     return StudyData(
-        label
-        or f"{'Grid' if strategy == 'grid' else 'MOBO' if strategy == 'mobo' else strategy} ({study.path.name})",
+        label or f"{strategy_label(strategy)} ({study.path.name})",
         strategy,
         study.path,
         ref,
         records,
         prog,
+        basis,
     )
 
 
@@ -129,6 +159,11 @@ def summary_rows(data: StudyData) -> list[dict[str, Any]]:
                 "power_w": obj[1] if obj else "",
                 "on_front": rec.trial_id in on_front,
                 "hv_after": m.hypervolume,
+                "hv_normalized_after": m.hypervolume_normalized,
+                "igd_plus_after": "" if math.isnan(m.igd_plus) else m.igd_plus,
+                "best_point_share_after": ""
+                if math.isnan(m.best_point_share)
+                else m.best_point_share,
                 "spacing_after": "" if math.isnan(m.spacing) else m.spacing,
                 "max_spread_after": m.maximum_spread,
                 "training_steps": res.training_steps if res else "",
@@ -145,8 +180,7 @@ def summary_rows(data: StudyData) -> list[dict[str, Any]]:
 
 def write_summary_csv(rows: list[dict[str, Any]], path: str | Path) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="", encoding="utf-8") as f:
+    with atomic_text_file(path, newline="") as f:
         if rows:
             w = csv.DictWriter(f, fieldnames=list(rows[0]))
             w.writeheader()
@@ -214,24 +248,54 @@ def _fmt(x: float, nd: int = 2) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
 
-def _table(grid: StudyData, mobo: StudyData) -> str:
-    g, m = grid.final, mobo.final
-    rows = [
-        ("Hypervolume [deg W]", g.hypervolume, m.hypervolume, True),
-        ("Spacing", g.spacing, m.spacing, False),
-        ("Maximum Spread", g.maximum_spread, m.maximum_spread, True),
-    ]
-    out = ["| Metric | Grid Search | MOBO | Difference |", "|---|---:|---:|---:|"]
-    for name, a, b, higher in rows:
+#: Table 1 rows: (label, FrontMetrics field, higher is better (None: not a quality), decimals).
+TABLE_ROWS = (
+    ("Hypervolume [deg W] (paper: fixed reference point)", "hypervolume", True, 2),
+    ("  share of it from the lowest-error point alone", "best_point_share", None, 3),
+    ("Normalized hypervolume (reference 1.1)", "hypervolume_normalized", True, 4),
+    ("IGD+ (normalized)", "igd_plus", False, 4),
+    ("Spacing", "spacing", False, 2),
+    ("Maximum Spread", "maximum_spread", True, 2),
+)
+
+
+def _table(grid: StudyData, other: StudyData) -> str:
+    g, m = grid.final, other.final
+    name = "MOBO" if other.strategy == "mobo" else strategy_label(other.strategy)
+    out = [f"| Metric | Grid Search | {name} | Difference |", "|---|---:|---:|---:|"]
+    for label, attr, higher, nd in TABLE_ROWS:
+        a, b = getattr(g, attr), getattr(m, attr)
         if math.isnan(a) or math.isnan(b):
-            out.append(f"| {name} | {_fmt(a)} | {_fmt(b)} | n/a |")
+            out.append(f"| {label} | {_fmt(a, nd)} | {_fmt(b, nd)} | n/a |")
             continue
-        better_b = b > a if higher else b < a
-        sa, sb = _fmt(a), _fmt(b)
-        if a != b:
+        sa, sb = _fmt(a, nd), _fmt(b, nd)
+        if higher is not None and a != b:
+            better_b = b > a if higher else b < a
             sa, sb = (sa, f"**{sb}**") if better_b else (f"**{sa}**", sb)
-        out.append(f"| {name} | {sa} | {sb} | {b - a:+.2f} |")
+        out.append(f"| {label} | {sa} | {sb} | {b - a:+.{nd}f} |")
     return "\n".join(out)
+
+
+def _declared(config: Any) -> tuple[Any, Any, Any]:
+    return config.ideal_point, config.nadir_point, config.reference_front
+
+
+def compare_basis(studies: list[Study], points: list[Any]) -> MetricBasis | None:
+    """The one basis of a comparison: the studies' declared one, or their pooled front.
+
+    Raises:
+        StudyError: the studies declare different normalizations or reference fronts.
+    """
+    first = studies[0]
+    for other in studies[1:]:
+        if _declared(other.config) != _declared(first.config):
+            raise StudyError(
+                other.path,
+                f"declares ideal/nadir/reference front {_declared(other.config)}, "
+                f"{first.path} declares {_declared(first.config)}: normalized metrics would not be comparable",
+            )
+    names = " and ".join(s.path.name for s in studies)
+    return metric_basis(first.config, points, what=f"studies {names}")
 
 
 def compare(
@@ -240,10 +304,11 @@ def compare(
     out: str | Path,
     reference: tuple[float, float] | None = None,
 ) -> str:
-    """Build the report of a grid study against a MOBO study; returns the Markdown.
+    """Build the report of a grid study against another study (MOBO or any strategy); returns the Markdown.
 
     Raises:
-        StudyError: the studies' reference points differ (and none is given).
+        StudyError: the studies' reference points (or declared normalizations) differ
+            (and no reference point is given).
     """
     from . import plots
 
@@ -258,17 +323,18 @@ def compare(
                 f"{sg.reference_point}: hypervolumes would not be comparable",
             )
         reference = sg.reference_point
+    basis = compare_basis([sg, sm], _final_objectives(sg) + _final_objectives(sm))
     grid, mobo = (
-        load_study_data(grid_dir, reference=reference),
-        load_study_data(mobo_dir, reference=reference),
+        load_study_data(grid_dir, reference=reference, basis=basis),
+        load_study_data(mobo_dir, reference=reference, basis=basis),
     )
+    other = "MOBO" if mobo.strategy == "mobo" else strategy_label(mobo.strategy)
     studies = [grid, mobo]
     dt = float(sg.config.env.get("dt", 0.1))
     pid = classical_reference(dt)
-    plots.plot_front(studies, reference, out / "front.png", pid)
-    plots.plot_progression(
-        studies, "hypervolume", "hypervolume [deg W]", out / "hv_progression.png"
-    )
+    norm = basis.normalization if basis is not None else None
+    plots.plot_front(studies, reference, out / "front.png", pid, norm)
+    plots.plot_hv_progression(studies, out / "hv_progression.png")
     plots.plot_progression(
         studies, "maximum_spread", "maximum spread", out / "spread_progression.png"
     )
@@ -286,41 +352,52 @@ def compare(
             trace_figs.append((s.label, name))
     write_summary_csv(summary_rows(grid) + summary_rows(mobo), out / "summary.csv")
 
-    g_hv = [p.hypervolume for p in grid.progression]
-    m_hv = [p.hypervolume for p in mobo.progression]
-    k_hv = trials_to_reach(m_hv, g_hv[-1]) if g_hv else None
-    k_ms = (
-        trials_to_reach([p.maximum_spread for p in mobo.progression], grid.final.maximum_spread)
-        if g_hv
-        else None
+    def reach(attr: str) -> int | None:
+        if not grid.progression:
+            return None
+        return trials_to_reach(
+            [getattr(p, attr) for p in mobo.progression], getattr(grid.final, attr)
+        )
+
+    k_hv, k_hvn, k_ms = (
+        reach("hypervolume"),
+        reach("hypervolume_normalized"),
+        reach("maximum_spread"),
     )
     n = len(mobo.records)
+    ng = len(grid.records)
+
+    def reached(k: int | None, what: str, value: float, nd: int = 2) -> str:
+        text = f"- {other} reached the grid's final {what} ({_fmt(value, nd)}) after "
+        if not k:
+            return text + "— never, within its budget."
+        return text + f"**{k}** trials ({100 * (1 - k / ng):.0f}% fewer than the grid's {ng})."
+
     lines = [
-        f"# Grid search vs MOBO over alpha: {grid.path.name} vs {mobo.path.name}",
+        f"# Grid search vs {other} over alpha: {grid.path.name} vs {mobo.path.name}",
         "",
-        f"Reference point r = ({reference[0]:.3f} deg, {reference[1]:.3f} W) "
+        f"Reference point of the paper's hypervolume r = ({reference[0]:.3f} deg, {reference[1]:.3f} W) "
         f"({sg.meta['reference_point'].get('derivation', sg.meta['reference_point'].get('source', ''))}).",
+        "",
+        *(basis.describe() if basis is not None else ["No completed trial: no normalization."]),
         "",
         "Objectives, both minimized: f1 = mean |theta - theta_ref| [deg], f2 = mean electrical power [W], "
         "on the validation profile with the deterministic policy.",
         "",
-        f"## Table 1: Pareto-front quality after {len(grid.records)} (grid) and {n} (MOBO) trials",
+        f"## Table 1: Pareto-front quality after {ng} (grid) and {n} ({other}) trials",
         "",
         _table(grid, mobo),
         "",
-        f"Trials: grid {len(grid.completed)} completed of {len(grid.records)}, "
-        f"MOBO {len(mobo.completed)} completed of {n}; front sizes {grid.final.n_front} and {mobo.final.n_front}.",
+        f"Trials: grid {len(grid.completed)} completed of {ng}, "
+        f"{other} {len(mobo.completed)} completed of {n}; front sizes {grid.final.n_front} and {mobo.final.n_front}. "
+        "The share is the part of the paper's hypervolume in the box that the lowest-error front point "
+        "dominates alone (up to r): with a far reference point it is most of the figure.",
         "",
         "## Sample efficiency",
         "",
-        f"- MOBO reached the grid's final hypervolume ({_fmt(g_hv[-1] if g_hv else math.nan)}) after "
-        + (
-            f"**{k_hv}** trials ({100 * (1 - k_hv / len(grid.records)):.0f}% fewer than the grid's {len(grid.records)})."
-            if k_hv
-            else "— never, within its budget."
-        ),
-        f"- MOBO reached the grid's final maximum spread ({_fmt(grid.final.maximum_spread)}) after "
-        + (f"**{k_ms}** trials." if k_ms else "— never, within its budget."),
+        reached(k_hv, "hypervolume", grid.final.hypervolume),
+        reached(k_hvn, "normalized hypervolume", grid.final.hypervolume_normalized, 4),
+        reached(k_ms, "maximum spread", grid.final.maximum_spread),
         ""
         if pid is None
         else f"- Classical reference, {pid['label']}: {pid['tracking_error_deg']:.3f} deg, {pid['power_w']:.3f} W.",
@@ -351,12 +428,13 @@ def compare(
         lines.append("")
     lines += ["Per-trial data: [summary.csv](summary.csv).", ""]
     md = "\n".join(lines)
-    (out / "report.md").write_text(md, encoding="utf-8")
+    with atomic_text_file(out / "report.md") as f:
+        f.write(md)
     return md
 
 
 def status_text(study_dir: str | Path) -> str:
-    """A study's trials and current metrics, as text."""
+    """A study's trials and current metrics (the paper's HV, normalized HV, IGD+), as text."""
     study = Study.load(study_dir)
     recs = study.records()
     data = load_study_data(study_dir)
@@ -371,7 +449,11 @@ def status_text(study_dir: str | Path) -> str:
         lines.append(f"  {r.trial_id} alpha={r.alpha:.4f} {r.generator:8s} {st:10s} {o}")
     f = data.final
     lines.append(
-        f"HV {f.hypervolume:.3f}, spacing {_fmt(f.spacing, 3)}, max spread {f.maximum_spread:.3f}, "
+        f"HV {f.hypervolume:.3f} (lowest-error point alone: {_fmt(100 * f.best_point_share, 1)} %), "
+        f"normalized HV {_fmt(f.hypervolume_normalized, 4)}, IGD+ {_fmt(f.igd_plus, 4)}, "
+        f"spacing {_fmt(f.spacing, 3)}, max spread {f.maximum_spread:.3f}, "
         f"front {f.n_front} of {f.n_points} completed"
     )
+    if data.basis is not None:
+        lines += data.basis.describe()
     return "\n".join(lines)

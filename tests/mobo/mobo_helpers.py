@@ -21,11 +21,17 @@ def calls(tmp_path: Path) -> list[tuple[str, str]]:
 
 
 def make_study(
-    path: Path, strategy: str, entries, reference=(22.0, 105.6), budget: int | None = None
+    path: Path,
+    strategy: str,
+    entries,
+    reference=(22.0, 105.6),
+    budget: int | None = None,
+    **config_fields,
 ):
     """A study folder written by hand: ``entries`` = ``(alpha, generator, objectives | "failed" | None)``.
 
-    ``None`` leaves the trial pending (request, no result). Returns the :class:`mobo.study.Study` (closed).
+    ``None`` leaves the trial pending (request, no result); ``config_fields`` go into its
+    :class:`mobo.config.StudyConfig`. Returns the :class:`mobo.study.Study` (closed).
     """
     from mobo.config import StudyConfig
     from mobo.study import Study
@@ -36,6 +42,7 @@ def make_study(
         budget=budget or max(1, len(entries)),
         n_sobol=1,
         reference_point=tuple(reference),
+        **config_fields,
     )
     meta = {
         "schema": "aero2-study/1",

@@ -329,7 +329,7 @@ def test_repeated_study_on_ray(local_ray, tmp_path):
     ]
     assert main(argv) == 0
     with open(tmp_path / "rep" / "repeat_runs.csv") as f:
-        rows = list(csv.DictReader(f))
+        rows = [r for r in csv.DictReader(f) if r["final"] == "True"]  # one row per trial count
     assert [(r["strategy"], r["mode"]) for r in rows] == [("grid", "real"), ("mobo", "real")]
     assert float(rows[0]["hypervolume"]) == EXPECTED_HV
     assert "on a Ray cluster" in (tmp_path / "rep" / "repeat_report.md").read_text()

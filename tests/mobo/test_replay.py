@@ -174,3 +174,30 @@ def test_build_dense_trains_a_grid_per_seed_and_writes_the_table(tmp_path):
     assert [s["study"] for s in t.sources] == ["seed0", "seed1"]
     with pytest.raises(ReplayTableError, match="alphas >= 2"):
         build_dense(tmp_path / "x", _config(tmp_path), alphas=1)
+
+
+def test_shared_draws_run_through_an_alphas_seeds_by_visit(small):
+    """Visits 0, 1, 2 of alpha 0.5 (three rows) are a permutation of its rows, seeded by the sweep
+    seed and the table alpha only (any alpha mapping to 0.5 shares it); visit 3 starts over."""
+    rows = [small.draw_visit(0.5, seed=4, visit=k) for k in range(6)]
+    assert sorted(rows[:3]) == sorted(small.candidates(0.5)) and rows[3:] == rows[:3]
+    assert [small.draw_visit(0.6, seed=4, visit=k) for k in range(3)] == rows[:3]
+    perms = {tuple(small.draw_visit(0.5, seed=s, visit=k) for k in range(3)) for s in range(20)}
+    assert len(perms) > 1  # other seeds, other orders
+    assert {small.draw_visit(0.9, seed=s, visit=0) for s in range(10)} == {5}
+
+
+def test_shared_draw_executor_counts_visits_from_the_folder(small, tmp_path):
+    """A 5-point grid visits table alpha 0.5 twice (0.5 and 0.75): visits 0 and 1."""
+    cfg = _config(tmp_path)
+    run_sweep(tmp_path / "g", cfg, executor=ReplayExecutor(small, seed=3, shared=True), out=None)
+    got = [read_result(tmp_path / "g" / "trials" / f"{k:04d}").extra["replay"] for k in range(5)]
+    assert [(r["alpha"], r["visit"], r["draws"]) for r in got] == [
+        (0.0, 0, "shared"),
+        (0.25, 0, "shared"),
+        (0.5, 0, "shared"),
+        (0.5, 1, "shared"),
+        (1.0, 0, "shared"),
+    ]
+    seeds = [small.rows[small.draw_visit(0.5, 3, k)].seed for k in (0, 1)]
+    assert [got[2]["seed"], got[3]["seed"]] == seeds

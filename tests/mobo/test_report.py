@@ -111,3 +111,65 @@ def test_read_trace_both_namings(tmp_path):
 def test_status_text(studies):
     text = status_text(studies / "mobo")
     assert "BoTorch" in text and f"HV {_hv([o for _, _, o in MOBO]):.3f}" in text
+
+
+def _norm_hv(points, ideal, nadir):
+    from pymoo.indicators.hv import HV
+
+    Z = (np.array(points, dtype=float) - ideal) / (np.array(nadir) - ideal)
+    return float(HV(ref_point=np.array([1.1, 1.1]))(Z))
+
+
+def test_table_1_has_all_three_metrics_with_the_basis_said(studies):
+    """Nothing declared: the pooled front of both studies normalizes. Grid and MOBO points pooled:
+    ideal (2, 3), nadir (18, 63) (the grid's alpha 0 and 1). IGD+ and HV from pymoo."""
+    from pymoo.indicators.igd_plus import IGDPlus
+
+    from mobo.metrics import pareto_front
+
+    md = compare(studies / "grid", studies / "mobo", studies / "report")
+    g = [o for _, _, o in GRID if o != "failed"]
+    m = [o for _, _, o in MOBO]
+    ideal, nadir = np.array([2.0, 3.0]), np.array([18.0, 63.0])
+    row = next(line for line in md.splitlines() if line.startswith("| Normalized hypervolume"))
+    assert f"{_norm_hv(g, ideal, nadir):.4f}" in row and f"{_norm_hv(m, ideal, nadir):.4f}" in row
+    front = (pareto_front(g + m) - ideal) / (nadir - ideal)
+    igd = [float(IGDPlus(front)((np.array(x) - ideal) / (nadir - ideal))) for x in (g, m)]
+    row = next(line for line in md.splitlines() if line.startswith("| IGD+"))
+    assert f"{igd[0]:.4f}" in row and f"{igd[1]:.4f}" in row
+    # the lowest-error grid point (2, 63) alone: (22 - 2) (105.6 - 63) = 852
+    row = next(line for line in md.splitlines() if "share of it" in line)
+    assert f"{852 / _hv(g):.3f}" in row
+    assert "Nothing was declared" in md and "computed after they were seen" in md
+    assert "normalized hypervolume" in md.split("## Sample efficiency")[1]
+
+
+def test_declared_normalization_is_used_and_must_agree(tmp_path):
+    decl = {"ideal_point": (1.0, 1.0), "nadir_point": (20.0, 70.0)}
+    make_study(tmp_path / "grid", "grid", GRID, REF, **decl)
+    make_study(tmp_path / "mobo", "mobo", MOBO, REF, **decl)
+    md = compare(tmp_path / "grid", tmp_path / "mobo", tmp_path / "r")
+    g = [o for _, _, o in GRID if o != "failed"]
+    assert f"{_norm_hv(g, np.array([1.0, 1.0]), [20.0, 70.0]):.4f}" in md
+    assert "Normalization (normalized HV, IGD+): config" in md and "Nothing was declared" not in md
+    make_study(
+        tmp_path / "other", "mobo", MOBO, REF, ideal_point=(0.0, 0.0), nadir_point=(20.0, 70.0)
+    )
+    with pytest.raises(StudyError, match="normalized metrics would not be comparable"):
+        compare(tmp_path / "grid", tmp_path / "other", tmp_path / "r2")
+
+
+def test_compare_any_strategy_with_the_grid(tmp_path):
+    make_study(tmp_path / "grid", "grid", GRID, REF)
+    make_study(tmp_path / "ols", "ols", [(a, "corner", o) for a, _, o in MOBO], REF)
+    md = compare(tmp_path / "grid", tmp_path / "ols", tmp_path / "r")
+    assert "| Metric | Grid Search | ols | Difference |" in md and "vs ols" in md
+
+
+def test_status_shows_the_three_metrics(studies):
+    text = status_text(studies / "grid")
+    g = [o for _, _, o in GRID if o != "failed"]
+    # its own front normalizes: ideal (2, 3), nadir (18, 63)
+    assert f"normalized HV {_norm_hv(g, np.array([2.0, 3.0]), [18.0, 63.0]):.4f}" in text
+    assert "IGD+ 0.0000" in text and f"{100 * 852 / _hv(g):.1f} %" in text
+    assert "Nothing was declared" in text
