@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -107,25 +107,9 @@ class ProgressRow:
 
 
 @dataclass(frozen=True)
-class RunMetrics:
-    """One finished sweep; ``trials_to_grid_*``: trials to reach the paired grid's final value."""
+class RunMetrics(ProgressRow):
+    """A finished sweep (its last row); ``trials_to_grid_*``: trials to reach the paired grid's final value."""
 
-    mode: str
-    strategy: str
-    repeat: int
-    seed: int
-    study: str
-    n_trials: int
-    n_completed: int
-    n_front: int
-    hypervolume: float
-    hypervolume_normalized: float
-    igd_plus: float
-    best_point_share: float
-    spacing: float  # NaN when the front has < 2 points
-    maximum_spread: float
-    env_steps: int
-    trial_seconds: float
     grid_hv: float | None = None
     trials_to_grid_hv: int | None = None
     trials_to_grid_hv_normalized: int | None = None
@@ -200,25 +184,10 @@ def _run(rows: Sequence[ProgressRow], grid: Sequence[ProgressRow] | None) -> Run
         return trials_to_reach([getattr(r, attr) for r in rows], getattr(g, attr)) if g else None
 
     return RunMetrics(
-        f.mode,
-        f.strategy,
-        f.repeat,
-        f.seed,
-        f.study,
-        f.trials,
-        f.n_completed,
-        f.n_front,
-        f.hypervolume,
-        f.hypervolume_normalized,
-        f.igd_plus,
-        f.best_point_share,
-        f.spacing,
-        f.maximum_spread,
-        f.env_steps,
-        f.trial_seconds,
-        g.hypervolume if g else None,
-        reach("hypervolume"),
-        reach("hypervolume_normalized"),
+        **asdict(f),
+        grid_hv=g.hypervolume if g else None,
+        trials_to_grid_hv=reach("hypervolume"),
+        trials_to_grid_hv_normalized=reach("hypervolume_normalized"),
     )
 
 

@@ -9,7 +9,6 @@ intervals, the paired comparison with the grid, and every sweep.
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Sequence
 from dataclasses import asdict
@@ -22,6 +21,7 @@ from records import atomic_text_file, utc_now, write_json_atomic
 
 from .config import StudyConfig
 from .normalization import MetricBasis
+from .report import write_summary_csv
 
 __all__ = ["write_report", "write_tables"]
 
@@ -77,15 +77,6 @@ def _bands(rows: Sequence[Any], strategies: Sequence[str]) -> dict[str, dict[str
     return out
 
 
-def _write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
-    with atomic_text_file(path, newline="") as f:
-        if rows:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-    return path
-
-
 def write_tables(
     root: Path,
     rows: Sequence[Any],
@@ -94,9 +85,9 @@ def write_tables(
     basis: MetricBasis | None,
 ) -> tuple[Path, Path, Path]:
     """``repeat_runs.csv``, ``repeat_summary.csv``, ``repeat_paired.csv``, ``repeat_basis.json``."""
-    runs_csv = _write_csv(root / "repeat_runs.csv", [asdict(r) for r in rows])
-    summary_csv = _write_csv(root / "repeat_summary.csv", list(summary))
-    paired_csv = _write_csv(root / "repeat_paired.csv", list(paired))
+    runs_csv = write_summary_csv([asdict(r) for r in rows], root / "repeat_runs.csv")
+    summary_csv = write_summary_csv(list(summary), root / "repeat_summary.csv")
+    paired_csv = write_summary_csv(list(paired), root / "repeat_paired.csv")
     if basis is not None:
         write_json_atomic(root / "repeat_basis.json", basis.to_dict())
     return runs_csv, summary_csv, paired_csv
@@ -224,7 +215,7 @@ def write_report(
     ]
     for r in runs:
         lines.append(
-            f"| {r.strategy} | {r.seed} | {r.study} | {r.n_trials} | {r.n_completed} | {r.n_front} | "
+            f"| {r.strategy} | {r.seed} | {r.study} | {r.trials} | {r.n_completed} | {r.n_front} | "
             f"{_f(r.hypervolume_normalized, 4)} | {_f(r.hypervolume)} | {_f(r.igd_plus, 4)} | "
             f"{_f(r.best_point_share, 3)} | {_f(r.spacing)} | {_f(r.maximum_spread)} | {r.env_steps} | "
             f"{_f(r.trial_seconds, 0)} |"

@@ -34,26 +34,20 @@ from .errors import StudyError
 from .metrics import FrontMetrics, front_metrics, pareto_mask, progression, trials_to_reach
 from .normalization import MetricBasis, metric_basis
 from .study import Study, TrialRecord
+from .traces import classical_reference, read_trace_csv, trace_of
 
 __all__ = [
     "StudyData",
     "classical_reference",
     "compare",
+    "compare_basis",
     "load_study_data",
     "read_trace_csv",
     "status_text",
+    "strategy_label",
     "summary_rows",
     "write_summary_csv",
 ]
-
-TRACE_NAMES = ("validation_trace.csv", "validation.csv")
-_RAD_COLUMNS = {
-    "time": "time_s",
-    "theta": "theta_deg",
-    "theta_ref": "theta_ref_deg",
-    "u": "u_v",
-    "power": "power_w",
-}
 
 
 @dataclass(frozen=True)
@@ -188,62 +182,6 @@ def write_summary_csv(rows: list[dict[str, Any]], path: str | Path) -> Path:
     return path
 
 
-def read_trace_csv(path: str | Path) -> dict[str, np.ndarray] | None:
-    """A validation trace (``time_s, theta_deg, theta_ref_deg, u_v, power_w``; also the
-    radian form ``time, theta, theta_ref, u, power``), or ``None`` if unreadable."""
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.DictReader(f))
-    except OSError:
-        return None
-    if not rows:
-        return None
-    cols = set(rows[0])
-    try:
-        if {"time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w"} <= cols:
-            return {k: np.array([float(r[k]) for r in rows]) for k in _RAD_COLUMNS.values()}
-        if set(_RAD_COLUMNS) <= cols:
-            out = {
-                new: np.array([float(r[old]) for r in rows]) for old, new in _RAD_COLUMNS.items()
-            }
-            out["theta_deg"], out["theta_ref_deg"] = (
-                np.degrees(out["theta_deg"]),
-                np.degrees(out["theta_ref_deg"]),
-            )
-            return out
-    except ValueError:
-        return None
-    return None
-
-
-def _trace_of(rec: TrialRecord) -> dict[str, np.ndarray] | None:
-    names = []
-    if rec.result is not None and "validation_trace" in rec.result.artifacts:
-        names.append(rec.result.artifacts["validation_trace"])
-    names += list(TRACE_NAMES)
-    for name in names:
-        if (rec.path / name).exists():
-            return read_trace_csv(rec.path / name)
-    return None
-
-
-def classical_reference(dt: float = 0.1) -> dict[str, Any] | None:
-    """Objectives of the classical PID (``twin.control.PitchPID``) on the validation profile; ``None`` if unavailable."""
-    try:
-        from twin.closed_loop import run_profile
-        from twin.control import PitchPID
-        from twin.references import validation_profile
-        from twin.simulator import PythonPlant
-    except ImportError:
-        return None
-    trace = run_profile(PythonPlant(dt=dt), PitchPID(dt=dt), validation_profile(dt))
-    return {
-        "tracking_error_deg": trace.mean_abs_error_deg,
-        "power_w": trace.mean_power_w,
-        "label": "PID (twin.control.PitchPID)",
-    }
-
-
 def _fmt(x: float, nd: int = 2) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
@@ -344,7 +282,7 @@ def compare(
         traces = [
             (f"alpha={r.alpha:.3f} ({r.objectives[0]:.1f} deg, {r.objectives[1]:.1f} W)", tr)
             for r in s.front_records
-            if (tr := _trace_of(r)) is not None
+            if (tr := trace_of(r)) is not None
         ]
         if traces:
             name = f"validation_{s.path.name}.png"
