@@ -328,6 +328,8 @@ def plot_repeat_progression(
     labels: dict[str, str],
     path: Path,
     title: str = "",
+    differences: dict[str, dict[str, tuple[np.ndarray, ...]]] | None = None,
+    from_trial: int = 1,
 ) -> Path:
     """Metrics against trials over repeated sweeps: the mean and a band per strategy.
 
@@ -335,19 +337,33 @@ def plot_repeat_progression(
         bands: metric -> strategy -> ``(trials, mean, low, high)``, each of length ``n_trials``.
         labels: metric -> axis label.
         title: figure title (e.g. the mode and the number of seeds).
+        differences: the same for the paired difference to the grid: a second row of
+            panels, where the strategies' small final differences can be read.
+        from_trial: the second row shows trials from this one on (zoomed to them).
     """
     plt = _plt()
     metrics = list(bands)
-    fig, axes = plt.subplots(1, len(metrics), figsize=(5.2 * len(metrics), 4.2), squeeze=False)
-    for ax, metric in zip(axes[0], metrics, strict=True):
-        for strategy, (k, mean, lo, hi) in bands[metric].items():
-            st = _style(strategy)
-            ax.plot(k, mean, marker=st["marker"], ms=4, color=st["color"], label=strategy)
-            ax.fill_between(k, lo, hi, color=st["color"], alpha=0.15, lw=0)
-        ax.set_xlabel("trials")
-        ax.set_ylabel(labels.get(metric, metric))
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    rows = [bands] + ([differences] if differences else [])
+    fig, axes = plt.subplots(
+        len(rows), len(metrics), figsize=(5.2 * len(metrics), 4.0 * len(rows)), squeeze=False
+    )
+    for i, data in enumerate(rows):
+        for ax, metric in zip(axes[i], metrics, strict=True):
+            for strategy, (k, mean, lo, hi) in data[metric].items():
+                if i == 1:
+                    keep = k >= from_trial
+                    k, mean, lo, hi = k[keep], mean[keep], lo[keep], hi[keep]
+                st = _style(strategy)
+                ax.plot(k, mean, marker=st["marker"], ms=4, color=st["color"], label=strategy)
+                ax.fill_between(k, lo, hi, color=st["color"], alpha=0.15, lw=0)
+            label = labels.get(metric, metric)
+            if i == 1:
+                ax.axhline(0.0, color=_style("grid")["color"], lw=1, ls=":")
+                label = f"{label}: strategy - grid (paired)"
+            ax.set_xlabel("trials")
+            ax.set_ylabel(label, fontsize=9)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
     return _save(fig, path)

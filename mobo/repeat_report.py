@@ -54,25 +54,34 @@ def _p(x: float) -> str:
     return "n/a" if math.isnan(x) else (f"{x:.2g}" if x < 0.01 else f"{x:.3f}")
 
 
-def _bands(rows: Sequence[Any], strategies: Sequence[str]) -> dict[str, dict[str, Any]]:
+def _bands(
+    rows: Sequence[Any], strategies: Sequence[str], against: str | None = None
+) -> dict[str, dict[str, Any]]:
+    """metric -> strategy -> ``(trials, mean, low, high)`` over the seeds; with ``against``,
+    of the paired difference ``strategy - against`` (the ``against`` strategy itself left out)."""
     from .paired import mean_interval
 
     out: dict[str, dict[str, Any]] = {}
     seeds = sorted({r.seed for r in rows})
+    by = {(r.strategy, r.seed, r.trials): r for r in rows}
     for metric in ("hypervolume_normalized", "hypervolume", "igd_plus"):
         out[metric] = {}
         for s in strategies:
+            if s == against:
+                continue
             ks = sorted({r.trials for r in rows if r.strategy == s})
-            by = {(r.seed, r.trials): getattr(r, metric) for r in rows if r.strategy == s}
-            stats = [mean_interval([by.get((seed, k), math.nan) for seed in seeds]) for k in ks]
+
+            def value(seed: int, k: int, s: str = s, metric: str = metric) -> float:
+                r = by.get((s, seed, k))
+                base = by.get((against, seed, k)) if against else None
+                if r is None or (against and base is None):
+                    return math.nan
+                return getattr(r, metric) - (getattr(base, metric) if base is not None else 0.0)
+
+            stats = [mean_interval([value(seed, k) for seed in seeds]) for k in ks]
             out[metric][s] = tuple(
                 np.array(v, dtype=float)
-                for v in (
-                    ks,
-                    [x["mean"] for x in stats],
-                    [x["low"] for x in stats],
-                    [x["high"] for x in stats],
-                )
+                for v in (ks, *([x[f] for x in stats] for f in ("mean", "low", "high")))
             )
     return out
 
@@ -123,6 +132,8 @@ def write_report(
             },
             root / "repeat_progression.png",
             f"{mode} mode, {n} paired seeds: mean and 95 % interval of the mean",
+            _bands(rows, strategies, against="grid") if "grid" in strategies else None,
+            from_trial=checkpoints[0],
         )
     seeds = sorted({r.seed for r in rows})
     ref = config.reference_point

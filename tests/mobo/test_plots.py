@@ -99,3 +99,41 @@ def test_save_is_atomic(tmp_path, n):
         fig, ax = plt.subplots()
         plots._save(fig, tmp_path / "f.png")
     assert [p.name for p in tmp_path.iterdir()] == ["f.png"]
+
+
+def test_repeat_bands_of_paired_differences(tmp_path):
+    from types import SimpleNamespace as R
+
+    from mobo.repeat_report import _bands
+
+    # two seeds, two trials: x - grid = (0.1, 0.3) after trial 1 and (0.2, 0.2) after trial 2
+    vals = {
+        ("grid", 0): (0.5, 0.6),
+        ("grid", 1): (0.4, 0.7),
+        ("x", 0): (0.6, 0.8),
+        ("x", 1): (0.7, 0.9),
+    }
+    rows = [
+        R(
+            strategy=s,
+            seed=seed,
+            trials=k + 1,
+            hypervolume_normalized=v[k],
+            hypervolume=0.0,
+            igd_plus=0.0,
+        )
+        for (s, seed), v in vals.items()
+        for k in range(2)
+    ]
+    d = _bands(rows, ["grid", "x"], against="grid")["hypervolume_normalized"]
+    assert list(d) == ["x"]
+    k, mean, lo, hi = d["x"]
+    np.testing.assert_allclose(mean, [0.2, 0.2])
+    assert hi[0] > 0.2 > lo[0] and lo[1] == pytest.approx(0.2) == hi[1]  # no spread at trial 2
+    p = plots.plot_repeat_progression(
+        _bands(rows, ["grid", "x"]),
+        {},
+        tmp_path / "r.png",
+        differences=_bands(rows, ["grid", "x"], "grid"),
+    )
+    assert p.stat().st_size > 1000
