@@ -23,6 +23,7 @@ model Aero2Pitch
   output Real power(unit = "W") "electrical power drawn by both motors";
   output Real i0(unit = "A") "armature current of rotor 0";
   output Real i1(unit = "A") "armature current of rotor 1";
+  output Real energy(unit = "J", start = 0.0, fixed = true) "electrical energy drawn by both motors since initialization";
   Real w0(unit = "rad/s", start = 0.0, fixed = true) "speed of rotor 0";
   Real w1(unit = "rad/s", start = 0.0, fixed = true) "speed of rotor 1";
   Real u0(unit = "V") "voltage on rotor 0, clipped";
@@ -41,5 +42,6 @@ equation
   der(theta) = omega;
   J_p * der(omega) = D_t * (F0 - F1) - D_p * omega - K_sp * sin(theta);
   power = abs(u0 * i0) + abs(u1 * i1);
+  der(energy) = power;
   annotation(experiment(StartTime = 0, StopTime = 80, Interval = 0.1));
 end Aero2Pitch;

@@ -282,7 +282,7 @@ def c_model_description(guid: str = _GUID_PLACEHOLDER, generation_tool: str = "t
     units, ``ModelStructure/Outputs`` and ``InitialUnknowns`` (the outputs,
     computed at initialization) and the C source under ``SourceFiles``.
     """
-    from .plant import FMU_DESCRIPTION
+    from .plant import FMU_DEFAULT_EXPERIMENT, FMU_DESCRIPTION
 
     variables = _fmu_variables()
     root = ET.Element(
@@ -323,6 +323,9 @@ def c_model_description(guid: str = _GUID_PLACEHOLDER, generation_tool: str = "t
     cats = ET.SubElement(root, "LogCategories")
     for name, text in _LOG_CATEGORIES:
         ET.SubElement(cats, "Category", name=name, description=text)
+    ET.SubElement(
+        root, "DefaultExperiment", {k: repr(float(v)) for k, v in FMU_DEFAULT_EXPERIMENT.items()}
+    )
     mv = ET.SubElement(root, "ModelVariables")
     for k, v in enumerate(variables):
         sv = ET.SubElement(

@@ -89,15 +89,24 @@ def _build(args: argparse.Namespace) -> int:
 def _variables(fmu, vmap) -> dict[str, Any]:
     roles = {
         role: getattr(vmap, role)
-        for role in ("input", "theta", "omega", "power", "current0", "current1")
+        for role in ("input", "theta", "omega", "power", "energy", "current0", "current1")
     }
     mapped = {
         role: {"name": s.name, "scale": s.scale} for role, s in roles.items() if s is not None
     }
+    if vmap.power is not None:
+        mapped["power"]["kind"] = vmap.power.kind
     by_causality: dict[str, list[str]] = {}
     for v in fmu.variables.values():
         by_causality.setdefault(v.causality, []).append(v.name)
     return {"mapped": mapped, "by_causality": by_causality}
+
+
+def _mean_or_none(values) -> float | None:
+    """The mean of ``values``, or ``None`` where the plant reported none (NaN)."""
+    import numpy as np
+
+    return float(np.mean(values)) if np.all(np.isfinite(values)) else None
 
 
 def _plot(trace, path: Path, title: str) -> None:
@@ -125,7 +134,19 @@ def _plot(trace, path: Path, title: str) -> None:
     ax[1].step(t, np.concatenate([trace.u[:1], trace.u]), where="pre", color="tab:orange", lw=1.2)
     ax[1].axhline(0.0, color="0.7", lw=0.8)
     ax[1].set_ylabel("voltage u [V]")
-    ax[2].plot(trace.time, trace.power, color="tab:red", lw=1.2)
+    ax[2].step(
+        t,
+        np.concatenate([trace.power[:1], trace.power]),
+        where="pre",
+        color="tab:red",
+        lw=1.2,
+        label=f"power ({trace.power_definition})",
+    )
+    if trace.power_definition == "step_mean":
+        ax[2].plot(
+            trace.time, trace.power_sampled, ".", color="0.4", ms=2, label="sampled at step ends"
+        )
+    ax[2].legend(loc="upper right")
     ax[2].set_ylabel("electrical power [W]")
     ax[2].set_xlabel("time [s]")
     for a in ax:
@@ -183,15 +204,19 @@ def _run(args: argparse.Namespace) -> int:
             "duration_s": float(trace.time[-1]),
             "mean_abs_error_deg": trace.mean_abs_error_deg,
             "mean_power_w": trace.mean_power_w,
+            "power_definition": trace.power_definition,
+            "mean_power_sampled_w": _mean_or_none(trace.power_sampled),
             "cost_per_step_us": trace.cost_per_step_us,
         }
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     np.savetxt(
         out / TRACE_FILE,
-        np.column_stack([trace.time, trace.theta, trace.theta_ref, trace.u, trace.power]),
+        np.column_stack(
+            [trace.time, trace.theta, trace.theta_ref, trace.u, trace.power, trace.power_sampled]
+        ),
         delimiter=",",
-        header="time_s,theta_rad,theta_ref_rad,u_V,power_W",
+        header="time_s,theta_rad,theta_ref_rad,u_V,power_W,power_sampled_W",
         comments="",
         fmt="%.9g",
     )
@@ -214,7 +239,7 @@ def _print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"variables:         {mapped}")
     print(f"profile:           {s['steps']} steps of {s['dt_s']} s ({s['duration_s']:.0f} s)")
     print(f"mean |error|:      {s['mean_abs_error_deg']:.3f} deg")
-    print(f"mean power:        {s['mean_power_w']:.3f} W")
+    print(f"mean power:        {s['mean_power_w']:.3f} W ({s['power_definition']})")
     print(f"cost per step:     {s['cost_per_step_us']:.1f} us")
     print(f"wrote:             {out / SUMMARY_FILE}, {out / TRACE_FILE}, {out / PLOT_FILE}")
 

@@ -4,7 +4,9 @@
 interface (``reset() / step(u)``) under a controller ``u = c(theta, omega,
 theta_ref)`` and records the raw signals; :class:`Trace` computes the two
 objectives of plant.md from them (mean ``|theta - theta_ref|`` in degrees,
-mean electrical power in W), never from a reward.
+mean electrical power in W: the mean over the run of each step's power, which
+is the step mean where the plant gives it, see ``power_definition``), never
+from a reward.
 """
 
 from __future__ import annotations
@@ -37,9 +39,14 @@ class Trace:
     u: np.ndarray
     """voltage held during each step [V]"""
     power: np.ndarray
-    """electrical power at the end of each step [W]"""
+    """electrical power of each step [W], as ``power_definition`` says"""
     step_seconds: float
     """wall-clock time spent in ``plant.step`` [s], all steps together"""
+    power_sampled: np.ndarray | None = None
+    """electrical power at the end of each step [W] (NaN where the plant reports none)"""
+    power_definition: str | None = None
+    """``"step_mean"`` (``power`` is the mean over each step), ``"sampled"`` (at its end) or
+    ``None`` (the plant reports no power: ``power`` is NaN)"""
 
     @property
     def mean_abs_error_deg(self) -> float:
@@ -73,7 +80,7 @@ def run_profile(
     if ref.ndim != 1 or len(ref) == 0:
         raise ValueError(f"reference must be a non-empty 1-D sequence, got shape {ref.shape}")
     n = len(ref)
-    out = np.empty((4, n))
+    out = np.empty((5, n))
     if hasattr(controller, "reset"):
         controller.reset()
     s = plant.reset(theta0=theta0)
@@ -88,5 +95,7 @@ def run_profile(
         s = plant.step(u)
         spent += clock() - t0
         theta, omega = s.theta, s.omega
-        out[:, k] = (s.time, theta, u, s.power)
-    return Trace(out[0], out[1], ref, out[2], out[3], spent)
+        out[:, k] = (s.time, theta, u, s.power, s.power_sampled)
+    return Trace(
+        out[0], out[1], ref, out[2], out[3], spent, out[4], getattr(plant, "power_definition", None)
+    )

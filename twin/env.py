@@ -84,9 +84,16 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     reward         ``-(1 - alpha) e - alpha p``                [-1, 0]
     =============  ==========================================  ======
 
-    ``P`` [W] is ``|u0 i0| + |u1 i1|`` measured by the FMU
-    (``power_model="measured"``) or the stall bound ``(u0^2 + u1^2) / R_m``
-    (``"stall"``; it exceeds 96 W above 20.1 V, where ``p`` saturates at 1).
+    ``P`` [W] is the electrical power ``|u0 i0| + |u1 i1|`` over the step.
+    With ``power_model="measured"`` (the default) it is the FMU's: the mean
+    over the step where the FMU reports energy or a step-mean power (the
+    built-in twin does: ``P = (E((k+1) dt) - E(k dt)) / dt``, so the reward
+    sees the current surge after each voltage step), else the value sampled
+    at the end of the step. ``"step_mean"`` insists on the mean,
+    ``"sampled"`` takes the end-of-step sample, and ``"stall"`` the stall
+    bound ``(u0^2 + u1^2) / R_m``, constant over the step (it exceeds 96 W
+    above 20.1 V, where ``p`` saturates at 1). :attr:`power_definition` says
+    which is in force (``"step_mean"``, ``"sampled"`` or ``"stall"``).
 
     Timing: the observation after reset shows ``theta(0)`` and ``theta_ref[0]``;
     step ``k`` holds ``u`` on ``[k dt, (k+1) dt)`` and scores
@@ -95,8 +102,10 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     from ``info`` over an episode and the reward agree.
 
     ``info`` (every step; the same keys after reset, at ``t = 0``, plus
-    ``"plant_params"``): ``time_s``, ``theta_deg``, ``theta_ref_deg``,
-    ``omega_rad_s``, ``u_v``, ``power_w`` (raw, unclipped), ``e_norm``, ``p_norm``.
+    ``"plant_params"`` and ``"power_definition"``): ``time_s``, ``theta_deg``,
+    ``theta_ref_deg``, ``omega_rad_s``, ``u_v``, ``power_w`` (``P``, raw,
+    unclipped), ``power_sampled_w`` (the FMU's power at the end of the step,
+    NaN if it reports none), ``e_norm``, ``p_norm``.
 
     Episode end: truncation after ``config.n_steps`` steps (the env's own, as
     the length is a config field: registration sets no ``max_episode_steps``);
@@ -150,6 +159,7 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self._n = config.n_steps
         self._dt = config.dt
         self._stall = config.power_model == "stall"
+        self._sampled = config.power_model == "sampled"
         self._ranges = sorted((config.param_ranges or {}).items())
         self._fixed = dict(config.params or {})
         self._k: int | None = None
@@ -158,6 +168,13 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self.plant_params: dict[str, float] = {}
         self._r_m = Aero2Params().R_m
         self._plant = self._make_plant(config)
+        #: What ``P`` (``info["power_w"]``, the reward's power term) is: ``"step_mean"``
+        #: (the mean over each step), ``"sampled"`` (at the end of each step) or ``"stall"``.
+        self.power_definition: str = (
+            config.power_model
+            if config.power_model in ("stall", "sampled")
+            else self._plant.power_definition
+        )
 
     def _make_plant(self, cfg: EnvConfig) -> FMUPlant | PythonPlant:
         if cfg.backend == "python":
@@ -177,11 +194,25 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
                     f"{plant.path.name}: a random initial pitch needs theta0 and omega0 mapped in the "
                     "variable map's [parameters]; use init_theta_deg=0.0",
                 )
-            if not self._stall and not plant.power_available:
+            model = cfg.power_model
+            if model == "measured" and not plant.power_available:
                 raise EnvConfigError(
                     "power_model",
-                    f"{plant.path.name}: the variable map names neither power nor both currents, so power "
-                    "cannot be measured; map them or use power_model='stall'",
+                    f"{plant.path.name}: the variable map names neither power, energy nor both currents, "
+                    "so power cannot be measured; map them or use power_model='stall'",
+                )
+            if model == "step_mean" and plant.power_definition != "step_mean":
+                raise EnvConfigError(
+                    "power_model",
+                    f"{plant.path.name}: 'step_mean' needs the variable map to name an energy output "
+                    "or a power of kind 'mean' ([signals] energy, or power = { name = ..., kind = "
+                    "'mean' }); use power_model='measured' for the sampled power",
+                )
+            if model == "sampled" and not plant.sampled_power_available:
+                raise EnvConfigError(
+                    "power_model",
+                    f"{plant.path.name}: 'sampled' needs the variable map to name a sampled power or "
+                    "both currents; use power_model='measured'",
                 )
         except Exception:
             plant.close()
@@ -215,6 +246,7 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self._k = 0
         info = self._info(sig, self._ref_list[0])
         info["plant_params"] = dict(self.plant_params)
+        info["power_definition"] = self.power_definition
         return self._obs(sig.theta, sig.omega, self._ref_list[0]), info
 
     def step(self, action):
@@ -266,7 +298,7 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     def _power(self, sig: Signals) -> float:
         if self._stall:
             return 2.0 * sig.u * sig.u / self._r_m
-        return sig.power
+        return sig.power_sampled if self._sampled else sig.power
 
     def _info(self, sig: Signals, ref: float) -> dict[str, Any]:
         theta = sig.theta
@@ -282,6 +314,7 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             "omega_rad_s": sig.omega,
             "u_v": sig.u,
             "power_w": power,
+            "power_sampled_w": sig.power_sampled,
             "e_norm": e if e < 1.0 else 1.0,
             "p_norm": p if p < 1.0 else 1.0,
         }

@@ -42,7 +42,8 @@ THETA_SCALE_RAD: float = math.pi / 2.0
 #: between -90 and +90 deg (5.3 rad/s), rounded up to one turn per second.
 OMEGA_MAX_RAD_S: float = 2.0 * math.pi
 
-POWER_MODELS: tuple[str, ...] = ("measured", "stall")
+#: How the env's power ``P`` is obtained (``EnvConfig.power_model``).
+POWER_MODELS: tuple[str, ...] = ("measured", "step_mean", "sampled", "stall")
 BACKENDS: tuple[str, ...] = ("fmu", "python")
 
 
@@ -123,7 +124,11 @@ class EnvConfig:
     params: dict[str, float] | None = None
     """Fixed plant parameter values (a calibrated twin), applied every episode."""
     power_model: str = "measured"
-    """``"measured"`` = ``|u0 i0| + |u1 i1|`` from the FMU; ``"stall"`` = ``(u0^2 + u1^2) / R_m``."""
+    """Where ``P`` comes from. ``"measured"``: the FMU's power, the mean over each step where it
+    reports energy (or a step-mean power), else sampled at the end of each step (a sampled power
+    output, or ``|u0 i0| + |u1 i1|`` from its currents). ``"step_mean"``: the mean over each step,
+    an error if the FMU cannot give it. ``"sampled"``: the value at the end of each step even if
+    the mean is known. ``"stall"``: ``(u0^2 + u1^2) / R_m``, constant over a step (zero-order hold)."""
     omega_max: float = OMEGA_MAX_RAD_S
     """Pitch-rate scale of the observation [rad/s]; faster rates are clipped to +-1."""
 

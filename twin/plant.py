@@ -19,6 +19,13 @@ State ``x = (theta, omega, w0, w1)``:
 Input ``u`` [V] drives rotor 0 with ``u`` and rotor 1 with ``-u``, both clipped
 to ``[-u_max, u_max]``.
 
+Power and energy: the electrical power is ``P = |u0 i0| + |u1 i1|`` [W]
+(``u0 = u``, ``u1 = -u``, the currents saturated at ``i_max``). ``power`` is
+``P`` sampled at the end of each communication step; ``energy`` [J] is the
+integral of ``P`` since initialization, integrated by the same RK4 as the
+state (a fifth state ``dE/dt = P`` that feeds nothing back), so the mean
+power over a step ``dt`` is ``(energy_after - energy_before) / dt``.
+
 Scalars are plain floats on purpose: for a 4-state model, Python floats are
 about 10x faster than numpy scalars, and the FMU steps one sample at a time.
 """
@@ -29,6 +36,7 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 
 __all__ = [
+    "FMU_DEFAULT_EXPERIMENT",
     "FMU_DESCRIPTION",
     "FMU_VARIABLES",
     "INITIAL_DOC",
@@ -107,12 +115,17 @@ INITIAL_DOC: dict[str, tuple[str, str, float]] = {
 OUTPUT_DOC: dict[str, tuple[str, str]] = {
     "theta": ("rad", "pitch angle, positive = front rotor up"),
     "omega": ("rad/s", "pitch rate"),
-    "power": ("W", "electrical power drawn by both motors"),
+    "power": ("W", "electrical power drawn by both motors, sampled at the communication point"),
     "i0": ("A", "armature current of rotor 0"),
     "i1": ("A", "armature current of rotor 1"),
     "w0": ("rad/s", "speed of rotor 0"),
     "w1": ("rad/s", "speed of rotor 1"),
+    "energy": ("J", "electrical energy drawn by both motors since initialization"),
 }
+
+#: The FMU's ``DefaultExperiment`` (every exporter): the 80 s validation
+#: profile at the env's 0.1 s communication step.
+FMU_DEFAULT_EXPERIMENT: dict[str, float] = {"startTime": 0.0, "stopTime": 80.0, "stepSize": 0.1}
 
 
 @dataclass(frozen=True)
@@ -190,10 +203,13 @@ class Aero2Plant:
             honoured exactly.
         theta0: initial pitch [rad].
         omega0: initial pitch rate [rad/s].
+        u: the input [V] at initialization (the FMU input's start value); the
+            outputs at ``t = 0`` are computed with it.
 
     The input is held constant over a step (zero-order hold), as in FMI
     co-simulation. ``power``, ``i0`` and ``i1`` are evaluated at the end of
-    each step with the input just applied.
+    each step with the input just applied; ``energy`` [J] is the electrical
+    energy drawn since initialization (RK4-integrated over every substep).
     """
 
     def __init__(
@@ -202,17 +218,24 @@ class Aero2Plant:
         inner_step: float = 0.01,
         theta0: float = 0.0,
         omega0: float = 0.0,
+        u: float = 0.0,
     ) -> None:
         if not (inner_step > 0 and math.isfinite(inner_step)):
             raise ValueError(f"inner_step must be a positive number of seconds, got {inner_step!r}")
         self.params = params or Aero2Params()
         self.inner_step = float(inner_step)
-        self.reset(theta0, omega0)
+        self.reset(theta0, omega0, u=u)
 
     def reset(
-        self, theta0: float = 0.0, omega0: float = 0.0, w0: float = 0.0, w1: float = 0.0
+        self,
+        theta0: float = 0.0,
+        omega0: float = 0.0,
+        w0: float = 0.0,
+        w1: float = 0.0,
+        u: float = 0.0,
     ) -> None:
-        """Set the state; rotors at rest by default."""
+        """Set the state (rotors at rest by default) and the input ``u`` [V]; energy 0."""
+        p = self.params
         self.time = 0.0
         self.theta, self.omega, self.w0, self.w1 = (
             float(theta0),
@@ -220,8 +243,9 @@ class Aero2Plant:
             float(w0),
             float(w1),
         )
-        self.u = 0.0
-        self.power, self.i0, self.i1 = outputs(self.params, self.w0, self.w1, 0.0)
+        self.u = min(max(float(u), -p.u_max), p.u_max)
+        self.energy = 0.0
+        self.power, self.i0, self.i1 = outputs(p, self.w0, self.w1, self.u)
 
     @property
     def state(self) -> tuple[float, float, float, float]:
@@ -239,15 +263,19 @@ class Aero2Plant:
         # The equations of derivatives(), inlined with the constants hoisted:
         # this is the hot loop of every FMU step (about 2x faster than calling
         # derivatives() four times per RK4 step). tests/twin/test_plant.py
-        # checks both against each other.
+        # checks both against each other. The fifth returned value is the
+        # electrical power |u0 i0| + |u1 i1| = |u| (|i0| + |i1|) (u1 = -u0),
+        # integrated into the step's energy like a state.
         km_r, inv_r, imax = p.k_m / p.R_m, 1.0 / p.R_m, p.i_max
         kt_jr, kd_jr = p.k_t / p.J_r, p.k_d / p.J_r
         thrust = p.D_t * p.k_f / p.J_p
         dp_jp, ksp_jp = p.D_p / p.J_p, p.K_sp / p.J_p
         u_r = u * inv_r
+        au = abs(u)
         sin = math.sin
         h2, h6 = 0.5 * h, h / 6.0
         x0, x1, x2, x3 = self.theta, self.omega, self.w0, self.w1
+        e = 0.0
 
         def rhs(th, om, w0, w1):
             i0 = u_r - km_r * w0
@@ -255,18 +283,26 @@ class Aero2Plant:
             i1 = -u_r - km_r * w1
             i1 = imax if i1 > imax else (-imax if i1 < -imax else i1)
             dom = thrust * (w0 * abs(w0) - w1 * abs(w1)) - dp_jp * om - ksp_jp * sin(th)
-            return om, dom, kt_jr * i0 - kd_jr * w0, kt_jr * i1 - kd_jr * w1
+            return (
+                om,
+                dom,
+                kt_jr * i0 - kd_jr * w0,
+                kt_jr * i1 - kd_jr * w1,
+                au * (abs(i0) + abs(i1)),
+            )
 
         for _ in range(n):
-            a0, a1, a2, a3 = rhs(x0, x1, x2, x3)
-            b0, b1, b2, b3 = rhs(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3)
-            c0, c1, c2, c3 = rhs(x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3)
-            d0, d1, d2, d3 = rhs(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3)
+            a0, a1, a2, a3, a4 = rhs(x0, x1, x2, x3)
+            b0, b1, b2, b3, b4 = rhs(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3)
+            c0, c1, c2, c3, c4 = rhs(x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2, x3 + h2 * b3)
+            d0, d1, d2, d3, d4 = rhs(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3)
             x0 += h6 * (a0 + 2.0 * (b0 + c0) + d0)
             x1 += h6 * (a1 + 2.0 * (b1 + c1) + d1)
             x2 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
             x3 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
+            e += h6 * (a4 + 2.0 * (b4 + c4) + d4)
         self.theta, self.omega, self.w0, self.w1 = x0, x1, x2, x3
+        self.energy += e
         self.time += dt
         self.u = u
         self.power, self.i0, self.i1 = outputs(p, x2, x3, u)

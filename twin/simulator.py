@@ -32,9 +32,16 @@ __all__ = ["FMUPlant", "PythonPlant", "Signals", "resolve_fmu"]
 class Signals:
     """Plant signals after a step, in SI units.
 
-    ``power`` is the measured electrical power [W] (from the FMU's power
-    output, or ``|u i0| + |u i1|`` from its currents); NaN when the FMU
-    reports neither.
+    ``power`` [W] is the electrical power over the step, as the plant's
+    ``power_definition`` says: ``"step_mean"``, the mean over the step
+    (``(energy(t) - energy(t - dt)) / dt`` from an energy output, or an FMU
+    power output of kind ``"mean"``), or ``"sampled"``, the value at the end of
+    the step (a sampled power output, or ``|u i0| + |u i1|`` from the
+    currents); NaN when the FMU reports none of these. After a reset (no
+    step yet) it is the sampled value at ``t = 0`` where one is known, else
+    0 (no energy drawn yet). ``power_sampled`` [W] is the value at the end
+    of the step (NaN if unknown), ``energy`` [J] the energy drawn since the
+    reset (NaN if unknown).
     """
 
     time: float
@@ -44,6 +51,8 @@ class Signals:
     power: float
     i0: float = math.nan
     i1: float = math.nan
+    power_sampled: float = math.nan
+    energy: float = math.nan
 
 
 def resolve_fmu(
@@ -102,11 +111,20 @@ class FMUPlant:
         self.fmu = FMU(self.path)
         try:
             m = self.vmap
-            outs = [m.theta, m.omega] + [
-                s for s in (m.power, m.current0, m.current1) if s is not None
+            roles = [("theta", m.theta), ("omega", m.omega)]
+            roles += [
+                (role, sig)
+                for role, sig in (
+                    ("power", m.power),
+                    ("energy", m.energy),
+                    ("current0", m.current0),
+                    ("current1", m.current1),
+                )
+                if sig is not None
             ]
-            self._out_scales = [s.scale for s in outs]
-            self._binding = self.fmu.binding([m.input.name], [s.name for s in outs])
+            self._roles = [role for role, _ in roles]
+            self._out_scales = [sig.scale for _, sig in roles]
+            self._binding = self.fmu.binding([m.input.name], [sig.name for _, sig in roles])
             for theirs in m.parameters.values():
                 self.fmu.require(theirs, ("parameter", "input", "local", "structuralParameter"))
             self._base_params = dict(params or {})
@@ -115,9 +133,13 @@ class FMUPlant:
             self.fmu.close()
             raise
         self._in_scale = m.input.scale
-        self._has_power = m.power is not None
-        self._has_currents = m.has_currents
-        self._last: Signals | None = None
+        index = {role: k for k, role in enumerate(self._roles)}
+        self._i_power = index.get("power", -1)
+        self._power_is_mean = m.power is not None and m.power.kind == "mean"
+        self._i_energy = index.get("energy", -1)
+        self._i_current = index.get("current0", -1) if m.has_currents else -1
+        self._definition = m.power_definition
+        self._energy = 0.0  # [J] at the last communication point
 
     def _check_params(self, params: Mapping[str, float]) -> None:
         for name in params:
@@ -131,8 +153,18 @@ class FMUPlant:
 
     @property
     def power_available(self) -> bool:
-        """Whether the FMU reports power or both currents."""
-        return self._has_power or self._has_currents
+        """Whether the FMU reports power, energy or both currents."""
+        return self._definition is not None
+
+    @property
+    def power_definition(self) -> str | None:
+        """What :attr:`Signals.power` is: ``"step_mean"``, ``"sampled"`` or ``None`` (no power)."""
+        return self._definition
+
+    @property
+    def sampled_power_available(self) -> bool:
+        """Whether :attr:`Signals.power_sampled` is known (a sampled power or both currents)."""
+        return self.vmap.has_sampled_power
 
     @property
     def supports_initial_state(self) -> bool:
@@ -161,26 +193,35 @@ class FMUPlant:
                 )
         start[m.input.name] = 0.0
         self.fmu.initialize(start)
-        return self._signals(self._binding.read(), 0.0)
+        return self._signals(self._binding.read(), 0.0, reset=True)
 
     def step(self, u: float) -> Signals:
         """Hold ``u`` [V] for one step ``dt``; the signals at the end of the step."""
         raw = self._binding.step((u / self._in_scale,), self.dt)
         return self._signals(raw, u)
 
-    def _signals(self, raw: tuple[float, ...], u: float) -> Signals:
+    def _signals(self, raw: tuple[float, ...], u: float, reset: bool = False) -> Signals:
         vals = [r * s for r, s in zip(raw, self._out_scales, strict=True)]
-        theta, omega = vals[0], vals[1]
-        k = 2
-        power = i0 = i1 = math.nan
-        if self._has_power:
-            power = vals[k]
-            k += 1
-        if self._has_currents:
-            i0, i1 = vals[k], vals[k + 1]
-            if not self._has_power:
-                power = abs(u * i0) + abs(u * i1)
-        return Signals(self.fmu.time, theta, omega, u, power, i0, i1)
+        sampled = mean = energy = i0 = i1 = math.nan
+        if self._i_current >= 0:
+            i0, i1 = vals[self._i_current], vals[self._i_current + 1]
+            sampled = abs(u * i0) + abs(u * i1)
+        if self._i_power >= 0:
+            if self._power_is_mean:
+                mean = vals[self._i_power]
+            else:
+                sampled = vals[self._i_power]
+        if self._i_energy >= 0:
+            energy = vals[self._i_energy]
+            mean = (energy - self._energy) / self.dt
+            self._energy = energy
+        if self._definition != "step_mean":
+            power = sampled
+        elif reset:  # no step yet: the power at t = 0 where known, else none drawn
+            power = sampled if sampled == sampled else 0.0
+        else:
+            power = mean
+        return Signals(self.fmu.time, vals[0], vals[1], u, power, i0, i1, sampled, energy)
 
     def close(self) -> None:
         self.fmu.close()
@@ -196,6 +237,8 @@ class PythonPlant:
     """:mod:`twin.plant` with the :class:`FMUPlant` interface (no FMU, no fmpy)."""
 
     power_available = True
+    sampled_power_available = True
+    power_definition = "step_mean"
     supports_initial_state = True
 
     def __init__(
@@ -207,6 +250,7 @@ class PythonPlant:
         self._base_params = dict(params or {})
         self._inner_step = inner_step
         self._plant = Aero2Plant(Aero2Params(**self._base_params), inner_step=inner_step)
+        self._energy = 0.0
 
     def reset(
         self, theta0: float = 0.0, omega0: float = 0.0, params: Mapping[str, float] | None = None
@@ -217,12 +261,16 @@ class PythonPlant:
             Aero2Params(**values), inner_step=self._inner_step, theta0=theta0, omega0=omega0
         )
         p = self._plant
-        return Signals(0.0, p.theta, p.omega, 0.0, p.power, p.i0, p.i1)
+        self._energy = p.energy
+        return Signals(0.0, p.theta, p.omega, 0.0, p.power, p.i0, p.i1, p.power, p.energy)
 
     def step(self, u: float) -> Signals:
         p = self._plant
         p.step(u, self.dt)
-        return Signals(p.time, p.theta, p.omega, u, p.power, p.i0, p.i1)
+        energy = p.energy
+        mean = (energy - self._energy) / self.dt  # as FMUPlant computes it from the FMU's energy
+        self._energy = energy
+        return Signals(p.time, p.theta, p.omega, u, mean, p.i0, p.i1, p.power, energy)
 
     def close(self) -> None:
         pass

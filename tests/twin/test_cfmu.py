@@ -31,7 +31,7 @@ from twin.fmu import FMU, validate_fmu
 from twin.plant import FMU_VARIABLES, PARAMETER_DOC, Aero2Params, Aero2Plant
 from twin.simulator import FMUPlant, PythonPlant
 
-OUTS = ("theta", "omega", "power", "i0", "i1", "w0", "w1")
+OUTS = ("theta", "omega", "power", "i0", "i1", "w0", "w1", "energy")
 needs_cc = pytest.mark.skipif(
     find_c_compiler() is None, reason="no C compiler found ($CC, cc or gcc)"
 )
@@ -39,7 +39,7 @@ needs_cc = pytest.mark.skipif(
 
 # -- helpers -----------------------------------------------------------------------------------
 def _python_outputs(p: Aero2Plant) -> tuple[float, ...]:
-    return (p.theta, p.omega, p.power, p.i0, p.i1, p.w0, p.w1)
+    return (p.theta, p.omega, p.power, p.i0, p.i1, p.w0, p.w1, p.energy)
 
 
 def _ulps(a: float, b: float) -> int:
@@ -384,7 +384,7 @@ def test_unknown_value_reference_and_setting_an_output(c_fmu, edit_fmu):
         with pytest.raises(
             FMUCallError,
             match=r"fmi2GetReal: no Real variable with value reference 99 "
-            r"\(Aero2Pitch has 0 to 22\)",
+            r"\(Aero2Pitch has 0 to 23\)",
         ):
             fmu.get("w1")
     as_input = edit_fmu(

@@ -157,6 +157,50 @@ def test_measured_power_at_rotor_steady_state(make):
     assert reward == pytest.approx(_hand_reward(0.7, info), rel=1e-6)
 
 
+@pytest.mark.parametrize("alpha", [0.0, 0.3, 1.0])
+@pytest.mark.parametrize("backend", ["fmu", "python"])
+def test_reward_uses_the_step_mean_power(make, alpha, backend):
+    """6 V from rest on the validation episode: p is the mean power over each step, from the
+    rotor's closed-form energy (plant_md), e from scipy's solution of the equations; both
+    derived here. The end-of-step sample would give another reward (by 24 % in p on step 1)."""
+    from plant_md import rhs, rotor_energy, rotor_power
+    from scipy.integrate import solve_ivp
+
+    env = _validation(make, alpha=alpha, backend=backend)
+    _, info = env.reset()
+    assert env.power_definition == info["power_definition"] == "step_mean"
+    x = [0.0] * 5
+    for k in range(1, 8):
+        _, reward, _, _, info = env.step(np.array([0.25], np.float32))
+        x = solve_ivp(
+            rhs, (0, 0.1), x, args=(6.0,), method="DOP853", rtol=1e-12, atol=1e-13, max_step=1e-3
+        ).y[:, -1]
+        e = abs(x[0] - math.radians(10.0)) / (math.pi / 2)
+        mean_w = (rotor_energy(6.0, 0.0, 0.1 * k) - rotor_energy(6.0, 0.0, 0.1 * (k - 1))) / 0.1
+        sampled_w = float(rotor_power(6.0, 0.0, 0.1 * k))
+        assert info["power_w"] == pytest.approx(mean_w, rel=1e-7)
+        assert info["power_sampled_w"] == pytest.approx(sampled_w, rel=1e-7)
+        assert info["p_norm"] == pytest.approx(mean_w / P_MAX, rel=1e-7)
+        assert info["e_norm"] == pytest.approx(e, abs=1e-8)  # RK4 at 10 ms vs DOP853
+        assert reward == pytest.approx(
+            -(1 - alpha) * e - alpha * mean_w / P_MAX, rel=1e-7, abs=1e-12
+        )
+        if k == 1:
+            assert mean_w > 1.2 * sampled_w
+
+
+def test_sampled_power_model_takes_the_end_of_step_value(make):
+    from plant_md import rotor_power
+
+    env = _validation(make, alpha=1.0, power_model="sampled")
+    _, info = env.reset()
+    assert env.power_definition == info["power_definition"] == "sampled"
+    _, reward, _, _, info = env.step(np.array([0.25], np.float32))
+    sampled_w = float(rotor_power(6.0, 0.0, 0.1))
+    assert info["power_w"] == info["power_sampled_w"] == pytest.approx(sampled_w, rel=1e-7)
+    assert reward == pytest.approx(-sampled_w / P_MAX, rel=1e-7)
+
+
 @pytest.mark.parametrize("alpha", [0.0, 0.25, 0.8])
 def test_reward_matches_the_formula_over_a_training_episode(make, alpha):
     env = make(alpha=alpha, episode_seconds=30.0)

@@ -6,6 +6,7 @@ so the env on them must match the env on the pure-Python plant.
 
 from __future__ import annotations
 
+import math
 import shutil
 import sys
 from pathlib import Path
@@ -99,10 +100,13 @@ def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
 
 
 def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_fmu):
+    """Currents only: the power is sampled at the end of each step (``|u i0| + |u i1|``), the
+    built-in plant's ``power_model="sampled"``, and the env says so."""
     path, vmap = vendor_fmu
     kw = dict(alpha=0.6, episode_seconds=15.0, param_ranges={"K_sp": (0.013, 0.025)})
     vendor = make(fmu=path, variable_map=vmap, **kw)
-    ours = make(backend="python", **kw)
+    ours = make(backend="python", power_model="sampled", **kw)
+    assert vendor.power_definition == ours.power_definition == "sampled"
     va, oa = rollout(vendor, 4, 149), rollout(ours, 4, 149)
     assert len(va) == len(oa)
     obs_v = np.frombuffer(b"".join(x for x in va if isinstance(x, bytes)), np.float32)
@@ -119,23 +123,32 @@ def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_f
         assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
 
 
-def test_fmi3_vendor_fmu_drives_the_same_env(make, fmi3_fmu):
-    """The twin engineer's FMI 3.0 FMU (pythonfmu3; degrees, normalized drive, power output)."""
-    vmap = Path(__file__).resolve().parent / "data" / "pitchdeg.toml"
+@pytest.mark.parametrize("map_name", ["pitchdeg.toml", "pitchdeg_mean.toml"])
+def test_fmi3_vendor_fmu_drives_the_same_env(make, fmi3_fmu, map_name):
+    """The twin engineer's FMI 3.0 FMU (pythonfmu3; degrees, normalized drive): the step-mean power
+    from its energy output in Wh (``pitchdeg.toml``) or from its step-mean power output
+    (``pitchdeg_mean.toml``, ``kind = "mean"``), the sampled one from its power output."""
+    vmap = Path(__file__).resolve().parent / "data" / map_name
     kw = dict(alpha=0.3, episode_seconds=10.0, param_ranges={"K_sp": (0.013, 0.025)})
     vendor = make(fmu=str(fmi3_fmu), variable_map=str(vmap), **kw)
     ours = make(backend="python", **kw)
-    vendor.reset(seed=8)
+    assert vendor.power_definition == ours.power_definition == "step_mean"
+    _, info = vendor.reset(seed=8)
     ours.reset(seed=8)
-    assert vendor.plant_params == ours.plant_params
+    assert vendor.plant_params == ours.plant_params and info["power_definition"] == "step_mean"
     rng = np.random.default_rng(1)
     for _ in range(100):
         a = rng.uniform(-1, 1, 1).astype(np.float32)
         ov, rv, _, tv, iv = vendor.step(a)
         oo, ro, _, to, io = ours.step(a)
         np.testing.assert_allclose(ov, oo, rtol=1e-5, atol=1e-6)
-        assert iv["power_w"] == pytest.approx(io["power_w"], rel=1e-9, abs=1e-12)
-        assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
+        # Wh -> J and back, then a difference over 0.1 s: agreement to well below a nW
+        assert iv["power_w"] == pytest.approx(io["power_w"], rel=1e-9, abs=1e-9)
+        if map_name == "pitchdeg.toml":
+            assert iv["power_sampled_w"] == pytest.approx(io["power_sampled_w"], abs=1e-12)
+        else:  # no sampled power mapped
+            assert math.isnan(iv["power_sampled_w"])
+        assert rv == pytest.approx(ro, rel=1e-9, abs=1e-10)
     assert tv and to
 
 
@@ -152,6 +165,37 @@ def test_fmu_without_power_signals_needs_the_stall_model(make, fmu, tmp_path):
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([0.5], np.float32))
     assert info["power_w"] == pytest.approx(2 * 12.0**2 / R_M)
+
+
+def test_power_models_that_the_map_cannot_serve(make, vendor_fmu, fmu, tmp_path):
+    path, vmap = vendor_fmu  # currents only: no step mean
+    with pytest.raises(EnvConfigError, match="'step_mean' needs the variable map") as exc:
+        make(alpha=0.5, fmu=path, variable_map=vmap, power_model="step_mean")
+    assert exc.value.field == "power_model"
+    energy_only = tmp_path / "energy_only.toml"
+    energy_only.write_text(
+        '[signals]\ninput = "u"\ntheta = "theta"\nomega = "omega"\nenergy = "energy"\n'
+        '[parameters]\ntheta0 = "theta0"\nomega0 = "omega0"\n'
+    )
+    with pytest.raises(EnvConfigError, match="'sampled' needs the variable map") as exc:
+        make(alpha=0.5, variable_map=str(energy_only), power_model="sampled")
+    env = make(alpha=1.0, variable_map=str(energy_only), power_model="step_mean")
+    _, info = env.reset(seed=0)
+    assert info["power_w"] == 0.0 and math.isnan(info["power_sampled_w"])  # nothing drawn yet
+    full = make(alpha=1.0, reference="validation", init_theta_deg=0.0, episode_seconds=80.0)
+    env = make(
+        alpha=1.0,
+        variable_map=str(energy_only),
+        reference="validation",
+        init_theta_deg=0.0,
+        episode_seconds=80.0,
+    )
+    full.reset()
+    env.reset()
+    for a in np.linspace(-1, 1, 30):  # the energy alone gives the same reward as the full map
+        _, r_full, _, _, i_full = full.step(np.array([a], np.float32))
+        _, r, _, _, info = env.step(np.array([a], np.float32))
+        assert (r, info["power_w"]) == (r_full, i_full["power_w"])
 
 
 def test_param_ranges_must_be_mapped_in_the_fmu(make, vendor_fmu):

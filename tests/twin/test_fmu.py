@@ -267,12 +267,15 @@ def test_fmi3_fmu_through_its_variable_map_matches_the_builtin_twin(
                 a, b = vendor.step(u), ours.step(u)
                 assert a.theta == pytest.approx(b.theta, abs=1e-9)
                 assert a.omega == pytest.approx(b.omega, abs=1e-9)
-                assert a.power == pytest.approx(b.power, abs=1e-9)
+                assert a.power == pytest.approx(b.power, abs=1e-9)  # step means (energy in Wh)
+                assert a.power_sampled == pytest.approx(b.power_sampled, abs=1e-12)
+                assert a.energy == pytest.approx(b.energy, rel=1e-12)
             # raw FMU values are in the vendor's units: degrees
             assert vendor.fmu.get("pitch_deg") == pytest.approx(math.degrees(b.theta), abs=1e-7)
             assert vendor.fmu.get("steps_taken") == len(voltages)
         assert a.time == pytest.approx(6.0)
         assert vendor.power_available and vendor.supports_initial_state
+        assert vendor.power_definition == ours.power_definition == "step_mean"
 
 
 def test_variable_map_parameter_errors(fmi3_fmu, tmp_path, pitchdeg_map):

@@ -25,7 +25,11 @@ REL_TOL = 1e-5  # of |theta|, for the runs that flip the beam over the top
 
 
 def _rumoca_theta(
-    u: float, horizon: float, dt: float, params: dict[str, float] | None = None
+    u: float,
+    horizon: float,
+    dt: float,
+    params: dict[str, float] | None = None,
+    signal: str = "theta",
 ) -> np.ndarray:
     src = SOURCE + f"\nmodel T\n  Aero2Pitch p(u = {u!r});\nend T;\n"
     model = rumoca.Session().loads(src, model="T", filename="T.mo")
@@ -36,16 +40,21 @@ def _rumoca_theta(
         params={f"p.{k}": v for k, v in (params or {}).items()} or None,
     )
     data = res.to_dict()["data"]
-    assert len(data["p.theta"]) == int(round(horizon / dt)) + 1
-    return np.asarray(data["p.theta"])
+    assert len(data[f"p.{signal}"]) == int(round(horizon / dt)) + 1
+    return np.asarray(data[f"p.{signal}"])
 
 
 def _fmu_theta(
-    fmu_path, u: float, horizon: float, dt: float, params: dict[str, float] | None = None
+    fmu_path,
+    u: float,
+    horizon: float,
+    dt: float,
+    params: dict[str, float] | None = None,
+    signal: str = "theta",
 ) -> np.ndarray:
     with FMU(fmu_path) as fmu:
-        fmu.initialize(params or {})
-        io = fmu.binding(["u"], ["theta"])
+        fmu.initialize({"u": u, **(params or {})})  # the input's value from t = 0, as in T
+        io = fmu.binding(["u"], [signal])
         return np.array(
             [io.read()[0]] + [io.step([u], dt)[0] for _ in range(int(round(horizon / dt)))]
         )
@@ -56,6 +65,7 @@ def test_source_validates_and_declares_the_plant_parameters():
     model = rumoca.Session().loads(SOURCE, model="Aero2Pitch", filename="Aero2Pitch.mo")
     assert list(model.inputs.names) == ["u"]
     assert {"power", "i0", "i1"} <= set(model.outputs.names)
+    assert {"theta", "omega", "energy"} <= set(model.states.names)  # outputs that are states
     declared = {p.name: p.value for p in model.parameters}
     defaults = Aero2Params().as_dict()
     for name in PARAMETER_DOC:  # same names and defaults as twin/plant.py
@@ -96,3 +106,23 @@ def test_parameters_set_at_instantiation_agree(twin_fmu):
     fmu = _fmu_theta(twin_fmu, 6.0, 20.0, 0.1, params)
     np.testing.assert_allclose(fmu, mo, rtol=0, atol=ABS_TOL)
     assert not np.allclose(mo, _rumoca_theta(6.0, 20.0, 0.1), atol=1e-2)  # the params took effect
+
+
+@pytest.mark.parametrize("u", [6.0, -9.0])
+def test_energy_and_power_agree(u, twin_fmu):
+    """The energy output (der(energy) = power in the .mo, a fifth RK4 state in the FMU) and the
+    sampled power, including t = 0, where both see the input's value."""
+    horizon, dt = 5.0, 0.1
+    for signal in ("energy", "power"):
+        mo = _rumoca_theta(u, horizon, dt, signal=signal)
+        fmu = _fmu_theta(twin_fmu, u, horizon, dt, signal=signal)
+        np.testing.assert_allclose(fmu, mo, rtol=1e-6, atol=1e-9, err_msg=signal)
+    assert mo[0] == pytest.approx(2 * u * u / 8.4)  # P(0) with the rotors at rest: 2 u^2 / R_m
+    assert _rumoca_theta(u, horizon, dt, signal="energy")[-1] > 10.0
+
+
+def test_energy_through_the_current_limit_agrees(twin_fmu):
+    horizon, dt = 2.0, 0.1
+    mo = _rumoca_theta(24.0, horizon, dt, signal="energy")
+    fine = _fmu_theta(twin_fmu, 24.0, horizon, dt, {"inner_step": 0.001}, signal="energy")
+    np.testing.assert_allclose(fine, mo, rtol=1e-5, atol=1e-9)

@@ -27,10 +27,11 @@ def test_default_map_names_the_builtin_fmu_variables(twin_fmu):
         Signal("omega"),
         Signal("power"),
     )
-    assert m.has_power and m.has_currents
+    assert m.has_power and m.has_currents and m.energy == Signal("energy")
+    assert m.power_definition == "step_mean" and m.has_sampled_power
     assert set(m.parameters) == set(PARAMETER_DOC) | {"theta0", "omega0"}
     with FMU(twin_fmu) as fmu:  # every mapped name exists with the right causality
-        for s in (m.input, m.theta, m.omega, m.power, m.current0, m.current1):
+        for s in (m.input, m.theta, m.omega, m.power, m.energy, m.current0, m.current1):
             fmu.require(s.name, ("input", "output"))
         for name in m.parameters.values():
             fmu.require(name, ("parameter",))
@@ -41,11 +42,33 @@ def test_names_and_scales(tmp_path, pitchdeg_map):
     assert m.input == Signal("drive", 24.0)
     assert m.theta.name == "pitch_deg" and m.theta.scale == pytest.approx(math.pi / 180, rel=1e-15)
     assert m.power == Signal("P_el") and m.current0 is None and not m.has_currents
+    assert m.energy == Signal("E_el_Wh", 3600.0) and m.power_definition == "step_mean"
     assert m.parameters == {"theta0": "pitch0_deg", "omega0": "rate0_deg", "K_sp": "stiffness"}
     minimal = VariableMap.from_toml(
         _write(tmp_path, '[signals]\ninput="a"\ntheta="b"\nomega="c"\n')
     )
     assert minimal.power is None and not minimal.has_power and minimal.parameters == {}
+
+
+def test_power_kinds_and_the_definition_they_give(tmp_path):
+    base = '[signals]\ninput="a"\ntheta="b"\nomega="c"\n'
+    cases = [
+        ("", None),
+        ('current0="i0"\n', None),  # one current is not enough
+        ('current0="i0"\ncurrent1="i1"\n', "sampled"),
+        ('power="P"\n', "sampled"),
+        ('power={name="P", kind="sampled"}\n', "sampled"),
+        ('power={name="P", kind="mean", scale=1000.0}\n', "step_mean"),
+        ('energy={name="E", scale=3600.0}\n', "step_mean"),
+        ('power="P"\nenergy="E"\n', "step_mean"),
+    ]
+    for k, (extra, definition) in enumerate(cases):
+        m = VariableMap.from_toml(_write(tmp_path, base + extra, f"m{k}.toml"))
+        assert m.power_definition == definition, extra
+    m = VariableMap.from_toml(
+        _write(tmp_path, base + 'power={name="P", kind="mean", scale=1000.0}\n', "kw.toml")
+    )
+    assert m.power == Signal("P", 1000.0, "mean") and not m.has_sampled_power
 
 
 def test_map_beside_an_fmu(tmp_path):
@@ -97,6 +120,16 @@ def test_map_beside_an_fmu(tmp_path):
             "must be a name or",
         ),
         ('[signals]\ninput=3\ntheta="b"\nomega="c"\n', "signals.input", "must be a name or"),
+        (
+            '[signals]\ninput="a"\ntheta="b"\nomega="c"\npower={name="P", kind="average"}\n',
+            "signals.power",
+            "kind must be one of 'sampled', 'mean'",
+        ),
+        (
+            '[signals]\ninput="a"\ntheta={name="b", kind="mean"}\nomega="c"\n',
+            "signals.theta",
+            "must be a name or",
+        ),
         ('[signals]\ninput=""\ntheta="b"\nomega="c"\n', "signals.input", "non-empty string"),
         (
             '[signals]\ninput="a"\ntheta="b"\nomega="c"\n[parameters]\nmass="m"\n',

@@ -64,7 +64,7 @@ static const char *const LOG_CATEGORIES[] = {"logStatusWarning", "logStatusError
 
 /* The constants of the RK4 right-hand side, hoisted as in Aero2Plant.step(). */
 typedef struct {
-    double km_r, inv_r, imax, kt_jr, kd_jr, thrust, dp_jp, ksp_jp, u_r;
+    double km_r, inv_r, imax, kt_jr, kd_jr, thrust, dp_jp, ksp_jp, u_r, au;
 } Rhs;
 
 typedef struct {
@@ -147,18 +147,21 @@ static void publish_outputs(Model *m, double w0, double w1, double u) {
     m->v[A2_VR_i1] = i1;
 }
 
-/* Aero2Plant.reset(theta0, omega0): rotors at rest, outputs for u = 0. */
+/* Aero2Plant.reset(theta0, omega0, u=u): rotors at rest, no energy drawn yet,
+ * the outputs for the input's current (start) value. */
 static void initial_state(Model *m) {
     m->v[A2_VR_theta] = m->v[A2_VR_theta0];
     m->v[A2_VR_omega] = m->v[A2_VR_omega0];
     m->v[A2_VR_w0] = 0.0;
     m->v[A2_VR_w1] = 0.0;
-    publish_outputs(m, 0.0, 0.0, 0.0);
+    m->v[A2_VR_energy] = 0.0;
+    publish_outputs(m, 0.0, 0.0, m->v[A2_VR_u]);
 }
 
-/* rhs() inside Aero2Plant.step(). Returns -1 where Python's math.sin raises
- * ValueError (an infinite argument), else 0. */
-static int rhs(const Rhs *k, double th, double om, double w0, double w1, double d[4]) {
+/* rhs() inside Aero2Plant.step(): the four state derivatives and, in d[4], the
+ * electrical power |u| (|i0| + |i1|) integrated into the step's energy.
+ * Returns -1 where Python's math.sin raises ValueError (an infinite argument), else 0. */
+static int rhs(const Rhs *k, double th, double om, double w0, double w1, double d[5]) {
     double i0, i1;
     if (isinf(th)) return -1;
     i0 = k->u_r - k->km_r * w0;
@@ -169,6 +172,7 @@ static int rhs(const Rhs *k, double th, double om, double w0, double w1, double 
     d[1] = k->thrust * (w0 * fabs(w0) - w1 * fabs(w1)) - k->dp_jp * om - k->ksp_jp * sin(th);
     d[2] = k->kt_jr * i0 - k->kd_jr * w0;
     d[3] = k->kt_jr * i1 - k->kd_jr * w1;
+    d[4] = k->au * (fabs(i0) + fabs(i1));
     return 0;
 }
 
@@ -177,8 +181,8 @@ static int rhs(const Rhs *k, double th, double om, double w0, double w1, double 
 static long plant_step(Model *m, double u, double dt, long n) {
     const double *v = m->v;
     double h = dt / (double)n;
-    double h2, h6, x0, x1, x2, x3;
-    double a[4], b[4], c[4], d[4];
+    double h2, h6, x0, x1, x2, x3, e = 0.0;
+    double a[5], b[5], c[5], d[5];
     Rhs k;
     long s;
     u = py_min(py_max(u, -v[A2_VR_u_max]), v[A2_VR_u_max]);
@@ -191,6 +195,7 @@ static long plant_step(Model *m, double u, double dt, long n) {
     k.dp_jp = v[A2_VR_D_p] / v[A2_VR_J_p];
     k.ksp_jp = v[A2_VR_K_sp] / v[A2_VR_J_p];
     k.u_r = u * k.inv_r;
+    k.au = fabs(u);
     h2 = 0.5 * h;
     h6 = h / 6.0;
     x0 = v[A2_VR_theta];
@@ -207,11 +212,13 @@ static long plant_step(Model *m, double u, double dt, long n) {
         x1 += h6 * (a[1] + 2.0 * (b[1] + c[1]) + d[1]);
         x2 += h6 * (a[2] + 2.0 * (b[2] + c[2]) + d[2]);
         x3 += h6 * (a[3] + 2.0 * (b[3] + c[3]) + d[3]);
+        e += h6 * (a[4] + 2.0 * (b[4] + c[4]) + d[4]);
     }
     m->v[A2_VR_theta] = x0;
     m->v[A2_VR_omega] = x1;
     m->v[A2_VR_w0] = x2;
     m->v[A2_VR_w1] = x3;
+    m->v[A2_VR_energy] += e;
     publish_outputs(m, x2, x3, u);
     return 0;
 }

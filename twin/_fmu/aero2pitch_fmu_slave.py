@@ -12,8 +12,15 @@ order, so the value references are the same as those of the C FMU
 same table.
 """
 
-from aero2pitch_plant import FMU_DESCRIPTION, FMU_VARIABLES, PARAMETER_DOC, Aero2Params, Aero2Plant
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from aero2pitch_plant import (
+    FMU_DEFAULT_EXPERIMENT,
+    FMU_DESCRIPTION,
+    FMU_VARIABLES,
+    PARAMETER_DOC,
+    Aero2Params,
+    Aero2Plant,
+)
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
 _KIND = {
     "parameter": dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed),
@@ -25,6 +32,11 @@ _KIND = {
 class Aero2Pitch(Fmi2Slave):
     author = "aero2-mobo-rl"
     description = FMU_DESCRIPTION
+    default_experiment = DefaultExperiment(
+        start_time=FMU_DEFAULT_EXPERIMENT["startTime"],
+        stop_time=FMU_DEFAULT_EXPERIMENT["stopTime"],
+        step_size=FMU_DEFAULT_EXPERIMENT["stepSize"],
+    )
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -40,6 +52,7 @@ class Aero2Pitch(Fmi2Slave):
             inner_step=float(self.inner_step),
             theta0=float(self.theta0),
             omega0=float(self.omega0),
+            u=float(self.u),  # the outputs at t = 0 see the input's (start) value
         )
         self._publish()
 
@@ -51,4 +64,4 @@ class Aero2Pitch(Fmi2Slave):
     def _publish(self):
         p = self._plant
         self.theta, self.omega, self.w0, self.w1 = p.theta, p.omega, p.w0, p.w1
-        self.power, self.i0, self.i1 = p.power, p.i0, p.i1
+        self.power, self.i0, self.i1, self.energy = p.power, p.i0, p.i1, p.energy

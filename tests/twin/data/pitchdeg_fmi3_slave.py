@@ -5,7 +5,9 @@ of twin/plant.py as ``pitchdeg_plant.py``), but other variable names and
 units, so it can only be driven through a variable map:
 
 * input ``drive``: normalized command, 1 = 24 V,
-* outputs ``pitch_deg`` [deg], ``pitch_rate_deg`` [deg/s], ``P_el`` [W],
+* outputs ``pitch_deg`` [deg], ``pitch_rate_deg`` [deg/s], ``P_el`` [W]
+  (sampled at the communication point), ``P_avg`` [W] (its mean over the
+  last communication step), ``E_el_Wh`` [Wh] (energy since initialization),
   ``steps_taken`` (Int32, for the wrong-type test),
 * parameters ``stiffness`` (= K_sp) [N m/rad], ``pitch0_deg``, ``rate0_deg``.
 
@@ -46,7 +48,9 @@ class PitchDeg(Fmi3Slave):
         self.pitch_deg = 0.0
         self.pitch_rate_deg = 0.0
         self.P_el = 0.0
-        for name in ("pitch_deg", "pitch_rate_deg", "P_el"):
+        self.P_avg = 0.0
+        self.E_el_Wh = 0.0
+        for name in ("pitch_deg", "pitch_rate_deg", "P_el", "P_avg", "E_el_Wh"):
             self.register_variable(
                 Float64(
                     name, causality=Fmi3Causality.output, variability=Fmi3Variability.continuous
@@ -66,12 +70,15 @@ class PitchDeg(Fmi3Slave):
             params, theta0=math.radians(self.pitch0_deg), omega0=math.radians(self.rate0_deg)
         )
         self.steps_taken = 0
+        self.P_avg = self._plant.power
         self._publish()
 
     def do_step(self, current_time, step_size):
         if abs(self.drive) > 1000.0:
             raise RuntimeError(f"drive {self.drive} out of range")
+        before = self._plant.energy
         self._plant.step(24.0 * self.drive, step_size)
+        self.P_avg = (self._plant.energy - before) / step_size
         self.steps_taken += 1
         self._publish()
         return True
@@ -81,3 +88,4 @@ class PitchDeg(Fmi3Slave):
         self.pitch_deg = math.degrees(p.theta)
         self.pitch_rate_deg = math.degrees(p.omega)
         self.P_el = p.power
+        self.E_el_Wh = p.energy / 3600.0
