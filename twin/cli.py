@@ -3,12 +3,13 @@
 ::
 
     python -m twin build [--exporter auto|openmodelica|c|pythonfmu] [--force]
-    python -m twin run --out runs/twin [--fmu F --map M] [--skip-validation]
+    python -m twin run --out runs/twin [--fmu F --map M] [--strict | --skip-validation]
 
 ``run`` builds (or reuses) the built-in FMU unless ``--fmu`` names another
-one, checks it with fmpy's validation, drives the 80 s validation profile
-under :class:`twin.control.PitchPID` and writes ``summary.json``,
-``trace.csv`` and ``twin.png`` into ``--out``. Heavy modules (fmpy,
+one, reports fmpy's validation of it (warnings; ``--strict`` refuses an FMU
+with findings), drives the 80 s validation profile under
+:class:`twin.control.PitchPID` and writes ``summary.json``, ``trace.csv`` and
+``twin.png`` into ``--out``, all three or none. Heavy modules (fmpy,
 matplotlib, numpy) are imported only inside the commands, so ``--help``
 answers at once.
 """
@@ -69,9 +70,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--dt", type=float, default=0.1, help="communication step [s] (default: 0.1)")
     r.add_argument(
-        "--skip-validation",
+        "--strict",
         action="store_true",
-        help="run even if fmpy's validation reports problems",
+        help="refuse an FMU in which fmpy's validation finds problems (default: report them as "
+        "warnings and run, as rl train and mobo sweep do)",
+    )
+    r.add_argument(
+        "--skip-validation", action="store_true", help="do not run fmpy's validation at all"
     )
     return ap
 
@@ -134,6 +139,14 @@ def _plot(trace, path: Path, title: str) -> None:
     ax[1].step(t, np.concatenate([trace.u[:1], trace.u]), where="pre", color="tab:orange", lw=1.2)
     ax[1].axhline(0.0, color="0.7", lw=0.8)
     ax[1].set_ylabel("voltage u [V]")
+    if trace.power_definition is None:
+        ax[2].text(
+            0.5,
+            0.5,
+            "the FMU's variable map names no power",
+            ha="center",
+            transform=ax[2].transAxes,
+        )
     ax[2].step(
         t,
         np.concatenate([trace.power[:1], trace.power]),
@@ -146,7 +159,8 @@ def _plot(trace, path: Path, title: str) -> None:
         ax[2].plot(
             trace.time, trace.power_sampled, ".", color="0.4", ms=2, label="sampled at step ends"
         )
-    ax[2].legend(loc="upper right")
+    if trace.power_definition is not None:
+        ax[2].legend(loc="upper right")
     ax[2].set_ylabel("electrical power [W]")
     ax[2].set_xlabel("time [s]")
     for a in ax:
@@ -155,15 +169,90 @@ def _plot(trace, path: Path, title: str) -> None:
     plt.close(fig)
 
 
-def _run(args: argparse.Namespace) -> int:
+#: What fmpy's validation says about a pythonfmu 0.7 export, and what to do about it.
+_INITIAL_UNKNOWNS = "InitialUnknowns does not contain the expected set"
+_INITIAL_UNKNOWNS_HINT = (
+    "pythonfmu writes no ModelStructure/InitialUnknowns; the FMU runs as it is, and "
+    "twin.build.add_initial_unknowns('<fmu>') declares them in place"
+)
+
+
+def _validate(fmu_path: Path, args: argparse.Namespace) -> list[str]:
+    """fmpy's validation, reported; with ``--strict`` a finding refuses the run.
+
+    Without ``--strict`` the findings are warnings: what decides whether an FMU
+    is usable is the adapter (it loads, its map resolves, it steps), as under
+    ``rl train`` and ``mobo sweep``, which do not run fmpy's validation.
+    """
+    from .errors import TwinError
+    from .fmu import validate_fmu
+
+    if args.skip_validation:
+        print("fmpy validation: skipped (--skip-validation)")
+        return []
+    problems = validate_fmu(fmu_path)
+    for p in problems:
+        print(f"fmpy validation: warning: {p}", file=sys.stderr)
+    if any(_INITIAL_UNKNOWNS in p for p in problems):
+        print(f"fmpy validation: hint: {_INITIAL_UNKNOWNS_HINT}", file=sys.stderr)
+    if problems and args.strict:
+        raise TwinError(
+            f"{fmu_path}: fmpy's validation found {len(problems)} problem(s) (--strict refuses them)"
+        )
+    print(f"fmpy validation: {'passed' if not problems else f'{len(problems)} warning(s)'}")
+    return problems
+
+
+def _write_outputs(out: Path, trace, summary: dict[str, Any], title: str) -> None:
+    """Write trace, plot and summary into a staging folder beside ``out``, then move them in.
+
+    Either all three files are replaced or none is: a failure while writing
+    leaves ``out`` as it was (no half-written set, no summary of another run
+    beside a new trace).
+    """
+    import json
+    import os
+    import shutil
+    import tempfile
+
     import numpy as np
 
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        columns = [
+            ("time_s", trace.time),
+            ("theta_rad", trace.theta),
+            ("theta_ref_rad", trace.theta_ref),
+            ("u_V", trace.u),
+        ]
+        if trace.power_definition is not None:
+            columns.append(("power_W", trace.power))
+        if summary["mean_power_sampled_w"] is not None:
+            columns.append(("power_sampled_W", trace.power_sampled))
+        np.savetxt(
+            stage / TRACE_FILE,
+            np.column_stack([c for _, c in columns]),
+            delimiter=",",
+            header=",".join(name for name, _ in columns),
+            comments="",
+            fmt="%.9g",
+        )
+        _plot(trace, stage / PLOT_FILE, title)
+        (stage / SUMMARY_FILE).write_text(
+            json.dumps(summary, indent=2, allow_nan=False) + "\n", encoding="utf-8"
+        )
+        out.mkdir(exist_ok=True)
+        for name in (TRACE_FILE, PLOT_FILE, SUMMARY_FILE):  # each rename is atomic
+            os.replace(stage / name, out / name)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _run(args: argparse.Namespace) -> int:
     from .build import build_fmu
     from .closed_loop import run_profile
     from .control import PitchPID
-    from .errors import TwinError
-    from .fmu import validate_fmu
-    from .records import write_json_atomic
     from .references import validation_profile
     from .simulator import FMUPlant
 
@@ -174,21 +263,12 @@ def _run(args: argparse.Namespace) -> int:
     else:
         fmu_path, exporter = args.fmu, "external"
     reference = validation_profile(args.dt)
-    with FMUPlant(
-        fmu_path, args.map, dt=args.dt
-    ) as plant:  # typed errors for a bad FMU or map first
-        problems = validate_fmu(fmu_path)
-        for p in problems:
-            print(f"fmpy validation: {p}", file=sys.stderr)
-        if problems and not args.skip_validation:
-            raise TwinError(
-                f"{fmu_path}: fmpy's validation found {len(problems)} problem(s) (--skip-validation to run anyway)"
-            )
-        print(
-            f"fmpy validation: {'passed' if not problems else f'{len(problems)} problem(s), skipped'}"
-        )
+    # the FMU and its map first: typed errors for a bad FMU or map
+    with FMUPlant(fmu_path, args.map, dt=args.dt) as plant:
+        problems = _validate(Path(fmu_path), args)
         trace = run_profile(plant, PitchPID(args.dt), reference)
         fmu = plant.fmu
+        has_power = trace.power_definition is not None
         summary = {
             "fmu": str(Path(fmu_path).resolve()),
             "fmi_version": fmu.fmi_version,
@@ -203,30 +283,22 @@ def _run(args: argparse.Namespace) -> int:
             "steps": len(trace.time),
             "duration_s": float(trace.time[-1]),
             "mean_abs_error_deg": trace.mean_abs_error_deg,
-            "mean_power_w": trace.mean_power_w,
+            "mean_power_w": trace.mean_power_w if has_power else None,
             "power_definition": trace.power_definition,
             "mean_power_sampled_w": _mean_or_none(trace.power_sampled),
             "cost_per_step_us": trace.cost_per_step_us,
         }
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    np.savetxt(
-        out / TRACE_FILE,
-        np.column_stack(
-            [trace.time, trace.theta, trace.theta_ref, trace.u, trace.power, trace.power_sampled]
-        ),
-        delimiter=",",
-        header="time_s,theta_rad,theta_ref_rad,u_V,power_W,power_sampled_W",
-        comments="",
-        fmt="%.9g",
+    power = (
+        f"mean power {summary['mean_power_w']:.2f} W"
+        if has_power
+        else "power not reported by the FMU"
     )
     title = (
         f"{fmu.model_name} ({exporter}, FMI {summary['fmi_version']}): "
-        f"mean |error| {summary['mean_abs_error_deg']:.2f} deg, mean power {summary['mean_power_w']:.2f} W"
+        f"mean |error| {summary['mean_abs_error_deg']:.2f} deg, {power}"
     )
-    _plot(trace, out / PLOT_FILE, title)
-    write_json_atomic(out / SUMMARY_FILE, summary)
-    _print_summary(summary, out)
+    _write_outputs(args.out, trace, summary, title)
+    _print_summary(summary, args.out)
     return 0
 
 
@@ -239,7 +311,10 @@ def _print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"variables:         {mapped}")
     print(f"profile:           {s['steps']} steps of {s['dt_s']} s ({s['duration_s']:.0f} s)")
     print(f"mean |error|:      {s['mean_abs_error_deg']:.3f} deg")
-    print(f"mean power:        {s['mean_power_w']:.3f} W ({s['power_definition']})")
+    if s["mean_power_w"] is None:
+        print("mean power:        absent (the variable map names no power, energy or currents)")
+    else:
+        print(f"mean power:        {s['mean_power_w']:.3f} W ({s['power_definition']})")
     print(f"cost per step:     {s['cost_per_step_us']:.1f} us")
     print(f"wrote:             {out / SUMMARY_FILE}, {out / TRACE_FILE}, {out / PLOT_FILE}")
 

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import NonFiniteSignalError
+
 __all__ = ["Trace", "run_profile"]
 
 Controller = Callable[[float, float, float], float]
@@ -75,6 +77,12 @@ def run_profile(
             ``reset()`` method it is called first.
         reference: ``n`` references [rad].
         theta0: initial pitch [rad].
+
+    Raises:
+        twin.errors.NonFiniteSignalError: the plant returned a NaN or infinite
+            pitch or rate (checked before the controller sees it; an
+            :class:`~twin.simulator.FMUPlant` names the FMU and the variable).
+        ValueError: the controller returned a non-finite voltage.
     """
     ref = np.asarray(reference, dtype=float)
     if ref.ndim != 1 or len(ref) == 0:
@@ -84,7 +92,7 @@ def run_profile(
     if hasattr(controller, "reset"):
         controller.reset()
     s = plant.reset(theta0=theta0)
-    theta, omega = s.theta, s.omega
+    theta, omega = _checked(s)
     spent = 0.0
     clock = time.perf_counter
     for k in range(n):
@@ -94,8 +102,17 @@ def run_profile(
         t0 = clock()
         s = plant.step(u)
         spent += clock() - t0
-        theta, omega = s.theta, s.omega
+        theta, omega = _checked(s)
         out[:, k] = (s.time, theta, u, s.power, s.power_sampled)
     return Trace(
         out[0], out[1], ref, out[2], out[3], spent, out[4], getattr(plant, "power_definition", None)
     )
+
+
+def _checked(s) -> tuple[float, float]:
+    """``(theta, omega)`` of a plant's signals, refused when not finite."""
+    for name in ("theta", "omega"):
+        value = getattr(s, name)
+        if not math.isfinite(value):
+            raise NonFiniteSignalError(s.time, name, value)
+    return s.theta, s.omega

@@ -23,7 +23,7 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from .env_config import P_MAX_W, THETA_SCALE_RAD, U_MAX_V, EnvConfig, EnvConfigError
-from .errors import TwinError, VariableMapError
+from .errors import NonFiniteSignalError, VariableMapError
 from .plant import Aero2Params
 from .references import make_reference
 from .simulator import FMUPlant, PythonPlant, Signals
@@ -37,14 +37,9 @@ _RESET_OPTIONS = ("theta0_deg",)
 _DEG = 180.0 / math.pi
 
 
-class NonFiniteStateError(TwinError, RuntimeError):
-    """The plant returned a NaN or infinite pitch; ``time`` says when."""
-
-    def __init__(self, time: float, theta: float, omega: float):
-        self.time, self.theta, self.omega = time, theta, omega
-        super().__init__(
-            f"non-finite plant state at t = {time:.6g} s: theta = {theta!r}, omega = {omega!r}"
-        )
+#: The plant returned a NaN or infinite signal (pitch, rate, power, ...): the
+#: error names the FMU, the variable, its map key and the simulation time.
+NonFiniteStateError = NonFiniteSignalError
 
 
 class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -191,8 +186,10 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             if cfg.init_theta_deg > 0 and not plant.supports_initial_state:
                 raise EnvConfigError(
                     "init_theta_deg",
-                    f"{plant.path.name}: a random initial pitch needs theta0 and omega0 mapped in the "
-                    "variable map's [parameters]; use init_theta_deg=0.0",
+                    f"{plant.path.name}: a random initial pitch needs theta0 and omega0 mapped in "
+                    f"[parameters] of {plant.vmap.source or 'the variable map'}; init_theta_deg=0.0 "
+                    "runs without them, but every episode then starts at rest at 0 deg, a "
+                    "different RL problem (README, 'Swapping in a vendor FMU')",
                 )
             model = cfg.power_model
             if model == "measured" and not plant.power_available:
@@ -301,9 +298,9 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         return sig.power_sampled if self._sampled else sig.power
 
     def _info(self, sig: Signals, ref: float) -> dict[str, Any]:
+        # The plants raise NonFiniteSignalError for a NaN or infinite signal
+        # they read, so nothing non-finite reaches the reward or the learner.
         theta = sig.theta
-        if not (math.isfinite(theta) and math.isfinite(sig.omega)):
-            raise NonFiniteStateError(sig.time, theta, sig.omega)
         e = abs(theta - ref) / THETA_SCALE_RAD
         power = self._power(sig)
         p = power / P_MAX_W

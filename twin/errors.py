@@ -8,6 +8,7 @@ __all__ = [
     "FMUCallError",
     "FMUError",
     "ModelDescriptionError",
+    "NonFiniteSignalError",
     "NotAnFMUError",
     "PlatformError",
     "TwinError",
@@ -52,34 +53,115 @@ class PlatformError(FMUError):
         super().__init__(path, f"no binary for platform '{platform}' (the FMU has: {have})")
 
 
+def _named_by(map_path: str | Path | None, key: str | None, note: str | None) -> str:
+    """`` (named by m.toml [signals.theta]; note)`` or ``""``."""
+    if key is None and note is None:
+        return ""
+    parts = []
+    if key is not None:
+        parts.append(f"named by {map_path or 'the variable map'} [{key}]")
+    if note:
+        parts.append(note)
+    return " (" + "; ".join(parts) + ")"
+
+
 class VariableNotFoundError(TwinError, KeyError):
     """A variable name is not in the FMU.
 
     Attributes:
+        fmu: the FMU's label (model name and file).
         name: the name asked for.
         available: ``(name, causality)`` of every variable of the FMU.
+        map_path: the variable map that named it, if one did.
+        key: where in that map (``"signals.theta"``, ``"parameters.K_sp"``).
+        note: how the map was found (e.g. which file was looked for), if worth saying.
     """
 
-    def __init__(self, fmu: str, name: str, available: list[tuple[str, str]]):
+    def __init__(
+        self,
+        fmu: str,
+        name: str,
+        available: list[tuple[str, str]],
+        map_path: str | Path | None = None,
+        key: str | None = None,
+        note: str | None = None,
+    ):
         self.fmu = fmu
         self.name = name
         self.available = available
+        self.map_path = Path(map_path) if map_path is not None else None
+        self.key = key
+        self.note = note
         listing = ", ".join(f"{n} ({c})" for n, c in available[:60])
         if len(available) > 60:
             listing += f", ... ({len(available) - 60} more)"
-        super().__init__(f"{fmu}: no variable named '{name}'. Available: {listing}")
+        super().__init__(
+            f"{fmu}: no variable named '{name}'{_named_by(map_path, key, note)}. "
+            f"Available: {listing}"
+        )
 
     def __str__(self) -> str:  # KeyError would quote the message
         return self.args[0]
 
 
 class VariableKindError(TwinError):
-    """A variable exists but has the wrong causality or type for its use."""
+    """A variable exists but has the wrong causality or type for its use.
 
-    def __init__(self, fmu: str, name: str, message: str):
+    Attributes:
+        fmu, name: the FMU's label and the variable.
+        detail: what is wrong (``"has causality 'output', expected input"``).
+        map_path, key, note: as for :class:`VariableNotFoundError`.
+    """
+
+    def __init__(
+        self,
+        fmu: str,
+        name: str,
+        message: str,
+        map_path: str | Path | None = None,
+        key: str | None = None,
+        note: str | None = None,
+    ):
         self.fmu = fmu
         self.name = name
-        super().__init__(f"{fmu}: variable '{name}' {message}")
+        self.detail = message
+        self.map_path = Path(map_path) if map_path is not None else None
+        self.key = key
+        self.note = note
+        super().__init__(f"{fmu}: variable '{name}'{_named_by(map_path, key, note)} {message}")
+
+
+class NonFiniteSignalError(TwinError, RuntimeError):
+    """A plant signal is NaN or infinite.
+
+    Attributes:
+        time: simulation time [s] of the signal.
+        variable: the FMU variable (or, for the Python plant, the signal's name).
+        value: the value it had.
+        fmu: the FMU's label, ``None`` for the Python plant.
+        map_path, key: the variable map and its key that named the variable, if any.
+    """
+
+    def __init__(
+        self,
+        time: float,
+        variable: str,
+        value: float,
+        fmu: str | None = None,
+        map_path: str | Path | None = None,
+        key: str | None = None,
+    ):
+        self.time = time
+        self.variable = variable
+        self.value = value
+        self.fmu = fmu
+        self.map_path = Path(map_path) if map_path is not None else None
+        self.key = key
+        where = f"{fmu}: output '{variable}'" if fmu else f"the Python plant's {variable}"
+        super().__init__(
+            f"non-finite plant signal at t = {time:.6g} s: "
+            f"{where}{_named_by(map_path, key, None)} = {value!r}"
+        )
 
 
 class VariableMapError(TwinError):

@@ -17,19 +17,24 @@ physics without an FMU.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
-from .errors import VariableMapError
+from .errors import NonFiniteSignalError, VariableKindError, VariableMapError, VariableNotFoundError
 from .plant import Aero2Params, Aero2Plant
-from .varmap import VariableMap, map_path_for
+from .varmap import DEFAULT_MAP_PATH, VariableMap, map_path_for
 
 __all__ = ["FMUPlant", "PythonPlant", "Signals", "resolve_fmu"]
 
+_isfinite = math.isfinite
+_NAN = math.nan
 
-@dataclass(frozen=True)
-class Signals:
+
+# A NamedTuple, not a frozen dataclass: one is built per plant step, and a
+# frozen dataclass's __init__ (object.__setattr__ per field) costs several
+# times more, a sizeable part of a C FMU step.
+class Signals(NamedTuple):
     """Plant signals after a step, in SI units.
 
     ``power`` [W] is the electrical power over the step, as the plant's
@@ -41,7 +46,8 @@ class Signals:
     step yet) it is the sampled value at ``t = 0`` where one is known, else
     0 (no energy drawn yet). ``power_sampled`` [W] is the value at the end
     of the step (NaN if unknown), ``energy`` [J] the energy drawn since the
-    reset (NaN if unknown).
+    reset (NaN if unknown). Every value the plant read is finite: a NaN or
+    infinite one raises :class:`twin.errors.NonFiniteSignalError` instead.
     """
 
     time: float
@@ -49,10 +55,10 @@ class Signals:
     omega: float
     u: float
     power: float
-    i0: float = math.nan
-    i1: float = math.nan
-    power_sampled: float = math.nan
-    energy: float = math.nan
+    i0: float = _NAN
+    i1: float = _NAN
+    power_sampled: float = _NAN
+    energy: float = _NAN
 
 
 def resolve_fmu(
@@ -80,6 +86,20 @@ def resolve_fmu(
     return path, vmap
 
 
+def _map_note(fmu: str | Path | None, variable_map: object, path: Path) -> str | None:
+    """What to say about the map's origin in an error: the file looked for, when none was found."""
+    if fmu is None or variable_map is not None or map_path_for(path) is not None:
+        return None
+    return (
+        f"no variable map beside the FMU: {path.with_suffix('.toml')} was looked for, "
+        f"so the built-in twin's names ({DEFAULT_MAP_PATH.name}) were used"
+    )
+
+
+#: Causalities a mapped plant parameter may have.
+_PARAMETER_CAUSALITIES = ("parameter", "input", "local", "structuralParameter")
+
+
 class FMUPlant:
     """The plant behind any co-simulation FMU, through a variable map.
 
@@ -92,7 +112,13 @@ class FMUPlant:
             reset; each must be mapped in ``[parameters]``.
 
     Raises:
-        twin.errors.TwinError: bad FMU, unknown or ill-typed variables.
+        twin.errors.TwinError: bad FMU, unknown or ill-typed variables (the
+            error names the map file and its key, e.g. ``[signals.theta]``,
+            besides the FMU).
+
+    Every output read from the FMU is checked: a NaN or infinite value
+    raises :class:`twin.errors.NonFiniteSignalError` naming the FMU, the
+    variable, the map key and the simulation time.
     """
 
     def __init__(
@@ -108,6 +134,7 @@ class FMUPlant:
             raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
         self.path, self.vmap = resolve_fmu(fmu, variable_map)
         self.dt = float(dt)
+        self._note = _map_note(fmu, variable_map, self.path)
         self.fmu = FMU(self.path)
         try:
             m = self.vmap
@@ -122,17 +149,22 @@ class FMUPlant:
                 )
                 if sig is not None
             ]
+            self._require(m.input.name, ("input",), "signals.input")
+            for role, sig in roles:
+                self._require(sig.name, ("output", "local"), f"signals.{role}")
             self._roles = [role for role, _ in roles]
+            self._names = [sig.name for _, sig in roles]
             self._out_scales = [sig.scale for _, sig in roles]
-            self._binding = self.fmu.binding([m.input.name], [sig.name for _, sig in roles])
-            for theirs in m.parameters.values():
-                self.fmu.require(theirs, ("parameter", "input", "local", "structuralParameter"))
+            self._binding = self.fmu.binding([m.input.name], self._names)
+            for ours, theirs in m.parameters.items():
+                self._require(theirs, _PARAMETER_CAUSALITIES, f"parameters.{ours}")
             self._base_params = dict(params or {})
             self._check_params(self._base_params)
         except Exception:
             self.fmu.close()
             raise
         self._in_scale = m.input.scale
+        self._unscaled = all(sc == 1.0 for sc in self._out_scales)
         index = {role: k for k, role in enumerate(self._roles)}
         self._i_power = index.get("power", -1)
         self._power_is_mean = m.power is not None and m.power.kind == "mean"
@@ -140,6 +172,19 @@ class FMUPlant:
         self._i_current = index.get("current0", -1) if m.has_currents else -1
         self._definition = m.power_definition
         self._energy = 0.0  # [J] at the last communication point
+
+    def _require(self, name: str, causalities: tuple[str, ...], key: str) -> None:
+        """``fmu.require``, its error naming the map file and key that named the variable."""
+        try:
+            self.fmu.require(name, causalities)
+        except VariableNotFoundError as exc:
+            raise VariableNotFoundError(
+                exc.fmu, exc.name, exc.available, self.vmap.source, key, self._note
+            ) from None
+        except VariableKindError as exc:
+            raise VariableKindError(
+                exc.fmu, exc.name, exc.detail, self.vmap.source, key, self._note
+            ) from None
 
     def _check_params(self, params: Mapping[str, float]) -> None:
         for name in params:
@@ -201,8 +246,13 @@ class FMUPlant:
         return self._signals(raw, u)
 
     def _signals(self, raw: tuple[float, ...], u: float, reset: bool = False) -> Signals:
-        vals = [r * s for r, s in zip(raw, self._out_scales, strict=True)]
-        sampled = mean = energy = i0 = i1 = math.nan
+        vals = (
+            raw if self._unscaled else [r * s for r, s in zip(raw, self._out_scales, strict=True)]
+        )
+        # One check for all: a NaN or an infinity anywhere makes the sum non-finite.
+        if not _isfinite(sum(vals)):
+            self._raise_non_finite(vals)
+        sampled = mean = energy = i0 = i1 = _NAN
         if self._i_current >= 0:
             i0, i1 = vals[self._i_current], vals[self._i_current + 1]
             sampled = abs(u * i0) + abs(u * i1)
@@ -222,6 +272,19 @@ class FMUPlant:
         else:
             power = mean
         return Signals(self.fmu.time, vals[0], vals[1], u, power, i0, i1, sampled, energy)
+
+    def _raise_non_finite(self, vals: Sequence[float]) -> None:
+        """Raise for the first non-finite value (a sum of finite values may overflow: then none)."""
+        for k, v in enumerate(vals):
+            if not _isfinite(v):
+                raise NonFiniteSignalError(
+                    self.fmu.time,
+                    self._names[k],
+                    v,
+                    f"{self.fmu.model_name} ({self.path.name})",
+                    self.vmap.source,
+                    f"signals.{self._roles[k]}",
+                )
 
     def close(self) -> None:
         self.fmu.close()
@@ -262,7 +325,9 @@ class PythonPlant:
         )
         p = self._plant
         self._energy = p.energy
-        return Signals(0.0, p.theta, p.omega, 0.0, p.power, p.i0, p.i1, p.power, p.energy)
+        return self._checked(
+            Signals(0.0, p.theta, p.omega, 0.0, p.power, p.i0, p.i1, p.power, p.energy)
+        )
 
     def step(self, u: float) -> Signals:
         p = self._plant
@@ -270,7 +335,18 @@ class PythonPlant:
         energy = p.energy
         mean = (energy - self._energy) / self.dt  # as FMUPlant computes it from the FMU's energy
         self._energy = energy
-        return Signals(p.time, p.theta, p.omega, u, mean, p.i0, p.i1, p.power, energy)
+        return self._checked(
+            Signals(p.time, p.theta, p.omega, u, mean, p.i0, p.i1, p.power, energy)
+        )
+
+    @staticmethod
+    def _checked(s: Signals) -> Signals:
+        if not _isfinite(s.theta + s.omega + s.power + s.power_sampled + s.energy + s.i0 + s.i1):
+            for name in ("theta", "omega", "power", "power_sampled", "energy", "i0", "i1"):
+                value = getattr(s, name)
+                if not _isfinite(value):
+                    raise NonFiniteSignalError(s.time, name, value)
+        return s
 
     def close(self) -> None:
         pass

@@ -79,6 +79,46 @@ def fmi3_fmu(tmp_path_factory) -> Path:
     return Path(built)
 
 
+VENDOR_MAP = """\
+[signals]
+input = "Vin"
+theta = { name = "pitch_deg", scale = 0.017453292519943295 }
+omega = "pitch_rate"
+current0 = "I_a"
+current1 = "I_b"
+
+[parameters]
+theta0 = "phi_init"
+omega0 = "rate_init"
+K_sp = "gravity_k"
+"""
+
+
+@pytest.fixture(scope="session")
+def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
+    """``VendorPitch.fmu``: a pythonfmu FMI 2.0 FMU as a vendor would export it (no
+    InitialUnknowns; pitch in degrees, currents, no power; see ``data/vendor_pitch_slave.py``),
+    and its map ``VendorPitch.toml`` beside it."""
+    from pythonfmu import FmuBuilder
+
+    src = tmp_path_factory.mktemp("vendor_src")
+    shutil.copy2(DATA / "vendor_pitch_slave.py", src / "vendor_pitch_slave.py")
+    shutil.copy2(ROOT / "twin" / "plant.py", src / "vendor_pitch_plant.py")
+    out = tmp_path_factory.mktemp("vendor")
+    try:
+        fmu = FmuBuilder.build_FMU(
+            src / "vendor_pitch_slave.py", dest=out, project_files=[src / "vendor_pitch_plant.py"]
+        )
+    finally:
+        for mod in ("vendor_pitch_slave", "vendor_pitch_plant"):
+            sys.modules.pop(mod, None)
+        while str(src) in sys.path:
+            sys.path.remove(str(src))
+    vmap = Path(fmu).with_suffix(".toml")
+    vmap.write_text(VENDOR_MAP)
+    return str(fmu), str(vmap)
+
+
 @pytest.fixture(scope="session")
 def pitchdeg_map() -> Path:
     """The variable map (TOML) of :func:`fmi3_fmu`."""

@@ -219,3 +219,44 @@ def test_cli_build_fallback_then_reuse(tmp_path, capsys):
     assert "[pythonfmu, reused (sources unchanged)]" in capsys.readouterr().out
     assert main([*args, "--force"]) == 0
     assert "[pythonfmu, built]" in capsys.readouterr().out
+
+
+# -- every exporter: outputs at t = 0 and the default experiment ----------------------------------
+@pytest.mark.parametrize("which", ["c_fmu", "python_fmu"])
+def test_outputs_at_t0_see_the_input_set_before_initialization(which, request):
+    """Rotors at rest, u = 6 V: i0 = 6 / R_m = 0.714 A, i1 = -i0, P = 2 u^2 / R_m = 8.571 W."""
+    with FMU(request.getfixturevalue(which)) as fmu:
+        fmu.initialize({"u": 6.0})
+        power, i0, i1, energy = fmu.get_many(["power", "i0", "i1", "energy"])
+        assert (i0, i1) == (pytest.approx(6.0 / 8.4), pytest.approx(-6.0 / 8.4))
+        assert power == pytest.approx(2 * 36.0 / 8.4) and energy == 0.0
+        fmu.initialize()  # reset: the start value of u (0) again
+        assert fmu.get_many(["power", "i0"]) == [0.0, 0.0]
+
+
+def test_the_python_plant_starts_with_its_input():
+    from twin.plant import Aero2Plant
+
+    p = Aero2Plant(u=30.0)  # clipped to u_max = 24 V; rotors at rest: the current limit 2 A
+    assert (p.u, p.i0, p.i1, p.power, p.energy) == (24.0, 2.0, -2.0, 96.0, 0.0)
+
+
+@pytest.mark.parametrize("which", ["c_fmu", "python_fmu"])
+def test_every_model_description_has_the_default_experiment(which, request):
+    from twin.plant import FMU_DEFAULT_EXPERIMENT
+
+    with FMU(request.getfixturevalue(which)) as fmu:
+        de = fmu.model_description.defaultExperiment
+        got = {"startTime": de.startTime, "stopTime": de.stopTime, "stepSize": de.stepSize}
+    assert {k: float(v) for k, v in got.items()} == FMU_DEFAULT_EXPERIMENT
+
+
+def test_the_modelica_source_declares_the_default_experiment():
+    from twin.plant import FMU_DEFAULT_EXPERIMENT as de
+
+    text = build.MODELICA_SOURCE.read_text()
+    m = re.search(
+        r"experiment\(StartTime = ([\d.]+), StopTime = ([\d.]+), Interval = ([\d.]+)\)", text
+    )
+    assert m is not None
+    assert tuple(map(float, m.groups())) == (de["startTime"], de["stopTime"], de["stepSize"])

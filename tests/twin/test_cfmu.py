@@ -244,8 +244,13 @@ def test_absurd_parameters_fail_where_the_python_plant_raises(c_fmu):
 def test_env_raises_non_finite_state_error(c_fmu, backend, theta0_deg):
     kw = {"fmu": str(c_fmu)} if backend == "c" else {"backend": "python"}
     with Aero2PitchEnv(alpha=0.5, **kw) as env:
-        with pytest.raises(NonFiniteStateError, match="non-finite plant state at t = 0 s"):
+        with pytest.raises(NonFiniteStateError, match="non-finite plant signal at t = 0 s") as err:
             env.reset(seed=0, options={"theta0_deg": theta0_deg})
+    e = err.value
+    assert (e.variable, e.time) == ("theta", 0.0) and not math.isfinite(e.value)
+    if backend == "c":  # the FMU, its variable and the map key that named it
+        assert e.fmu == f"Aero2Pitch ({c_fmu.name})" and e.key == "signals.theta"
+        assert "output 'theta' (named by" in str(e) and "[signals.theta]" in str(e)
 
 
 # -- FMI behaviour ---------------------------------------------------------------------------------

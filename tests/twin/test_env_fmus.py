@@ -7,8 +7,6 @@ so the env on them must match the env on the pure-Python plant.
 from __future__ import annotations
 
 import math
-import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,85 +18,7 @@ from twin.env import Aero2PitchEnv, EnvConfigError
 R_M = 8.4  # armature resistance [Ohm], plant.md
 
 
-# -- vendor-style FMUs with other variable maps ------------------------------------------------
-_VENDOR_SLAVE = '''
-import math
-
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-from vendor_pitch_plant import Aero2Params, Aero2Plant
-
-
-class VendorPitch(Fmi2Slave):
-    """Same physics, vendor names: pitch in degrees, no power output, currents I_a / I_b."""
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
-        self.phi_init, self.rate_init, self.gravity_k = 0.0, 0.0, 0.0204
-        for name in ("phi_init", "rate_init", "gravity_k"):
-            self.register_variable(Real(name, **fixed))
-        self.Vin = 0.0
-        self.register_variable(Real("Vin", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
-        for name in ("pitch_deg", "pitch_rate", "I_a", "I_b"):
-            setattr(self, name, 0.0)
-            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous))
-        self._p = None
-
-    def exit_initialization_mode(self):
-        self._p = Aero2Plant(Aero2Params(K_sp=float(self.gravity_k)), theta0=math.radians(self.phi_init),
-                             omega0=float(self.rate_init))
-        self._publish()
-
-    def do_step(self, current_time, step_size):
-        self._p.step(self.Vin, step_size)
-        self._publish()
-        return True
-
-    def _publish(self):
-        p = self._p
-        self.pitch_deg, self.pitch_rate, self.I_a, self.I_b = math.degrees(p.theta), p.omega, p.i0, p.i1
-'''
-
-_VENDOR_MAP = """
-[signals]
-input = "Vin"
-theta = { name = "pitch_deg", scale = 0.017453292519943295 }
-omega = "pitch_rate"
-current0 = "I_a"
-current1 = "I_b"
-
-[parameters]
-theta0 = "phi_init"
-omega0 = "rate_init"
-K_sp = "gravity_k"
-"""
-
-
-@pytest.fixture(scope="module")
-def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
-    """A pythonfmu FMU with vendor names and units, and its variable map."""
-    from pythonfmu import FmuBuilder
-
-    import twin.plant
-
-    src = tmp_path_factory.mktemp("vendor_src")
-    (src / "vendor_pitch_slave.py").write_text(_VENDOR_SLAVE)
-    shutil.copy2(twin.plant.__file__, src / "vendor_pitch_plant.py")
-    out = tmp_path_factory.mktemp("vendor")
-    try:
-        fmu = FmuBuilder.build_FMU(
-            src / "vendor_pitch_slave.py", dest=out, project_files=[src / "vendor_pitch_plant.py"]
-        )
-    finally:
-        for mod in ("vendor_pitch_slave", "vendor_pitch_plant"):
-            sys.modules.pop(mod, None)
-        while str(src) in sys.path:
-            sys.path.remove(str(src))
-    vmap = out / "vendor.toml"
-    vmap.write_text(_VENDOR_MAP)
-    return str(fmu), str(vmap)
-
-
+# -- vendor-style FMUs with other variable maps (fixture vendor_fmu: tests/twin/conftest.py) ------
 def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_fmu):
     """Currents only: the power is sampled at the end of each step (``|u i0| + |u i1|``), the
     built-in plant's ``power_model="sampled"``, and the env says so."""
@@ -196,6 +116,35 @@ def test_power_models_that_the_map_cannot_serve(make, vendor_fmu, fmu, tmp_path)
         _, r_full, _, _, i_full = full.step(np.array([a], np.float32))
         _, r, _, _, info = env.step(np.array([a], np.float32))
         assert (r, info["power_w"]) == (r_full, i_full["power_w"])
+
+
+def test_a_nan_power_from_the_fmu_is_an_error_naming_fmu_variable_and_time(
+    make, vendor_fmu, tmp_path
+):
+    """Not a silent maximum penalty (min(NaN, 1) reads as 1): the step raises at once."""
+    from twin.errors import NonFiniteSignalError
+
+    path, _ = vendor_fmu
+    glitch = tmp_path / "glitch.toml"
+    glitch.write_text(
+        '[signals]\ninput = "Vin"\ntheta = { name = "pitch_deg", scale = 0.017453292519943295 }\n'
+        'omega = "pitch_rate"\npower = "P_glitch"\n'
+    )
+    env = make(alpha=0.5, fmu=path, variable_map=str(glitch), init_theta_deg=0.0)
+    env.reset(seed=0)
+    env.step(np.array([0.5], np.float32))  # 12 V: a finite power
+    env.step(np.array([0.5], np.float32))
+    with pytest.raises(NonFiniteSignalError) as err:
+        env.step(np.array([1.0], np.float32))  # 24 V: the FMU reports NaN
+    e = err.value
+    assert (e.variable, e.key, e.fmu) == (
+        "P_glitch",
+        "signals.power",
+        "VendorPitch (VendorPitch.fmu)",
+    )
+    assert e.time == pytest.approx(0.3) and math.isnan(e.value) and e.map_path == glitch
+    assert "at t = 0.3 s: VendorPitch (VendorPitch.fmu): output 'P_glitch'" in str(e)
+    assert f"{glitch} [signals.power]" in str(e)
 
 
 def test_param_ranges_must_be_mapped_in_the_fmu(make, vendor_fmu):

@@ -297,3 +297,69 @@ def test_variable_map_parameter_errors(fmi3_fmu, tmp_path, pitchdeg_map):
             VariableMapError, match=r"a non-zero theta0 needs 'theta0' mapped in \[parameters\]"
         ):
             plant.reset(theta0=0.1)
+
+
+# -- map-driven errors name the map file and its key, and the FMU -------------------------------
+_VENDOR_SIGNALS = (
+    '[signals]\ninput = "Vin"\ntheta = { name = "pitch_deg", scale = 0.017453292519943295 }\n'
+    'omega = "pitch_rate"\ncurrent0 = "I_a"\ncurrent1 = "I_b"\n'
+)
+
+
+@pytest.mark.parametrize(
+    ("edit", "error", "key", "text"),
+    [
+        (
+            ("pitch_deg", "pitch_dg"),
+            VariableNotFoundError,
+            "signals.theta",
+            "no variable named 'pitch_dg'",
+        ),
+        (
+            ('input = "Vin"', 'input = "I_a"'),
+            VariableKindError,
+            "signals.input",
+            "has causality 'output', expected input",
+        ),
+        (
+            ('omega = "pitch_rate"', 'omega = "Vin"'),
+            VariableKindError,
+            "signals.omega",
+            "has causality 'input'",
+        ),
+        (
+            ("", '[parameters]\nK_sp = "gravity"\n'),
+            VariableNotFoundError,
+            "parameters.K_sp",
+            "no variable named 'gravity'",
+        ),
+    ],
+)
+def test_map_driven_errors_name_the_map_file_the_key_and_the_fmu(
+    vendor_fmu, tmp_path, edit, error, key, text
+):
+    path, _ = vendor_fmu
+    vmap = tmp_path / "broken.toml"
+    old, new = edit
+    vmap.write_text(_VENDOR_SIGNALS.replace(old, new) if old else _VENDOR_SIGNALS + new)
+    with pytest.raises(error) as err:
+        FMUPlant(path, vmap)
+    e = err.value
+    assert (e.map_path, e.key, e.fmu) == (vmap, key, "VendorPitch (VendorPitch.fmu)")
+    assert text in str(e) and f"(named by {vmap} [{key}])" in str(e)
+    assert str(e).startswith("VendorPitch (VendorPitch.fmu): ")
+
+
+def test_without_a_map_beside_the_fmu_the_error_says_which_file_was_looked_for(
+    vendor_fmu, tmp_path
+):
+    import shutil
+
+    lone = tmp_path / "lone.fmu"
+    shutil.copy2(vendor_fmu[0], lone)  # no lone.toml beside it: the built-in names are tried
+    with pytest.raises(VariableNotFoundError) as err:
+        FMUPlant(lone)
+    e = err.value
+    assert e.key == "signals.input" and e.name == "u" and e.map_path.name == "aero2pitch.toml"
+    assert f"{tmp_path / 'lone.toml'} was looked for" in str(e)
+    assert "Available: " in str(e) and "Vin (input)" in str(e)

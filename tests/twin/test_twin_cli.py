@@ -107,19 +107,91 @@ def test_run_with_a_vendor_fmu_and_its_map(fmi3_fmu, pitchdeg_map, twin_fmu, tmp
     assert vendor["mean_power_w"] == pytest.approx(ours["mean_power_w"], rel=1e-7)
 
 
-def test_run_refuses_an_fmu_that_fails_validation(twin_fmu, edit_fmu, tmp_path, capsys):
+def test_validation_findings_are_warnings_unless_strict(twin_fmu, edit_fmu, tmp_path, capsys):
     bad = edit_fmu(
         twin_fmu,
         xml=lambda x: re.sub(r"\s*<InitialUnknowns>.*?</InitialUnknowns>", "", x, flags=re.S),
     )
-    code, _, err = _run(["run", "--fmu", str(bad), "--out", str(tmp_path / "r")], capsys)
-    assert code == 2
-    assert "fmpy's validation found 1 problem(s)" in err and "InitialUnknowns" in err
-    assert not (tmp_path / "r").exists()
-    code, stdout, _ = _run(
-        ["run", "--fmu", str(bad), "--out", str(tmp_path / "r"), "--skip-validation"], capsys
+    code, _, err = _run(
+        ["run", "--fmu", str(bad), "--out", str(tmp_path / "r"), "--strict"], capsys
     )
-    assert code == 0 and "1 problem(s), skipped" in stdout
+    assert code == 2
+    assert "fmpy's validation found 1 problem(s) (--strict refuses them)" in err
+    assert "InitialUnknowns" in err and not (tmp_path / "r").exists()
+    code, stdout, err = _run(["run", "--fmu", str(bad), "--out", str(tmp_path / "r")], capsys)
+    assert code == 0 and "1 warning(s)" in stdout
+    assert "warning: " in err and "twin.build.add_initial_unknowns" in err  # what to do about it
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert len(s["fmpy_validation"]) == 1
+    code, stdout, _ = _run(
+        ["run", "--fmu", str(bad), "--out", str(tmp_path / "s"), "--skip-validation"], capsys
+    )
+    assert code == 0 and "skipped" in stdout
+
+
+def test_a_pythonfmu_vendor_fmu_runs_as_under_rl_train(vendor_fmu, tmp_path, capsys):
+    """pythonfmu writes no InitialUnknowns: twin run warns and runs, as the env (rl train, mobo
+    sweep) runs it; its map beside it (VendorPitch.toml) is found; power from its currents."""
+    from twin.env import Aero2PitchEnv
+
+    path, _ = vendor_fmu
+    code, stdout, err = _run(["run", "--fmu", path, "--out", str(tmp_path / "v")], capsys)
+    assert code == 0, err
+    assert "InitialUnknowns" in err and "1 warning(s)" in stdout
+    s = json.loads((tmp_path / "v" / "summary.json").read_text())
+    assert s["power_definition"] == "sampled" and s["variable_map"].endswith("VendorPitch.toml")
+    with Aero2PitchEnv(alpha=0.5, fmu=path, episode_seconds=1.0) as env:
+        env.reset(seed=0)
+        env.step(np.zeros(1, np.float32))
+
+
+def test_a_map_without_power_reports_power_as_absent(twin_fmu, tmp_path, capsys):
+    vmap = tmp_path / "bare.toml"
+    vmap.write_text('[signals]\ninput = "u"\ntheta = "theta"\nomega = "omega"\n')
+    out = tmp_path / "bare"
+    code, stdout, err = _run(
+        ["run", "--fmu", str(twin_fmu), "--map", str(vmap), "--out", str(out)], capsys
+    )
+    assert code == 0, err
+    s = json.loads((out / "summary.json").read_text())  # valid JSON: no NaN
+    assert s["mean_power_w"] is None and s["power_definition"] is None
+    assert s["mean_power_sampled_w"] is None and s["mean_abs_error_deg"] < 3.5
+    assert "mean power:        absent" in stdout
+    with open(out / "trace.csv") as f:
+        assert next(csv.reader(f)) == ["time_s", "theta_rad", "theta_ref_rad", "u_V"]
+    assert (out / "twin.png").stat().st_size > 20_000
+
+
+def test_outputs_are_written_all_or_none(twin_fmu, vendor_fmu, tmp_path, capsys, monkeypatch):
+    """A run that fails (here: the vendor FMU's pitch turns NaN at full voltage, at t = 20.1 s)
+    leaves the folder as the last good run wrote it, and blames the FMU, not the controller."""
+    out = tmp_path / "run"
+    assert _run(["run", "--fmu", str(twin_fmu), "--out", str(out)], capsys)[0] == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert sorted(before) == ["summary.json", "trace.csv", "twin.png"]
+    path, _ = vendor_fmu
+    glitch = tmp_path / "glitch.toml"
+    glitch.write_text(
+        '[signals]\ninput = "Vin"\ntheta = { name = "pitch_glitch_deg", scale = 0.017453292519943295 }\n'
+        'omega = "pitch_rate"\ncurrent0 = "I_a"\ncurrent1 = "I_b"\n'
+    )
+    code, _, err = _run(["run", "--fmu", path, "--map", str(glitch), "--out", str(out)], capsys)
+    assert code == 2
+    assert "non-finite plant signal at t = " in err and "output 'pitch_glitch_deg'" in err
+    assert "VendorPitch (VendorPitch.fmu)" in err and "[signals.theta]" in err
+    assert "controller" not in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    # a failure while writing (after the trace was staged): nothing replaced, no staging left
+    import twin.cli
+
+    def broken_plot(*args):
+        raise ValueError("the plot failed")
+
+    monkeypatch.setattr(twin.cli, "_plot", broken_plot)
+    code, _, err = _run(["run", "--fmu", path, "--out", str(out)], capsys)
+    assert code == 2 and "the plot failed" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
 
 def test_run_reports_bad_input_without_a_traceback(tmp_path, capsys):
