@@ -122,9 +122,9 @@ int main(int argc, char **argv) {
 
 def _c_model_only(fmu: Path, steps: int, repeats: int) -> float:
     """CPU us per set + doStep + get of the C FMU's own code (best of ``repeats``), no Python involved."""
-    from twin.build import C_FLAGS, _c_toolchain
+    from twin.exporters.c import C_FLAGS, toolchain
 
-    tc = _c_toolchain()
+    tc = toolchain()
     with tempfile.TemporaryDirectory(prefix="bench_cmodel_") as tmp:
         tmp = Path(tmp)
         with zipfile.ZipFile(fmu) as z:
@@ -233,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     import pythonfmu
 
-    from twin.build import _c_toolchain
+    from twin.exporters.c import toolchain
 
     result = {
         "command": " ".join(
@@ -249,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         "versions": {
             "fmpy": fmpy_version(),
             "pythonfmu": pythonfmu.__version__,
-            "c_compiler": _c_toolchain().version if "c" in exporters else None,
+            "c_compiler": toolchain().version if "c" in exporters else None,
         },
         "fmus": {
             ex: {"exporter": b.exporter, "built_in": "a temporary folder"}

@@ -3,6 +3,7 @@
 ::
 
     python -m twin build [--exporter auto|openmodelica|c|pythonfmu] [--force]
+    python -m twin modelica [--write]
     python -m twin run --out runs/twin [--fmu F --map M] [--strict | --skip-validation]
 
 ``run`` builds (or reuses) the built-in FMU unless ``--fmu`` names another
@@ -24,7 +25,7 @@ from typing import Any
 
 __all__ = ["main"]
 
-#: twin.build's exporters (not imported here: --help stays instant)
+#: "auto" and twin.exporters.EXPORTERS (not imported here: --help stays instant)
 _EXPORTERS = ("auto", "openmodelica", "c", "pythonfmu")
 
 SUMMARY_FILE = "summary.json"
@@ -37,7 +38,9 @@ def _parser() -> argparse.ArgumentParser:
         prog="python -m twin", description="The Aero 2 pitch digital twin."
     )
     sub = ap.add_subparsers(dest="command", required=True)
-    b = sub.add_parser("build", help="build fmus/build/Aero2Pitch.fmu (or reuse it if up to date)")
+    b = sub.add_parser(
+        "build", help="build the twin FMU Aero2Pitch.fmu (or reuse it if up to date)"
+    )
     b.add_argument(
         "--exporter",
         choices=_EXPORTERS,
@@ -47,7 +50,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--force", action="store_true", help="rebuild even if the sources are unchanged")
     b.add_argument(
-        "--build-dir", type=Path, default=None, help="output folder (default: fmus/build)"
+        "--build-dir",
+        type=Path,
+        default=None,
+        help="output folder (default: $AERO2_FMU_DIR if set, else fmus/build in a source checkout "
+        "where it is writable, else ~/.cache/aero2-mobo-rl/fmus)",
+    )
+    m = sub.add_parser(
+        "modelica", help="print the Modelica model, its interface rendered from twin/plant.py"
+    )
+    m.add_argument(
+        "--write", action="store_true", help="rewrite twin/_fmu/Aero2Pitch.mo with it instead"
     )
     r = sub.add_parser("run", help="run the 80 s validation profile under PID; plot and summary")
     r.add_argument(
@@ -82,12 +95,22 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from .build import DEFAULT_BUILD_DIR, build_fmu
+    from .build import build_fmu
 
-    result = build_fmu(
-        args.build_dir or DEFAULT_BUILD_DIR, exporter=args.exporter, force=args.force
-    )
+    result = build_fmu(args.build_dir, exporter=args.exporter, force=args.force)
     print(f"FMU: {result.describe()}")
+    return 0
+
+
+def _modelica(args: argparse.Namespace) -> int:
+    from .exporters.openmodelica import MODELICA_SOURCE, modelica_source
+
+    text = modelica_source()
+    if args.write:
+        MODELICA_SOURCE.write_text(text, encoding="utf-8")
+        print(f"wrote {MODELICA_SOURCE}")
+    else:
+        sys.stdout.write(text)
     return 0
 
 
@@ -322,12 +345,11 @@ def _print_summary(s: dict[str, Any], out: Path) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code (2 on a twin error, with its message)."""
     args = _parser().parse_args(argv)
-    from .build import BuildError
     from .errors import TwinError
 
     try:
-        return _build(args) if args.command == "build" else _run(args)
-    except (TwinError, BuildError, ValueError) as exc:
+        return {"build": _build, "modelica": _modelica, "run": _run}[args.command](args)
+    except (TwinError, ValueError) as exc:  # BuildError is a TwinError
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
+    "BuildError",
     "FMUCallError",
     "FMUError",
     "ModelDescriptionError",
@@ -21,6 +22,15 @@ __all__ = [
 
 class TwinError(Exception):
     """Base class of every error raised by :mod:`twin`."""
+
+
+class BuildError(TwinError, RuntimeError):
+    """The twin FMU could not be built. ``exporter`` names the exporter (if one was chosen);
+    the message says why, with the tool's own output."""
+
+    def __init__(self, message: str, exporter: str | None = None):
+        self.exporter = exporter
+        super().__init__(message)
 
 
 class FMUError(TwinError):

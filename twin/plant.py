@@ -1,14 +1,15 @@
 """The Quanser Aero 2 pitch axis (yaw locked) as plain Python.
 
 This is the single Python statement of the plant equations of
-``shared/plant.md``; ``fmus/Aero2Pitch.mo`` states the same equations in
-Modelica with the same parameter names and defaults. The pythonfmu fallback
+``shared/plant.md``; ``twin/_fmu/Aero2Pitch.mo`` states the same equations in
+Modelica, its interface generated from ``FMU_VARIABLES``. The pythonfmu fallback
 builder ships this very file inside the FMU, so it must stay free of
 third-party imports (only :mod:`math` and :mod:`dataclasses`). The C FMU
 (``twin/_fmu/aero2pitch.c``) mirrors :meth:`Aero2Plant.step` and
 :func:`outputs` operation for operation; ``tests/twin/test_cfmu.py`` checks
 that both give bit-for-bit the same results, so change them together.
-``FMU_VARIABLES`` is the FMU interface both exporters are generated from.
+``FMU_VARIABLES`` is the FMU interface every exporter is generated from
+(:mod:`twin.exporters`).
 
 State ``x = (theta, omega, w0, w1)``:
 
@@ -160,9 +161,10 @@ def _fmu_variables() -> tuple[FMUVariable, ...]:
 
 
 #: The interface of the twin FMU in value-reference order (value reference =
-#: index). Both FMU exporters are generated from it: the pythonfmu slave
-#: registers these variables in this order, and :mod:`twin.build` writes the C
-#: FMU's model description and variable header from it.
+#: index). Every FMU exporter is generated from it: the pythonfmu slave
+#: registers these variables in this order, :mod:`twin.exporters.c` writes the
+#: C FMU's model description and variable header from it, and
+#: :mod:`twin.exporters.openmodelica` the Modelica model's declarations.
 FMU_VARIABLES: tuple[FMUVariable, ...] = _fmu_variables()
 
 

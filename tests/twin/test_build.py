@@ -55,7 +55,7 @@ def test_openmodelica_without_omc_is_a_clear_error():
 def test_cli_offers_every_exporter():
     from twin import cli
 
-    assert cli._EXPORTERS == build.EXPORTERS  # kept apart so that --help imports nothing
+    assert cli._EXPORTERS == ("auto", *build.EXPORTERS)  # kept apart: --help imports nothing
 
 
 def test_unknown_exporter():
@@ -83,7 +83,8 @@ def _fake_omc(tmp_path: Path, monkeypatch, body: str) -> Path:
 
 @pytest.fixture
 def fake_omc(tmp_path, monkeypatch, twin_fmu):
-    """An ``omc`` that checks the script, keeps a copy and 'exports' a prebuilt FMU."""
+    """An ``omc`` that checks the script, keeps a copy of it and of the model beside it, and
+    'exports' a prebuilt FMU."""
     seen = tmp_path / "seen.mos"
     monkeypatch.setenv("FAKE_OMC_FMU", str(twin_fmu))
     monkeypatch.setenv("FAKE_OMC_SEEN", str(seen))
@@ -92,6 +93,7 @@ def fake_omc(tmp_path, monkeypatch, twin_fmu):
         monkeypatch,
         (
             'cp "$1" "$FAKE_OMC_SEEN"\n'
+            'cp Aero2Pitch.mo "$FAKE_OMC_SEEN.mo"\n'
             "grep -q 'buildModelFMU(Aero2Pitch' \"$1\" || { echo 'no buildModelFMU' >&2; exit 3; }\n"
             'cp "$FAKE_OMC_FMU" Aero2Pitch.fmu\n'
             "echo '\"Aero2Pitch.fmu\"'\n"
@@ -107,7 +109,9 @@ def test_build_takes_the_omc_path_when_omc_is_on_path(fake_omc, tmp_path, twin_f
     assert result.rebuilt
     assert "openmodelica" in result.describe()
     assert result.path.read_bytes() == twin_fmu.read_bytes()  # what our fake "exported"
-    assert fake_omc.read_text() == omc_script()  # omc ran exactly the documented script
+    # omc ran the documented script on the model rendered from twin/plant.py's table
+    assert fake_omc.read_text() == omc_script(Path("Aero2Pitch.mo"))
+    assert fake_omc.with_suffix(".mos.mo").read_text() == build.modelica_source()
     assert json.loads((out / "Aero2Pitch.fmu.json").read_text())["exporter"] == "openmodelica"
     again = build_fmu(out)
     assert (again.exporter, again.rebuilt) == ("openmodelica", False)
@@ -149,9 +153,11 @@ def test_rebuilds_only_when_sources_change(tmp_path, monkeypatch):
     assert build_fmu(out, exporter="pythonfmu", force=True).rebuilt
 
     # an edited plant source is a changed source
+    import twin.exporters.pythonfmu as pyfmu
+
     edited = tmp_path / "plant.py"
-    edited.write_text(build._PLANT.read_text() + "\n# an edit\n")
-    monkeypatch.setattr(build, "_PLANT", edited)
+    edited.write_text(pyfmu.PLANT_SOURCE.read_text() + "\n# an edit\n")
+    monkeypatch.setattr(pyfmu, "PLANT_SOURCE", edited)
     changed = build_fmu(out, exporter="pythonfmu")
     assert changed.rebuilt
     with zipfile.ZipFile(changed.path) as z:
@@ -170,18 +176,26 @@ def test_corrupt_stamp_or_missing_fmu_rebuilds(tmp_path):
     assert build_fmu(out, exporter="pythonfmu").rebuilt
 
 
+def _fingerprint(name: str) -> str:
+    from twin.exporters import exporter
+
+    return exporter(name).fingerprint()
+
+
 def test_fingerprint_depends_on_exporter_and_modelica_source(tmp_path, monkeypatch):
-    py, om = build._fingerprint("pythonfmu"), build._fingerprint("openmodelica")
+    import twin.exporters.openmodelica as om_exporter
+
+    py, om = _fingerprint("pythonfmu"), _fingerprint("openmodelica")
     assert py != om
-    c = build._fingerprint("c") if build.find_c_compiler() else None
+    c = _fingerprint("c") if build.find_c_compiler() else None
     assert c not in (py, om)
     mo = tmp_path / "Aero2Pitch.mo"
-    mo.write_text(build.MODELICA_SOURCE.read_text().replace("0.00104", "0.00172"))
-    monkeypatch.setattr(build, "MODELICA_SOURCE", mo)
-    assert build._fingerprint("openmodelica") != om
-    assert build._fingerprint("pythonfmu") == py  # the fallback does not use the .mo
+    mo.write_text(build.MODELICA_SOURCE.read_text().replace("J_r * der(w0)", "J_r*der(w0)"))
+    monkeypatch.setattr(om_exporter, "MODELICA_SOURCE", mo)
+    assert _fingerprint("openmodelica") != om
+    assert _fingerprint("pythonfmu") == py  # the fallback does not use the .mo
     if c is not None:
-        assert build._fingerprint("c") == c  # nor does the C FMU
+        assert _fingerprint("c") == c  # nor does the C FMU
 
 
 # -- fmpy validation --------------------------------------------------------------

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 import twin.build as build
+import twin.exporters.c as c_exporter
 from twin.build import BuildError, build_fmu, find_c_compiler, select_exporter
 from twin.cli import main
 from twin.env import Aero2PitchEnv, NonFiniteStateError
@@ -646,7 +647,7 @@ def test_compiler_failure_shows_its_stderr_and_leaves_no_fmu(tmp_path, monkeypat
     bad.write_text(
         build.C_SOURCE.read_text().replace("static double py_max", "static double py_max oops", 1)
     )
-    monkeypatch.setattr(build, "C_SOURCE", bad)
+    monkeypatch.setattr(c_exporter, "C_SOURCE", bad)
     out = tmp_path / "out"
     with pytest.raises(BuildError) as err:
         build_fmu(out, exporter="c")
@@ -684,14 +685,14 @@ def test_rebuilds_when_source_flags_or_compiler_version_change(tmp_path, monkeyp
 
     edited = tmp_path / "aero2pitch.c"
     edited.write_text(build.C_SOURCE.read_text() + "\n/* an edit */\n")
-    monkeypatch.setattr(build, "C_SOURCE", edited)
+    monkeypatch.setattr(c_exporter, "C_SOURCE", edited)
     assert build_fmu(out, exporter="c").rebuilt
     with zipfile.ZipFile(out / "Aero2Pitch.fmu") as z:
         assert z.read("sources/aero2pitch.c").decode().endswith("/* an edit */\n")
     assert not build_fmu(out, exporter="c").rebuilt
     monkeypatch.undo()
 
-    monkeypatch.setattr(build, "C_FLAGS", (*build.C_FLAGS, "-g"))
+    monkeypatch.setattr(c_exporter, "C_FLAGS", (*c_exporter.C_FLAGS, "-g"))
     assert build_fmu(out, exporter="c").rebuilt
     monkeypatch.undo()
 
@@ -735,7 +736,7 @@ def test_model_header_and_description_come_from_one_table():
 
 @needs_cc
 def test_the_c_source_compiles_without_warnings(tmp_path, caplog):
-    with caplog.at_level(logging.WARNING, logger="twin.build"):
+    with caplog.at_level(logging.WARNING, logger="twin.exporters.c"):
         build_fmu(tmp_path, exporter="c")
     assert not [r for r in caplog.records if "warned compiling" in r.getMessage()], caplog.text
 

@@ -15,11 +15,11 @@ import pytest
 
 rumoca = pytest.importorskip("rumoca")
 
-from twin.build import MODELICA_SOURCE  # noqa: E402
+from twin.exporters.openmodelica import modelica_source  # noqa: E402
 from twin.fmu import FMU  # noqa: E402
 from twin.plant import PARAMETER_DOC, Aero2Params  # noqa: E402
 
-SOURCE = MODELICA_SOURCE.read_text()
+SOURCE = modelica_source()  # what the openmodelica exporter hands omc
 ABS_TOL = 1e-5  # rad
 REL_TOL = 1e-5  # of |theta|, for the runs that flip the beam over the top
 

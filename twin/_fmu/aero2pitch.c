@@ -2,12 +2,12 @@
  * Aero2Pitch: the Quanser Aero 2 pitch axis (yaw locked) as an FMI 2.0
  * co-simulation FMU, written by hand in C.
  *
- * Why hand-written: the project's Modelica model (fmus/Aero2Pitch.mo) can only
- * be exported where OpenModelica is installed, and no Modelica compiler can be
- * installed on the project machines (shared/design.md). The pythonfmu fallback
- * runs twin/plant.py inside the host interpreter, about 34 us per environment
- * step, most of it the pure-Python RK4. This file stands in for the
- * OpenModelica export: a native FMU with no run-time dependency but libm.
+ * Why hand-written: the project's Modelica model (twin/_fmu/Aero2Pitch.mo) can
+ * only be exported where OpenModelica is installed, which the project machines
+ * are not. The pythonfmu fallback runs twin/plant.py inside the host
+ * interpreter, its step dominated by the pure-Python RK4 (docs/benchmarks.md,
+ * "Twin"). This file stands in for the OpenModelica export: a native FMU with
+ * no run-time dependency but libm.
  *
  * The physics lives in twin/plant.py. This file mirrors Aero2Plant.step() and
  * outputs() there operation for operation (same expressions, same evaluation
@@ -20,7 +20,7 @@
  * the very function Python's math.sin calls.
  *
  * The variable table (names, value references, start values, causalities)
- * is not written here: twin/build.py generates aero2pitch_model.h from
+ * is not written here: twin/exporters/c.py generates aero2pitch_model.h from
  * FMU_VARIABLES in twin/plant.py, the table the pythonfmu slave registers
  * and the model description is written from.
  *
@@ -135,7 +135,8 @@ static fmi2Status refuse_in_error(Model *m, const char *call) {
 static double py_max(double a, double b) { return b > a ? b : a; }
 static double py_min(double a, double b) { return b < a ? b : a; }
 
-/* outputs() of twin/plant.py: power [W] and the two armature currents [A]. */
+/* outputs() of twin/plant.py: power [W] and the two armature currents [A]
+ * (the energy is integrated in plant_step). */
 static void publish_outputs(Model *m, double w0, double w1, double u) {
     const double *v = m->v;
     double i0, i1;

@@ -1,6 +1,6 @@
 """pythonfmu slave of the Aero 2 pitch plant (FMI 2.0 co-simulation).
 
-Packaged by :mod:`twin.build` together with a copy of ``twin/plant.py``
+Packaged by :mod:`twin.exporters.pythonfmu` with a copy of ``twin/plant.py``
 renamed ``aero2pitch_plant.py`` (a module name no other FMU will use, since
 two pythonfmu FMUs with the same module names collide in one process).
 The FMU integrates with RK4 at ``inner_step`` inside ``doStep`` and honours
