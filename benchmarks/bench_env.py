@@ -8,6 +8,8 @@ none is) and the pythonfmu FMU. Two measurements, in one run:
    learner, best of 5 interleaved passes) for ``backend="fmu"`` on each FMU
    (through fmpy) and ``backend="python"`` (:class:`twin.simulator.PythonPlant`),
    plus the bare ``FMUPlant.step`` rate of each FMU, so the env's own overhead shows.
+   Each pass is timed by the wall clock and by the process's CPU time
+   (``env_steps_per_cpu_s``: the robust figure on a loaded machine).
 2. The share of PPO training time spent in the env: SB3 PPO (defaults but a
    2048-step rollout split over 4 DummyVecEnv workers, ``torch.set_num_threads(1)``)
    trains a bounded number of steps on each FMU env and on a zero-cost env of
@@ -90,23 +92,25 @@ class Timed(gym.Wrapper):
         return out
 
 
-def _env_pass(env: Aero2PitchEnv, actions: np.ndarray, seed: int) -> float:
+def _env_pass(env: Aero2PitchEnv, actions: np.ndarray, seed: int) -> tuple[float, float]:
+    """Steps per wall-clock second and per CPU second of one pass."""
     env.reset(seed=seed)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     for a in actions:
         _, _, _, trunc, _ = env.step(a)
         if trunc:
             env.reset()
-    return len(actions) / (time.perf_counter() - t)
+    return len(actions) / (time.perf_counter() - t), len(actions) / (time.process_time() - c)
 
 
-def _plant_pass(plant: FMUPlant, actions: np.ndarray) -> float:
+def _plant_pass(plant: FMUPlant, actions: np.ndarray) -> tuple[float, float]:
+    """Steps per wall-clock second and per CPU second of one pass."""
     plant.reset()
     volts = (actions[:, 0].astype(float) * 24.0).tolist()
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     for u in volts:
         plant.step(u)
-    return len(volts) / (time.perf_counter() - t)
+    return len(volts) / (time.perf_counter() - t), len(volts) / (time.process_time() - c)
 
 
 #: What-if: the twin FMU's RK4 substep [s] raised from 0.01 to this (its ``inner_step``
@@ -126,8 +130,11 @@ def _with_inner_step(env: Aero2PitchEnv, inner_step: float) -> Aero2PitchEnv:
     return env
 
 
-def step_rates(actions: np.ndarray, fmus: dict[str, Path], repeats: int = 5) -> dict[str, float]:
-    """Best-of-``repeats`` steps/s of each FMU env, the Python env and each bare FMUPlant.
+def step_rates(
+    actions: np.ndarray, fmus: dict[str, Path], repeats: int = 5
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Best-of-``repeats`` steps/s of each FMU env, the Python env and each bare FMUPlant:
+    per wall-clock second, and per CPU second of the process.
 
     All are measured interleaved (one pass of each, then again) so that load
     from other processes hits all of them alike; the best pass is the least
@@ -142,7 +149,7 @@ def step_rates(actions: np.ndarray, fmus: dict[str, Path], repeats: int = 5) -> 
         Aero2PitchEnv(EnvConfig(alpha=0.5, fmu=str(fmus["pythonfmu"]))), COARSE_INNER_STEP
     )
     plants = {f"bare_fmu_plant_{ex}": FMUPlant(path) for ex, path in fmus.items()}
-    rates: dict[str, list[float]] = {k: [] for k in (*envs, *plants)}
+    rates: dict[str, list[tuple[float, float]]] = {k: [] for k in (*envs, *plants)}
     try:
         for r in range(repeats):
             for name, env in envs.items():
@@ -152,7 +159,8 @@ def step_rates(actions: np.ndarray, fmus: dict[str, Path], repeats: int = 5) -> 
     finally:
         for obj in (*envs.values(), *plants.values()):
             obj.close()
-    return {k: max(v) for k, v in rates.items()}
+    wall = {name: max(v[0] for v in vs) for name, vs in rates.items()}
+    return wall, {name: max(v[1] for v in vs) for name, vs in rates.items()}
 
 
 def ppo_time(make_env, steps: int, n_envs: int = 4) -> dict[str, float]:
@@ -198,7 +206,7 @@ def main(argv: list[str] | None = None) -> dict:
 
 def _measure(args: argparse.Namespace, argv: list[str] | None, fmus: dict[str, Path]) -> dict:
     actions = np.random.default_rng(0).uniform(-1, 1, (args.env_steps, 1)).astype(np.float32)
-    rates = step_rates(actions, fmus)
+    rates, cpu_rates = step_rates(actions, fmus)
     py_rate = rates["python"]
     print(f"env steps/s: python {py_rate:,.0f}")
     for ex in fmus:
@@ -207,6 +215,10 @@ def _measure(args: argparse.Namespace, argv: list[str] | None, fmus: dict[str, P
             f"env steps/s: fmu ({ex}) {r:,.0f} = {1e6 / r:.1f} us/step (fmu/python = {r / py_rate:.2f}); "
             f"bare FMUPlant.step/s {bare:,.0f} -> env overhead {1e6 / r - 1e6 / bare:.1f} us/step"
         )
+    print(
+        "per CPU second: "
+        + ", ".join(f"{k} {v:,.0f} ({1e6 / v:.1f} us)" for k, v in cpu_rates.items())
+    )
     coarse, py_fmu = rates["fmu_pythonfmu_coarse"], rates["fmu_pythonfmu"]
     print(
         f"what-if pythonfmu inner_step {COARSE_INNER_STEP} s: env {coarse:,.0f} steps/s ({coarse / py_fmu:.2f}x)"
@@ -281,6 +293,7 @@ def _measure(args: argparse.Namespace, argv: list[str] | None, fmus: dict[str, P
             **{f"fmu_{ex}_over_python": rates[f"fmu_{ex}"] / py_rate for ex in fmus},
         },
         "bare_fmu_plant_steps_per_s": {ex: rates[f"bare_fmu_plant_{ex}"] for ex in fmus},
+        "env_steps_per_cpu_s": cpu_rates,
         "what_if_inner_step": {
             "fmu": "pythonfmu",
             "inner_step_s": COARSE_INNER_STEP,

@@ -23,7 +23,7 @@ Usage::
 
     nice .venv/bin/python benchmarks/bench_twin.py [--steps 20000] [--repeats 5]
 
-Prints the ratios and writes ``benchmarks/results/twin.json``.
+Prints the ratios and writes ``benchmarks/results/twin.json`` (or ``--out``).
 """
 
 from __future__ import annotations
@@ -167,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--repeats", type=int, default=5, help="interleaved passes; the best counts (default 5)"
     )
+    ap.add_argument("--out", type=Path, default=RESULTS, help="result file (default: %(default)s)")
     args = ap.parse_args(argv)
     if args.steps < 1 or args.repeats < 1 or args.resets < 1:
         ap.error("--steps, --resets and --repeats must be positive")
@@ -267,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
         "cost_per_reset": per_reset,
         "ratios": ratios,
     }
-    write_json_atomic(RESULTS, result)
+    write_json_atomic(args.out, result)
     print(f"cost per step (best of {args.repeats} x {args.steps} steps, CPU time):")
     for name, v in per_step.items():
         wall = "" if v["wall_us"] is None else f"   (wall {v['wall_us']:.2f} us)"
@@ -277,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:<22} {v['cpu_us']:8.2f} us   (wall {v['wall_us']:.2f} us)")
     for name, r in ratios.items():
         print(f"{name}: {r:.2f}x")
-    print(f"wrote {RESULTS.relative_to(ROOT)}")
+    print(f"wrote {args.out}")
     return 0
 
 
