@@ -4,7 +4,9 @@
 interface (``reset() / step(u)``) under a controller ``u = c(theta, omega,
 theta_ref)`` and records the raw signals; :class:`Trace` computes the two
 objectives of plant.md from them (mean ``|theta - theta_ref|`` in degrees,
-mean electrical power in W), never from a reward.
+mean electrical power in W: the mean over the run of each step's power, which
+is the step mean where the plant gives it, see ``power_definition``), never
+from a reward.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from .errors import NonFiniteSignalError
 
 __all__ = ["Trace", "run_profile"]
 
@@ -37,9 +41,14 @@ class Trace:
     u: np.ndarray
     """voltage held during each step [V]"""
     power: np.ndarray
-    """electrical power at the end of each step [W]"""
+    """electrical power of each step [W], as ``power_definition`` says"""
     step_seconds: float
     """wall-clock time spent in ``plant.step`` [s], all steps together"""
+    power_sampled: np.ndarray | None = None
+    """electrical power at the end of each step [W] (NaN where the plant reports none)"""
+    power_definition: str | None = None
+    """``"step_mean"`` (``power`` is the mean over each step), ``"sampled"`` (at its end) or
+    ``None`` (the plant reports no power: ``power`` is NaN)"""
 
     @property
     def mean_abs_error_deg(self) -> float:
@@ -68,16 +77,22 @@ def run_profile(
             ``reset()`` method it is called first.
         reference: ``n`` references [rad].
         theta0: initial pitch [rad].
+
+    Raises:
+        twin.errors.NonFiniteSignalError: the plant returned a NaN or infinite
+            pitch or rate (checked before the controller sees it; an
+            :class:`~twin.simulator.FMUPlant` names the FMU and the variable).
+        ValueError: the controller returned a non-finite voltage.
     """
     ref = np.asarray(reference, dtype=float)
     if ref.ndim != 1 or len(ref) == 0:
         raise ValueError(f"reference must be a non-empty 1-D sequence, got shape {ref.shape}")
     n = len(ref)
-    out = np.empty((4, n))
+    out = np.empty((5, n))
     if hasattr(controller, "reset"):
         controller.reset()
     s = plant.reset(theta0=theta0)
-    theta, omega = s.theta, s.omega
+    theta, omega = _checked(s)
     spent = 0.0
     clock = time.perf_counter
     for k in range(n):
@@ -87,6 +102,17 @@ def run_profile(
         t0 = clock()
         s = plant.step(u)
         spent += clock() - t0
-        theta, omega = s.theta, s.omega
-        out[:, k] = (s.time, theta, u, s.power)
-    return Trace(out[0], out[1], ref, out[2], out[3], spent)
+        theta, omega = _checked(s)
+        out[:, k] = (s.time, theta, u, s.power, s.power_sampled)
+    return Trace(
+        out[0], out[1], ref, out[2], out[3], spent, out[4], getattr(plant, "power_definition", None)
+    )
+
+
+def _checked(s) -> tuple[float, float]:
+    """``(theta, omega)`` of a plant's signals, refused when not finite."""
+    for name in ("theta", "omega"):
+        value = getattr(s, name)
+        if not math.isfinite(value):
+            raise NonFiniteSignalError(s.time, name, value)
+    return s.theta, s.omega

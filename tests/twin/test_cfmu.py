@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 import twin.build as build
+import twin.exporters.c as c_exporter
 from twin.build import BuildError, build_fmu, find_c_compiler, select_exporter
 from twin.cli import main
 from twin.env import Aero2PitchEnv, NonFiniteStateError
@@ -31,7 +32,7 @@ from twin.fmu import FMU, validate_fmu
 from twin.plant import FMU_VARIABLES, PARAMETER_DOC, Aero2Params, Aero2Plant
 from twin.simulator import FMUPlant, PythonPlant
 
-OUTS = ("theta", "omega", "power", "i0", "i1", "w0", "w1")
+OUTS = ("theta", "omega", "power", "i0", "i1", "w0", "w1", "energy")
 needs_cc = pytest.mark.skipif(
     find_c_compiler() is None, reason="no C compiler found ($CC, cc or gcc)"
 )
@@ -39,7 +40,7 @@ needs_cc = pytest.mark.skipif(
 
 # -- helpers -----------------------------------------------------------------------------------
 def _python_outputs(p: Aero2Plant) -> tuple[float, ...]:
-    return (p.theta, p.omega, p.power, p.i0, p.i1, p.w0, p.w1)
+    return (p.theta, p.omega, p.power, p.i0, p.i1, p.w0, p.w1, p.energy)
 
 
 def _ulps(a: float, b: float) -> int:
@@ -244,8 +245,13 @@ def test_absurd_parameters_fail_where_the_python_plant_raises(c_fmu):
 def test_env_raises_non_finite_state_error(c_fmu, backend, theta0_deg):
     kw = {"fmu": str(c_fmu)} if backend == "c" else {"backend": "python"}
     with Aero2PitchEnv(alpha=0.5, **kw) as env:
-        with pytest.raises(NonFiniteStateError, match="non-finite plant state at t = 0 s"):
+        with pytest.raises(NonFiniteStateError, match="non-finite plant signal at t = 0 s") as err:
             env.reset(seed=0, options={"theta0_deg": theta0_deg})
+    e = err.value
+    assert (e.variable, e.time) == ("theta", 0.0) and not math.isfinite(e.value)
+    if backend == "c":  # the FMU, its variable and the map key that named it
+        assert e.fmu == f"Aero2Pitch ({c_fmu.name})" and e.key == "signals.theta"
+        assert "output 'theta' (named by" in str(e) and "[signals.theta]" in str(e)
 
 
 # -- FMI behaviour ---------------------------------------------------------------------------------
@@ -384,7 +390,7 @@ def test_unknown_value_reference_and_setting_an_output(c_fmu, edit_fmu):
         with pytest.raises(
             FMUCallError,
             match=r"fmi2GetReal: no Real variable with value reference 99 "
-            r"\(Aero2Pitch has 0 to 22\)",
+            r"\(Aero2Pitch has 0 to 23\)",
         ):
             fmu.get("w1")
     as_input = edit_fmu(
@@ -641,7 +647,7 @@ def test_compiler_failure_shows_its_stderr_and_leaves_no_fmu(tmp_path, monkeypat
     bad.write_text(
         build.C_SOURCE.read_text().replace("static double py_max", "static double py_max oops", 1)
     )
-    monkeypatch.setattr(build, "C_SOURCE", bad)
+    monkeypatch.setattr(c_exporter, "C_SOURCE", bad)
     out = tmp_path / "out"
     with pytest.raises(BuildError) as err:
         build_fmu(out, exporter="c")
@@ -679,14 +685,14 @@ def test_rebuilds_when_source_flags_or_compiler_version_change(tmp_path, monkeyp
 
     edited = tmp_path / "aero2pitch.c"
     edited.write_text(build.C_SOURCE.read_text() + "\n/* an edit */\n")
-    monkeypatch.setattr(build, "C_SOURCE", edited)
+    monkeypatch.setattr(c_exporter, "C_SOURCE", edited)
     assert build_fmu(out, exporter="c").rebuilt
     with zipfile.ZipFile(out / "Aero2Pitch.fmu") as z:
         assert z.read("sources/aero2pitch.c").decode().endswith("/* an edit */\n")
     assert not build_fmu(out, exporter="c").rebuilt
     monkeypatch.undo()
 
-    monkeypatch.setattr(build, "C_FLAGS", (*build.C_FLAGS, "-g"))
+    monkeypatch.setattr(c_exporter, "C_FLAGS", (*c_exporter.C_FLAGS, "-g"))
     assert build_fmu(out, exporter="c").rebuilt
     monkeypatch.undo()
 
@@ -730,7 +736,7 @@ def test_model_header_and_description_come_from_one_table():
 
 @needs_cc
 def test_the_c_source_compiles_without_warnings(tmp_path, caplog):
-    with caplog.at_level(logging.WARNING, logger="twin.build"):
+    with caplog.at_level(logging.WARNING, logger="twin.exporters.c"):
         build_fmu(tmp_path, exporter="c")
     assert not [r for r in caplog.records if "warned compiling" in r.getMessage()], caplog.text
 

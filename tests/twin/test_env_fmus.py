@@ -6,8 +6,7 @@ so the env on them must match the env on the pure-Python plant.
 
 from __future__ import annotations
 
-import shutil
-import sys
+import math
 from pathlib import Path
 
 import numpy as np
@@ -19,90 +18,15 @@ from twin.env import Aero2PitchEnv, EnvConfigError
 R_M = 8.4  # armature resistance [Ohm], plant.md
 
 
-# -- vendor-style FMUs with other variable maps ------------------------------------------------
-_VENDOR_SLAVE = '''
-import math
-
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-from vendor_pitch_plant import Aero2Params, Aero2Plant
-
-
-class VendorPitch(Fmi2Slave):
-    """Same physics, vendor names: pitch in degrees, no power output, currents I_a / I_b."""
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
-        self.phi_init, self.rate_init, self.gravity_k = 0.0, 0.0, 0.0204
-        for name in ("phi_init", "rate_init", "gravity_k"):
-            self.register_variable(Real(name, **fixed))
-        self.Vin = 0.0
-        self.register_variable(Real("Vin", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
-        for name in ("pitch_deg", "pitch_rate", "I_a", "I_b"):
-            setattr(self, name, 0.0)
-            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous))
-        self._p = None
-
-    def exit_initialization_mode(self):
-        self._p = Aero2Plant(Aero2Params(K_sp=float(self.gravity_k)), theta0=math.radians(self.phi_init),
-                             omega0=float(self.rate_init))
-        self._publish()
-
-    def do_step(self, current_time, step_size):
-        self._p.step(self.Vin, step_size)
-        self._publish()
-        return True
-
-    def _publish(self):
-        p = self._p
-        self.pitch_deg, self.pitch_rate, self.I_a, self.I_b = math.degrees(p.theta), p.omega, p.i0, p.i1
-'''
-
-_VENDOR_MAP = """
-[signals]
-input = "Vin"
-theta = { name = "pitch_deg", scale = 0.017453292519943295 }
-omega = "pitch_rate"
-current0 = "I_a"
-current1 = "I_b"
-
-[parameters]
-theta0 = "phi_init"
-omega0 = "rate_init"
-K_sp = "gravity_k"
-"""
-
-
-@pytest.fixture(scope="module")
-def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
-    """A pythonfmu FMU with vendor names and units, and its variable map."""
-    from pythonfmu import FmuBuilder
-
-    import twin.plant
-
-    src = tmp_path_factory.mktemp("vendor_src")
-    (src / "vendor_pitch_slave.py").write_text(_VENDOR_SLAVE)
-    shutil.copy2(twin.plant.__file__, src / "vendor_pitch_plant.py")
-    out = tmp_path_factory.mktemp("vendor")
-    try:
-        fmu = FmuBuilder.build_FMU(
-            src / "vendor_pitch_slave.py", dest=out, project_files=[src / "vendor_pitch_plant.py"]
-        )
-    finally:
-        for mod in ("vendor_pitch_slave", "vendor_pitch_plant"):
-            sys.modules.pop(mod, None)
-        while str(src) in sys.path:
-            sys.path.remove(str(src))
-    vmap = out / "vendor.toml"
-    vmap.write_text(_VENDOR_MAP)
-    return str(fmu), str(vmap)
-
-
+# -- vendor-style FMUs with other variable maps (fixture vendor_fmu: tests/twin/conftest.py) ------
 def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_fmu):
+    """Currents only: the power is sampled at the end of each step (``|u i0| + |u i1|``), the
+    built-in plant's ``power_model="sampled"``, and the env says so."""
     path, vmap = vendor_fmu
     kw = dict(alpha=0.6, episode_seconds=15.0, param_ranges={"K_sp": (0.013, 0.025)})
     vendor = make(fmu=path, variable_map=vmap, **kw)
-    ours = make(backend="python", **kw)
+    ours = make(backend="python", power_model="sampled", **kw)
+    assert vendor.power_definition == ours.power_definition == "sampled"
     va, oa = rollout(vendor, 4, 149), rollout(ours, 4, 149)
     assert len(va) == len(oa)
     obs_v = np.frombuffer(b"".join(x for x in va if isinstance(x, bytes)), np.float32)
@@ -119,23 +43,32 @@ def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_f
         assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
 
 
-def test_fmi3_vendor_fmu_drives_the_same_env(make, fmi3_fmu):
-    """The twin engineer's FMI 3.0 FMU (pythonfmu3; degrees, normalized drive, power output)."""
-    vmap = Path(__file__).resolve().parent / "data" / "pitchdeg.toml"
+@pytest.mark.parametrize("map_name", ["pitchdeg.toml", "pitchdeg_mean.toml"])
+def test_fmi3_vendor_fmu_drives_the_same_env(make, fmi3_fmu, map_name):
+    """The twin engineer's FMI 3.0 FMU (pythonfmu3; degrees, normalized drive): the step-mean power
+    from its energy output in Wh (``pitchdeg.toml``) or from its step-mean power output
+    (``pitchdeg_mean.toml``, ``kind = "mean"``), the sampled one from its power output."""
+    vmap = Path(__file__).resolve().parent / "data" / map_name
     kw = dict(alpha=0.3, episode_seconds=10.0, param_ranges={"K_sp": (0.013, 0.025)})
     vendor = make(fmu=str(fmi3_fmu), variable_map=str(vmap), **kw)
     ours = make(backend="python", **kw)
-    vendor.reset(seed=8)
+    assert vendor.power_definition == ours.power_definition == "step_mean"
+    _, info = vendor.reset(seed=8)
     ours.reset(seed=8)
-    assert vendor.plant_params == ours.plant_params
+    assert vendor.plant_params == ours.plant_params and info["power_definition"] == "step_mean"
     rng = np.random.default_rng(1)
     for _ in range(100):
         a = rng.uniform(-1, 1, 1).astype(np.float32)
         ov, rv, _, tv, iv = vendor.step(a)
         oo, ro, _, to, io = ours.step(a)
         np.testing.assert_allclose(ov, oo, rtol=1e-5, atol=1e-6)
-        assert iv["power_w"] == pytest.approx(io["power_w"], rel=1e-9, abs=1e-12)
-        assert rv == pytest.approx(ro, rel=1e-9, abs=1e-12)
+        # Wh -> J and back, then a difference over 0.1 s: agreement to well below a nW
+        assert iv["power_w"] == pytest.approx(io["power_w"], rel=1e-9, abs=1e-9)
+        if map_name == "pitchdeg.toml":
+            assert iv["power_sampled_w"] == pytest.approx(io["power_sampled_w"], abs=1e-12)
+        else:  # no sampled power mapped
+            assert math.isnan(iv["power_sampled_w"])
+        assert rv == pytest.approx(ro, rel=1e-9, abs=1e-10)
     assert tv and to
 
 
@@ -152,6 +85,66 @@ def test_fmu_without_power_signals_needs_the_stall_model(make, fmu, tmp_path):
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([0.5], np.float32))
     assert info["power_w"] == pytest.approx(2 * 12.0**2 / R_M)
+
+
+def test_power_models_that_the_map_cannot_serve(make, vendor_fmu, fmu, tmp_path):
+    path, vmap = vendor_fmu  # currents only: no step mean
+    with pytest.raises(EnvConfigError, match="'step_mean' needs the variable map") as exc:
+        make(alpha=0.5, fmu=path, variable_map=vmap, power_model="step_mean")
+    assert exc.value.field == "power_model"
+    energy_only = tmp_path / "energy_only.toml"
+    energy_only.write_text(
+        '[signals]\ninput = "u"\ntheta = "theta"\nomega = "omega"\nenergy = "energy"\n'
+        '[parameters]\ntheta0 = "theta0"\nomega0 = "omega0"\n'
+    )
+    with pytest.raises(EnvConfigError, match="'sampled' needs the variable map") as exc:
+        make(alpha=0.5, variable_map=str(energy_only), power_model="sampled")
+    env = make(alpha=1.0, variable_map=str(energy_only), power_model="step_mean")
+    _, info = env.reset(seed=0)
+    assert info["power_w"] == 0.0 and math.isnan(info["power_sampled_w"])  # nothing drawn yet
+    full = make(alpha=1.0, reference="validation", init_theta_deg=0.0, episode_seconds=80.0)
+    env = make(
+        alpha=1.0,
+        variable_map=str(energy_only),
+        reference="validation",
+        init_theta_deg=0.0,
+        episode_seconds=80.0,
+    )
+    full.reset()
+    env.reset()
+    for a in np.linspace(-1, 1, 30):  # the energy alone gives the same reward as the full map
+        _, r_full, _, _, i_full = full.step(np.array([a], np.float32))
+        _, r, _, _, info = env.step(np.array([a], np.float32))
+        assert (r, info["power_w"]) == (r_full, i_full["power_w"])
+
+
+def test_a_nan_power_from_the_fmu_is_an_error_naming_fmu_variable_and_time(
+    make, vendor_fmu, tmp_path
+):
+    """Not a silent maximum penalty (min(NaN, 1) reads as 1): the step raises at once."""
+    from twin.errors import NonFiniteSignalError
+
+    path, _ = vendor_fmu
+    glitch = tmp_path / "glitch.toml"
+    glitch.write_text(
+        '[signals]\ninput = "Vin"\ntheta = { name = "pitch_deg", scale = 0.017453292519943295 }\n'
+        'omega = "pitch_rate"\npower = "P_glitch"\n'
+    )
+    env = make(alpha=0.5, fmu=path, variable_map=str(glitch), init_theta_deg=0.0)
+    env.reset(seed=0)
+    env.step(np.array([0.5], np.float32))  # 12 V: a finite power
+    env.step(np.array([0.5], np.float32))
+    with pytest.raises(NonFiniteSignalError) as err:
+        env.step(np.array([1.0], np.float32))  # 24 V: the FMU reports NaN
+    e = err.value
+    assert (e.variable, e.key, e.fmu) == (
+        "P_glitch",
+        "signals.power",
+        "VendorPitch (VendorPitch.fmu)",
+    )
+    assert e.time == pytest.approx(0.3) and math.isnan(e.value) and e.map_path == glitch
+    assert "at t = 0.3 s: VendorPitch (VendorPitch.fmu): output 'P_glitch'" in str(e)
+    assert f"{glitch} [signals.power]" in str(e)
 
 
 def test_param_ranges_must_be_mapped_in_the_fmu(make, vendor_fmu):
