@@ -3,7 +3,7 @@
 :class:`EnvConfig` goes verbatim into trial records (:meth:`EnvConfig.to_dict`)
 and comes back with :meth:`EnvConfig.from_dict`; every invalid value raises
 :class:`EnvConfigError` naming the field. Defaults are the RL problem of
-``shared/plant.md``.
+``docs/plant.md``.
 """
 
 from __future__ import annotations

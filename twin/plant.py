@@ -1,7 +1,7 @@
 """The Quanser Aero 2 pitch axis (yaw locked) as plain Python.
 
 This is the single Python statement of the plant equations of
-``shared/plant.md``; ``twin/_fmu/Aero2Pitch.mo`` states the same equations in
+``docs/plant.md``; ``twin/_fmu/Aero2Pitch.mo`` states the same equations in
 Modelica, its interface generated from ``FMU_VARIABLES``. The pythonfmu fallback
 builder ships this very file inside the FMU, so it must stay free of
 third-party imports (only :mod:`math` and :mod:`dataclasses`). The C FMU
@@ -69,7 +69,7 @@ PARAMETER_DOC: dict[str, tuple[str, str]] = {
 
 @dataclass(frozen=True)
 class Aero2Params:
-    """Physical parameters, defaults from ``shared/plant.md`` (Quanser data)."""
+    """Physical parameters, defaults from ``docs/plant.md`` (Quanser data)."""
 
     J_p: float = 0.0232
     D_p: float = 0.00104

@@ -1,7 +1,7 @@
 """Physics of the plant, through the real FMU (fmpy) and the Python plant.
 
 Every expected value is derived by hand in this file from the equations and
-parameters of ``shared/plant.md``; the numbers below are plant.md's table,
+parameters of ``docs/plant.md``; the numbers below are plant.md's table,
 written out again on purpose (a wrong default in ``twin/plant.py`` must fail).
 """
 
