@@ -50,6 +50,7 @@ from records import (
     REQUEST_FILE,
     RESULT_FILE,
     TrialResult,
+    dump_result,
     read_json,
     read_request,
     utc_now,
@@ -196,7 +197,7 @@ class ReplayTable:
             "reference_point": list(self.reference_point),
             "sources": list(self.sources),
             "rows": [
-                {"study": s, "record": r.model_dump(mode="json", by_alias=True)}
+                {"study": s, "record": dump_result(r)}
                 for s, r in zip(self.studies, self.rows, strict=True)
             ],
         }
@@ -317,8 +318,10 @@ class ReplayExecutor(Executor):
             versions=row.versions,
             error=row.error,
             extra={"replay": replay},
+            schema=row.schema_,  # the row's version: its power_w means what it meant
+            power_definition=row.power_definition,
         )
-        body = json.dumps(res.model_dump(mode="json", by_alias=True), allow_nan=False).encode()
+        body = json.dumps(dump_result(res), allow_nan=False).encode()
         self._pending[spec.trial_id] = Completion(
             handle, "exited", 0, 0.0, files={RESULT_FILE: body}
         )

@@ -34,10 +34,12 @@ __all__ = [
     "RESULT_FILE",
     "REQUEST_SCHEMA",
     "RESULT_SCHEMA",
+    "RESULT_SCHEMAS",
     "Objectives",
     "TrialError",
     "TrialRequest",
     "TrialResult",
+    "dump_result",
     "read_request",
     "read_result",
     "write_request",
@@ -47,7 +49,11 @@ __all__ = [
 REQUEST_FILE = "request.json"
 RESULT_FILE = "result.json"
 REQUEST_SCHEMA = "aero2-trial-request/1"
-RESULT_SCHEMA = "aero2-trial-result/1"
+RESULT_SCHEMA = "aero2-trial-result/2"
+#: Result versions this reader accepts. In v1 the ``power_w`` objective is the mean of the
+#: power sampled at the end of each step; from v2 on it is the mean of the step-mean power
+#: (the validation energy over the profile's duration), see ``power_definition``.
+RESULT_SCHEMAS = ("aero2-trial-result/1", RESULT_SCHEMA)
 _TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
@@ -125,7 +131,9 @@ class TrialError(_Record):
 class TrialResult(_Record):
     """What a trial reports. ``objectives`` is set exactly when completed."""
 
-    schema_: Literal["aero2-trial-result/1"] = Field(RESULT_SCHEMA, alias="schema")
+    schema_: Literal["aero2-trial-result/1", "aero2-trial-result/2"] = Field(
+        RESULT_SCHEMA, alias="schema"
+    )
     trial_id: str
     status: Literal["completed", "failed", "interrupted"]
     alpha: float = Field(ge=0.0, le=1.0)
@@ -152,14 +160,36 @@ class TrialResult(_Record):
     extra: dict[str, Any] = Field(
         default_factory=dict, description="free-form, e.g. re-evaluations"
     )
+    # -- v2 --------------------------------------------------------------------------------
+    power_definition: str | None = Field(
+        None,
+        description="what the power_w objective averages: 'step_mean' (the mean power over each "
+        "step), 'sampled' (the power at the end of each step) or 'stall' (the stall bound); "
+        "None in v1 records, whose power is 'sampled'",
+    )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
 
+    @property
+    def power_kind(self) -> str:
+        """``power_definition``, with a v1 record's implicit ``"sampled"``."""
+        if self.power_definition is not None:
+            return self.power_definition
+        return "sampled" if self.schema_ == "aero2-trial-result/1" else "unknown"
+
     def model_post_init(self, __context: Any) -> None:
+        if self.schema_ == "aero2-trial-result/1":
+            v2 = [name for name in _V2_FIELDS if getattr(self, name) is not None]
+            if v2:
+                raise ValueError(f"{v2} need schema {RESULT_SCHEMA!r}, not 'aero2-trial-result/1'")
         if self.status == "completed" and self.objectives is None:
             raise ValueError("a completed result needs objectives")
         if self.status != "completed" and self.error is None:
             raise ValueError(f"a {self.status} result needs an error")
+
+
+#: Fields a v1 result record does not have.
+_V2_FIELDS = ("power_definition",)
 
 
 def _validate(model: type[_Record], data: Any, path: Path) -> Any:
@@ -198,8 +228,14 @@ def write_request(trial_dir: str | os.PathLike[str], request: TrialRequest) -> P
     return path
 
 
+def dump_result(result: TrialResult) -> dict[str, Any]:
+    """The JSON form of a result; a v1 record keeps its v1 fields only."""
+    v1 = result.schema_ == "aero2-trial-result/1"
+    return result.model_dump(mode="json", by_alias=True, exclude=set(_V2_FIELDS) if v1 else None)
+
+
 def write_result(trial_dir: str | os.PathLike[str], result: TrialResult) -> Path:
     """Write ``result.json`` into ``trial_dir`` atomically; returns its path."""
     path = Path(trial_dir) / RESULT_FILE
-    write_json_atomic(path, result.model_dump(mode="json", by_alias=True))
+    write_json_atomic(path, dump_result(result))
     return path

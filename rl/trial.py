@@ -254,6 +254,7 @@ def run_trial(
             try:
                 model, normalizer = load_policy(d, val_env)  # evaluate what was saved
                 trace = rollout(model, val_env, normalizer, stop)
+                base["power_definition"] = val_env.power_definition
             finally:
                 val_env.close()
             objectives = trace.objectives()

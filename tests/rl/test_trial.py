@@ -24,6 +24,7 @@ def test_tiny_trial_completes_and_objectives_match_its_trace(make_trial):
         np.mean(np.abs(trace["theta_deg"] - trace["theta_ref_deg"]))
     )
     assert r.objectives.power_w == pytest.approx(np.mean(trace["power_w"]))
+    assert r.schema_ == "aero2-trial-result/2" and r.power_definition == "step_mean"
     assert (d / "policy.zip").is_file() and (d / "logs" / "progress.csv").is_file()
     assert r.fmu_sha256 == sha256_file(r.env_config["fmu"])
     assert r.versions["stable-baselines3"] and r.wall_seconds >= r.train_seconds + r.eval_seconds

@@ -1,0 +1,57 @@
+"""records.schema: result versions (v1 still loads and stays v1; v2 carries the power definition)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from records import (
+    RESULT_SCHEMA,
+    RecordError,
+    TrialResult,
+    dump_result,
+    read_result,
+    write_result,
+)
+
+_V1 = {
+    "schema": "aero2-trial-result/1",
+    "trial_id": "0003",
+    "status": "completed",
+    "alpha": 0.3,
+    "seed": 0,
+    "objectives": {"tracking_error_deg": 4.0, "power_w": 3.0},
+}
+
+
+def test_a_v1_result_loads_reads_as_sampled_power_and_is_rewritten_as_v1(tmp_path):
+    (tmp_path / "result.json").write_text(json.dumps(_V1))
+    r = read_result(tmp_path)
+    assert r.schema_ == "aero2-trial-result/1" and r.power_definition is None
+    assert r.power_kind == "sampled"
+    write_result(tmp_path, r)
+    back = json.loads((tmp_path / "result.json").read_text())
+    assert back["schema"] == "aero2-trial-result/1" and "power_definition" not in back
+
+
+def test_new_results_are_v2_and_carry_the_power_definition(tmp_path):
+    r = TrialResult(**{**_V1, "schema": RESULT_SCHEMA}, power_definition="step_mean")
+    assert RESULT_SCHEMA == "aero2-trial-result/2"
+    write_result(tmp_path, r)
+    assert read_result(tmp_path).power_kind == "step_mean"
+    assert dump_result(r)["power_definition"] == "step_mean"
+
+
+def test_a_v1_record_cannot_claim_a_v2_field(tmp_path):
+    (tmp_path / "result.json").write_text(json.dumps({**_V1, "power_definition": "step_mean"}))
+    with pytest.raises(RecordError, match="power_definition"):
+        read_result(tmp_path)
+
+
+def test_a_real_v1_record_still_loads():
+    """A result.json written by the v1 trial command (a real trial of the 2026-12-13 table)."""
+    r = read_result(Path(__file__).parent / "data" / "v1_result.json")
+    assert r.schema_ == "aero2-trial-result/1" and r.status == "completed"
+    assert r.power_kind == "sampled" and r.objectives is not None
