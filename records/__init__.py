@@ -17,18 +17,28 @@ from .io import (
     utc_now,
     write_json_atomic,
 )
-from .objectives import OBJECTIVE_NAMES, OBJECTIVES, TRACE_COLUMNS, TRACE_FILE
+from .objectives import (
+    METRICS,
+    OBJECTIVE_NAMES,
+    OBJECTIVES,
+    REWARD_TERMS,
+    TRACE_COLUMNS,
+    TRACE_FILE,
+    Metric,
+)
 from .schema import (
     REQUEST_FILE,
     REQUEST_SCHEMA,
     RESULT_FILE,
     RESULT_SCHEMA,
     RESULT_SCHEMAS,
+    ActuatorMetrics,
     Objectives,
     TrialError,
     TrialRequest,
     TrialResult,
     dump_result,
+    metric_value,
     read_request,
     read_result,
     write_request,
@@ -37,6 +47,11 @@ from .schema import (
 from .train_config import TrainConfig
 
 __all__ = [
+    "METRICS",
+    "REWARD_TERMS",
+    "ActuatorMetrics",
+    "Metric",
+    "metric_value",
     "OBJECTIVES",
     "OBJECTIVE_NAMES",
     "REQUEST_FILE",

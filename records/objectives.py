@@ -1,15 +1,32 @@
-"""The objectives of a trial and the columns of its validation trace: names every package shares.
+"""The objectives and metrics of a trial and the columns of its trace: names every package shares.
 
-Both objectives are minimized and come from the raw validation trace
-(:data:`TRACE_COLUMNS`), never from the reward:
+The paper's two objectives are minimized and come from the raw validation
+trace (:data:`TRACE_COLUMNS`), never from the reward:
 
 * ``tracking_error_deg``: mean over the validation steps of ``|theta_deg - theta_ref_deg|``;
 * ``power_w``: mean over the validation steps of ``power_w``, the electrical power.
+
+:data:`METRICS` lists every per-trial metric a study may use as an objective
+or a constraint: the two objectives (``result.objectives``) and the actuator
+metrics of the validation rollout (``result.actuator``). Three of them are
+trained by a reward term (:data:`REWARD_TERMS`): a trial's reward weights are
+a point of the simplex over those terms, and the paper's ``alpha`` is the
+energy weight of the two-term case ``(1 - alpha, alpha, 0)``.
 """
 
 from __future__ import annotations
 
-__all__ = ["OBJECTIVES", "OBJECTIVE_NAMES", "TRACE_COLUMNS", "TRACE_FILE"]
+from dataclasses import dataclass
+
+__all__ = [
+    "METRICS",
+    "OBJECTIVES",
+    "OBJECTIVE_NAMES",
+    "REWARD_TERMS",
+    "TRACE_COLUMNS",
+    "TRACE_FILE",
+    "Metric",
+]
 
 #: The two minimized objectives, in the order of every objective vector.
 OBJECTIVES: tuple[dict[str, str], ...] = (
@@ -35,3 +52,56 @@ TRACE_FILE = "validation_trace.csv"
 
 #: Columns of the validation trace: ``info`` keys of the env.
 TRACE_COLUMNS: tuple[str, ...] = ("time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w")
+
+
+#: The reward terms a trial's weights act on, in this order: the normalized tracking error,
+#: the normalized electrical power, and the normalized voltage change (actuator wear).
+REWARD_TERMS: tuple[str, ...] = ("tracking", "energy", "wear")
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A per-trial metric of the validation rollout, minimized when used as an objective."""
+
+    name: str
+    unit: str
+    definition: str
+    source: str
+    """Where a result holds it: ``"objectives"`` or ``"actuator"``."""
+    reward_term: str | None = None
+    """The reward term (:data:`REWARD_TERMS`) that trains it, or ``None``."""
+
+
+#: name -> :class:`Metric`: the objectives and constraints a study may name.
+METRICS: dict[str, Metric] = {
+    m.name: m
+    for m in (
+        Metric("tracking_error_deg", "deg", OBJECTIVES[0]["definition"], "objectives", "tracking"),
+        Metric("power_w", "W", OBJECTIVES[1]["definition"], "objectives", "energy"),
+        Metric(
+            "voltage_tv_v_per_s",
+            "V/s",
+            "total variation of the voltage command over the validation profile per second "
+            "(sum of |u_k - u_k-1|, from u = 0 at the start, over 80 s)",
+            "actuator",
+            "wear",
+        ),
+        Metric(
+            "saturation_share",
+            "1",
+            "share of the validation steps whose voltage is at the amplifier limit (+-u_max)",
+            "actuator",
+        ),
+        Metric("current_rms_a", "A", "RMS motor current over the validation profile", "actuator"),
+        Metric(
+            "current_peak_a", "A", "peak |motor current| over the validation profile", "actuator"
+        ),
+        Metric(
+            "current_limit_s",
+            "s",
+            "time a motor spends at the amplifier's current limit i_max on the validation profile",
+            "actuator",
+        ),
+        Metric("max_abs_pitch_deg", "deg", "largest |theta| on the validation profile", "actuator"),
+    )
+}

@@ -28,10 +28,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .errors import RecordError
 from .io import read_json, write_json_atomic
+from .objectives import METRICS, REWARD_TERMS
 
 __all__ = [
     "REQUEST_FILE",
     "RESULT_FILE",
+    "ActuatorMetrics",
     "REQUEST_SCHEMA",
     "RESULT_SCHEMA",
     "RESULT_SCHEMAS",
@@ -40,6 +42,7 @@ __all__ = [
     "TrialRequest",
     "TrialResult",
     "dump_result",
+    "metric_value",
     "read_request",
     "read_result",
     "write_request",
@@ -81,6 +84,31 @@ class Objectives(_Record):
         return self.tracking_error_deg, self.power_w
 
 
+def _finite_nonneg_or_none(v: float | None) -> float | None:
+    if v is not None and (not math.isfinite(v) or v < 0):
+        raise ValueError(f"must be a finite non-negative number or null, got {v!r}")
+    return v
+
+
+class ActuatorMetrics(_Record):
+    """What the validation rollout asked of the actuator (``records.METRICS`` defines each).
+
+    ``None`` where the plant does not report what a metric needs (e.g. no motor currents).
+    """
+
+    voltage_tv_v_per_s: float | None = None
+    saturation_share: float | None = None
+    current_rms_a: float | None = None
+    current_peak_a: float | None = None
+    current_limit_s: float | None = None
+    max_abs_pitch_deg: float | None = None
+
+    @field_validator("*")
+    @classmethod
+    def _check(cls, v: float | None) -> float | None:
+        return _finite_nonneg_or_none(v)
+
+
 class TrialRequest(_Record):
     """What the sweep asks one trial to do."""
 
@@ -102,8 +130,44 @@ class TrialRequest(_Record):
         default_factory=dict, description="env config (twin.EnvConfig fields)"
     )
     study: str | None = Field(None, description="name of the study the trial belongs to")
+    weights: dict[str, float] | None = Field(
+        None,
+        description="reward weights over records.REWARD_TERMS, a point of the simplex whose "
+        "'energy' weight is alpha; None = (1 - alpha, alpha, 0)",
+    )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+    @property
+    def reward_weights(self) -> dict[str, float]:
+        """The weight of every reward term (``weights``, or the two-term ``alpha`` case)."""
+        if self.weights is None:
+            return {"tracking": 1.0 - self.alpha, "energy": self.alpha, "wear": 0.0}
+        return {t: float(self.weights.get(t, 0.0)) for t in REWARD_TERMS}
+
+    @field_validator("weights")
+    @classmethod
+    def _simplex(cls, v: dict[str, float] | None) -> dict[str, float] | None:
+        if v is None:
+            return v
+        unknown = sorted(set(v) - set(REWARD_TERMS))
+        if unknown:
+            raise ValueError(f"unknown reward term(s) {unknown}; known: {', '.join(REWARD_TERMS)}")
+        for term, w in v.items():
+            if isinstance(w, bool) or not math.isfinite(w) or w < 0:
+                raise ValueError(f"weight of {term!r} must be a finite number >= 0, got {w!r}")
+        if abs(sum(v.values()) - 1.0) > 1e-9:
+            raise ValueError(
+                f"weights must sum to 1 (a point of the simplex), got {sum(v.values())!r}"
+            )
+        return v
+
+    def model_post_init(self, __context: Any) -> None:
+        if self.weights is not None and abs(self.weights.get("energy", 0.0) - self.alpha) > 1e-12:
+            raise ValueError(
+                f"weights['energy'] ({self.weights.get('energy', 0.0)!r}) must equal alpha "
+                f"({self.alpha!r})"
+            )
 
     @field_validator("trial_id")
     @classmethod
@@ -161,6 +225,9 @@ class TrialResult(_Record):
         default_factory=dict, description="free-form, e.g. re-evaluations"
     )
     # -- v2 --------------------------------------------------------------------------------
+    actuator: ActuatorMetrics | None = Field(
+        None, description="what the validation rollout asked of the actuator (v2)"
+    )
     power_definition: str | None = Field(
         None,
         description="what the power_w objective averages: 'step_mean' (the mean power over each "
@@ -189,7 +256,18 @@ class TrialResult(_Record):
 
 
 #: Fields a v1 result record does not have.
-_V2_FIELDS = ("power_definition",)
+_V2_FIELDS = ("actuator", "power_definition")
+
+
+def metric_value(result: TrialResult, name: str) -> float | None:
+    """The value of metric ``name`` (:data:`records.METRICS`) in a result, ``None`` if absent.
+
+    Raises:
+        KeyError: ``name`` is not a known metric.
+    """
+    metric = METRICS[name]
+    holder = result.objectives if metric.source == "objectives" else result.actuator
+    return None if holder is None else getattr(holder, name)
 
 
 def _validate(model: type[_Record], data: Any, path: Path) -> Any:

@@ -87,6 +87,10 @@ def build_env_config(
     """
     from twin.env import EnvConfig
 
+    if request.reward_weights["wear"] > 0.0:
+        raise TrialConfigError(
+            "weights.wear", "this trial command does not train the wear reward term yet"
+        )
     d = dict(request.env)
     top = {
         "alpha": request.alpha,

@@ -55,3 +55,45 @@ def test_a_real_v1_record_still_loads():
     r = read_result(Path(__file__).parent / "data" / "v1_result.json")
     assert r.schema_ == "aero2-trial-result/1" and r.status == "completed"
     assert r.power_kind == "sampled" and r.objectives is not None
+
+
+def test_reward_weights_default_to_the_two_term_alpha_case():
+    from records import TrialRequest
+
+    assert TrialRequest(trial_id="0001", alpha=0.25, seed=0).reward_weights == {
+        "tracking": 0.75,
+        "energy": 0.25,
+        "wear": 0.0,
+    }
+
+
+@pytest.mark.parametrize(
+    ("weights", "match"),
+    [
+        ({"tracking": 0.5, "energy": 0.2, "noise": 0.3}, "unknown reward term"),
+        ({"tracking": 0.9, "energy": 0.2, "wear": -0.1}, "finite number >= 0"),
+        ({"tracking": 0.5, "energy": 0.2, "wear": 0.2}, "sum to 1"),
+        ({"tracking": 0.5, "energy": 0.3, "wear": 0.2}, "must equal alpha"),
+    ],
+)
+def test_bad_reward_weights_are_refused_naming_the_problem(tmp_path, weights, match):
+    request = {"schema": "aero2-trial-request/1", "trial_id": "0001", "alpha": 0.2, "seed": 0}
+    (tmp_path / "request.json").write_text(json.dumps({**request, "weights": weights}))
+    from records import read_request
+
+    with pytest.raises(RecordError, match=match):
+        read_request(tmp_path)
+
+
+def test_metric_values_come_from_objectives_and_actuator():
+    from records import METRICS, ActuatorMetrics, metric_value
+
+    r = TrialResult(
+        **{**_V1, "schema": RESULT_SCHEMA},
+        actuator=ActuatorMetrics(voltage_tv_v_per_s=12.5, current_peak_a=2.0),
+    )
+    assert metric_value(r, "power_w") == 3.0 and metric_value(r, "voltage_tv_v_per_s") == 12.5
+    assert metric_value(r, "current_rms_a") is None
+    assert {m.reward_term for m in METRICS.values()} >= {"tracking", "energy", "wear"}
+    with pytest.raises(KeyError):
+        metric_value(r, "nonsense")
