@@ -16,7 +16,6 @@ never a bare traceback from inside fmpy.
 
 from __future__ import annotations
 
-import collections
 import ctypes
 import logging
 import shutil
@@ -37,65 +36,54 @@ from .errors import (
     VariableKindError,
     VariableNotFoundError,
 )
+from .fmu_log import LogSink, fmi2_callbacks, fmi3_logger, release
 
 __all__ = ["FMU", "Binding", "Variable", "fmpy_version", "validate_fmu"]
 
 _REAL_TYPES = {"Real", "Float64", "Float32"}
-_STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 log = logging.getLogger(__name__)
+# Instances left in a fatal state are never freed (see _cleanup); their slave
+# objects (library, callbacks struct, logger) are kept for the process's lifetime.
+_LEAKED: list[Any] = []
 
 
-def _log_sink(label: str) -> tuple[collections.deque[str], Any]:
-    """A bounded buffer of the FMU's log messages and the Python callback filling it.
+def _instantiate(slave: Any, fmi3: bool, sink: LogSink) -> int | None:
+    """Instantiate ``slave`` with its log messages going to ``sink``.
 
-    The messages go to :mod:`logging` (warnings as warnings, the rest as
-    debug) instead of stdout; the last errors and discards are attached to
-    the :class:`FMUCallError` of the failing call.
+    Returns the FMI 2 log key (for :func:`twin.fmu_log.release`), ``None``
+    for FMI 3. A copy of what ``fmpy.simulate.instantiate_fmu`` does rather
+    than a call to it, deliberately: fmpy registers each instance's own logger
+    with its process-wide logger proxy, which sends every instance's messages
+    to the newest one and calls freed memory once that one is gone
+    (:mod:`twin.fmu_log` explains the remedy).
     """
-    messages: collections.deque[str] = collections.deque(maxlen=8)
-
-    def sink(status: int, category: bytes | None, message: bytes | None) -> None:
-        text = (message or b"").decode("utf-8", errors="replace").strip()
-        name = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        # Errors travel in the FMUCallError that follows; only warnings need a log line.
-        log.log(logging.WARNING if status == 1 else logging.DEBUG, "%s [%s] %s", label, name, text)
-        if status >= 2:
-            messages.append(f"[{name}] {text}")
-
-    return messages, sink
-
-
-def _instantiate(slave: Any, fmi3: bool, sink: Any) -> None:
-    """Instantiate ``slave`` with ``sink(status, category, message)`` as its logger."""
     if fmi3:
-        slave.instantiate(
-            loggingOn=True,
-            logMessage=lambda env, status, category, message: sink(status, category, message),
-        )
-        return
-    from fmpy import calloc, free
-    from fmpy.fmi2 import (
-        fmi2CallbackAllocateMemoryTYPE,
-        fmi2CallbackFreeMemoryTYPE,
-        fmi2CallbackFunctions,
-        fmi2CallbackLoggerTYPE,
-    )
+        slave.instantiate(loggingOn=True, logMessage=fmi3_logger(sink))
+        return None
+    callbacks, key = fmi2_callbacks(sink)
+    try:
+        # pythonfmu's FMI 2 export reports a slave's Python exception only with logging on.
+        slave.instantiate(callbacks=callbacks, loggingOn=True)
+    except Exception:
+        release(key)
+        raise
+    return key
 
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(
-        lambda env, instance, status, category, message: sink(status, category, message)
-    )
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    try:  # formats printf-style arguments in C before calling the Python logger
-        from fmpy.logging import addLoggerProxy
 
-        addLoggerProxy(ctypes.byref(callbacks))
-    except Exception:  # pragma: no cover - unformatted messages still arrive
-        pass
-    # pythonfmu's FMI 2 export reports a slave's Python exception only with
-    # logging on; measured: no cost per step (63 vs 62 us through Binding).
-    slave.instantiate(callbacks=callbacks, loggingOn=True)
+class _Lifecycle:
+    """Where an instance is in its FMI lifecycle, shared with its finalizer.
+
+    ``phase`` is one of ``"none"``, ``"instantiated"``, ``"initialized"``,
+    ``"error"`` (a call returned fmi2Error: only reset or free), ``"fatal"``
+    (no call allowed; the instance is never freed) and ``"freed"``.
+    ``log_key`` is the FMI 2 log key of the instance.
+    """
+
+    __slots__ = ("log_key", "phase")
+
+    def __init__(self) -> None:
+        self.phase = "none"
+        self.log_key: int | None = None
 
 
 @dataclass(frozen=True)
@@ -149,20 +137,21 @@ def _declared_fmi_version(path: Path, xml: bytes) -> str:
     return version
 
 
-def _cleanup(slave: Any, state: list[str], unzip_dir: str) -> None:
+def _cleanup(slave: Any, life: _Lifecycle, unzip_dir: str) -> None:
     """Free the instance and delete the extraction (also run by the finalizer).
 
     After a fatal status the instance is *not* freed: FMI forbids any further
     call, and pythonfmu's ``freeInstance`` after a fatal Python exception in
-    the slave corrupts the host interpreter (measured: a segfault in a later
-    garbage collection). The instance leaks; a fatal error is rare and ends
-    an experiment anyway.
+    the slave corrupts the host interpreter (a segfault in a later garbage
+    collection). The instance leaks; a fatal error is rare and ends an
+    experiment anyway.
     """
     try:
-        if slave is not None and state and state[0] == "fatal":
-            state[0] = "freed"
-        elif slave is not None and state and state[0] != "freed":
-            if state[0] == "initialized":
+        if slave is not None and life.phase == "fatal":
+            _LEAKED.append(slave)
+            life.phase = "freed"
+        elif slave is not None and life.phase not in ("freed", "none"):
+            if life.phase == "initialized":
                 try:
                     slave.terminate()
                 except Exception:
@@ -171,8 +160,10 @@ def _cleanup(slave: Any, state: list[str], unzip_dir: str) -> None:
                 slave.freeInstance()
             except Exception:
                 pass
-            state[0] = "freed"
+            life.phase = "freed"
     finally:
+        release(life.log_key)
+        life.log_key = None
         shutil.rmtree(unzip_dir, ignore_errors=True)
 
 
@@ -267,8 +258,9 @@ class FMU:
         self._label = f"{self.model_name} ({self.path.name})"
         self._unzip_dir = tempfile.mkdtemp(prefix=f"fmu_{self.model_name}_")
         self.time = 0.0
-        self._state = ["none"]
+        self._life = _Lifecycle()
         self._slave = None
+        self._sink = LogSink(self._label, instance_name or self.model_name)
         try:
             fmpy.extract(str(self.path), unzipdir=self._unzip_dir)
             cls = fmpy.fmi2.FMU2Slave if self.fmi_version.startswith("2.") else fmpy.fmi3.FMU3Slave
@@ -278,15 +270,16 @@ class FMU:
                 modelIdentifier=md.coSimulation.modelIdentifier,
                 instanceName=instance_name or self.model_name,
             )
-            self._messages, sink = _log_sink(self._label)
-            _instantiate(self._slave, not self.fmi_version.startswith("2."), sink)
+            self._life.log_key = _instantiate(
+                self._slave, not self.fmi_version.startswith("2."), self._sink
+            )
         except Exception as exc:
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
-            raise FMUCallError(self._label, "instantiate", 0.0, detail=str(exc)) from exc
-        self._state[0] = "instantiated"
-        self._finalizer = weakref.finalize(
-            self, _cleanup, self._slave, self._state, self._unzip_dir
-        )
+            said = self._sink.drain()
+            detail = f"{exc}; the FMU said: {said}" if said else str(exc)
+            raise FMUCallError(self._label, "instantiate", 0.0, detail=detail) from exc
+        self._life.phase = "instantiated"
+        self._finalizer = weakref.finalize(self, _cleanup, self._slave, self._life, self._unzip_dir)
 
     # -- context manager ---------------------------------------------------
     def __enter__(self) -> FMU:
@@ -343,7 +336,7 @@ class FMU:
     def _check_alive(self, call: str) -> None:
         if self.closed:
             raise FMUCallError(self._label, call, self.time, detail="the FMU instance is closed")
-        if self._state[0] == "fatal":
+        if self._life.phase == "fatal":
             raise FMUCallError(
                 self._label,
                 call,
@@ -352,7 +345,7 @@ class FMU:
             )
 
     def _not_initialized(self) -> str:
-        if self._state[0] == "error":
+        if self._life.phase == "error":
             return "an earlier call failed with status error; call initialize() first (it resets the FMU)"
         return "call initialize() first"
 
@@ -361,16 +354,15 @@ class FMU:
         # fmpy's FMICallException only repeats call and status; the FMU's own
         # log messages (e.g. the Python exception of a pythonfmu slave) say why.
         detail = "" if status is not None else str(exc)
-        said = "; ".join(self._messages)
-        self._messages.clear()
+        said = self._sink.drain()
         if said:
             detail = f"{detail}; the FMU said: {said}" if detail else f"the FMU said: {said}"
         if status == 4:  # fmi2Fatal / fmi3Fatal: FMI forbids any further call but freeInstance
-            self._state[0] = "fatal"
+            self._life.phase = "fatal"
         elif (
             status == 3
         ):  # fmi2Error / fmi3Error: only getters, reset and freeInstance until a reset
-            self._state[0] = "error"
+            self._life.phase = "error"
         return FMUCallError(self._label, call, self.time, status=status, detail=detail)
 
     # -- lifecycle -----------------------------------------------------------
@@ -386,9 +378,9 @@ class FMU:
         """
         self._check_alive("initialize")
         s = self._slave
-        if self._state[0] in ("initialized", "error"):
+        if self._life.phase in ("initialized", "error"):
             self._call("reset", s.reset)
-            self._state[0] = "instantiated"
+            self._life.phase = "instantiated"
         self.time = float(start_time)
         if start_values:
             self.set_many(start_values)
@@ -400,7 +392,7 @@ class FMU:
             self._call("setupExperiment", lambda: s.setupExperiment(startTime=self.time))
             self._call("enterInitializationMode", s.enterInitializationMode)
         self._call("exitInitializationMode", s.exitInitializationMode)
-        self._state[0] = "initialized"
+        self._life.phase = "initialized"
 
     reset = initialize
 
@@ -415,7 +407,7 @@ class FMU:
     def step(self, dt: float) -> None:
         """Advance the FMU by one communication step ``dt`` [s]."""
         self._check_alive("doStep")
-        if self._state[0] != "initialized":
+        if self._life.phase != "initialized":
             raise FMUCallError(self._label, "doStep", self.time, detail=self._not_initialized())
         if self.is_fmi3:
             _, terminate, _, _ = self._call("doStep", self._slave.doStep, self.time, dt)
@@ -514,10 +506,13 @@ def _raw(slave: Any, name: str):
     the status check), a Python layer per call that is a sizeable part of a compiled FMU's
     whole step. The binding calls the same ctypes function (argument types set by fmpy) and raises
     on a status above warning, as fmpy does. Deliberately bypassed: fmpy's call logger,
-    which twin never enables. Falls back to the public method if fmpy's internals change.
+    which twin never enables. Falls back to the public method if fmpy's internals change
+    (no ``_functions`` table of ctypes functions returning the status as an int).
     """
-    fn = getattr(slave, "_functions", {}).get(name)
-    if fn is None or getattr(slave, "fmiCallLogger", None) is not None:
+    table = getattr(slave, "_functions", None)
+    fn = table.get(name) if isinstance(table, dict) else None
+    fast = isinstance(fn, ctypes._CFuncPtr) and getattr(fn, "restype", None) is ctypes.c_int
+    if not fast or getattr(slave, "fmiCallLogger", None) is not None:
         return getattr(slave, name)
 
     def call(*args):
@@ -591,7 +586,7 @@ class Binding:
     def step(self, values: Sequence[float], dt: float) -> tuple[float, ...]:
         """Set the inputs to ``values``, advance ``dt`` [s], return the outputs."""
         fmu = self._fmu
-        if fmu._state[0] != "initialized":
+        if fmu._life.phase != "initialized":
             fmu._check_alive("fmi3DoStep" if fmu.is_fmi3 else "fmi2DoStep")
             raise FMUCallError(fmu._label, "doStep", fmu.time, detail=fmu._not_initialized())
         c = fmu._slave.component

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import re
@@ -294,3 +295,51 @@ def test_variable_map_parameter_errors(fmi3_fmu, tmp_path, pitchdeg_map):
             VariableMapError, match=r"a non-zero theta0 needs 'theta0' mapped in \[parameters\]"
         ):
             plant.reset(theta0=0.1)
+
+
+# -- the binding's direct ctypes calls and their fallback --------------------------------
+def _rename_fmpys_function_table(monkeypatch, slave):
+    """What a future fmpy that renamed its private ``_functions`` table would look like."""
+    import fmpy.fmi1
+
+    def _call(self, fname, *args):  # other instances keep the usual table
+        f = (self.__dict__.get("_renamed_functions") or self._functions)[fname]
+        res = f(*args)
+        if f.restype == ctypes.c_int and res > 1:
+            raise fmpy.fmi1.FMICallException(function=fname, status=res)
+        return res
+
+    monkeypatch.setattr(fmpy.fmi1._FMU, "_call", _call)
+    slave._renamed_functions = slave.__dict__.pop("_functions")
+
+
+@pytest.mark.parametrize("fmu_fixture", ["twin_fmu", "python_fmu"])
+def test_binding_falls_back_to_fmpys_methods_when_its_internals_change(
+    request, monkeypatch, fmu_fixture
+):
+    path = request.getfixturevalue(fmu_fixture)
+    voltages = [6.0] * 10 + [-4.0] * 10
+    with FMU(path) as fast, FMU(path) as slow:
+        _rename_fmpys_function_table(monkeypatch, slow._slave)
+        fast_io, slow_io = (f.binding(["u"], ["theta", "omega", "power"]) for f in (fast, slow))
+        assert fast_io._set.__name__ == "call"  # the direct ctypes path
+        assert slow_io._set == slow._slave.fmi2SetReal  # fmpy's public method
+        for f in (fast, slow):
+            f.initialize({"theta0": 0.1})
+        a = [fast_io.step([u], 0.1) for u in voltages]
+        b = [slow_io.step([u], 0.1) for u in voltages]
+        assert a == b
+        # a failing step is still a typed error with the FMU's status and time
+        with pytest.raises(FMUCallError) as err:
+            slow_io.step([1.0], 0.0 if fmu_fixture == "python_fmu" else -0.1)
+        assert err.value.call == "fmi2DoStep" and err.value.status in (3, 4)
+        assert err.value.time == pytest.approx(2.0)
+
+
+def test_lifecycle_state_holder(twin_fmu):
+    fmu = FMU(twin_fmu)
+    assert fmu._life.phase == "instantiated" and fmu._life.log_key is not None
+    fmu.initialize()
+    assert fmu._life.phase == "initialized"
+    fmu.close()
+    assert fmu._life.phase == "freed" and fmu._life.log_key is None
