@@ -4,7 +4,8 @@
     python -m mobo compare runs/grid runs/mobo --out runs/report
     python -m mobo status runs/mobo
 
-Exit codes: 0 done, 1 error (message on stderr), 2 usage, 128 + signal when interrupted.
+Exit codes: 0 done, 1 error (message on stderr; also a sweep whose trials all failed), 2 usage,
+128 + signal when interrupted.
 """
 
 from __future__ import annotations
@@ -62,13 +63,20 @@ def _sweep(args: argparse.Namespace) -> int:
             {k: v for k, v in overrides.items() if v is not None}, source="command line"
         )
     executor = executor_from_args(args, config)
-    run_sweep(
+    summary = run_sweep(
         args.study,
         config,
         fresh=args.fresh,
         executor=executor,
         out=None if args.quiet else sys.stderr,
     )
+    if summary.all_failed:
+        print(
+            f"mobo: error: all {summary.failed} trials of {summary.study} failed "
+            f"(first: {summary.first_failure})",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

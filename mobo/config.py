@@ -10,12 +10,14 @@ verbatim to every trial request::
     reference_point = [22.0, 105.6]   # optional; default: derived from the plant
     trial_command = ["{python}", "-m", "rl", "train", "{trial_dir}"]
 
-    [train]                  # rl's training config (rl.TrainConfig fields)
+    [train]                  # rl's training config (records.TrainConfig fields)
     total_timesteps = 150000
 
-    [env]                    # the environment config (twin.EnvConfig fields)
+    [env]                    # the environment config (twin.EnvConfig fields but alpha, fmu, variable_map)
 
-Bad values raise :class:`mobo.errors.StudyConfigError` naming the field and the file.
+Bad values raise :class:`mobo.errors.StudyConfigError` naming the field and the
+file; with rl's trial command that includes every ``[train]`` and ``[env]``
+field (:func:`check_trial_tables`), so a typo fails before any trial runs.
 """
 
 from __future__ import annotations
@@ -30,7 +32,14 @@ from typing import Any
 
 from .errors import StudyConfigError
 
-__all__ = ["DEFAULT_TRIAL_COMMAND", "IDENTITY_FIELDS", "STRATEGIES", "StudyConfig"]
+__all__ = [
+    "DEFAULT_TRIAL_COMMAND",
+    "IDENTITY_FIELDS",
+    "STRATEGIES",
+    "StudyConfig",
+    "check_trial_tables",
+    "runs_rl",
+]
 
 #: The trial command; ``{python}`` is this interpreter, ``{trial_dir}`` the trial folder.
 DEFAULT_TRIAL_COMMAND: tuple[str, ...] = ("{python}", "-m", "rl", "train", "{trial_dir}")
@@ -213,3 +222,59 @@ class StudyConfig:
         for name in ("train", "env"):
             if not isinstance(getattr(self, name), dict):
                 bad(name, f"must be a table, got {getattr(self, name)!r}")
+        check_trial_tables(self)
+
+
+# -- the [train] and [env] tables of rl's trial command ------------------------------------
+#: ``[env]`` fields the sweep sets for each trial itself, and where they come from instead.
+_ENV_FROM_SWEEP = {
+    "alpha": "the strategy chooses each trial's alpha",
+    "fmu": "use the study's top-level fmu",
+    "variable_map": "use the study's top-level variable_map",
+}
+
+
+def runs_rl(command: tuple[str, ...]) -> bool:
+    """Whether a trial command runs rl's trial (``... -m rl ...``, as the default does)."""
+    return any(a == "-m" and b == "rl" for a, b in zip(command, command[1:], strict=False))
+
+
+def check_trial_tables(config: StudyConfig) -> None:
+    """Validate ``[train]`` and ``[env]`` as the trials will read them.
+
+    With rl's trial command, ``[train]`` must hold :class:`records.TrainConfig`
+    fields and ``[env]`` :class:`twin.env_config.EnvConfig` fields other than
+    the ones the sweep sets itself (``alpha``, ``fmu``, ``variable_map``).
+    Neither import loads torch. Another trial command gets the tables verbatim.
+
+    Raises:
+        StudyConfigError: ``field`` is ``train.<name>`` or ``env.<name>``.
+    """
+    if not runs_rl(config.trial_command):
+        return
+    from records import TrainConfig, TrainConfigError
+
+    src = config.source
+    try:
+        TrainConfig.from_dict(config.train, prefix="train.")
+    except TrainConfigError as exc:
+        raise StudyConfigError(exc.field, exc.reason, src) from None
+    for key, instead in _ENV_FROM_SWEEP.items():
+        if key in config.env:
+            raise StudyConfigError(
+                f"env.{key}", f"is set by the sweep ({instead}); remove it from [env]", src
+            )
+    if config.env.get("backend", "fmu") != "fmu":
+        raise StudyConfigError(
+            "env.backend", "a study's trials run on its FMU: only backend = 'fmu' applies", src
+        )
+    from twin.env_config import EnvConfig, EnvConfigError
+
+    try:
+        EnvConfig.from_dict(
+            {**config.env, "alpha": 0.0, "fmu": config.fmu, "variable_map": config.variable_map}
+        )
+    except EnvConfigError as exc:
+        raise StudyConfigError(f"env.{exc.field}", exc.reason, src) from None
+    except (TypeError, ValueError) as exc:  # e.g. a value of a type no check expected
+        raise StudyConfigError("env", str(exc), src) from None

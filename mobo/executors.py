@@ -98,6 +98,9 @@ class Executor(ABC):
 
     #: Trials that may run at once.
     capacity: int = 1
+    #: Whether trials run the trial command (``False``: answered otherwise, e.g. replayed;
+    #: the sweep then does not open the plant before the first trial).
+    runs_trial_command: bool = True
 
     @abstractmethod
     def submit(self, spec: TrialSpec) -> TrialHandle:

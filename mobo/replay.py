@@ -228,6 +228,8 @@ class ReplayExecutor(Executor):
             MOBO sweep of the same seed do not draw the same seed for their trial 0000).
     """
 
+    runs_trial_command = False
+
     def __init__(self, table: ReplayTable, seed: int, workers: int = 1, salt: str = ""):
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")

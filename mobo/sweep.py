@@ -55,7 +55,14 @@ from .reference import derive_reference_point
 from .strategies import make_strategy
 from .study import LOG_FILE, STUDY_SCHEMA, Study, TrialRecord
 
-__all__ = ["SweepSummary", "materialize_files", "resolve_fmu", "run_sweep", "study_meta"]
+__all__ = [
+    "SweepSummary",
+    "check_plant",
+    "materialize_files",
+    "resolve_fmu",
+    "run_sweep",
+    "study_meta",
+]
 
 
 @dataclass(frozen=True)
@@ -68,6 +75,14 @@ class SweepSummary:
     hypervolume: float
     wall_seconds: float
     trial_seconds: float  # sum of the trials' own wall times in this run
+    first_failure: str | None = (
+        None  # "trial 0000: <error type>: <first line>" of the first failed trial
+    )
+
+    @property
+    def all_failed(self) -> bool:
+        """No trial completed and at least one failed."""
+        return self.completed == 0 and self.failed > 0
 
 
 def resolve_fmu(config: StudyConfig) -> tuple[str, str]:
@@ -84,6 +99,44 @@ def resolve_fmu(config: StudyConfig) -> tuple[str, str]:
             raise StudyConfigError("fmu", f"FMU file not found: {path}", config.source)
     path = path.resolve()
     return str(path), sha256_file(path)
+
+
+def check_plant(config: StudyConfig, fmu: str) -> None:
+    """Open the study's plant as every trial will, before the first trial runs.
+
+    With rl's trial command: the FMU through its variable map (explicit, or
+    the TOML beside the FMU), the ``[env]`` table applied, one reset (initial
+    state and plant parameters set through the map). Imports gymnasium and
+    fmpy, not torch. Another trial command is not checked.
+
+    Raises:
+        StudyConfigError: ``field`` is ``variable_map`` for a map that is
+            missing or malformed, else ``fmu``; the message is twin's error.
+    """
+    from .config import runs_rl
+
+    if not runs_rl(config.trial_command):
+        return
+    from twin.env import Aero2PitchEnv
+    from twin.env_config import EnvConfig
+    from twin.errors import TwinError, VariableMapError
+
+    from .errors import StudyConfigError
+
+    env_cfg = EnvConfig.from_dict(
+        {**config.env, "alpha": 0.0, "fmu": fmu, "variable_map": config.variable_map}
+    )
+    try:
+        env = Aero2PitchEnv(env_cfg)
+        try:
+            env.reset(seed=config.seed)
+        finally:
+            env.close()
+    except TwinError as exc:
+        field = "variable_map" if isinstance(exc, VariableMapError) else "fmu"
+        raise StudyConfigError(
+            field, f"the plant does not open as the trials would run it: {exc}", config.source
+        ) from exc
 
 
 def _versions() -> dict[str, str]:
@@ -378,6 +431,8 @@ def run_sweep(
     t0 = time.monotonic()
     study_dir = Path(study_dir)
     fmu, sha = resolve_fmu(config)
+    if executor is None or executor.runs_trial_command:
+        check_plant(config, fmu)
     if config.reference_point is not None:
         e, p = config.reference_point
         reference = {"tracking_error_deg": float(e), "power_w": float(p), "source": "config"}
@@ -396,13 +451,21 @@ def run_sweep(
                 pass
         records = study.records()
         pts = [r.objectives for r in records if r.objectives is not None]
+        failed = [r for r in records if r.final and not r.completed]
+        first = None
+        if failed and failed[0].result is not None and failed[0].result.error is not None:
+            err = failed[0].result.error
+            first = (
+                f"trial {failed[0].trial_id}: {err.type}: {(err.message.splitlines() or [''])[0]}"
+            )
         summary = SweepSummary(
             study.path,
             len(pts),
-            sum(r.final and not r.completed for r in records),
+            len(failed),
             hypervolume(pts, study.reference_point),
             time.monotonic() - t0,
             driver.trial_seconds,
+            first,
         )
         try:
             from .report import load_study_data, summary_rows, write_summary_csv

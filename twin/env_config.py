@@ -47,10 +47,11 @@ BACKENDS: tuple[str, ...] = ("fmu", "python")
 
 
 class EnvConfigError(TwinError, ValueError):
-    """An invalid environment configuration. ``field`` names the culprit."""
+    """An invalid environment configuration. ``field`` names the culprit, ``reason`` says why."""
 
     def __init__(self, field_name: str, message: str):
         self.field = field_name
+        self.reason = message
         super().__init__(f"EnvConfig.{field_name}: {message}")
 
 

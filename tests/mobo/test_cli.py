@@ -98,3 +98,62 @@ def test_cli_grid_sweep_and_status(tmp_path):
         timeout=60,
     )
     assert st.returncode == 0 and st.stdout.count(" completed ") == 3
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["sweep", "--help"]])
+def test_help_imports_neither_torch_nor_ax(argv):
+    code = (
+        "import runpy, sys\n"
+        f"sys.argv = ['mobo', *{argv!r}]\n"
+        "try:\n    runpy.run_module('mobo', run_name='__main__')\n"
+        "except SystemExit as e:\n    assert e.code == 0, e.code\n"
+        "print(sorted(m for m in ('torch', 'ax', 'botorch', 'stable_baselines3', 'rl') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    assert "usage:" in out.stdout and out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def _sweep_cli(tmp_path, config_text: str, study: str = "s") -> subprocess.CompletedProcess:
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(config_text)
+    return subprocess.run(
+        [sys.executable, "-m", "mobo", "sweep", "--study", str(tmp_path / study)]
+        + ["--config", str(cfg)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_a_sweep_whose_trials_all_failed_exits_1(tmp_path):
+    fmu = tmp_path / "x.fmu"
+    fmu.write_bytes(b"x")
+    out = _sweep_cli(
+        tmp_path,
+        f'strategy = "grid"\nbudget = 2\nfmu = "{fmu}"\n'
+        f'trial_command = ["{{python}}", "{FAKE_TRIAL}", "{{trial_dir}}"]\n'
+        '[train.fake]\nfail_ids = ["0000", "0001"]\n',
+    )
+    assert out.returncode == 1, out.stderr
+    assert "all 2 trials" in out.stderr and "trial 0000: FakeError" in out.stderr
+
+
+def test_a_typo_in_train_fails_before_any_trial(tmp_path):
+    out = _sweep_cli(tmp_path, "[train]\ntotal_timestep = 5000\n")
+    assert out.returncode == 1
+    assert "field 'train.total_timestep': unknown field" in out.stderr
+    assert not (tmp_path / "s").exists()
+
+
+def test_an_fmu_that_does_not_open_fails_before_any_trial(tmp_path):
+    fmu = tmp_path / "broken.fmu"
+    fmu.write_bytes(b"not a zip")
+    out = _sweep_cli(tmp_path, f'fmu = "{fmu}"\n')
+    assert out.returncode == 1
+    assert "field 'fmu': the plant does not open" in out.stderr and "not a zip" in out.stderr
+    assert not (tmp_path / "s").exists()

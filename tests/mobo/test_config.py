@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from mobo.config import DEFAULT_TRIAL_COMMAND, StudyConfig
 from mobo.errors import StudyConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_defaults_are_the_paper():
@@ -70,3 +76,57 @@ def test_missing_and_invalid_files(tmp_path):
 def test_trial_seed():
     assert StudyConfig(seed=4).trial_seed(3) == 4
     assert StudyConfig(seed=4, seed_per_trial=True).trial_seed(3) == 7
+
+
+# -- [train] and [env]: checked when the config is loaded, for rl's trial command --------
+@pytest.mark.parametrize(
+    ("text", "field", "says"),
+    [
+        ("[train]\ntotal_timestep = 5000", "train.total_timestep", "unknown field"),
+        ('[train]\nn_envs = "4"', "train.n_envs", "positive integer"),
+        ("[train]\nbatch_size = 4096", "train.batch_size", "exceeds the rollout size"),
+        ("[env]\nalpha = 1.5", "env.alpha", "set by the sweep"),
+        ('[env]\nfmu = "x.fmu"', "env.fmu", "top-level fmu"),
+        ("[env]\ndt = -0.1", "env.dt", "must be positive"),
+        ('[env]\nreference = "bogus"', "env.reference", "must be one of"),
+        ("[env]\ninit_theta_deg = 200", "env.init_theta_deg", "[0, 180]"),
+        ("[env]\nparams = { K_spring = 0.01 }", "env.params", "unknown plant parameter"),
+        ("[env]\nepisode_secs = 80", "env.episode_secs", "unknown field"),
+        ('[env]\nbackend = "python"', "env.backend", "only backend = 'fmu'"),
+    ],
+)
+def test_bad_train_and_env_tables_fail_at_load(tmp_path, text, field, says):
+    p = tmp_path / "study.toml"
+    p.write_text(f'strategy = "grid"\n{text}\n')
+    with pytest.raises(StudyConfigError) as info:
+        StudyConfig.from_toml(p)
+    assert info.value.field == field and info.value.path == p
+    assert says in str(info.value) and str(p) in str(info.value)
+
+
+def test_good_tables_load_and_other_trial_commands_get_them_verbatim(tmp_path):
+    p = tmp_path / "study.toml"
+    p.write_text(
+        "[train]\ntotal_timesteps = 4096\nnet_arch = [32, 32]\n"
+        '[env]\ninit_theta_deg = 0\nparam_ranges = { K_sp = [0.01, 0.02] }\nreference = "sine"\n'
+    )
+    c = StudyConfig.from_toml(p)
+    assert c.train["net_arch"] == [32, 32] and c.env["param_ranges"] == {"K_sp": [0.01, 0.02]}
+    own = StudyConfig(trial_command=("my-trial", "{trial_dir}"), train={"lr": "high"})
+    assert own.train == {"lr": "high"}  # not rl's trial: not rl's schema
+
+
+def test_loading_a_config_imports_neither_torch_nor_ax(tmp_path):
+    p = tmp_path / "study.toml"
+    p.write_text("[train]\ntotal_timesteps = 4096\n[env]\ninit_theta_deg = 10\n")
+    code = (
+        "import sys\nfrom mobo.config import StudyConfig\n"
+        f"StudyConfig.from_toml({str(p)!r})\n"
+        "print(sorted(m for m in ('torch', 'ax', 'botorch', 'stable_baselines3', 'rl') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"

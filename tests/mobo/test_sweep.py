@@ -219,3 +219,26 @@ def test_sigterm_stops_the_sweep_and_its_trials(tmp_path, fake_config):
     assert _gone(child, timeout=2)
     rec = Study.load(tmp_path / "g").records()[0]
     assert not rec.final  # pending: re-run on resume
+
+
+def test_the_plant_is_opened_before_the_first_trial(tmp_path, twin_fmu):
+    """rl's trial command: a map beside the FMU that does not resolve, or an [env] the plant
+    cannot run, fails the sweep before any folder is written, naming the field."""
+    import shutil
+
+    from mobo.config import StudyConfig
+    from mobo.errors import StudyConfigError
+
+    fmu = tmp_path / "vendor.fmu"
+    shutil.copy2(twin_fmu, fmu)
+    fmu.with_suffix(".toml").write_text('[signals]\ninput = "u"\n')  # theta and omega missing
+    with pytest.raises(StudyConfigError) as err:
+        run_sweep(tmp_path / "s1", StudyConfig(strategy="grid", fmu=str(fmu), budget=1), out=None)
+    assert err.value.field == "variable_map" and "vendor.toml" in str(err.value)
+    fmu.with_suffix(".toml").write_text(
+        '[signals]\ninput = "u"\ntheta = "theta"\nomega = "omega"\n'  # no [parameters]: no theta0
+    )
+    with pytest.raises(StudyConfigError) as err:
+        run_sweep(tmp_path / "s2", StudyConfig(strategy="grid", fmu=str(fmu), budget=1), out=None)
+    assert "theta0" in str(err.value)
+    assert not (tmp_path / "s1").exists() and not (tmp_path / "s2").exists()
