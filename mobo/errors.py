@@ -64,7 +64,22 @@ class StudyMismatchError(StudyError):
 
 
 class StudyLockedError(StudyError):
-    """Another sweep process holds the study's lock."""
+    """Another sweep process (or a trial it started) holds the study's lock.
+
+    Attributes:
+        holders: ``(role, trial_id or None, pid, alive)`` of each process the
+            lock file names: the sweep that took the lock and the trials it
+            started (they inherit the lock).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        message: str,
+        holders: list[tuple[str, str | None, int, bool]] | None = None,
+    ):
+        self.holders = list(holders or [])
+        super().__init__(path, message)
 
 
 class SweepError(MoboError):

@@ -26,6 +26,7 @@ The driver then reads ``result.json`` from the trial folder, so:
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import os
 import signal
 import subprocess
@@ -75,6 +76,7 @@ class TrialHandle:
     started: float  # time.monotonic() at submission
     started_at: str  # ISO 8601 UTC
     worker: str = "local"
+    pid: int | None = None  # the trial process on this machine (local executor)
 
 
 @dataclass(frozen=True)
@@ -203,6 +205,7 @@ class LocalExecutor(Executor):
         except OSError:
             log.close()
             raise
+        handle = dataclasses.replace(handle, pid=popen.pid)
         self._procs[spec.trial_id] = _Proc(handle, popen, log)
         return handle
 

@@ -183,13 +183,29 @@ class Study:
             except BlockingIOError:
                 if time.monotonic() >= deadline:
                     os.close(fd)
+                    holders = _lock_holders(self.path / LOCK_FILE)
                     raise StudyLockedError(
-                        self.path, "another sweep (or a trial of a killed one) holds the study lock"
+                        self.path, _locked_message(holders, wait_s), holders
                     ) from None
                 time.sleep(0.1)
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
         self._lock_fd = fd
+        self.note_trials({})
+
+    def note_trials(self, pids: dict[str, int]) -> None:
+        """Write into the lock file who holds the lock: this sweep and its running trials.
+
+        Trials inherit the lock, so after a sweep is killed its trials hold it;
+        a sweep that finds the study locked names them from this file.
+
+        Args:
+            pids: ``{trial_id: pid}`` of the trials running now.
+        """
+        if self._lock_fd is None:
+            return
+        lines = [f"sweep {os.getpid()}"] + [f"trial {t} {p}" for t, p in sorted(pids.items())]
+        text = ("\n".join(lines) + "\n").encode()
+        os.ftruncate(self._lock_fd, 0)
+        os.pwrite(self._lock_fd, text, 0)
 
     @property
     def lock_fd(self) -> int | None:
@@ -264,6 +280,54 @@ class Study:
         write_json_atomic(d / SUGGESTION_FILE, suggestion)
         write_request(d, request)
         return TrialRecord(number, d, request, None, suggestion)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def _lock_holders(lock: Path) -> list[tuple[str, str | None, int, bool]]:
+    """``(role, trial_id, pid, alive)`` of the processes a lock file names."""
+    try:
+        text = lock.read_text(errors="replace")
+    except OSError:
+        return []
+    out: list[tuple[str, str | None, int, bool]] = []
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) == 1 and parts[0].isdigit():  # a lock file of an older sweep: its pid only
+            parts = ["sweep", parts[0]]
+        if len(parts) == 2 and parts[0] == "sweep" and parts[1].isdigit():
+            out.append(("sweep", None, int(parts[1]), _alive(int(parts[1]))))
+        elif len(parts) == 3 and parts[0] == "trial" and parts[2].isdigit():
+            out.append(("trial", parts[1], int(parts[2]), _alive(int(parts[2]))))
+    return out
+
+
+def _locked_message(holders: list[tuple[str, str | None, int, bool]], waited_s: float) -> str:
+    """Who holds a study lock, in words."""
+    alive = [h for h in holders if h[3]]
+    sweep = next((h for h in holders if h[0] == "sweep"), None)
+    if not alive:
+        who = "a process the lock file does not name"
+    else:
+        who = ", ".join(
+            f"sweep pid {pid}" if role == "sweep" else f"trial {tid} (pid {pid})"
+            for role, tid, pid, _ in alive
+        )
+    more = ""
+    if sweep is not None and not sweep[3] and any(h[0] == "trial" for h in alive):
+        more = (
+            f", started by sweep pid {sweep[2]}, which is no longer running (its trials stop "
+            "within their grace period; try again then)"
+        )
+    return f"the study lock is held by {who}{more} (waited {waited_s:g} s)"
 
 
 def _differences(stored: dict[str, Any], new: dict[str, Any]) -> dict[str, tuple[object, object]]:

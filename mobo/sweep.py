@@ -312,7 +312,13 @@ class _Driver:
             self.config.trial_timeout_s,
         )
         self.executor.submit(spec)
+        self._note_trials()
         self.progress.started(rec, records, rerun)
+
+    def _note_trials(self) -> None:
+        self.study.note_trials(
+            {h.spec.trial_id: h.pid for h in self.executor.running() if h.pid is not None}
+        )
 
     def step(self) -> bool:
         """Fill free workers, wait for ended trials; ``False`` when the study is done."""
@@ -353,6 +359,8 @@ class _Driver:
         ended = self.executor.wait(timeout=60.0)
         for c in ended:
             self._finish(c)
+        if ended:
+            self._note_trials()
         if not ended:
             now = time.monotonic()
             busy = ", ".join(

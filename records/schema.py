@@ -120,6 +120,9 @@ class TrialError(_Record):
     type: str
     message: str
     traceback: str | None = None
+    signal: str | None = Field(
+        None, description="the signal that interrupted the trial, e.g. 'SIGTERM' (interrupted only)"
+    )
 
 
 class TrialResult(_Record):

@@ -2,14 +2,16 @@
 
 ::
 
-    python -m rl train <trial_dir> [--force] [--progress auto|bar|log|none]
+    python -m rl train <trial_dir> [--force] [--progress auto|bar|log|none] [--stop-grace S]
     python -m rl evaluate <trial_dir> [--fmu other.fmu] [--map other.toml] [--label NAME]
     python -m rl defaults [--authors]        # the TrainConfig defaults as JSON
 
 Heavy imports (torch, stable-baselines3, fmpy) happen only inside the
-commands, so ``--help`` answers at once. Exit status of ``train``: 0
+commands, so ``--help`` answers at once; ``train`` reacts to SIGTERM / SIGINT
+from before its imports on (:mod:`rl.stopping`). Exit status of ``train``: 0
 completed (or already completed), 1 failed, 2 bad request, 128 + signal when
-interrupted.
+interrupted; killed by SIGKILL if still running ``--stop-grace`` seconds after
+the signal. ``evaluate`` gives one line for a bad FMU or variable map.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ import json
 import logging
 import sys
 from collections.abc import Sequence
+
+from .stopping import DEFAULT_GRACE_S
 
 __all__ = ["main"]
 
@@ -39,7 +43,16 @@ def _parser() -> argparse.ArgumentParser:
         "--progress",
         choices=("auto", "bar", "log", "none"),
         default=None,
-        help="override TrainConfig.progress (default: bar on a TTY, log lines otherwise)",
+        help="how progress is shown; replaces the request's train.progress "
+        "(default: the request's, else a bar on a TTY and log lines otherwise)",
+    )
+    t.add_argument(
+        "--stop-grace",
+        type=float,
+        default=DEFAULT_GRACE_S,
+        metavar="SECONDS",
+        help="after SIGTERM/SIGINT the trial records 'interrupted' and exits; if it has not "
+        f"exited SECONDS later (e.g. stuck in an FMU call) it is killed (default {DEFAULT_GRACE_S:g})",
     )
     e = sub.add_parser(
         "evaluate", help="re-evaluate the saved policy of TRIAL_DIR, e.g. on a vendor FMU"
@@ -73,21 +86,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(json.dumps(cfg.to_dict(), indent=2))
         return 0
     from records import RecordError
+    from twin.errors import TwinError
 
-    from .errors import RLError
+    from .errors import RLError, TrialInterrupted
+    from .stopping import StopFlag
 
     try:
         if args.command == "train":
-            from .trial import exit_code, run_trial
+            if not args.stop_grace > 0:
+                raise ValueError(f"--stop-grace must be positive, got {args.stop_grace:g}")
+            with StopFlag(args.stop_grace).installed() as stop:
+                from .trial import exit_code, run_trial  # a signal from here on stops the trial
 
-            show_bar = None
-            if args.progress is not None:
-                show_bar = args.progress == "bar" or (
-                    args.progress == "auto" and sys.stderr.isatty()
+                result = run_trial(
+                    args.trial_dir, force=args.force, progress=args.progress, stop=stop
                 )
-                if args.progress in ("log", "none"):
-                    show_bar = False
-            return exit_code(run_trial(args.trial_dir, force=args.force, show_bar=show_bar))
+            return exit_code(result)
         from .reevaluate import evaluate_trial
 
         entry = evaluate_trial(
@@ -98,6 +112,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RecordError as exc:
         logging.getLogger("rl").error("%s", exc)
         return 2
-    except (RLError, OSError, ValueError) as exc:
+    except TrialInterrupted as exc:  # before the request was read: no record to write
+        logging.getLogger("rl").warning("%s", exc)
+        return 128 + exc.signum
+    except (RLError, TwinError, OSError, ValueError) as exc:
         logging.getLogger("rl").error("%s: %s", type(exc).__name__, exc)
         return 1

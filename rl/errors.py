@@ -65,11 +65,21 @@ class TrainingTimeoutError(RLError):
 
 
 class TrialInterrupted(RLError):
-    """The trial received SIGTERM or SIGINT. ``signal_name`` says which."""
+    """The trial received SIGTERM or SIGINT. ``signal_name`` says which (e.g. ``"SIGTERM"``)."""
 
     def __init__(self, signal_name: str):
         self.signal_name = signal_name
         super().__init__(f"interrupted by {signal_name}")
+
+    @property
+    def signum(self) -> int:
+        """The signal's number (SIGINT's for a name that is not a signal)."""
+        import signal
+
+        try:
+            return int(signal.Signals[self.signal_name])
+        except KeyError:
+            return int(signal.SIGINT)
 
 
 class PolicyNotFoundError(RLError):

@@ -12,12 +12,9 @@ import contextlib
 import logging
 import os
 import resource
-import signal
 import sys
-import threading
 import time
 import traceback
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +35,7 @@ from records import package_versions as _package_versions
 
 from .config import TrainConfig
 from .errors import FMUChecksumError, TrialConfigError, TrialInterrupted
+from .stopping import StopFlag
 
 __all__ = [
     "build_env_config",
@@ -132,41 +130,12 @@ def _fmu_file(env_cfg: Any) -> Path | None:
     return default_fmu_path()
 
 
-class _StopFlag:
-    """SIGTERM/SIGINT -> a flag training polls; a second signal raises KeyboardInterrupt."""
-
-    def __init__(self) -> None:
-        self.signal_name: str | None = None
-        self._previous: dict[int, Any] = {}
-
-    def __call__(self) -> str | None:
-        return self.signal_name
-
-    def _handle(self, signum: int, frame: Any) -> None:
-        if self.signal_name is not None:
-            raise KeyboardInterrupt(self.signal_name)
-        self.signal_name = signal.Signals(signum).name
-        log.warning("%s received: stopping the trial", self.signal_name)
-
-    @contextlib.contextmanager
-    def installed(self) -> Iterator[_StopFlag]:
-        if threading.current_thread() is not threading.main_thread():
-            yield self
-            return
-        for s in (signal.SIGTERM, signal.SIGINT):
-            self._previous[s] = signal.signal(s, self._handle)
-        try:
-            yield self
-        finally:
-            for s, h in self._previous.items():
-                signal.signal(s, h)
-
-
 def _error(exc: BaseException) -> TrialError:
     return TrialError(
         type=type(exc).__name__,
         message=str(exc) or type(exc).__name__,
         traceback="".join(traceback.format_exception(exc)),
+        signal=exc.signal_name if isinstance(exc, TrialInterrupted) else None,
     )
 
 
@@ -181,14 +150,23 @@ def _existing_result(trial_dir: Path) -> TrialResult | None:
 
 
 def run_trial(
-    trial_dir: str | os.PathLike[str], force: bool = False, show_bar: bool | None = None
+    trial_dir: str | os.PathLike[str],
+    force: bool = False,
+    show_bar: bool | None = None,
+    progress: str | None = None,
+    stop: StopFlag | None = None,
 ) -> TrialResult:
     """Run the trial in ``trial_dir`` and write its ``result.json``.
 
     Args:
         trial_dir: folder holding ``request.json``.
         force: run even if a completed result exists (it is replaced).
-        show_bar: progress bar instead of log lines; default: stderr is a TTY.
+        show_bar: progress bar instead of log lines with ``progress="auto"``;
+            default: stderr is a TTY.
+        progress: replaces the request's ``train.progress`` (how progress is
+            shown is not part of the trial); ``None`` keeps it.
+        stop: an installed :class:`rl.stopping.StopFlag` (``python -m rl train``
+            installs one before its imports); default: one installed here.
 
     Returns:
         The result written (or the existing completed one).
@@ -215,13 +193,15 @@ def run_trial(
         versions=package_versions(),
         fmu_sha256=None,
     )
-    stop = _StopFlag()
-    with stop.installed():
+    installed = contextlib.nullcontext(stop) if stop is not None else StopFlag().installed()
+    with installed as stop:
         try:
             from .evaluate import rollout, validation_env_config
             from .train import CURVE_FILE, LOG_DIR, load_policy, save_policy, train_policy
 
             cfg = build_train_config(request)
+            if progress is not None:
+                cfg = cfg.replace(progress=progress)
             base["train_config"] = cfg.to_dict()
             env_cfg = build_env_config(request)
             base["env_config"] = env_cfg.to_dict()
@@ -267,6 +247,7 @@ def run_trial(
                         f"{objectives['tracking_error_deg']!r},{objectives['power_w']!r}\n"
                     )
                 artifacts["validation_curve"] = CURVE_FILE
+            stop.deferred = True  # the work is done: a signal now must not lose the record
             result = TrialResult(
                 status="completed",
                 objectives=objectives,
@@ -288,6 +269,7 @@ def run_trial(
                 base["eval_seconds"],
             )
         except BaseException as exc:  # noqa: BLE001 - every failure becomes a record
+            stop.deferred = True  # from here on a signal must not cut the record short
             exc_in = exc
             interrupted = stop() is not None or isinstance(
                 exc, TrialInterrupted | KeyboardInterrupt
@@ -316,10 +298,11 @@ def run_trial(
 
 
 def exit_code(result: TrialResult) -> int:
-    """Process exit status for a result: 0 completed, 1 failed, 128 + signal when interrupted."""
+    """Process exit status for a result: 0 completed, 1 failed, 128 + signal when interrupted
+    (the signal the record names; SIGINT for a record without one)."""
     if result.status == "completed":
         return 0
     if result.status == "interrupted":
-        msg = result.error.message if result.error else ""
-        return 128 + (signal.SIGTERM if "SIGTERM" in msg else signal.SIGINT)
+        name = result.error.signal if result.error is not None else None
+        return 128 + TrialInterrupted(name or "SIGINT").signum
     return 1

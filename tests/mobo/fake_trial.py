@@ -15,6 +15,7 @@ Behaviour is set by ``request.train["fake"]`` (a dict, default ``{}``):
 * ``selfkill_ids``: trial ids that SIGKILL themselves (a lost worker),
 * ``abort_after_ids``: trial ids that write a completed result, then SIGABRT
   themselves (a crash at interpreter exit),
+* ``deaf_ids``: trial ids that ignore SIGTERM (a trial stuck where no handler runs),
 * ``calls_log``: file to which ``start <id>`` and ``done <id>`` lines are appended.
 """
 
@@ -47,6 +48,10 @@ def main(trial_dir: str) -> int:
     d = Path(trial_dir)
     req = read_request(d)
     fake = dict(req.train.get("fake", {}))
+    if req.trial_id in fake.get("deaf_ids", []):
+        import signal
+
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _log(fake.get("calls_log"), f"start {req.trial_id} {os.getpid()}")
     time.sleep(float(fake.get("sleep_s", 0.0)))
     tid = req.trial_id

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -202,6 +203,33 @@ def test_sigkill_mid_trial_then_resume_repeats_nothing_and_loses_nothing(tmp_pat
     assert [tid for ev, tid in calls(tmp_path) if ev == "start"].count(
         "0001"
     ) == 2  # re-run, same folder
+
+
+def test_the_lock_error_names_the_trial_that_outlived_its_sweep(tmp_path, fake_config):
+    """A trial deaf to SIGTERM keeps the inherited lock after its sweep is killed; a resumed
+    sweep's error names that trial and its pid, and says its sweep is gone."""
+    config = fake_config("grid", budget=2, sleep_s=60.0, deaf_ids=["0000"])
+    proc = _start_sweep(tmp_path, config, tmp_path / "g")
+    child = None
+    try:
+        child = _wait_for(tmp_path, ("start", "0000"), proc)
+        sweep_pid = proc.pid
+        proc.kill()
+        proc.wait(10)
+        time.sleep(0.5)  # the parent-death SIGTERM is ignored
+        with pytest.raises(StudyLockedError) as err:
+            Study.create_or_resume(tmp_path / "g", {"identity": {}}, lock_wait_s=0.3)
+        assert ("trial", "0000", child, True) in err.value.holders
+        assert ("sweep", None, sweep_pid, False) in err.value.holders
+        msg = str(err.value)
+        assert f"trial 0000 (pid {child})" in msg and f"sweep pid {sweep_pid}" in msg
+        assert "no longer running" in msg
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        if child is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(child, signal.SIGKILL)
 
 
 def test_sigterm_stops_the_sweep_and_its_trials(tmp_path, fake_config):

@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
+from rl_helpers import ROOT
 
 from records import TRACE_FILE, RecordError, TrialResult, read_result, sha256_file, write_result
 from rl.trial import run_trial
@@ -162,3 +169,91 @@ def test_unreadable_result_is_replaced(make_trial):
     d = make_trial()
     (d / "result.json").write_text("{ half a rec")
     assert run_trial(d).status == "completed" and read_result(d).status == "completed"
+
+
+# -- stopping: SIGTERM during setup, a trial stuck in an FMU call, the exit status -----------
+def _trial_process(d, patch: str, grace: float = 1.0) -> subprocess.Popen:
+    """``python -m rl train d`` with ``patch`` applied first, in its own session."""
+    code = (
+        f"import ctypes, sys, time\n{patch}\nfrom rl.cli import main\n"
+        f"sys.exit(main(['train', {str(d)!r}, '--stop-grace', '{grace}']))\n"
+    )
+    return subprocess.Popen(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def _until(proc: subprocess.Popen, marker: str) -> list[str]:
+    seen = []
+    for line in proc.stdout:
+        seen.append(line)
+        if line.strip() == marker:
+            return seen
+    raise AssertionError(f"{marker!r} never printed:\n{''.join(seen)}")
+
+
+def _stop_and_time(proc: subprocess.Popen, timeout: float = 20.0) -> tuple[int, float]:
+    t0 = time.monotonic()
+    os.kill(proc.pid, signal.SIGTERM)
+    try:
+        rc = proc.wait(timeout)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # the trial's session: any child left
+        proc.stdout.close()
+    return rc, time.monotonic() - t0
+
+
+def test_sigterm_during_setup_stops_at_once_with_an_interrupted_record(make_trial):
+    d = make_trial()
+    proc = _trial_process(
+        d,
+        "import twin.env\n"
+        "def slow_init(self, *a, **k):\n"
+        "    print('setup', flush=True)\n"
+        "    time.sleep(60)\n"
+        "twin.env.Aero2PitchEnv.__init__ = slow_init\n",
+    )
+    _until(proc, "setup")
+    rc, took = _stop_and_time(proc)
+    assert rc == 128 + signal.SIGTERM and took < 10.0
+    r = read_result(d)
+    assert r.status == "interrupted" and r.error.type == "TrialInterrupted"
+    assert r.error.signal == "SIGTERM"
+
+
+def test_a_trial_stuck_in_an_fmu_call_is_killed_after_its_grace(make_trial):
+    """SIGTERM cannot run a Python handler while the main thread is inside a C call (here
+    libc's system(), which restarts its wait on signals): the watchdog kills the trial."""
+    d = make_trial()
+    proc = _trial_process(
+        d,
+        "import twin.fmu\n"
+        "def stuck(self, values, dt):\n"
+        "    print('stuck', flush=True)\n"
+        "    ctypes.CDLL(None).system(b'sleep 60')\n"
+        "twin.fmu.Binding.step = stuck\n",
+        grace=1.0,
+    )
+    _until(proc, "stuck")
+    time.sleep(0.5)  # let the main thread enter the C call
+    rc, took = _stop_and_time(proc)
+    assert rc == -signal.SIGKILL and 0.9 < took < 10.0
+
+
+def test_exit_code_takes_the_signal_from_the_record():
+    from records import TrialError
+    from rl.trial import exit_code
+
+    def interrupted(sig, message="interrupted by SIGINT"):
+        err = TrialError(type="TrialInterrupted", message=message, signal=sig)
+        return TrialResult(trial_id="0", status="interrupted", alpha=0.5, seed=0, error=err)
+
+    assert exit_code(interrupted("SIGTERM")) == 143  # whatever the message says
+    assert exit_code(interrupted("SIGINT", "interrupted by SIGTERM")) == 130
+    assert exit_code(interrupted(None)) == 130
