@@ -31,6 +31,7 @@ from records import (
     RecordError,
     TrialRequest,
     TrialResult,
+    check_result_for,
     read_json,
     read_request,
     read_result,
@@ -145,7 +146,7 @@ class Study:
             StudyLockedError: another sweep runs this study.
             StudyMismatchError: the study exists with another identity.
         """
-        path = Path(path)
+        path = Path(os.path.abspath(path))  # "." has no name to move aside or to record
         if fresh and path.exists():
             probe = cls(path, meta)
             probe._lock(0.0)  # never move a study away under a running sweep
@@ -174,20 +175,31 @@ class Study:
         return study
 
     def _lock(self, wait_s: float) -> None:
-        fd = os.open(self.path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+        """Take the study lock (flock on ``.lock``), waiting up to ``wait_s`` seconds.
+
+        The lock taken must be on the file that *is* the study's ``.lock``
+        once it is held: a sweep that waited on the lock of a study that
+        ``--fresh`` has since moved aside gets that old file's lock, sees that
+        it is no longer the study's, and waits for the new one instead.
+        """
+        lock = self.path / LOCK_FILE
         deadline = time.monotonic() + wait_s
         while True:
+            fd = None
             try:
+                fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() >= deadline:
-                    os.close(fd)
-                    holders = _lock_holders(self.path / LOCK_FILE)
-                    raise StudyLockedError(
-                        self.path, _locked_message(holders, wait_s), holders
-                    ) from None
-                time.sleep(0.1)
+                held, now = os.fstat(fd), os.stat(lock)
+                if (held.st_dev, held.st_ino) == (now.st_dev, now.st_ino):
+                    break  # the study's own lock file, still in place
+            except (BlockingIOError, FileNotFoundError):
+                pass  # held by another process, or the folder is being moved aside
+            if fd is not None:
+                os.close(fd)
+            if time.monotonic() >= deadline:
+                holders = _lock_holders(lock)
+                raise StudyLockedError(self.path, _locked_message(holders, wait_s), holders)
+            time.sleep(0.1)
         self._lock_fd = fd
         self.note_trials({})
 
@@ -246,15 +258,28 @@ class Study:
         for d in sorted(root.iterdir()) if root.exists() else []:
             if not (d.is_dir() and d.name.isdigit() and (d / REQUEST_FILE).exists()):
                 continue
+            for p in (d, d / REQUEST_FILE, d / RESULT_FILE):
+                if p.is_symlink():  # it would be followed out of the study
+                    raise StudyError(
+                        p,
+                        f"is a link to {p.resolve()}: a study's trial folders and records "
+                        "must be its own files, not links",
+                    )
             request = read_request(d / REQUEST_FILE)
+            if request.trial_id != d.name:
+                raise StudyError(
+                    d / REQUEST_FILE,
+                    f"request is for trial {request.trial_id!r}, but lies in folder {d.name!r}",
+                )
             result, bad = None, None
             if (d / RESULT_FILE).exists():
                 try:
                     result = read_result(d / RESULT_FILE)
-                except (
-                    RecordError
-                ) as exc:  # e.g. a trial wrote junk and the sweep died before checking it
-                    bad = str(exc)
+                    check_result_for(request, result, d / RESULT_FILE)
+                except RecordError as exc:
+                    # e.g. junk, or a result for another request, left by a trial whose
+                    # sweep died before checking it: the trial is pending
+                    result, bad = None, str(exc)
             sugg = read_json(d / SUGGESTION_FILE) if (d / SUGGESTION_FILE).exists() else {}
             out.append(TrialRecord(int(d.name), d, request, result, sugg, bad))
         numbers = [r.number for r in out]

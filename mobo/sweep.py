@@ -38,6 +38,7 @@ from records import (
     TrialError,
     TrialRequest,
     TrialResult,
+    check_result_for,
     package_versions,
     read_request,
     read_result,
@@ -380,11 +381,7 @@ class _Driver:
         if (d / RESULT_FILE).exists():
             try:
                 result = read_result(d)
-                if result.trial_id != req.trial_id or abs(result.alpha - req.alpha) > 1e-12:
-                    raise RecordError(
-                        d / RESULT_FILE,
-                        f"result is for trial {result.trial_id} alpha {result.alpha}, not this request",
-                    )
+                check_result_for(req, result, d / RESULT_FILE)
             except RecordError as exc:
                 os.replace(d / RESULT_FILE, d / f"{RESULT_FILE}.invalid")
                 result = _failed(req, "InvalidResult", f"{exc} (kept as {RESULT_FILE}.invalid)", c)
@@ -437,7 +434,7 @@ def run_sweep(
         SweepInterrupted: SIGTERM / SIGINT / SIGHUP; trials were stopped and stay pending.
     """
     t0 = time.monotonic()
-    study_dir = Path(study_dir)
+    study_dir = Path(os.path.abspath(study_dir))  # "." gets its folder's name
     fmu, sha = resolve_fmu(config)
     if executor is None or executor.runs_trial_command:
         check_plant(config, fmu)

@@ -38,6 +38,7 @@ __all__ = [
     "TrialError",
     "TrialRequest",
     "TrialResult",
+    "check_result_for",
     "read_request",
     "read_result",
     "write_request",
@@ -163,6 +164,31 @@ class TrialResult(_Record):
             raise ValueError("a completed result needs objectives")
         if self.status != "completed" and self.error is None:
             raise ValueError(f"a {self.status} result needs an error")
+
+
+def check_result_for(
+    request: TrialRequest, result: TrialResult, path: str | os.PathLike[str]
+) -> None:
+    """Check that ``result`` answers ``request``: same trial id, same alpha.
+
+    A result copied from another trial folder, or left by an earlier request
+    in the same folder, must not count as this trial's.
+
+    Raises:
+        RecordError: naming ``path`` (the result file) and the field that differs.
+    """
+    if result.trial_id != request.trial_id:
+        raise RecordError(
+            path,
+            f"result is for trial {result.trial_id!r}, the request is trial {request.trial_id!r}",
+            field="trial_id",
+        )
+    if abs(result.alpha - request.alpha) > 1e-12:
+        raise RecordError(
+            path,
+            f"result is for alpha {result.alpha!r}, the request asks alpha {request.alpha!r}",
+            field="alpha",
+        )
 
 
 def _validate(model: type[_Record], data: Any, path: Path) -> Any:

@@ -25,6 +25,7 @@ from records import (
     TrialError,
     TrialRequest,
     TrialResult,
+    check_result_for,
     read_request,
     read_result,
     sha256_file,
@@ -139,13 +140,16 @@ def _error(exc: BaseException) -> TrialError:
     )
 
 
-def _existing_result(trial_dir: Path) -> TrialResult | None:
+def _existing_result(trial_dir: Path, request: TrialRequest) -> TrialResult | None:
+    """The result already in the folder, if it is readable and answers ``request``."""
     if not (trial_dir / "result.json").exists():
         return None
     try:
-        return read_result(trial_dir)
+        result = read_result(trial_dir)
+        check_result_for(request, result, trial_dir / "result.json")
+        return result
     except RecordError as exc:
-        log.warning("ignoring an unreadable result record: %s", exc)
+        log.warning("ignoring the result record in the trial folder: %s", exc)
         return None
 
 
@@ -179,7 +183,7 @@ def run_trial(
     started_at = utc_now()
     d = Path(trial_dir)
     request = read_request(d)
-    existing = _existing_result(d)
+    existing = _existing_result(d, request)
     if existing is not None and existing.status == "completed" and not force:
         log.info("%s: already completed, nothing to do (use --force to re-run)", d)
         return existing

@@ -14,7 +14,15 @@ import numpy as np
 import pytest
 from rl_helpers import ROOT
 
-from records import TRACE_FILE, RecordError, TrialResult, read_result, sha256_file, write_result
+from records import (
+    TRACE_FILE,
+    RecordError,
+    TrialResult,
+    read_request,
+    read_result,
+    sha256_file,
+    write_result,
+)
 from rl.trial import run_trial
 
 
@@ -124,9 +132,9 @@ def test_nan_power_in_validation_gives_failed_record(make_trial, monkeypatch):
     assert not (d / TRACE_FILE).exists()
 
 
-def _fake_completed(d, request_alpha: float) -> TrialResult:
+def _fake_completed(d, request_alpha: float, trial_id: str | None = None) -> TrialResult:
     fake = TrialResult(
-        trial_id=d.name,
+        trial_id=trial_id or read_request(d).trial_id,
         status="completed",
         alpha=request_alpha,
         seed=0,
@@ -143,6 +151,15 @@ def test_completed_trial_is_a_no_op(make_trial):
     assert run_trial(d) == fake
     assert (d / "result.json").stat().st_mtime_ns == before
     assert not (d / "policy.zip").exists()
+
+
+@pytest.mark.parametrize(("alpha", "trial_id"), [(0.9, None), (0.5, "other")])
+def test_a_completed_result_for_another_request_does_not_count(make_trial, alpha, trial_id):
+    d = make_trial(alpha=0.5)
+    _fake_completed(d, alpha, trial_id)
+    r = run_trial(d)
+    assert r.status == "completed" and (r.alpha, r.trial_id) == (0.5, read_request(d).trial_id)
+    assert (d / "policy.zip").is_file()
 
 
 def test_force_reruns_a_completed_trial(make_trial):
