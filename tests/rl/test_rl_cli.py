@@ -79,5 +79,49 @@ def test_signal_mid_training_writes_interrupted_record(make_trial, tmp_path, sig
     assert p.returncode == code, out
     r = read_result(d)
     assert r.status == "interrupted" and r.error.type == "TrialInterrupted"
-    assert sig.name in r.error.message
+    assert sig.name in r.error.message and r.error.signal == sig.name
     assert 0 < r.training_steps < 10_000_000 and r.objectives is None
+
+
+def test_progress_none_wins_over_the_request(make_trial, tmp_path):
+    d = make_trial(train={**TINY, "progress": "log"})
+    p = rl_command("train", str(d), "--progress", "none", tmpdir=tmp_path)
+    out, _ = p.communicate(timeout=300)
+    assert p.returncode == 0, out
+    assert "steps/s" not in out  # no progress line
+    assert read_result(d).train_config["progress"] == "none"
+    d2 = make_trial(train={**TINY, "progress": "log"})
+    p = rl_command("train", str(d2), tmpdir=tmp_path)
+    out, _ = p.communicate(timeout=300)
+    assert p.returncode == 0 and "steps/s" in out  # the request's own setting otherwise
+
+
+@pytest.mark.parametrize("what", ["fmu", "map"])
+def test_evaluate_gives_one_line_for_a_bad_fmu_or_map(make_trial, tmp_path, what):
+    from records import TrialResult, read_request, write_result
+
+    d = make_trial()
+    write_result(
+        d,
+        TrialResult(
+            trial_id=read_request(d).trial_id,
+            status="completed",
+            alpha=0.5,
+            seed=0,
+            objectives={"tracking_error_deg": 1.0, "power_w": 2.0},
+        ),
+    )
+    if what == "fmu":
+        bad = tmp_path / "broken.fmu"
+        bad.write_bytes(b"not a zip")
+        args, named = ["--fmu", str(bad)], "NotAnFMUError"
+    else:
+        bad = tmp_path / "bad.toml"
+        bad.write_text("[signals]\ninput = 3\n")
+        args, named = ["--map", str(bad)], "VariableMapError"
+    p = rl_command("evaluate", str(d), *args)
+    out, _ = p.communicate(timeout=120)
+    assert p.returncode == 1, out
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert len(lines) == 1 and named in lines[0] and str(bad) in lines[0], out
+    assert "Traceback" not in out
