@@ -38,6 +38,7 @@ __all__ = [
     "STRATEGIES",
     "StudyConfig",
     "check_trial_tables",
+    "comparable_train",
     "runs_rl",
 ]
 
@@ -45,7 +46,8 @@ __all__ = [
 DEFAULT_TRIAL_COMMAND: tuple[str, ...] = ("{python}", "-m", "rl", "train", "{trial_dir}")
 STRATEGIES = ("grid", "mobo")
 #: Fields that define a study's results; resuming with other values is refused.
-#: The rest (workers, trial command, timeout, retries) only say how to run it.
+#: The rest (workers, trial command, timeout, retries) only say how to run it, as do the
+#: ``[train]`` fields of :data:`records.EXECUTION_FIELDS` (progress, threads, wall-time bound).
 IDENTITY_FIELDS = (
     "strategy",
     "budget",
@@ -143,6 +145,7 @@ class StudyConfig:
     def identity(self) -> dict[str, Any]:
         """The fields that define the study's results, JSON-ready (see :data:`IDENTITY_FIELDS`)."""
         out = {name: copy.deepcopy(getattr(self, name)) for name in IDENTITY_FIELDS}
+        out["train"] = comparable_train(out["train"])
         if out["reference_point"] is not None:
             out["reference_point"] = list(out["reference_point"])
         if self.strategy == "grid":
@@ -223,6 +226,13 @@ class StudyConfig:
             if not isinstance(getattr(self, name), dict):
                 bad(name, f"must be a table, got {getattr(self, name)!r}")
         check_trial_tables(self)
+
+
+def comparable_train(train: dict[str, Any]) -> dict[str, Any]:
+    """A ``[train]`` table without the fields that only say how a trial runs."""
+    from records import EXECUTION_FIELDS
+
+    return {k: v for k, v in train.items() if k not in EXECUTION_FIELDS}
 
 
 # -- the [train] and [env] tables of rl's trial command ------------------------------------

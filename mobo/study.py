@@ -40,7 +40,7 @@ from records import (
     write_request,
 )
 
-from .config import StudyConfig
+from .config import StudyConfig, comparable_train
 from .errors import StudyError, StudyLockedError, StudyMismatchError
 
 __all__ = [
@@ -355,6 +355,24 @@ def _locked_message(holders: list[tuple[str, str | None, int, bool]], waited_s: 
     return f"the study lock is held by {who}{more} (waited {waited_s:g} s)"
 
 
+#: Identity entries newer than some stored studies: absent from a stored identity, they are
+#: not compared (such a study resumes; it is checked on everything it recorded).
+IDENTITY_ADDED_LATER = ("variable_map_sha256",)
+
+
 def _differences(stored: dict[str, Any], new: dict[str, Any]) -> dict[str, tuple[object, object]]:
+    """``{key: (stored, new)}`` of the identity entries that differ.
+
+    ``train`` is compared without its execution fields on both sides (a
+    stored identity may predate their exclusion).
+    """
+    stored, new = dict(stored), dict(new)
+    for side in (stored, new):
+        if isinstance(side.get("train"), dict):
+            side["train"] = comparable_train(side["train"])
     keys = sorted(set(stored) | set(new))
-    return {k: (stored.get(k), new.get(k)) for k in keys if stored.get(k) != new.get(k)}
+    return {
+        k: (stored.get(k), new.get(k))
+        for k in keys
+        if stored.get(k) != new.get(k) and (k in stored or k not in IDENTITY_ADDED_LATER)
+    }

@@ -33,9 +33,10 @@ from .schema import (
     write_request,
     write_result,
 )
-from .train_config import TrainConfig
+from .train_config import EXECUTION_FIELDS, TrainConfig
 
 __all__ = [
+    "EXECUTION_FIELDS",
     "OBJECTIVES",
     "OBJECTIVE_NAMES",
     "REQUEST_FILE",

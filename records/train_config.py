@@ -25,7 +25,12 @@ from typing import Any, Literal
 
 from .errors import TrainConfigError
 
-__all__ = ["TrainConfig"]
+__all__ = ["EXECUTION_FIELDS", "TrainConfig"]
+
+#: Fields that say how a trial runs, not what it computes: how progress is shown, torch's
+#: thread count, the wall-time bound. A study's identity leaves them out, so they may change
+#: between runs of a sweep.
+EXECUTION_FIELDS: tuple[str, ...] = ("progress", "torch_threads", "max_train_seconds")
 
 Progress = Literal["auto", "bar", "log", "none"]
 _PROGRESS = ("auto", "bar", "log", "none")

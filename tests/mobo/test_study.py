@@ -144,3 +144,26 @@ def test_a_sweep_waiting_on_a_lock_moved_aside_by_fresh_does_not_run(tmp_path):
         fresh.close()
         if "study" in outcome:
             outcome["study"].close()
+
+
+def test_execution_settings_do_not_block_a_resume_and_old_studies_resume(tmp_path, fake_config):
+    base = fake_config("grid", budget=2)
+    shown = base.replace(train={**base.train, "progress": "log", "torch_threads": 1})
+    run_sweep(tmp_path / "s", shown, out=None)
+    quiet = base.replace(
+        train={**base.train, "progress": "none", "torch_threads": 2, "max_train_seconds": 99.0}
+    )
+    run_sweep(tmp_path / "s", quiet, out=None)  # no StudyMismatchError
+    assert "progress" not in quiet.identity()["train"]
+    # a study.json written before: train with its execution fields, no variable_map_sha256
+    p = tmp_path / "s" / "study.json"
+    meta = json.loads(p.read_text())
+    meta["identity"]["train"] = shown.train
+    meta["identity"].pop("variable_map_sha256", None)
+    p.write_text(json.dumps(meta))
+    run_sweep(tmp_path / "s", quiet, out=None)
+    from mobo.errors import StudyMismatchError
+
+    with pytest.raises(StudyMismatchError) as err:  # what the trials compute still counts
+        run_sweep(tmp_path / "s", quiet.replace(train={**quiet.train, "n_epochs": 3}), out=None)
+    assert set(err.value.differences) == {"train"}
