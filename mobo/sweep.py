@@ -61,6 +61,7 @@ __all__ = [
     "check_plant",
     "materialize_files",
     "resolve_fmu",
+    "resolve_variable_map",
     "run_sweep",
     "study_meta",
 ]
@@ -98,6 +99,34 @@ def resolve_fmu(config: StudyConfig) -> tuple[str, str]:
             from .errors import StudyConfigError
 
             raise StudyConfigError("fmu", f"FMU file not found: {path}", config.source)
+    path = path.resolve()
+    return str(path), sha256_file(path)
+
+
+def resolve_variable_map(config: StudyConfig, fmu: str) -> tuple[str, str]:
+    """The variable map the trials will use and its sha256.
+
+    Found in twin's order (``twin.simulator.resolve_fmu``): ``config.variable_map``,
+    else the TOML beside the FMU, else the built-in names
+    (``twin/aero2pitch.toml``). Only located here, not parsed: with rl's trial
+    command :func:`check_plant` parses it; another command may read it its own way.
+
+    Returns:
+        ``(absolute path, sha256)``.
+
+    Raises:
+        StudyConfigError: ``field`` ``variable_map``: the file given does not exist.
+    """
+    from twin.varmap import DEFAULT_MAP_PATH, map_path_for
+
+    if config.variable_map is not None:
+        path = Path(config.variable_map)
+        if not path.is_file():
+            from .errors import StudyConfigError
+
+            raise StudyConfigError("variable_map", f"variable map not found: {path}", config.source)
+    else:
+        path = map_path_for(fmu) or Path(DEFAULT_MAP_PATH)
     path = path.resolve()
     return str(path), sha256_file(path)
 
@@ -145,10 +174,20 @@ def _versions() -> dict[str, str]:
 
 
 def study_meta(
-    config: StudyConfig, name: str, reference: dict[str, Any], fmu: str, fmu_sha256: str
+    config: StudyConfig,
+    name: str,
+    reference: dict[str, Any],
+    fmu: str,
+    fmu_sha256: str,
+    variable_map: str | None = None,
+    variable_map_sha256: str | None = None,
 ) -> dict[str, Any]:
-    """What ``study.json`` holds for a new study."""
-    identity = {**config.identity(), "fmu_sha256": fmu_sha256}
+    """What ``study.json`` holds for a new study (the identity includes both sha256)."""
+    identity = {
+        **config.identity(),
+        "fmu_sha256": fmu_sha256,
+        "variable_map_sha256": variable_map_sha256,
+    }
     return {
         "schema": STUDY_SCHEMA,
         "name": name,
@@ -161,6 +200,8 @@ def study_meta(
         "reference_point": reference,
         "fmu": fmu,
         "fmu_sha256": fmu_sha256,
+        "variable_map": variable_map,
+        "variable_map_sha256": variable_map_sha256,
         "config": config.to_dict(),
         "identity": identity,
         "versions": _versions(),
@@ -276,6 +317,8 @@ def _failed(req: TrialRequest, kind: str, message: str, c: Completion | None) ->
         started_at=c.handle.started_at if c else None,
         finished_at=utc_now(),
         fmu_sha256=req.fmu_sha256,
+        variable_map=req.variable_map,
+        variable_map_sha256=req.variable_map_sha256,
         error=TrialError(type=kind, message=message),
         extra={"written_by": "mobo.sweep"},
     )
@@ -291,10 +334,17 @@ def _log_tail(trial_dir: Path, n: int = 15) -> str:
 
 class _Driver:
     def __init__(
-        self, study: Study, config: StudyConfig, executor: Executor, out: TextIO | None, fmu: str
+        self,
+        study: Study,
+        config: StudyConfig,
+        executor: Executor,
+        out: TextIO | None,
+        fmu: str,
+        variable_map_sha256: str,
     ):
         self.study, self.config, self.executor = study, config, executor
-        self.fmu = fmu  # resolved now (same sha256 as the study's, checked by identity); the folder may have moved
+        # resolved now (same sha256 as the study's, checked by identity); the folder may have moved
+        self.fmu, self.variable_map_sha256 = fmu, variable_map_sha256
         self.strategy = make_strategy(config, study.reference_point, study.path)
         self.progress = _Progress(study, config, out)
         self.retries: Counter[str] = Counter()
@@ -342,6 +392,7 @@ class _Driver:
                     fmu=self.fmu,
                     fmu_sha256=self.study.meta["fmu_sha256"],
                     variable_map=self.config.variable_map,
+                    variable_map_sha256=self.variable_map_sha256,
                     train=self.config.train,
                     env=self.config.env,
                     study=self.study.name,
@@ -436,6 +487,7 @@ def run_sweep(
     t0 = time.monotonic()
     study_dir = Path(os.path.abspath(study_dir))  # "." gets its folder's name
     fmu, sha = resolve_fmu(config)
+    vmap, vmap_sha = resolve_variable_map(config, fmu)
     if executor is None or executor.runs_trial_command:
         check_plant(config, fmu)
     if config.reference_point is not None:
@@ -443,14 +495,14 @@ def run_sweep(
         reference = {"tracking_error_deg": float(e), "power_w": float(p), "source": "config"}
     else:
         reference = derive_reference_point(config.reference_margin, config.env)
-    meta = study_meta(config, study_dir.name, reference, fmu, sha)
+    meta = study_meta(config, study_dir.name, reference, fmu, sha, vmap, vmap_sha)
     study = Study.create_or_resume(study_dir, meta, fresh=fresh)
     if executor is None:
         executor = LocalExecutor(
             config.workers, inherit_fds=(study.lock_fd,) if study.lock_fd is not None else ()
         )
     try:
-        driver = _Driver(study, config, executor, out, fmu)
+        driver = _Driver(study, config, executor, out, fmu, vmap_sha)
         with _signals_raise():
             while driver.step():
                 pass

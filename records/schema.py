@@ -89,7 +89,14 @@ class TrialRequest(_Record):
         None, description="FMU path; None = the built-in twin (built on demand)"
     )
     fmu_sha256: str | None = Field(None, description="sha256 of the FMU file, checked by the trial")
-    variable_map: str | None = Field(None, description="variable-map TOML beside a vendor FMU")
+    variable_map: str | None = Field(
+        None,
+        description="variable-map TOML of the FMU; None = the TOML beside the FMU, else the "
+        "built-in names",
+    )
+    variable_map_sha256: str | None = Field(
+        None, description="sha256 of the variable map the trial resolves, checked by the trial"
+    )
     train: dict[str, Any] = Field(
         default_factory=dict, description="training config (rl.TrainConfig fields)"
     )
@@ -142,6 +149,10 @@ class TrialResult(_Record):
     started_at: str | None = Field(None, description="ISO 8601, UTC")
     finished_at: str | None = Field(None, description="ISO 8601, UTC")
     fmu_sha256: str | None = None
+    variable_map: str | None = Field(
+        None, description="absolute path of the variable map used (the built-in one included)"
+    )
+    variable_map_sha256: str | None = None
     versions: dict[str, str] = Field(default_factory=dict)
     artifacts: dict[str, str] = Field(
         default_factory=dict, description="name -> file in the trial folder"

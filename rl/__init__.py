@@ -11,6 +11,7 @@ import importlib
 from typing import Any
 
 __all__ = [
+    "ChecksumError",
     "TrialConfigError",
     "FMUChecksumError",
     "NonFiniteError",
@@ -20,6 +21,7 @@ __all__ = [
     "TrainingTimeoutError",
     "TrialInterrupted",
     "ValidationTrace",
+    "VariableMapChecksumError",
     "evaluate_trial",
     "rollout",
     "run_trial",

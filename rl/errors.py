@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
+    "ChecksumError",
     "TrialConfigError",
     "FMUChecksumError",
     "NonFiniteError",
@@ -12,6 +13,7 @@ __all__ = [
     "RLError",
     "TrainingTimeoutError",
     "TrialInterrupted",
+    "VariableMapChecksumError",
 ]
 
 
@@ -31,14 +33,22 @@ class TrialConfigError(RLError, ValueError):
         super().__init__(f"field '{field}': {message}")
 
 
-class FMUChecksumError(RLError):
-    """The FMU file's sha256 differs from the one the request names."""
+class ChecksumError(RLError):
+    """A file's sha256 differs from the one the request names (``path``, ``expected``, ``actual``)."""
 
     def __init__(self, path: str | Path, expected: str, actual: str):
         self.path = Path(path)
         self.expected = expected
         self.actual = actual
         super().__init__(f"{self.path}: sha256 is {actual}, the request expects {expected}")
+
+
+class FMUChecksumError(ChecksumError):
+    """The FMU file's sha256 differs from the request's ``fmu_sha256``."""
+
+
+class VariableMapChecksumError(ChecksumError):
+    """The variable map's sha256 differs from the request's ``variable_map_sha256``."""
 
 
 class NonFiniteError(RLError):

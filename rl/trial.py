@@ -35,7 +35,12 @@ from records import (
 from records import package_versions as _package_versions
 
 from .config import TrainConfig
-from .errors import FMUChecksumError, TrialConfigError, TrialInterrupted
+from .errors import (
+    FMUChecksumError,
+    TrialConfigError,
+    TrialInterrupted,
+    VariableMapChecksumError,
+)
 from .stopping import StopFlag
 
 __all__ = [
@@ -131,6 +136,15 @@ def _fmu_file(env_cfg: Any) -> Path | None:
     return default_fmu_path()
 
 
+def _variable_map_file(env_cfg: Any, fmu: Path) -> Path:
+    """The variable map the env will use, as twin resolves it (explicit, else beside the FMU,
+    else the built-in one). Raises twin's ``VariableMapError`` for a missing or bad map."""
+    from twin.simulator import resolve_fmu
+
+    _, vmap = resolve_fmu(fmu, env_cfg.variable_map)
+    return Path(vmap.source).resolve()
+
+
 def _error(exc: BaseException) -> TrialError:
     return TrialError(
         type=type(exc).__name__,
@@ -216,6 +230,11 @@ def run_trial(
                 base["fmu_sha256"] = sha256_file(fmu)
                 if request.fmu_sha256 and request.fmu_sha256.lower() != base["fmu_sha256"]:
                     raise FMUChecksumError(fmu, request.fmu_sha256, base["fmu_sha256"])
+                vmap = _variable_map_file(env_cfg, fmu)
+                base["variable_map"], base["variable_map_sha256"] = str(vmap), sha256_file(vmap)
+                want = request.variable_map_sha256
+                if want and want.lower() != base["variable_map_sha256"]:
+                    raise VariableMapChecksumError(vmap, want, base["variable_map_sha256"])
             log.info(
                 "%s: alpha=%g seed=%d, %d steps (%d envs x %d)",
                 d,

@@ -167,3 +167,37 @@ def test_execution_settings_do_not_block_a_resume_and_old_studies_resume(tmp_pat
     with pytest.raises(StudyMismatchError) as err:  # what the trials compute still counts
         run_sweep(tmp_path / "s", quiet.replace(train={**quiet.train, "n_epochs": 3}), out=None)
     assert set(err.value.differences) == {"train"}
+
+
+_MAP = '[signals]\ninput = "u"\ntheta = "theta"\nomega = "omega"\n'
+
+
+def test_the_variable_map_is_recorded_and_part_of_the_identity(tmp_path, fake_config, dummy_fmu):
+    from mobo.errors import StudyMismatchError
+    from records import sha256_file
+    from twin.varmap import DEFAULT_MAP_PATH
+
+    config = fake_config("grid", budget=1)
+    run_sweep(tmp_path / "builtin", config, out=None)
+    meta = json.loads((tmp_path / "builtin" / "study.json").read_text())
+    builtin = Path(DEFAULT_MAP_PATH).resolve()
+    assert meta["variable_map"] == str(builtin)
+    assert (
+        meta["variable_map_sha256"]
+        == sha256_file(builtin)
+        == meta["identity"]["variable_map_sha256"]
+    )
+    req = read_request(tmp_path / "builtin" / "trials" / "0000")
+    assert req.variable_map is None and req.variable_map_sha256 == sha256_file(builtin)
+
+    beside = dummy_fmu.with_suffix(".toml")  # used implicitly, as twin does
+    beside.write_text(_MAP)
+    run_sweep(tmp_path / "beside", config, out=None)
+    meta = json.loads((tmp_path / "beside" / "study.json").read_text())
+    assert meta["variable_map"] == str(beside.resolve())
+    req = read_request(tmp_path / "beside" / "trials" / "0000")
+    assert req.variable_map is None and req.variable_map_sha256 == sha256_file(beside)
+    beside.write_text(_MAP + 'power = "power"\n')  # another map: another study
+    with pytest.raises(StudyMismatchError) as err:
+        run_sweep(tmp_path / "beside", config.replace(budget=1), out=None)
+    assert set(err.value.differences) == {"variable_map_sha256"}

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -65,6 +66,25 @@ def test_sha256_mismatch_fails_before_training(make_trial, twin_fmu):
     r = run_trial(d)
     assert r.status == "failed" and r.error.type == "FMUChecksumError"
     assert r.fmu_sha256 == sha256_file(twin_fmu) and not (d / "policy.zip").exists()
+
+
+def test_the_variable_map_used_is_recorded_and_checked(make_trial, twin_fmu, tmp_path):
+    import shutil
+
+    from twin.varmap import DEFAULT_MAP_PATH
+
+    r = run_trial(make_trial())  # no map beside the FMU: the built-in names
+    builtin = Path(DEFAULT_MAP_PATH).resolve()
+    assert (r.variable_map, r.variable_map_sha256) == (str(builtin), sha256_file(builtin))
+    fmu = tmp_path / "copy.fmu"
+    shutil.copy2(twin_fmu, fmu)
+    beside = fmu.with_suffix(".toml")
+    beside.write_bytes(builtin.read_bytes())
+    d = make_trial(fmu=str(fmu), variable_map_sha256="0" * 64)
+    r = run_trial(d)
+    assert r.status == "failed" and r.error.type == "VariableMapChecksumError"
+    assert r.variable_map == str(beside.resolve()) and "copy.toml" in r.error.message
+    assert not (d / "policy.zip").exists()
 
 
 def test_matching_sha256_is_accepted(make_trial, twin_fmu):
