@@ -42,7 +42,17 @@ from records import utc_now
 
 from .study import LOG_FILE
 
-__all__ = ["Completion", "Executor", "LocalExecutor", "TrialHandle", "TrialSpec", "format_command"]
+__all__ = [
+    "PREEXEC",
+    "Completion",
+    "Executor",
+    "LocalExecutor",
+    "TrialHandle",
+    "TrialSpec",
+    "die_with_parent",
+    "format_command",
+    "stop_group",
+]
 
 Outcome = Literal["exited", "timeout", "lost"]
 
@@ -126,10 +136,8 @@ class Executor(ABC):
 
 
 def _libc_prctl() -> object | None:
-    try:
-        return ctypes.CDLL(
-            None, use_errno=True
-        ).prctl  # resolved in the parent: no dlopen after fork
+    try:  # resolved at import, in the parent: no dlopen in a forked child
+        return ctypes.CDLL(None, use_errno=True).prctl
     except (OSError, AttributeError):
         return None
 
@@ -137,10 +145,34 @@ def _libc_prctl() -> object | None:
 _PRCTL = _libc_prctl() if sys.platform.startswith("linux") else None
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child
-    """Linux: SIGTERM this child when the sweep dies (even by SIGKILL)."""
+def die_with_parent() -> None:  # pragma: no cover - runs in the child
+    """``preexec_fn``: Linux: SIGTERM this child when its parent dies (even by SIGKILL)."""
     if _PRCTL is not None:
         _PRCTL(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+#: What trial subprocesses run before ``exec``: :func:`die_with_parent` where it works, else nothing.
+PREEXEC = die_with_parent if _PRCTL is not None else None
+
+
+def stop_group(proc: subprocess.Popen, grace_s: float) -> int | None:
+    """Stop a trial process and its process group: SIGTERM, then SIGKILL after ``grace_s`` s.
+
+    The process must lead its own group (``start_new_session=True``).
+
+    Returns:
+        Its exit status (``None`` if it could not be reaped).
+    """
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:  # already gone
+            return proc.poll()
+        try:
+            return proc.wait(grace_s if sig == signal.SIGTERM else None)
+        except subprocess.TimeoutExpired:
+            continue
+    return proc.poll()
 
 
 @dataclass
@@ -200,7 +232,7 @@ class LocalExecutor(Executor):
                 env=env,
                 start_new_session=True,
                 pass_fds=self.inherit_fds,
-                preexec_fn=_die_with_parent if _PRCTL is not None else None,
+                preexec_fn=PREEXEC,
             )
         except OSError:
             log.close()
@@ -242,16 +274,7 @@ class LocalExecutor(Executor):
             time.sleep(self.poll_s)
 
     def _kill(self, p: _Proc) -> None:
-        for sig in (signal.SIGTERM, signal.SIGKILL):
-            try:
-                os.killpg(p.popen.pid, sig)
-            except ProcessLookupError:
-                return
-            try:
-                p.popen.wait(self.grace_s)
-                return
-            except subprocess.TimeoutExpired:
-                continue
+        stop_group(p.popen, self.grace_s)
 
     def shutdown(self, cancel: bool = True) -> None:
         for p in list(self._procs.values()):

@@ -32,8 +32,10 @@ ray installed :class:`RayUnavailableError` says how to install it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import signal
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -43,7 +45,15 @@ from typing import Any
 from records import REQUEST_FILE, sha256_file, utc_now
 
 from .errors import MoboError
-from .executors import Completion, Executor, TrialHandle, TrialSpec
+from .executors import (
+    PREEXEC,
+    Completion,
+    Executor,
+    TrialHandle,
+    TrialSpec,
+    format_command,
+    stop_group,
+)
 from .study import LOG_FILE
 
 __all__ = ["RayExecutor", "RayUnavailableError", "import_ray"]
@@ -293,16 +303,6 @@ class RayExecutor(Executor):
 
 
 # -- the task (runs on a Ray worker) ------------------------------------------------------
-def _die_with_parent() -> None:  # pragma: no cover - runs in the trial process
-    import ctypes
-    import signal
-
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
-
-
 def _needs(path: str | None, shipped: tuple[str, str, Any] | None) -> bool:
     """Whether the worker lacks ``path`` (or holds another file there) and a copy was shipped."""
     return shipped is not None and not (
@@ -341,6 +341,8 @@ def _scratch_request(
 
 
 _SCRATCH_PREFIX = "aero2-trial-"
+#: Seconds between SIGTERM and SIGKILL of a trial that ran past its timeout.
+_GRACE_S = 10.0
 
 
 def _remove_stale_scratch(root: Path) -> None:
@@ -370,7 +372,6 @@ def _run_trial(
 ) -> dict[str, Any]:
     """The Ray task: run one trial command in a scratch folder, return the folder's files."""
     import shutil
-    import signal
     import socket
     import subprocess
     import sys
@@ -392,10 +393,7 @@ def _run_trial(
         (scratch / REQUEST_FILE).write_bytes(
             _scratch_request(request, shipped, explicit_map, root / "aero2-fmu-cache")
         )
-        argv = [
-            a.replace("{python}", sys.executable).replace("{trial_dir}", str(scratch))
-            for a in command
-        ]
+        argv = format_command(command, scratch, sys.executable)
         timed_out, rc = False, None
         with open(scratch / LOG_FILE, "ab") as log:
             log.write(f"=== {utc_now()} on {node} (Ray task): {' '.join(argv)}\n".encode())
@@ -407,20 +405,16 @@ def _run_trial(
                 stderr=subprocess.STDOUT,
                 env={**os.environ, "PYTHONUNBUFFERED": "1"},
                 start_new_session=True,
-                preexec_fn=_die_with_parent,
+                preexec_fn=PREEXEC,
             )
             try:
                 rc = proc.wait(timeout_s)
             except subprocess.TimeoutExpired:
                 timed_out = True
-                os.killpg(proc.pid, signal.SIGTERM)
-                try:
-                    rc = proc.wait(10.0)
-                except subprocess.TimeoutExpired:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                    rc = proc.wait()
+                rc = stop_group(proc, _GRACE_S)
             except BaseException:  # cancelled: the trial ends with its task
-                os.killpg(proc.pid, signal.SIGKILL)
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(proc.pid, signal.SIGKILL)
                 raise
         files = {
             p.relative_to(scratch).as_posix(): p.read_bytes()

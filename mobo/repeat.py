@@ -35,6 +35,7 @@ from .config import StudyConfig
 from .executors import Executor
 from .metrics import front_metrics, progression, trials_to_reach
 from .study import Study
+from .text import number as _f
 
 __all__ = [
     "METRICS",
@@ -146,10 +147,6 @@ def summarize(runs: Sequence[RunMetrics]) -> list[dict[str, Any]]:
                 }
             )
     return out
-
-
-def _f(x: float | None, nd: int = 2) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
 
 def write_outputs(

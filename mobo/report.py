@@ -27,6 +27,7 @@ import numpy as np
 from .errors import StudyError
 from .metrics import FrontMetrics, front_metrics, pareto_mask, progression, trials_to_reach
 from .study import Study, TrialRecord
+from .text import number as _fmt
 
 __all__ = [
     "StudyData",
@@ -208,10 +209,6 @@ def classical_reference(dt: float = 0.1) -> dict[str, Any] | None:
         "power_w": trace.mean_power_w,
         "label": "PID (twin.control.PitchPID)",
     }
-
-
-def _fmt(x: float, nd: int = 2) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
 
 def _table(grid: StudyData, mobo: StudyData) -> str:

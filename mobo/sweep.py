@@ -42,7 +42,6 @@ from records import (
     package_versions,
     read_request,
     read_result,
-    sha256_file,
     utc_now,
     write_json_atomic,
     write_result,
@@ -52,19 +51,13 @@ from .config import StudyConfig
 from .errors import SweepError, SweepInterrupted
 from .executors import Completion, Executor, LocalExecutor, TrialSpec
 from .metrics import hypervolume
+from .plant import check_plant, resolve_fmu, resolve_variable_map
 from .reference import derive_reference_point
 from .strategies import make_strategy
 from .study import LOG_FILE, STUDY_SCHEMA, Study, TrialRecord
+from .text import Progress, hms
 
-__all__ = [
-    "SweepSummary",
-    "check_plant",
-    "materialize_files",
-    "resolve_fmu",
-    "resolve_variable_map",
-    "run_sweep",
-    "study_meta",
-]
+__all__ = ["SweepSummary", "materialize_files", "run_sweep", "study_meta"]
 
 
 @dataclass(frozen=True)
@@ -85,88 +78,6 @@ class SweepSummary:
     def all_failed(self) -> bool:
         """No trial completed and at least one failed."""
         return self.completed == 0 and self.failed > 0
-
-
-def resolve_fmu(config: StudyConfig) -> tuple[str, str]:
-    """The absolute FMU path (built-in twin built on demand) and its sha256."""
-    if config.fmu is None:
-        from twin.build import default_fmu_path
-
-        path = default_fmu_path()
-    else:
-        path = Path(config.fmu)
-        if not path.is_file():
-            from .errors import StudyConfigError
-
-            raise StudyConfigError("fmu", f"FMU file not found: {path}", config.source)
-    path = path.resolve()
-    return str(path), sha256_file(path)
-
-
-def resolve_variable_map(config: StudyConfig, fmu: str) -> tuple[str, str]:
-    """The variable map the trials will use and its sha256.
-
-    Found in twin's order (``twin.simulator.resolve_fmu``): ``config.variable_map``,
-    else the TOML beside the FMU, else the built-in names
-    (``twin/aero2pitch.toml``). Only located here, not parsed: with rl's trial
-    command :func:`check_plant` parses it; another command may read it its own way.
-
-    Returns:
-        ``(absolute path, sha256)``.
-
-    Raises:
-        StudyConfigError: ``field`` ``variable_map``: the file given does not exist.
-    """
-    from twin.varmap import DEFAULT_MAP_PATH, map_path_for
-
-    if config.variable_map is not None:
-        path = Path(config.variable_map)
-        if not path.is_file():
-            from .errors import StudyConfigError
-
-            raise StudyConfigError("variable_map", f"variable map not found: {path}", config.source)
-    else:
-        path = map_path_for(fmu) or Path(DEFAULT_MAP_PATH)
-    path = path.resolve()
-    return str(path), sha256_file(path)
-
-
-def check_plant(config: StudyConfig, fmu: str) -> None:
-    """Open the study's plant as every trial will, before the first trial runs.
-
-    With rl's trial command: the FMU through its variable map (explicit, or
-    the TOML beside the FMU), the ``[env]`` table applied, one reset (initial
-    state and plant parameters set through the map). Imports gymnasium and
-    fmpy, not torch. Another trial command is not checked.
-
-    Raises:
-        StudyConfigError: ``field`` is ``variable_map`` for a map that is
-            missing or malformed, else ``fmu``; the message is twin's error.
-    """
-    from .config import runs_rl
-
-    if not runs_rl(config.trial_command):
-        return
-    from twin.env import Aero2PitchEnv
-    from twin.env_config import EnvConfig
-    from twin.errors import TwinError, VariableMapError
-
-    from .errors import StudyConfigError
-
-    env_cfg = EnvConfig.from_dict(
-        {**config.env, "alpha": 0.0, "fmu": fmu, "variable_map": config.variable_map}
-    )
-    try:
-        env = Aero2PitchEnv(env_cfg)
-        try:
-            env.reset(seed=config.seed)
-        finally:
-            env.close()
-    except TwinError as exc:
-        field = "variable_map" if isinstance(exc, VariableMapError) else "fmu"
-        raise StudyConfigError(
-            field, f"the plant does not open as the trials would run it: {exc}", config.source
-        ) from exc
 
 
 def _versions() -> dict[str, str]:
@@ -229,65 +140,6 @@ def materialize_files(trial_dir: Path, files: dict[str, bytes]) -> None:
         os.replace(tmp, dest)
 
 
-class _Progress:
-    """One line per event: trial k of n, alpha, elapsed / remaining time, current hypervolume."""
-
-    def __init__(self, study: Study, config: StudyConfig, out: TextIO | None):
-        self.out, self.budget, self.workers = out, config.budget, config.workers
-        self.tag = f"[{config.strategy} {study.path.name}]"
-        self.ref = study.reference_point
-        self.t0 = time.monotonic()
-        self.walls: list[float] = []
-
-    def _status(self, records: list[TrialRecord]) -> str:
-        elapsed = time.monotonic() - self.t0
-        left = self.budget - sum(r.final for r in records)
-        walls = self.walls or [
-            r.result.wall_seconds for r in records if r.final and r.result.wall_seconds > 0
-        ]
-        remaining = (
-            f"~{_hms(left * (sum(walls) / len(walls)) / self.workers)}"
-            if walls and left
-            else "?"
-            if left
-            else "0:00:00"
-        )
-        pts = [r.objectives for r in records if r.objectives is not None]
-        return (
-            f"elapsed {_hms(elapsed)}, remaining {remaining} | HV {hypervolume(pts, self.ref):.2f}"
-        )
-
-    def say(self, text: str) -> None:
-        if self.out is not None:
-            print(f"{self.tag} {text}", file=self.out, flush=True)
-
-    def started(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
-        what = "re-run" if rerun else "started"
-        self.say(
-            f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} ({rec.generator}) {what} | {self._status(records)}"
-        )
-
-    def finished(self, rec: TrialRecord, records: list[TrialRecord], wall: float) -> None:
-        self.walls.append(wall)
-        res = rec.result
-        if rec.objectives is not None:
-            e, p = rec.objectives
-            what = f"completed in {_hms(wall)}: error {e:.3f} deg, power {p:.3f} W"
-        else:
-            msg = (
-                res.error.message.splitlines()[0] if res and res.error and res.error.message else ""
-            )
-            what = f"{res.status if res else '?'} in {_hms(wall)}: {msg}"
-        self.say(
-            f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} {what} | {self._status(records)}"
-        )
-
-
-def _hms(seconds: float) -> str:
-    s = int(round(seconds))
-    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
-
-
 @contextmanager
 def _signals_raise() -> Iterator[None]:
     """Turn SIGTERM / SIGINT / SIGHUP into :class:`SweepInterrupted` (once)."""
@@ -346,7 +198,7 @@ class _Driver:
         # resolved now (same sha256 as the study's, checked by identity); the folder may have moved
         self.fmu, self.variable_map_sha256 = fmu, variable_map_sha256
         self.strategy = make_strategy(config, study.reference_point, study.path)
-        self.progress = _Progress(study, config, out)
+        self.progress = Progress(study, config, out)
         self.retries: Counter[str] = Counter()
         self.trial_seconds = 0.0
 
@@ -416,9 +268,9 @@ class _Driver:
         if not ended:
             now = time.monotonic()
             busy = ", ".join(
-                f"{h.spec.trial_id} for {_hms(now - h.started)}" for h in self.executor.running()
+                f"{h.spec.trial_id} for {hms(now - h.started)}" for h in self.executor.running()
             )
-            self.progress.say(f"running: {busy} | {self.progress._status(records)}")
+            self.progress.say(f"running: {busy} | {self.progress.status(records)}")
         return True
 
     def _finish(self, c: Completion) -> None:
@@ -532,7 +384,7 @@ def run_sweep(
             driver.progress.say(f"could not write summary.csv: {exc}")
         driver.progress.say(
             f"done: {summary.completed} completed, {summary.failed} failed, HV {summary.hypervolume:.2f}, "
-            f"wall {_hms(summary.wall_seconds)}"
+            f"wall {hms(summary.wall_seconds)}"
         )
         return summary
     finally:

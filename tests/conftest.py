@@ -1,10 +1,34 @@
-"""Shared fixtures: a built twin FMU (once per session)."""
+"""Fixtures shared by every test package: the built twin FMU, the FMI 3.0 "vendor" FMU and its
+map, and the smallest real training config."""
 
 from __future__ import annotations
 
+import shutil
+import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TWIN_DATA = ROOT / "tests" / "twin" / "data"
+
+#: The smallest real training (``records.TrainConfig`` fields): 2 PPO iterations of
+#: 2 x 64 steps, one epoch, no progress output. Use it through the ``tiny_train`` fixture.
+TINY_TRAIN: dict[str, Any] = {
+    "total_timesteps": 256,
+    "n_envs": 2,
+    "n_steps": 64,
+    "batch_size": 64,
+    "n_epochs": 1,
+    "progress": "none",
+}
+
+
+@pytest.fixture
+def tiny_train() -> dict[str, Any]:
+    """A fresh copy of :data:`TINY_TRAIN`, the smallest real training."""
+    return dict(TINY_TRAIN)
 
 
 @pytest.fixture(scope="session")
@@ -14,6 +38,39 @@ def twin_fmu(tmp_path_factory) -> Path:
     from twin.build import build_fmu
 
     return build_fmu(tmp_path_factory.mktemp("fmu"), exporter="auto").path
+
+
+@pytest.fixture(scope="session")
+def fmi3_fmu(tmp_path_factory) -> Path:
+    """``PitchDeg.fmu``: FMI 3.0 co-simulation built by pythonfmu3 (another exporter).
+
+    Same physics as the built-in twin (a copy of ``twin/plant.py`` under
+    another module name), other variable names and units; see
+    ``tests/twin/data/pitchdeg_fmi3_slave.py`` and its map ``pitchdeg.toml``.
+    """
+    from pythonfmu3 import FmuBuilder
+
+    src = tmp_path_factory.mktemp("fmi3_src")
+    script = src / "pitchdeg_fmi3_slave.py"
+    shutil.copy2(TWIN_DATA / script.name, script)
+    plant = src / "pitchdeg_plant.py"
+    shutil.copy2(ROOT / "twin" / "plant.py", plant)
+    try:
+        built = FmuBuilder.build_FMU(
+            script, dest=tmp_path_factory.mktemp("fmi3"), project_files=[plant]
+        )
+    finally:  # the builder imports the script; keep the test process clean
+        for mod in ("pitchdeg_fmi3_slave", "pitchdeg_plant"):
+            sys.modules.pop(mod, None)
+        while str(src) in sys.path:
+            sys.path.remove(str(src))
+    return Path(built)
+
+
+@pytest.fixture(scope="session")
+def pitchdeg_map() -> Path:
+    """The variable map (TOML) of :func:`fmi3_fmu`."""
+    return TWIN_DATA / "pitchdeg.toml"
 
 
 # -- process exit ------------------------------------------------------------------------------

@@ -21,14 +21,6 @@ from records import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = {
-    "total_timesteps": 256,
-    "n_envs": 2,
-    "n_steps": 64,
-    "batch_size": 64,
-    "n_epochs": 1,
-    "progress": "none",
-}
 
 
 def _train(d: Path) -> subprocess.CompletedProcess:
@@ -41,14 +33,14 @@ def _train(d: Path) -> subprocess.CompletedProcess:
     )
 
 
-def test_sweep_request_to_rl_result_to_sweep(tmp_path, twin_fmu):
+def test_sweep_request_to_rl_result_to_sweep(tmp_path, twin_fmu, tiny_train):
     d = tmp_path / "trials" / "0007"
     req = TrialRequest(
         trial_id="0007",
         alpha=0.25,
         seed=3,
         fmu=str(twin_fmu),
-        train=TINY,
+        train=tiny_train,
         env={"episode_seconds": 50.0},
         study="contract",
     )
@@ -60,12 +52,14 @@ def test_sweep_request_to_rl_result_to_sweep(tmp_path, twin_fmu):
     assert (res.trial_id, res.alpha, res.seed) == ("0007", 0.25, 3)
     f1, f2 = res.objectives.as_tuple()
     assert f1 >= 0 and f2 >= 0
-    assert {k: res.train_config[k] for k in TINY} == TINY  # the request's fields, verbatim
+    assert {
+        k: res.train_config[k] for k in tiny_train
+    } == tiny_train  # the request's fields, verbatim
     assert res.env_config["episode_seconds"] == 50.0 and res.env_config["alpha"] == 0.25
     assert read_request(d) == req  # rl does not touch the request
 
 
-def test_minimal_hand_written_request(tmp_path, twin_fmu):
+def test_minimal_hand_written_request(tmp_path, twin_fmu, tiny_train):
     """A request as a non-Python sweep would write it: required fields only, plain JSON."""
     d = tmp_path / "t"
     d.mkdir()
@@ -77,7 +71,7 @@ def test_minimal_hand_written_request(tmp_path, twin_fmu):
                 "alpha": 1.0,
                 "seed": 0,
                 "fmu": str(twin_fmu),
-                "train": TINY,
+                "train": tiny_train,
             }
         )
     )
@@ -87,12 +81,12 @@ def test_minimal_hand_written_request(tmp_path, twin_fmu):
     assert set(raw["objectives"]) == {"tracking_error_deg", "power_w"}
 
 
-def test_failed_result_is_readable_by_the_sweep(tmp_path):
+def test_failed_result_is_readable_by_the_sweep(tmp_path, tiny_train):
     d = tmp_path / "t"
     write_request(
         d,
         TrialRequest(
-            trial_id="t", alpha=0.5, seed=0, fmu=str(tmp_path / "missing.fmu"), train=TINY
+            trial_id="t", alpha=0.5, seed=0, fmu=str(tmp_path / "missing.fmu"), train=tiny_train
         ),
     )
     done = _train(d)

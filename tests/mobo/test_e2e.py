@@ -11,23 +11,16 @@ from mobo.report import compare
 from mobo.study import Study
 from mobo.sweep import run_sweep
 
-TINY_TRAIN = {
-    "total_timesteps": 2048,
-    "n_envs": 2,
-    "n_steps": 256,
-    "batch_size": 128,
-    "n_epochs": 2,
-}
-
 
 @pytest.mark.slow
 @pytest.mark.skipif(
     importlib.util.find_spec("rl.trial") is None, reason="rl/ (the trial command) is not there yet"
 )
-def test_grid_and_mobo_through_real_ppo(tmp_path):
+def test_grid_and_mobo_through_real_ppo(tmp_path, tiny_train):
     results = {}
     for strategy in ("grid", "mobo"):
-        config = StudyConfig(strategy=strategy, budget=3, n_sobol=2, seed=0, train=TINY_TRAIN)
+        train = {**tiny_train, "total_timesteps": 2048}
+        config = StudyConfig(strategy=strategy, budget=3, n_sobol=2, seed=0, train=train)
         summary = run_sweep(tmp_path / strategy, config, out=None)
         recs = Study.load(tmp_path / strategy).records()
         errors = [r.result.error.message[:500] for r in recs if r.result and r.result.error]

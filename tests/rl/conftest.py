@@ -1,4 +1,5 @@
-"""Fixtures of the rl tests: trial folders with requests on the session's twin FMU."""
+"""Fixtures of the rl tests: trial folders with requests on the session's twin FMU (the vendor
+FMU fixtures are shared from ``tests/conftest.py``)."""
 
 from __future__ import annotations
 
@@ -7,14 +8,14 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from rl_helpers import TINY
 
 from records import TrialRequest, write_request
 
 
 @pytest.fixture
-def make_trial(tmp_path: Path, twin_fmu: Path) -> Callable[..., Path]:
-    """``make_trial(alpha=.., train={..}, **request_fields) -> trial_dir`` with request.json written."""
+def make_trial(tmp_path: Path, twin_fmu: Path, tiny_train: dict[str, Any]) -> Callable[..., Path]:
+    """``make_trial(alpha=.., train={..}, **request_fields) -> trial_dir`` with request.json
+    written; ``train`` defaults to the ``tiny_train`` fixture's config."""
     counter = iter(range(1000))
 
     def make(
@@ -27,26 +28,10 @@ def make_trial(tmp_path: Path, twin_fmu: Path) -> Callable[..., Path]:
             trial_id=f"{n:04d}",
             alpha=alpha,
             seed=seed,
-            train=dict(TINY if train is None else train),
+            train=dict(tiny_train if train is None else train),
             **fields,
         )
         write_request(d, req)
         return d
 
     return make
-
-
-def _twin_test_fixtures():
-    """The FMI 3.0 "vendor" FMU fixture of tests/twin (loaded under its own module name)."""
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "twin" / "conftest.py"
-    spec = importlib.util.spec_from_file_location("_twin_tests_conftest", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-_twin = _twin_test_fixtures()
-fmi3_fmu = _twin.fmi3_fmu
-pitchdeg_map = _twin.pitchdeg_map

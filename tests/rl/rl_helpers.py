@@ -10,16 +10,6 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: The smallest real training: 2 PPO iterations of 2 x 64 steps, one epoch.
-TINY: dict[str, Any] = {
-    "total_timesteps": 256,
-    "n_envs": 2,
-    "n_steps": 64,
-    "batch_size": 64,
-    "n_epochs": 1,
-    "progress": "none",
-}
-
 
 def rl_command(*args: str, tmpdir: Path | None = None, **kw: Any) -> subprocess.Popen:
     """Start ``python -m rl ARGS`` in the repository (stdout+stderr piped)."""

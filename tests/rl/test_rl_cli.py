@@ -9,7 +9,7 @@ import sys
 import time
 
 import pytest
-from rl_helpers import ROOT, TINY, rl_command
+from rl_helpers import ROOT, rl_command
 
 from records import read_result
 
@@ -56,9 +56,14 @@ def test_broken_fmu_exits_1_with_failed_record(make_trial, tmp_path):
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_signal_mid_training_writes_interrupted_record(make_trial, tmp_path, sig, code):
+def test_signal_mid_training_writes_interrupted_record(make_trial, tmp_path, sig, code, tiny_train):
     d = make_trial(
-        train={**TINY, "total_timesteps": 10_000_000, "max_train_seconds": 120, "progress": "log"}
+        train={
+            **tiny_train,
+            "total_timesteps": 10_000_000,
+            "max_train_seconds": 120,
+            "progress": "log",
+        }
     )
     p = rl_command("train", str(d), tmpdir=tmp_path)
     try:
@@ -83,14 +88,14 @@ def test_signal_mid_training_writes_interrupted_record(make_trial, tmp_path, sig
     assert 0 < r.training_steps < 10_000_000 and r.objectives is None
 
 
-def test_progress_none_wins_over_the_request(make_trial, tmp_path):
-    d = make_trial(train={**TINY, "progress": "log"})
+def test_progress_none_wins_over_the_request(make_trial, tmp_path, tiny_train):
+    d = make_trial(train={**tiny_train, "progress": "log"})
     p = rl_command("train", str(d), "--progress", "none", tmpdir=tmp_path)
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 0, out
     assert "steps/s" not in out  # no progress line
     assert read_result(d).train_config["progress"] == "none"
-    d2 = make_trial(train={**TINY, "progress": "log"})
+    d2 = make_trial(train={**tiny_train, "progress": "log"})
     p = rl_command("train", str(d2), tmpdir=tmp_path)
     out, _ = p.communicate(timeout=300)
     assert p.returncode == 0 and "steps/s" in out  # the request's own setting otherwise

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 
 import pytest
-from rl_helpers import TINY
 
 from rl.trial import run_trial
 
@@ -18,10 +17,10 @@ def _curve(d):
         }
 
 
-def test_curve_point_equals_a_run_with_that_budget(make_trial):
+def test_curve_point_equals_a_run_with_that_budget(make_trial, tiny_train):
     """The claim the budget study rests on: the policy after B steps of a longer run is the B-step policy."""
-    short = run_trial(make_trial(train={**TINY, "total_timesteps": 256}))
-    long_dir = make_trial(train={**TINY, "total_timesteps": 512, "eval_every": 128})
+    short = run_trial(make_trial(train={**tiny_train, "total_timesteps": 256}))
+    long_dir = make_trial(train={**tiny_train, "total_timesteps": 512, "eval_every": 128})
     long = run_trial(long_dir)
     curve = _curve(long_dir)
     assert sorted(curve) == [0, 128, 256, 384, 512]
@@ -37,16 +36,16 @@ def test_same_seed_same_policy_other_seed_other_policy(make_trial):
     assert a == b and a != c
 
 
-def test_normalize_saves_and_uses_the_statistics(make_trial):
-    d = make_trial(train={**TINY, "normalize": True})
+def test_normalize_saves_and_uses_the_statistics(make_trial, tiny_train):
+    d = make_trial(train={**tiny_train, "normalize": True})
     r = run_trial(d)
     assert r.status == "completed" and r.artifacts["vecnormalize"] == "vecnormalize.pkl"
     assert (d / "vecnormalize.pkl").is_file()
 
 
-def test_wall_time_bound_fails_the_trial(make_trial):
+def test_wall_time_bound_fails_the_trial(make_trial, tiny_train):
     r = run_trial(
-        make_trial(train={**TINY, "total_timesteps": 10_000_000, "max_train_seconds": 1.0})
+        make_trial(train={**tiny_train, "total_timesteps": 10_000_000, "max_train_seconds": 1.0})
     )
     assert r.status == "failed" and r.error.type == "TrainingTimeoutError"
     assert "1 s wall-time limit" in r.error.message

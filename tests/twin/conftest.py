@@ -1,18 +1,13 @@
-"""Fixtures of the twin tests: the twin FMU of each exporter, an FMI 3.0 "vendor" FMU, FMU-copy surgery."""
+"""Fixtures of the twin tests: the twin FMU of each exporter, FMU-copy surgery (the FMI 3.0
+"vendor" FMU is shared by all tests: ``tests/conftest.py``)."""
 
 from __future__ import annotations
 
-import shutil
-import sys
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-
-DATA = Path(__file__).resolve().parent / "data"
-ROOT = Path(__file__).resolve().parents[2]
-PITCHDEG_MAP = DATA / "pitchdeg.toml"
 
 
 def _exporter_here() -> str:
@@ -26,7 +21,7 @@ def _exporter_here() -> str:
 def twin_fmu(tmp_path_factory) -> Path:
     """The built-in twin FMU as the default build makes it: the C FMU when a C
     compiler is found, else pythonfmu. (Overrides ``tests/conftest.py``'s
-    pythonfmu build for the twin tests. OpenModelica is never used here, even
+    build, which may also pick OpenModelica, for the twin tests. OpenModelica is never used here, even
     where ``omc`` is installed: its CVODE solver does not give the Python
     plant's numbers these tests pin.)"""
     from twin.build import build_fmu
@@ -50,39 +45,6 @@ def c_fmu(tmp_path_factory) -> Path:
     if find_c_compiler() is None:
         pytest.skip("no C compiler found ($CC, cc or gcc): the C exporter cannot build here")
     return build_fmu(tmp_path_factory.mktemp("cfmu"), exporter="c").path
-
-
-@pytest.fixture(scope="session")
-def fmi3_fmu(tmp_path_factory) -> Path:
-    """``PitchDeg.fmu``: FMI 3.0 co-simulation built by pythonfmu3 (another exporter).
-
-    Same physics as the built-in twin (a copy of ``twin/plant.py`` under
-    another module name), other variable names and units; see
-    ``data/pitchdeg_fmi3_slave.py`` and its map ``data/pitchdeg.toml``.
-    """
-    from pythonfmu3 import FmuBuilder
-
-    src = tmp_path_factory.mktemp("fmi3_src")
-    script = src / "pitchdeg_fmi3_slave.py"
-    shutil.copy2(DATA / script.name, script)
-    plant = src / "pitchdeg_plant.py"
-    shutil.copy2(ROOT / "twin" / "plant.py", plant)
-    try:
-        built = FmuBuilder.build_FMU(
-            script, dest=tmp_path_factory.mktemp("fmi3"), project_files=[plant]
-        )
-    finally:  # the builder imports the script; keep the test process clean
-        for mod in ("pitchdeg_fmi3_slave", "pitchdeg_plant"):
-            sys.modules.pop(mod, None)
-        while str(src) in sys.path:
-            sys.path.remove(str(src))
-    return Path(built)
-
-
-@pytest.fixture(scope="session")
-def pitchdeg_map() -> Path:
-    """The variable map (TOML) of :func:`fmi3_fmu`."""
-    return PITCHDEG_MAP
 
 
 @pytest.fixture
