@@ -46,6 +46,11 @@ class StopFlag:
 
     Args:
         grace_s: seconds from the first signal to SIGKILL (``None``: no watchdog).
+
+    Attributes:
+        signal_name: the first signal received (``"SIGTERM"`` / ``"SIGINT"``) or ``None``.
+        deferred: while true, a signal is only noted (set it while writing a record).
+        active: the handlers are installed.
     """
 
     def __init__(self, grace_s: float | None = DEFAULT_GRACE_S):
@@ -70,15 +75,6 @@ class StopFlag:
         if self.deferred:
             return
         raise TrialInterrupted(name) if first else KeyboardInterrupt(name)
-
-    @contextlib.contextmanager
-    def deferring(self) -> Iterator[None]:
-        """A block in which signals are only noted (writing a record)."""
-        before, self.deferred = self.deferred, True
-        try:
-            yield
-        finally:
-            self.deferred = before
 
     def _watch(self, reader: socket.socket) -> None:
         with reader:

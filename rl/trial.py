@@ -317,6 +317,7 @@ def run_trial(
                 write_result(d, result)
                 raise
         write_result(d, result)
+        stop.deferred = False
     return result
 
 
