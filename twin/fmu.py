@@ -141,11 +141,9 @@ def _declared_fmi_version(path: Path, xml: bytes) -> str:
 def _cleanup(slave: Any, life: _Lifecycle, unzip_dir: str) -> None:
     """Free the instance and delete the extraction (also run by the finalizer).
 
-    After a fatal status the instance is *not* freed: FMI forbids any further
-    call, and pythonfmu's ``freeInstance`` after a fatal Python exception in
-    the slave corrupts the host interpreter (a segfault in a later garbage
-    collection). The instance leaks; a fatal error is rare and ends an
-    experiment anyway.
+    After a fatal status the instance is *not* freed: FMI allows no further
+    call to it. The instance leaks (its slave object is kept, see
+    ``_LEAKED``); a fatal error is rare and ends an experiment anyway.
     """
     try:
         if slave is not None and life.phase == "fatal":
@@ -358,7 +356,7 @@ class FMU:
         said = self._sink.drain()
         if said:
             detail = f"{detail}; the FMU said: {said}" if detail else f"the FMU said: {said}"
-        if status == 4:  # fmi2Fatal / fmi3Fatal: FMI forbids any further call but freeInstance
+        if status == 4:  # fmi2Fatal / fmi3Fatal: FMI allows no further call to the instance
             self._life.phase = "fatal"
         elif (
             status == 3
