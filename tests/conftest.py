@@ -71,28 +71,3 @@ def fmi3_fmu(tmp_path_factory) -> Path:
 def pitchdeg_map() -> Path:
     """The variable map (TOML) of :func:`fmi3_fmu`."""
     return TWIN_DATA / "pitchdeg.toml"
-
-
-# -- process exit ------------------------------------------------------------------------------
-# The test process loads many pythonfmu FMUs in-process, and some tests drive
-# them into fatal FMI states on purpose; such instances are never freed (see
-# twin/fmu.py). pythonfmu's C++ library then occasionally corrupts the heap
-# while the interpreter finalizes ("corrupted double-linked list", SIGABRT),
-# after every test has passed and the summary is printed. To keep the exit
-# status that of the tests, the process ends without interpreter finalization
-# once pytest is done.
-_EXIT_STATUS: list[int] = []
-
-
-def pytest_sessionfinish(session, exitstatus):
-    _EXIT_STATUS.append(int(exitstatus))
-
-
-def pytest_unconfigure(config):
-    import os
-    import sys
-
-    if _EXIT_STATUS and not hasattr(config, "workerinput"):
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_EXIT_STATUS[-1])
