@@ -142,8 +142,11 @@ def _cleanup(slave: Any, life: _Lifecycle, unzip_dir: str) -> None:
     """Free the instance and delete the extraction (also run by the finalizer).
 
     After a fatal status the instance is *not* freed: FMI allows no further
-    call to it. The instance leaks (its slave object is kept, see
-    ``_LEAKED``); a fatal error is rare and ends an experiment anyway.
+    call to it, and pythonfmu's ``freeInstance`` after a Python exception in
+    the slave would release the slave's Python objects a second time (its
+    exception handler already released them, without forgetting them). The
+    instance leaks (its slave object is kept, see ``_LEAKED``); a fatal error
+    is rare and ends an experiment anyway.
     """
     try:
         if slave is not None and life.phase == "fatal":
