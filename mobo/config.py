@@ -10,12 +10,14 @@ verbatim to every trial request::
     reference_point = [22.0, 105.6]   # optional; default: derived from the plant
     trial_command = ["{python}", "-m", "rl", "train", "{trial_dir}"]
 
-    [train]                  # rl's training config (rl.TrainConfig fields)
+    [train]                  # rl's training config (records.TrainConfig fields)
     total_timesteps = 150000
 
-    [env]                    # the environment config (twin.EnvConfig fields)
+    [env]                    # the environment config (twin.EnvConfig fields but alpha, fmu, variable_map)
 
-Bad values raise :class:`mobo.errors.StudyConfigError` naming the field and the file.
+Bad values raise :class:`mobo.errors.StudyConfigError` naming the field and the
+file; with rl's trial command that includes every ``[train]`` and ``[env]``
+field (:func:`check_trial_tables`), so a typo fails before any trial runs.
 """
 
 from __future__ import annotations
@@ -30,12 +32,20 @@ from typing import Any
 
 from .errors import StudyConfigError
 
-__all__ = ["DEFAULT_TRIAL_COMMAND", "IDENTITY_FIELDS", "StudyConfig"]
+__all__ = [
+    "DEFAULT_TRIAL_COMMAND",
+    "IDENTITY_FIELDS",
+    "StudyConfig",
+    "check_trial_tables",
+    "comparable_train",
+    "runs_rl",
+]
 
 #: The trial command; ``{python}`` is this interpreter, ``{trial_dir}`` the trial folder.
 DEFAULT_TRIAL_COMMAND: tuple[str, ...] = ("{python}", "-m", "rl", "train", "{trial_dir}")
 #: Fields that define a study's results; resuming with other values is refused.
-#: The rest (workers, trial command, timeout, retries) only say how to run it.
+#: The rest (workers, trial command, timeout, retries) only say how to run it, as do the
+#: ``[train]`` fields of :data:`records.EXECUTION_FIELDS` (progress, threads, wall-time bound).
 IDENTITY_FIELDS = (
     "strategy",
     "budget",
@@ -143,6 +153,7 @@ class StudyConfig:
     def identity(self) -> dict[str, Any]:
         """The fields that define the study's results, JSON-ready (see :data:`IDENTITY_FIELDS`)."""
         out = {name: copy.deepcopy(getattr(self, name)) for name in IDENTITY_FIELDS}
+        out["train"] = comparable_train(out["train"])
         if out["reference_point"] is not None:
             out["reference_point"] = list(out["reference_point"])
         from .strategies import STRATEGIES
@@ -231,6 +242,7 @@ class StudyConfig:
             if not isinstance(getattr(self, name), dict):
                 bad(name, f"must be a table, got {getattr(self, name)!r}")
         self._validate_fronts(bad)
+        check_trial_tables(self)
 
     def _validate_fronts(self, bad: Any) -> None:
         """``min_spacing`` and the metrics' normalization (``ideal_point``, ``nadir_point``, ``reference_front``)."""
@@ -264,3 +276,65 @@ class StudyConfig:
         f = self.reference_front
         if f is not None and (not isinstance(f, str) or not f):
             bad("reference_front", f"must be a path string, got {f!r}")
+
+
+def comparable_train(train: dict[str, Any]) -> dict[str, Any]:
+    """A ``[train]`` table without the fields that only say how a trial runs."""
+    from records import EXECUTION_FIELDS
+
+    return {k: v for k, v in train.items() if k not in EXECUTION_FIELDS}
+
+
+# -- the [train] and [env] tables of rl's trial command ------------------------------------
+#: ``[env]`` fields the sweep sets for each trial itself, and where they come from instead.
+_ENV_FROM_SWEEP = {
+    "alpha": "the strategy chooses each trial's alpha",
+    "fmu": "use the study's top-level fmu",
+    "variable_map": "use the study's top-level variable_map",
+}
+
+
+def runs_rl(command: tuple[str, ...]) -> bool:
+    """Whether a trial command runs rl's trial (``... -m rl ...``, as the default does)."""
+    return any(a == "-m" and b == "rl" for a, b in zip(command, command[1:], strict=False))
+
+
+def check_trial_tables(config: StudyConfig) -> None:
+    """Validate ``[train]`` and ``[env]`` as the trials will read them.
+
+    With rl's trial command, ``[train]`` must hold :class:`records.TrainConfig`
+    fields and ``[env]`` :class:`twin.env_config.EnvConfig` fields other than
+    the ones the sweep sets itself (``alpha``, ``fmu``, ``variable_map``).
+    Neither import loads torch. Another trial command gets the tables verbatim.
+
+    Raises:
+        StudyConfigError: ``field`` is ``train.<name>`` or ``env.<name>``.
+    """
+    if not runs_rl(config.trial_command):
+        return
+    from records import TrainConfig, TrainConfigError
+
+    src = config.source
+    try:
+        TrainConfig.from_dict(config.train, prefix="train.")
+    except TrainConfigError as exc:
+        raise StudyConfigError(exc.field, exc.reason, src) from None
+    for key, instead in _ENV_FROM_SWEEP.items():
+        if key in config.env:
+            raise StudyConfigError(
+                f"env.{key}", f"is set by the sweep ({instead}); remove it from [env]", src
+            )
+    if config.env.get("backend", "fmu") != "fmu":
+        raise StudyConfigError(
+            "env.backend", "a study's trials run on its FMU: only backend = 'fmu' applies", src
+        )
+    from twin.env_config import EnvConfig, EnvConfigError
+
+    try:
+        EnvConfig.from_dict(
+            {**config.env, "alpha": 0.0, "fmu": config.fmu, "variable_map": config.variable_map}
+        )
+    except EnvConfigError as exc:
+        raise StudyConfigError(f"env.{exc.field}", exc.reason, src) from None
+    except (TypeError, ValueError) as exc:  # e.g. a value of a type no check expected
+        raise StudyConfigError("env", str(exc), src) from None

@@ -22,6 +22,7 @@ from records import atomic_text_file, utc_now, write_json_atomic
 from .config import StudyConfig
 from .normalization import MetricBasis
 from .report import write_summary_csv
+from .text import number as _f
 
 __all__ = ["write_report", "write_tables"]
 
@@ -33,10 +34,6 @@ _NICE = {
     "spacing": ("spacing", 2),
     "maximum_spread": ("maximum spread", 2),
 }
-
-
-def _f(x: float | None, nd: int = 2) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
 
 def _ci(s: dict[str, Any], nd: int) -> str:

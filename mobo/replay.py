@@ -257,6 +257,8 @@ class ReplayExecutor(Executor):
         shared: shared draws instead (see the module docstring; ``salt`` is then unused).
     """
 
+    runs_trial_command = False
+
     def __init__(
         self,
         table: ReplayTable,

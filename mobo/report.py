@@ -34,6 +34,7 @@ from .errors import StudyError
 from .metrics import FrontMetrics, front_metrics, pareto_mask, progression, trials_to_reach
 from .normalization import MetricBasis, metric_basis
 from .study import Study, TrialRecord
+from .text import number as _fmt
 from .traces import classical_reference, read_trace_csv, trace_of
 
 __all__ = [
@@ -180,10 +181,6 @@ def write_summary_csv(rows: list[dict[str, Any]], path: str | Path) -> Path:
             w.writeheader()
             w.writerows(rows)
     return path
-
-
-def _fmt(x: float, nd: int = 2) -> str:
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
 
 #: Table 1 rows: (label, FrontMetrics field, higher is better (None: not a quality), decimals).

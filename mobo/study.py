@@ -31,6 +31,7 @@ from records import (
     RecordError,
     TrialRequest,
     TrialResult,
+    check_result_for,
     read_json,
     read_request,
     read_result,
@@ -39,7 +40,7 @@ from records import (
     write_request,
 )
 
-from .config import StudyConfig
+from .config import StudyConfig, comparable_train
 from .errors import StudyError, StudyLockedError, StudyMismatchError
 
 __all__ = [
@@ -145,7 +146,7 @@ class Study:
             StudyLockedError: another sweep runs this study.
             StudyMismatchError: the study exists with another identity.
         """
-        path = Path(path)
+        path = Path(os.path.abspath(path))  # "." has no name to move aside or to record
         if fresh and path.exists():
             probe = cls(path, meta)
             probe._lock(0.0)  # never move a study away under a running sweep
@@ -174,22 +175,49 @@ class Study:
         return study
 
     def _lock(self, wait_s: float) -> None:
-        fd = os.open(self.path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+        """Take the study lock (flock on ``.lock``), waiting up to ``wait_s`` seconds.
+
+        The lock taken must be on the file that *is* the study's ``.lock``
+        once it is held: a sweep that waited on the lock of a study that
+        ``--fresh`` has since moved aside gets that old file's lock, sees that
+        it is no longer the study's, and waits for the new one instead.
+        """
+        lock = self.path / LOCK_FILE
         deadline = time.monotonic() + wait_s
         while True:
+            fd = None
             try:
+                fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() >= deadline:
-                    os.close(fd)
-                    raise StudyLockedError(
-                        self.path, "another sweep (or a trial of a killed one) holds the study lock"
-                    ) from None
-                time.sleep(0.1)
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
+                held, now = os.fstat(fd), os.stat(lock)
+                if (held.st_dev, held.st_ino) == (now.st_dev, now.st_ino):
+                    break  # the study's own lock file, still in place
+            except (BlockingIOError, FileNotFoundError):
+                pass  # held by another process, or the folder is being moved aside
+            if fd is not None:
+                os.close(fd)
+            if time.monotonic() >= deadline:
+                holders = _lock_holders(lock)
+                raise StudyLockedError(self.path, _locked_message(holders, wait_s), holders)
+            time.sleep(0.1)
         self._lock_fd = fd
+        self.note_trials({})
+
+    def note_trials(self, pids: dict[str, int]) -> None:
+        """Write into the lock file who holds the lock: this sweep and its running trials.
+
+        Trials inherit the lock, so after a sweep is killed its trials hold it;
+        a sweep that finds the study locked names them from this file.
+
+        Args:
+            pids: ``{trial_id: pid}`` of the trials running now.
+        """
+        if self._lock_fd is None:
+            return
+        lines = [f"sweep {os.getpid()}"] + [f"trial {t} {p}" for t, p in sorted(pids.items())]
+        text = ("\n".join(lines) + "\n").encode()
+        os.ftruncate(self._lock_fd, 0)
+        os.pwrite(self._lock_fd, text, 0)
 
     @property
     def lock_fd(self) -> int | None:
@@ -230,15 +258,28 @@ class Study:
         for d in sorted(root.iterdir()) if root.exists() else []:
             if not (d.is_dir() and d.name.isdigit() and (d / REQUEST_FILE).exists()):
                 continue
+            for p in (d, d / REQUEST_FILE, d / RESULT_FILE):
+                if p.is_symlink():  # it would be followed out of the study
+                    raise StudyError(
+                        p,
+                        f"is a link to {p.resolve()}: a study's trial folders and records "
+                        "must be its own files, not links",
+                    )
             request = read_request(d / REQUEST_FILE)
+            if request.trial_id != d.name:
+                raise StudyError(
+                    d / REQUEST_FILE,
+                    f"request is for trial {request.trial_id!r}, but lies in folder {d.name!r}",
+                )
             result, bad = None, None
             if (d / RESULT_FILE).exists():
                 try:
                     result = read_result(d / RESULT_FILE)
-                except (
-                    RecordError
-                ) as exc:  # e.g. a trial wrote junk and the sweep died before checking it
-                    bad = str(exc)
+                    check_result_for(request, result, d / RESULT_FILE)
+                except RecordError as exc:
+                    # e.g. junk, or a result for another request, left by a trial whose
+                    # sweep died before checking it: the trial is pending
+                    result, bad = None, str(exc)
             sugg = read_json(d / SUGGESTION_FILE) if (d / SUGGESTION_FILE).exists() else {}
             out.append(TrialRecord(int(d.name), d, request, result, sugg, bad))
         numbers = [r.number for r in out]
@@ -266,6 +307,72 @@ class Study:
         return TrialRecord(number, d, request, None, suggestion)
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def _lock_holders(lock: Path) -> list[tuple[str, str | None, int, bool]]:
+    """``(role, trial_id, pid, alive)`` of the processes a lock file names."""
+    try:
+        text = lock.read_text(errors="replace")
+    except OSError:
+        return []
+    out: list[tuple[str, str | None, int, bool]] = []
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) == 1 and parts[0].isdigit():  # a lock file of an older sweep: its pid only
+            parts = ["sweep", parts[0]]
+        if len(parts) == 2 and parts[0] == "sweep" and parts[1].isdigit():
+            out.append(("sweep", None, int(parts[1]), _alive(int(parts[1]))))
+        elif len(parts) == 3 and parts[0] == "trial" and parts[2].isdigit():
+            out.append(("trial", parts[1], int(parts[2]), _alive(int(parts[2]))))
+    return out
+
+
+def _locked_message(holders: list[tuple[str, str | None, int, bool]], waited_s: float) -> str:
+    """Who holds a study lock, in words."""
+    alive = [h for h in holders if h[3]]
+    sweep = next((h for h in holders if h[0] == "sweep"), None)
+    if not alive:
+        who = "a process the lock file does not name"
+    else:
+        who = ", ".join(
+            f"sweep pid {pid}" if role == "sweep" else f"trial {tid} (pid {pid})"
+            for role, tid, pid, _ in alive
+        )
+    more = ""
+    if sweep is not None and not sweep[3] and any(h[0] == "trial" for h in alive):
+        more = (
+            f", started by sweep pid {sweep[2]}, which is no longer running (its trials stop "
+            "within their grace period; try again then)"
+        )
+    return f"the study lock is held by {who}{more} (waited {waited_s:g} s)"
+
+
+#: Identity entries newer than some stored studies: absent from a stored identity, they are
+#: not compared (such a study resumes; it is checked on everything it recorded).
+IDENTITY_ADDED_LATER = ("variable_map_sha256",)
+
+
 def _differences(stored: dict[str, Any], new: dict[str, Any]) -> dict[str, tuple[object, object]]:
+    """``{key: (stored, new)}`` of the identity entries that differ.
+
+    ``train`` is compared without its execution fields on both sides (a
+    stored identity may predate their exclusion).
+    """
+    stored, new = dict(stored), dict(new)
+    for side in (stored, new):
+        if isinstance(side.get("train"), dict):
+            side["train"] = comparable_train(side["train"])
     keys = sorted(set(stored) | set(new))
-    return {k: (stored.get(k), new.get(k)) for k in keys if stored.get(k) != new.get(k)}
+    return {
+        k: (stored.get(k), new.get(k))
+        for k in keys
+        if stored.get(k) != new.get(k) and (k in stored or k not in IDENTITY_ADDED_LATER)
+    }

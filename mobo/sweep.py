@@ -38,10 +38,10 @@ from records import (
     TrialError,
     TrialRequest,
     TrialResult,
+    check_result_for,
     package_versions,
     read_request,
     read_result,
-    sha256_file,
     utc_now,
     write_json_atomic,
     write_result,
@@ -51,11 +51,13 @@ from .config import StudyConfig
 from .errors import SweepError, SweepInterrupted
 from .executors import Completion, Executor, LocalExecutor, TrialSpec
 from .metrics import hypervolume
+from .plant import check_plant, resolve_fmu, resolve_variable_map
 from .reference import derive_reference_point
 from .strategies import make_strategy
 from .study import LOG_FILE, STUDY_SCHEMA, Study, TrialRecord
+from .text import Progress, hms
 
-__all__ = ["SweepSummary", "materialize_files", "resolve_fmu", "run_sweep", "study_meta"]
+__all__ = ["SweepSummary", "materialize_files", "run_sweep", "study_meta"]
 
 
 @dataclass(frozen=True)
@@ -68,22 +70,14 @@ class SweepSummary:
     hypervolume: float
     wall_seconds: float
     trial_seconds: float  # sum of the trials' own wall times in this run
+    first_failure: str | None = (
+        None  # "trial 0000: <error type>: <first line>" of the first failed trial
+    )
 
-
-def resolve_fmu(config: StudyConfig) -> tuple[str, str]:
-    """The absolute FMU path (built-in twin built on demand) and its sha256."""
-    if config.fmu is None:
-        from twin.build import default_fmu_path
-
-        path = default_fmu_path()
-    else:
-        path = Path(config.fmu)
-        if not path.is_file():
-            from .errors import StudyConfigError
-
-            raise StudyConfigError("fmu", f"FMU file not found: {path}", config.source)
-    path = path.resolve()
-    return str(path), sha256_file(path)
+    @property
+    def all_failed(self) -> bool:
+        """No trial completed and at least one failed."""
+        return self.completed == 0 and self.failed > 0
 
 
 def _versions() -> dict[str, str]:
@@ -91,10 +85,20 @@ def _versions() -> dict[str, str]:
 
 
 def study_meta(
-    config: StudyConfig, name: str, reference: dict[str, Any], fmu: str, fmu_sha256: str
+    config: StudyConfig,
+    name: str,
+    reference: dict[str, Any],
+    fmu: str,
+    fmu_sha256: str,
+    variable_map: str | None = None,
+    variable_map_sha256: str | None = None,
 ) -> dict[str, Any]:
-    """What ``study.json`` holds for a new study."""
-    identity = {**config.identity(), "fmu_sha256": fmu_sha256}
+    """What ``study.json`` holds for a new study (the identity includes both sha256)."""
+    identity = {
+        **config.identity(),
+        "fmu_sha256": fmu_sha256,
+        "variable_map_sha256": variable_map_sha256,
+    }
     return {
         "schema": STUDY_SCHEMA,
         "name": name,
@@ -107,6 +111,8 @@ def study_meta(
         "reference_point": reference,
         "fmu": fmu,
         "fmu_sha256": fmu_sha256,
+        "variable_map": variable_map,
+        "variable_map_sha256": variable_map_sha256,
         "config": config.to_dict(),
         "identity": identity,
         "versions": _versions(),
@@ -132,65 +138,6 @@ def materialize_files(trial_dir: Path, files: dict[str, bytes]) -> None:
         tmp = dest.with_name(f".{dest.name}.tmp")
         tmp.write_bytes(files[rel])
         os.replace(tmp, dest)
-
-
-class _Progress:
-    """One line per event: trial k of n, alpha, elapsed / remaining time, current hypervolume."""
-
-    def __init__(self, study: Study, config: StudyConfig, out: TextIO | None):
-        self.out, self.budget, self.workers = out, config.budget, config.workers
-        self.tag = f"[{config.strategy} {study.path.name}]"
-        self.ref = study.reference_point
-        self.t0 = time.monotonic()
-        self.walls: list[float] = []
-
-    def _status(self, records: list[TrialRecord]) -> str:
-        elapsed = time.monotonic() - self.t0
-        left = self.budget - sum(r.final for r in records)
-        walls = self.walls or [
-            r.result.wall_seconds for r in records if r.final and r.result.wall_seconds > 0
-        ]
-        remaining = (
-            f"~{_hms(left * (sum(walls) / len(walls)) / self.workers)}"
-            if walls and left
-            else "?"
-            if left
-            else "0:00:00"
-        )
-        pts = [r.objectives for r in records if r.objectives is not None]
-        return (
-            f"elapsed {_hms(elapsed)}, remaining {remaining} | HV {hypervolume(pts, self.ref):.2f}"
-        )
-
-    def say(self, text: str) -> None:
-        if self.out is not None:
-            print(f"{self.tag} {text}", file=self.out, flush=True)
-
-    def started(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
-        what = "re-run" if rerun else "started"
-        self.say(
-            f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} ({rec.generator}) {what} | {self._status(records)}"
-        )
-
-    def finished(self, rec: TrialRecord, records: list[TrialRecord], wall: float) -> None:
-        self.walls.append(wall)
-        res = rec.result
-        if rec.objectives is not None:
-            e, p = rec.objectives
-            what = f"completed in {_hms(wall)}: error {e:.3f} deg, power {p:.3f} W"
-        else:
-            msg = (
-                res.error.message.splitlines()[0] if res and res.error and res.error.message else ""
-            )
-            what = f"{res.status if res else '?'} in {_hms(wall)}: {msg}"
-        self.say(
-            f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} {what} | {self._status(records)}"
-        )
-
-
-def _hms(seconds: float) -> str:
-    s = int(round(seconds))
-    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
 @contextmanager
@@ -222,6 +169,8 @@ def _failed(req: TrialRequest, kind: str, message: str, c: Completion | None) ->
         started_at=c.handle.started_at if c else None,
         finished_at=utc_now(),
         fmu_sha256=req.fmu_sha256,
+        variable_map=req.variable_map,
+        variable_map_sha256=req.variable_map_sha256,
         error=TrialError(type=kind, message=message),
         extra={"written_by": "mobo.sweep"},
     )
@@ -237,12 +186,19 @@ def _log_tail(trial_dir: Path, n: int = 15) -> str:
 
 class _Driver:
     def __init__(
-        self, study: Study, config: StudyConfig, executor: Executor, out: TextIO | None, fmu: str
+        self,
+        study: Study,
+        config: StudyConfig,
+        executor: Executor,
+        out: TextIO | None,
+        fmu: str,
+        variable_map_sha256: str,
     ):
         self.study, self.config, self.executor = study, config, executor
-        self.fmu = fmu  # resolved now (same sha256 as the study's, checked by identity); the folder may have moved
+        # resolved now (same sha256 as the study's, checked by identity); the folder may have moved
+        self.fmu, self.variable_map_sha256 = fmu, variable_map_sha256
         self.strategy = make_strategy(config, study.reference_point, study.path)
-        self.progress = _Progress(study, config, out)
+        self.progress = Progress(study, config, out)
         self.retries: Counter[str] = Counter()
         self.trial_seconds = 0.0
 
@@ -259,7 +215,13 @@ class _Driver:
             self.config.trial_timeout_s,
         )
         self.executor.submit(spec)
+        self._note_trials()
         self.progress.started(rec, records, rerun)
+
+    def _note_trials(self) -> None:
+        self.study.note_trials(
+            {h.spec.trial_id: h.pid for h in self.executor.running() if h.pid is not None}
+        )
 
     def step(self) -> bool:
         """Fill free workers, wait for ended trials; ``False`` when the study is done."""
@@ -282,6 +244,7 @@ class _Driver:
                     fmu=self.fmu,
                     fmu_sha256=self.study.meta["fmu_sha256"],
                     variable_map=self.config.variable_map,
+                    variable_map_sha256=self.variable_map_sha256,
                     train=self.config.train,
                     env=self.config.env,
                     study=self.study.name,
@@ -300,12 +263,14 @@ class _Driver:
         ended = self.executor.wait(timeout=60.0)
         for c in ended:
             self._finish(c)
+        if ended:
+            self._note_trials()
         if not ended:
             now = time.monotonic()
             busy = ", ".join(
-                f"{h.spec.trial_id} for {_hms(now - h.started)}" for h in self.executor.running()
+                f"{h.spec.trial_id} for {hms(now - h.started)}" for h in self.executor.running()
             )
-            self.progress.say(f"running: {busy} | {self.progress._status(records)}")
+            self.progress.say(f"running: {busy} | {self.progress.status(records)}")
         return True
 
     def _finish(self, c: Completion) -> None:
@@ -319,11 +284,7 @@ class _Driver:
         if (d / RESULT_FILE).exists():
             try:
                 result = read_result(d)
-                if result.trial_id != req.trial_id or abs(result.alpha - req.alpha) > 1e-12:
-                    raise RecordError(
-                        d / RESULT_FILE,
-                        f"result is for trial {result.trial_id} alpha {result.alpha}, not this request",
-                    )
+                check_result_for(req, result, d / RESULT_FILE)
             except RecordError as exc:
                 os.replace(d / RESULT_FILE, d / f"{RESULT_FILE}.invalid")
                 result = _failed(req, "InvalidResult", f"{exc} (kept as {RESULT_FILE}.invalid)", c)
@@ -376,33 +337,44 @@ def run_sweep(
         SweepInterrupted: SIGTERM / SIGINT / SIGHUP; trials were stopped and stay pending.
     """
     t0 = time.monotonic()
-    study_dir = Path(study_dir)
+    study_dir = Path(os.path.abspath(study_dir))  # "." gets its folder's name
     fmu, sha = resolve_fmu(config)
+    vmap, vmap_sha = resolve_variable_map(config, fmu)
+    if executor is None or executor.runs_trial_command:
+        check_plant(config, fmu)
     if config.reference_point is not None:
         e, p = config.reference_point
         reference = {"tracking_error_deg": float(e), "power_w": float(p), "source": "config"}
     else:
         reference = derive_reference_point(config.reference_margin, config.env)
-    meta = study_meta(config, study_dir.name, reference, fmu, sha)
+    meta = study_meta(config, study_dir.name, reference, fmu, sha, vmap, vmap_sha)
     study = Study.create_or_resume(study_dir, meta, fresh=fresh)
     if executor is None:
         executor = LocalExecutor(
             config.workers, inherit_fds=(study.lock_fd,) if study.lock_fd is not None else ()
         )
     try:
-        driver = _Driver(study, config, executor, out, fmu)
+        driver = _Driver(study, config, executor, out, fmu, vmap_sha)
         with _signals_raise():
             while driver.step():
                 pass
         records = study.records()
         pts = [r.objectives for r in records if r.objectives is not None]
+        failed = [r for r in records if r.final and not r.completed]
+        first = None
+        if failed and failed[0].result is not None and failed[0].result.error is not None:
+            err = failed[0].result.error
+            first = (
+                f"trial {failed[0].trial_id}: {err.type}: {(err.message.splitlines() or [''])[0]}"
+            )
         summary = SweepSummary(
             study.path,
             len(pts),
-            sum(r.final and not r.completed for r in records),
+            len(failed),
             hypervolume(pts, study.reference_point),
             time.monotonic() - t0,
             driver.trial_seconds,
+            first,
         )
         try:
             from .report import load_study_data, summary_rows, write_summary_csv
@@ -412,7 +384,7 @@ def run_sweep(
             driver.progress.say(f"could not write summary.csv: {exc}")
         driver.progress.say(
             f"done: {summary.completed} completed, {summary.failed} failed, HV {summary.hypervolume:.2f}, "
-            f"wall {_hms(summary.wall_seconds)}"
+            f"wall {hms(summary.wall_seconds)}"
         )
         return summary
     finally:

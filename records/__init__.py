@@ -37,6 +37,7 @@ from .schema import (
     TrialError,
     TrialRequest,
     TrialResult,
+    check_result_for,
     dump_result,
     metric_value,
     read_request,
@@ -44,7 +45,7 @@ from .schema import (
     write_request,
     write_result,
 )
-from .train_config import TrainConfig
+from .train_config import EXECUTION_FIELDS, TrainConfig
 
 __all__ = [
     "METRICS",
@@ -52,6 +53,7 @@ __all__ = [
     "ActuatorMetrics",
     "Metric",
     "metric_value",
+    "EXECUTION_FIELDS",
     "OBJECTIVES",
     "OBJECTIVE_NAMES",
     "REQUEST_FILE",
@@ -71,6 +73,7 @@ __all__ = [
     "TrialResult",
     "atomic_text_file",
     "dump_result",
+    "check_result_for",
     "package_versions",
     "read_json",
     "read_request",

@@ -43,6 +43,7 @@ __all__ = [
     "TrialResult",
     "dump_result",
     "metric_value",
+    "check_result_for",
     "read_request",
     "read_result",
     "write_request",
@@ -122,7 +123,14 @@ class TrialRequest(_Record):
         None, description="FMU path; None = the built-in twin (built on demand)"
     )
     fmu_sha256: str | None = Field(None, description="sha256 of the FMU file, checked by the trial")
-    variable_map: str | None = Field(None, description="variable-map TOML beside a vendor FMU")
+    variable_map: str | None = Field(
+        None,
+        description="variable-map TOML of the FMU; None = the TOML beside the FMU, else the "
+        "built-in names",
+    )
+    variable_map_sha256: str | None = Field(
+        None, description="sha256 of the variable map the trial resolves, checked by the trial"
+    )
     train: dict[str, Any] = Field(
         default_factory=dict, description="training config (rl.TrainConfig fields)"
     )
@@ -190,6 +198,9 @@ class TrialError(_Record):
     type: str
     message: str
     traceback: str | None = None
+    signal: str | None = Field(
+        None, description="the signal that interrupted the trial, e.g. 'SIGTERM' (interrupted only)"
+    )
 
 
 class TrialResult(_Record):
@@ -210,6 +221,10 @@ class TrialResult(_Record):
     started_at: str | None = Field(None, description="ISO 8601, UTC")
     finished_at: str | None = Field(None, description="ISO 8601, UTC")
     fmu_sha256: str | None = None
+    variable_map: str | None = Field(
+        None, description="absolute path of the variable map used (the built-in one included)"
+    )
+    variable_map_sha256: str | None = None
     versions: dict[str, str] = Field(default_factory=dict)
     artifacts: dict[str, str] = Field(
         default_factory=dict, description="name -> file in the trial folder"
@@ -268,6 +283,31 @@ def metric_value(result: TrialResult, name: str) -> float | None:
     metric = METRICS[name]
     holder = result.objectives if metric.source == "objectives" else result.actuator
     return None if holder is None else getattr(holder, name)
+
+
+def check_result_for(
+    request: TrialRequest, result: TrialResult, path: str | os.PathLike[str]
+) -> None:
+    """Check that ``result`` answers ``request``: same trial id, same alpha.
+
+    A result copied from another trial folder, or left by an earlier request
+    in the same folder, must not count as this trial's.
+
+    Raises:
+        RecordError: naming ``path`` (the result file) and the field that differs.
+    """
+    if result.trial_id != request.trial_id:
+        raise RecordError(
+            path,
+            f"result is for trial {result.trial_id!r}, the request is trial {request.trial_id!r}",
+            field="trial_id",
+        )
+    if abs(result.alpha - request.alpha) > 1e-12:
+        raise RecordError(
+            path,
+            f"result is for alpha {result.alpha!r}, the request asks alpha {request.alpha!r}",
+            field="alpha",
+        )
 
 
 def _validate(model: type[_Record], data: Any, path: Path) -> Any:

@@ -12,12 +12,9 @@ import contextlib
 import logging
 import os
 import resource
-import signal
 import sys
-import threading
 import time
 import traceback
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +25,7 @@ from records import (
     TrialError,
     TrialRequest,
     TrialResult,
+    check_result_for,
     read_request,
     read_result,
     sha256_file,
@@ -37,7 +35,13 @@ from records import (
 from records import package_versions as _package_versions
 
 from .config import TrainConfig
-from .errors import FMUChecksumError, TrialConfigError, TrialInterrupted
+from .errors import (
+    FMUChecksumError,
+    TrialConfigError,
+    TrialInterrupted,
+    VariableMapChecksumError,
+)
+from .stopping import StopFlag
 
 __all__ = [
     "build_env_config",
@@ -136,34 +140,13 @@ def _fmu_file(env_cfg: Any) -> Path | None:
     return default_fmu_path()
 
 
-class _StopFlag:
-    """SIGTERM/SIGINT -> a flag training polls; a second signal raises KeyboardInterrupt."""
+def _variable_map_file(env_cfg: Any, fmu: Path) -> Path:
+    """The variable map the env will use, as twin resolves it (explicit, else beside the FMU,
+    else the built-in one). Raises twin's ``VariableMapError`` for a missing or bad map."""
+    from twin.simulator import resolve_fmu
 
-    def __init__(self) -> None:
-        self.signal_name: str | None = None
-        self._previous: dict[int, Any] = {}
-
-    def __call__(self) -> str | None:
-        return self.signal_name
-
-    def _handle(self, signum: int, frame: Any) -> None:
-        if self.signal_name is not None:
-            raise KeyboardInterrupt(self.signal_name)
-        self.signal_name = signal.Signals(signum).name
-        log.warning("%s received: stopping the trial", self.signal_name)
-
-    @contextlib.contextmanager
-    def installed(self) -> Iterator[_StopFlag]:
-        if threading.current_thread() is not threading.main_thread():
-            yield self
-            return
-        for s in (signal.SIGTERM, signal.SIGINT):
-            self._previous[s] = signal.signal(s, self._handle)
-        try:
-            yield self
-        finally:
-            for s, h in self._previous.items():
-                signal.signal(s, h)
+    _, vmap = resolve_fmu(fmu, env_cfg.variable_map)
+    return Path(vmap.source).resolve()
 
 
 def _error(exc: BaseException) -> TrialError:
@@ -171,28 +154,41 @@ def _error(exc: BaseException) -> TrialError:
         type=type(exc).__name__,
         message=str(exc) or type(exc).__name__,
         traceback="".join(traceback.format_exception(exc)),
+        signal=exc.signal_name if isinstance(exc, TrialInterrupted) else None,
     )
 
 
-def _existing_result(trial_dir: Path) -> TrialResult | None:
+def _existing_result(trial_dir: Path, request: TrialRequest) -> TrialResult | None:
+    """The result already in the folder, if it is readable and answers ``request``."""
     if not (trial_dir / "result.json").exists():
         return None
     try:
-        return read_result(trial_dir)
+        result = read_result(trial_dir)
+        check_result_for(request, result, trial_dir / "result.json")
+        return result
     except RecordError as exc:
-        log.warning("ignoring an unreadable result record: %s", exc)
+        log.warning("ignoring the result record in the trial folder: %s", exc)
         return None
 
 
 def run_trial(
-    trial_dir: str | os.PathLike[str], force: bool = False, show_bar: bool | None = None
+    trial_dir: str | os.PathLike[str],
+    force: bool = False,
+    show_bar: bool | None = None,
+    progress: str | None = None,
+    stop: StopFlag | None = None,
 ) -> TrialResult:
     """Run the trial in ``trial_dir`` and write its ``result.json``.
 
     Args:
         trial_dir: folder holding ``request.json``.
         force: run even if a completed result exists (it is replaced).
-        show_bar: progress bar instead of log lines; default: stderr is a TTY.
+        show_bar: progress bar instead of log lines with ``progress="auto"``;
+            default: stderr is a TTY.
+        progress: replaces the request's ``train.progress`` (how progress is
+            shown is not part of the trial); ``None`` keeps it.
+        stop: an installed :class:`rl.stopping.StopFlag` (``python -m rl train``
+            installs one before its imports); default: one installed here.
 
     Returns:
         The result written (or the existing completed one).
@@ -205,7 +201,7 @@ def run_trial(
     started_at = utc_now()
     d = Path(trial_dir)
     request = read_request(d)
-    existing = _existing_result(d)
+    existing = _existing_result(d, request)
     if existing is not None and existing.status == "completed" and not force:
         log.info("%s: already completed, nothing to do (use --force to re-run)", d)
         return existing
@@ -219,13 +215,15 @@ def run_trial(
         versions=package_versions(),
         fmu_sha256=None,
     )
-    stop = _StopFlag()
-    with stop.installed():
+    installed = contextlib.nullcontext(stop) if stop is not None else StopFlag().installed()
+    with installed as stop:
         try:
             from .evaluate import rollout, validation_env_config
             from .train import CURVE_FILE, LOG_DIR, load_policy, save_policy, train_policy
 
             cfg = build_train_config(request)
+            if progress is not None:
+                cfg = cfg.replace(progress=progress)
             base["train_config"] = cfg.to_dict()
             env_cfg = build_env_config(request)
             base["env_config"] = env_cfg.to_dict()
@@ -236,6 +234,11 @@ def run_trial(
                 base["fmu_sha256"] = sha256_file(fmu)
                 if request.fmu_sha256 and request.fmu_sha256.lower() != base["fmu_sha256"]:
                     raise FMUChecksumError(fmu, request.fmu_sha256, base["fmu_sha256"])
+                vmap = _variable_map_file(env_cfg, fmu)
+                base["variable_map"], base["variable_map_sha256"] = str(vmap), sha256_file(vmap)
+                want = request.variable_map_sha256
+                if want and want.lower() != base["variable_map_sha256"]:
+                    raise VariableMapChecksumError(vmap, want, base["variable_map_sha256"])
             log.info(
                 "%s: alpha=%g seed=%d, %d steps (%d envs x %d)",
                 d,
@@ -272,6 +275,7 @@ def run_trial(
                         f"{objectives['tracking_error_deg']!r},{objectives['power_w']!r}\n"
                     )
                 artifacts["validation_curve"] = CURVE_FILE
+            stop.deferred = True  # the work is done: a signal now must not lose the record
             result = TrialResult(
                 status="completed",
                 objectives=objectives,
@@ -293,6 +297,7 @@ def run_trial(
                 base["eval_seconds"],
             )
         except BaseException as exc:  # noqa: BLE001 - every failure becomes a record
+            stop.deferred = True  # from here on a signal must not cut the record short
             exc_in = exc
             interrupted = stop() is not None or isinstance(
                 exc, TrialInterrupted | KeyboardInterrupt
@@ -317,14 +322,16 @@ def run_trial(
                 write_result(d, result)
                 raise
         write_result(d, result)
+        stop.deferred = False
     return result
 
 
 def exit_code(result: TrialResult) -> int:
-    """Process exit status for a result: 0 completed, 1 failed, 128 + signal when interrupted."""
+    """Process exit status for a result: 0 completed, 1 failed, 128 + signal when interrupted
+    (the signal the record names; SIGINT for a record without one)."""
     if result.status == "completed":
         return 0
     if result.status == "interrupted":
-        msg = result.error.message if result.error else ""
-        return 128 + (signal.SIGTERM if "SIGTERM" in msg else signal.SIGINT)
+        name = result.error.signal if result.error is not None else None
+        return 128 + TrialInterrupted(name or "SIGINT").signum
     return 1

@@ -1,10 +1,34 @@
-"""Shared fixtures: a built twin FMU (once per session)."""
+"""Fixtures shared by every test package: the built twin FMU, the FMI 3.0 "vendor" FMU and its
+map, and the smallest real training config."""
 
 from __future__ import annotations
 
+import shutil
+import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TWIN_DATA = ROOT / "tests" / "twin" / "data"
+
+#: The smallest real training (``records.TrainConfig`` fields): 2 PPO iterations of
+#: 2 x 64 steps, one epoch, no progress output. Use it through the ``tiny_train`` fixture.
+TINY_TRAIN: dict[str, Any] = {
+    "total_timesteps": 256,
+    "n_envs": 2,
+    "n_steps": 64,
+    "batch_size": 64,
+    "n_epochs": 1,
+    "progress": "none",
+}
+
+
+@pytest.fixture
+def tiny_train() -> dict[str, Any]:
+    """A fresh copy of :data:`TINY_TRAIN`, the smallest real training."""
+    return dict(TINY_TRAIN)
 
 
 @pytest.fixture(scope="session")
@@ -16,26 +40,74 @@ def twin_fmu(tmp_path_factory) -> Path:
     return build_fmu(tmp_path_factory.mktemp("fmu"), exporter="auto").path
 
 
-# -- process exit ------------------------------------------------------------------------------
-# The test process loads many pythonfmu FMUs in-process, and some tests drive
-# them into fatal FMI states on purpose; such instances are never freed (see
-# twin/fmu.py). pythonfmu's C++ library then occasionally corrupts the heap
-# while the interpreter finalizes ("corrupted double-linked list", SIGABRT),
-# after every test has passed and the summary is printed. To keep the exit
-# status that of the tests, the process ends without interpreter finalization
-# once pytest is done.
-_EXIT_STATUS: list[int] = []
+@pytest.fixture(scope="session")
+def fmi3_fmu(tmp_path_factory) -> Path:
+    """``PitchDeg.fmu``: FMI 3.0 co-simulation built by pythonfmu3 (another exporter).
+
+    Same physics as the built-in twin (a copy of ``twin/plant.py`` under
+    another module name), other variable names and units; see
+    ``tests/twin/data/pitchdeg_fmi3_slave.py`` and its map ``pitchdeg.toml``.
+    """
+    from pythonfmu3 import FmuBuilder
+
+    src = tmp_path_factory.mktemp("fmi3_src")
+    script = src / "pitchdeg_fmi3_slave.py"
+    shutil.copy2(TWIN_DATA / script.name, script)
+    plant = src / "pitchdeg_plant.py"
+    shutil.copy2(ROOT / "twin" / "plant.py", plant)
+    try:
+        built = FmuBuilder.build_FMU(
+            script, dest=tmp_path_factory.mktemp("fmi3"), project_files=[plant]
+        )
+    finally:  # the builder imports the script; keep the test process clean
+        for mod in ("pitchdeg_fmi3_slave", "pitchdeg_plant"):
+            sys.modules.pop(mod, None)
+        while str(src) in sys.path:
+            sys.path.remove(str(src))
+    return Path(built)
 
 
-def pytest_sessionfinish(session, exitstatus):
-    _EXIT_STATUS.append(int(exitstatus))
+@pytest.fixture(scope="session")
+def pitchdeg_map() -> Path:
+    """The variable map (TOML) of :func:`fmi3_fmu`."""
+    return TWIN_DATA / "pitchdeg.toml"
 
 
-def pytest_unconfigure(config):
-    import os
-    import sys
+VENDOR_MAP = """\
+[signals]
+input = "Vin"
+theta = { name = "pitch_deg", scale = 0.017453292519943295 }
+omega = "pitch_rate"
+current0 = "I_a"
+current1 = "I_b"
 
-    if _EXIT_STATUS and not hasattr(config, "workerinput"):
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_EXIT_STATUS[-1])
+[parameters]
+theta0 = "phi_init"
+omega0 = "rate_init"
+K_sp = "gravity_k"
+"""
+
+
+@pytest.fixture(scope="session")
+def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
+    """``VendorPitch.fmu``: a pythonfmu FMI 2.0 FMU as a vendor would export it (no
+    InitialUnknowns; pitch in degrees, currents, no power; see ``data/vendor_pitch_slave.py``),
+    and its map ``VendorPitch.toml`` beside it."""
+    from pythonfmu import FmuBuilder
+
+    src = tmp_path_factory.mktemp("vendor_src")
+    shutil.copy2(TWIN_DATA / "vendor_pitch_slave.py", src / "vendor_pitch_slave.py")
+    shutil.copy2(ROOT / "twin" / "plant.py", src / "vendor_pitch_plant.py")
+    out = tmp_path_factory.mktemp("vendor")
+    try:
+        fmu = FmuBuilder.build_FMU(
+            src / "vendor_pitch_slave.py", dest=out, project_files=[src / "vendor_pitch_plant.py"]
+        )
+    finally:
+        for mod in ("vendor_pitch_slave", "vendor_pitch_plant"):
+            sys.modules.pop(mod, None)
+        while str(src) in sys.path:
+            sys.path.remove(str(src))
+    vmap = Path(fmu).with_suffix(".toml")
+    vmap.write_text(VENDOR_MAP)
+    return str(fmu), str(vmap)

@@ -1,4 +1,5 @@
-"""The FMU adapter: the only module of the project that touches fmpy.
+"""The FMU adapter: with its two parts, :mod:`twin.fmu_binding` (the hot loop) and
+:mod:`twin.fmu_log` (the FMU's log messages), the only code of the project that touches fmpy.
 
 :class:`FMU` loads any FMI 2.0 or 3.0 co-simulation FMU, resolves variable
 names to value references once, and offers ``initialize`` / ``reset`` /
@@ -16,8 +17,6 @@ never a bare traceback from inside fmpy.
 
 from __future__ import annotations
 
-import collections
-import ctypes
 import logging
 import shutil
 import tempfile
@@ -37,65 +36,55 @@ from .errors import (
     VariableKindError,
     VariableNotFoundError,
 )
+from .fmu_binding import Binding
+from .fmu_log import LogSink, fmi2_callbacks, fmi3_logger, release
 
 __all__ = ["FMU", "Binding", "Variable", "fmpy_version", "validate_fmu"]
 
 _REAL_TYPES = {"Real", "Float64", "Float32"}
-_STATUS = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 log = logging.getLogger(__name__)
+# Instances left in a fatal state are never freed (see _cleanup); their slave
+# objects (library, callbacks struct, logger) are kept for the process's lifetime.
+_LEAKED: list[Any] = []
 
 
-def _log_sink(label: str) -> tuple[collections.deque[str], Any]:
-    """A bounded buffer of the FMU's log messages and the Python callback filling it.
+def _instantiate(slave: Any, fmi3: bool, sink: LogSink) -> int | None:
+    """Instantiate ``slave`` with its log messages going to ``sink``.
 
-    The messages go to :mod:`logging` (warnings as warnings, the rest as
-    debug) instead of stdout; the last errors and discards are attached to
-    the :class:`FMUCallError` of the failing call.
+    Returns the FMI 2 log key (for :func:`twin.fmu_log.release`), ``None``
+    for FMI 3. A copy of what ``fmpy.simulate.instantiate_fmu`` does rather
+    than a call to it, deliberately: fmpy registers each instance's own logger
+    with its process-wide logger proxy, which sends every instance's messages
+    to the newest one and calls freed memory once that one is gone
+    (:mod:`twin.fmu_log` explains the remedy).
     """
-    messages: collections.deque[str] = collections.deque(maxlen=8)
-
-    def sink(status: int, category: bytes | None, message: bytes | None) -> None:
-        text = (message or b"").decode("utf-8", errors="replace").strip()
-        name = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        # Errors travel in the FMUCallError that follows; only warnings need a log line.
-        log.log(logging.WARNING if status == 1 else logging.DEBUG, "%s [%s] %s", label, name, text)
-        if status >= 2:
-            messages.append(f"[{name}] {text}")
-
-    return messages, sink
-
-
-def _instantiate(slave: Any, fmi3: bool, sink: Any) -> None:
-    """Instantiate ``slave`` with ``sink(status, category, message)`` as its logger."""
     if fmi3:
-        slave.instantiate(
-            loggingOn=True,
-            logMessage=lambda env, status, category, message: sink(status, category, message),
-        )
-        return
-    from fmpy import calloc, free
-    from fmpy.fmi2 import (
-        fmi2CallbackAllocateMemoryTYPE,
-        fmi2CallbackFreeMemoryTYPE,
-        fmi2CallbackFunctions,
-        fmi2CallbackLoggerTYPE,
-    )
+        slave.instantiate(loggingOn=True, logMessage=fmi3_logger(sink))
+        return None
+    callbacks, key = fmi2_callbacks(sink)
+    try:
+        # pythonfmu's FMI 2 export reports a slave's Python exception only with logging on.
+        slave.instantiate(callbacks=callbacks, loggingOn=True)
+    except Exception:
+        release(key)
+        raise
+    return key
 
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(
-        lambda env, instance, status, category, message: sink(status, category, message)
-    )
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    try:  # formats printf-style arguments in C before calling the Python logger
-        from fmpy.logging import addLoggerProxy
 
-        addLoggerProxy(ctypes.byref(callbacks))
-    except Exception:  # pragma: no cover - unformatted messages still arrive
-        pass
-    # pythonfmu's FMI 2 export reports a slave's Python exception only with
-    # logging on; measured: no cost per step (63 vs 62 us through Binding).
-    slave.instantiate(callbacks=callbacks, loggingOn=True)
+class _Lifecycle:
+    """Where an instance is in its FMI lifecycle, shared with its finalizer.
+
+    ``phase`` is one of ``"none"``, ``"instantiated"``, ``"initialized"``,
+    ``"error"`` (a call returned fmi2Error: only reset or free), ``"fatal"``
+    (no call allowed; the instance is never freed) and ``"freed"``.
+    ``log_key`` is the FMI 2 log key of the instance.
+    """
+
+    __slots__ = ("log_key", "phase")
+
+    def __init__(self) -> None:
+        self.phase = "none"
+        self.log_key: int | None = None
 
 
 @dataclass(frozen=True)
@@ -149,20 +138,22 @@ def _declared_fmi_version(path: Path, xml: bytes) -> str:
     return version
 
 
-def _cleanup(slave: Any, state: list[str], unzip_dir: str) -> None:
+def _cleanup(slave: Any, life: _Lifecycle, unzip_dir: str) -> None:
     """Free the instance and delete the extraction (also run by the finalizer).
 
-    After a fatal status the instance is *not* freed: FMI forbids any further
-    call, and pythonfmu's ``freeInstance`` after a fatal Python exception in
-    the slave corrupts the host interpreter (measured: a segfault in a later
-    garbage collection). The instance leaks; a fatal error is rare and ends
-    an experiment anyway.
+    After a fatal status the instance is *not* freed: FMI allows no further
+    call to it, and pythonfmu's ``freeInstance`` after a Python exception in
+    the slave would release the slave's Python objects a second time (its
+    exception handler already released them, without forgetting them). The
+    instance leaks (its slave object is kept, see ``_LEAKED``); a fatal error
+    is rare and ends an experiment anyway.
     """
     try:
-        if slave is not None and state and state[0] == "fatal":
-            state[0] = "freed"
-        elif slave is not None and state and state[0] != "freed":
-            if state[0] == "initialized":
+        if slave is not None and life.phase == "fatal":
+            _LEAKED.append(slave)
+            life.phase = "freed"
+        elif slave is not None and life.phase not in ("freed", "none"):
+            if life.phase == "initialized":
                 try:
                     slave.terminate()
                 except Exception:
@@ -171,8 +162,10 @@ def _cleanup(slave: Any, state: list[str], unzip_dir: str) -> None:
                 slave.freeInstance()
             except Exception:
                 pass
-            state[0] = "freed"
+            life.phase = "freed"
     finally:
+        release(life.log_key)
+        life.log_key = None
         shutil.rmtree(unzip_dir, ignore_errors=True)
 
 
@@ -267,8 +260,9 @@ class FMU:
         self._label = f"{self.model_name} ({self.path.name})"
         self._unzip_dir = tempfile.mkdtemp(prefix=f"fmu_{self.model_name}_")
         self.time = 0.0
-        self._state = ["none"]
+        self._life = _Lifecycle()
         self._slave = None
+        self._sink = LogSink(self._label, instance_name or self.model_name)
         try:
             fmpy.extract(str(self.path), unzipdir=self._unzip_dir)
             cls = fmpy.fmi2.FMU2Slave if self.fmi_version.startswith("2.") else fmpy.fmi3.FMU3Slave
@@ -278,15 +272,16 @@ class FMU:
                 modelIdentifier=md.coSimulation.modelIdentifier,
                 instanceName=instance_name or self.model_name,
             )
-            self._messages, sink = _log_sink(self._label)
-            _instantiate(self._slave, not self.fmi_version.startswith("2."), sink)
+            self._life.log_key = _instantiate(
+                self._slave, not self.fmi_version.startswith("2."), self._sink
+            )
         except Exception as exc:
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
-            raise FMUCallError(self._label, "instantiate", 0.0, detail=str(exc)) from exc
-        self._state[0] = "instantiated"
-        self._finalizer = weakref.finalize(
-            self, _cleanup, self._slave, self._state, self._unzip_dir
-        )
+            said = self._sink.drain()
+            detail = f"{exc}; the FMU said: {said}" if said else str(exc)
+            raise FMUCallError(self._label, "instantiate", 0.0, detail=detail) from exc
+        self._life.phase = "instantiated"
+        self._finalizer = weakref.finalize(self, _cleanup, self._slave, self._life, self._unzip_dir)
 
     # -- context manager ---------------------------------------------------
     def __enter__(self) -> FMU:
@@ -343,7 +338,7 @@ class FMU:
     def _check_alive(self, call: str) -> None:
         if self.closed:
             raise FMUCallError(self._label, call, self.time, detail="the FMU instance is closed")
-        if self._state[0] == "fatal":
+        if self._life.phase == "fatal":
             raise FMUCallError(
                 self._label,
                 call,
@@ -352,7 +347,7 @@ class FMU:
             )
 
     def _not_initialized(self) -> str:
-        if self._state[0] == "error":
+        if self._life.phase == "error":
             return "an earlier call failed with status error; call initialize() first (it resets the FMU)"
         return "call initialize() first"
 
@@ -361,16 +356,15 @@ class FMU:
         # fmpy's FMICallException only repeats call and status; the FMU's own
         # log messages (e.g. the Python exception of a pythonfmu slave) say why.
         detail = "" if status is not None else str(exc)
-        said = "; ".join(self._messages)
-        self._messages.clear()
+        said = self._sink.drain()
         if said:
             detail = f"{detail}; the FMU said: {said}" if detail else f"the FMU said: {said}"
-        if status == 4:  # fmi2Fatal / fmi3Fatal: FMI forbids any further call but freeInstance
-            self._state[0] = "fatal"
+        if status == 4:  # fmi2Fatal / fmi3Fatal: FMI allows no further call to the instance
+            self._life.phase = "fatal"
         elif (
             status == 3
         ):  # fmi2Error / fmi3Error: only getters, reset and freeInstance until a reset
-            self._state[0] = "error"
+            self._life.phase = "error"
         return FMUCallError(self._label, call, self.time, status=status, detail=detail)
 
     # -- lifecycle -----------------------------------------------------------
@@ -386,9 +380,9 @@ class FMU:
         """
         self._check_alive("initialize")
         s = self._slave
-        if self._state[0] in ("initialized", "error"):
+        if self._life.phase in ("initialized", "error"):
             self._call("reset", s.reset)
-            self._state[0] = "instantiated"
+            self._life.phase = "instantiated"
         self.time = float(start_time)
         if start_values:
             self.set_many(start_values)
@@ -400,7 +394,7 @@ class FMU:
             self._call("setupExperiment", lambda: s.setupExperiment(startTime=self.time))
             self._call("enterInitializationMode", s.enterInitializationMode)
         self._call("exitInitializationMode", s.exitInitializationMode)
-        self._state[0] = "initialized"
+        self._life.phase = "initialized"
 
     reset = initialize
 
@@ -415,7 +409,7 @@ class FMU:
     def step(self, dt: float) -> None:
         """Advance the FMU by one communication step ``dt`` [s]."""
         self._check_alive("doStep")
-        if self._state[0] != "initialized":
+        if self._life.phase != "initialized":
             raise FMUCallError(self._label, "doStep", self.time, detail=self._not_initialized())
         if self.is_fmi3:
             _, terminate, _, _ = self._call("doStep", self._slave.doStep, self.time, dt)
@@ -465,28 +459,15 @@ class FMU:
         return out
 
     def _setter(self, typ: str):
-        s = self._slave
-        if self.is_fmi3:
-            return getattr(s, f"set{typ}")
-        return {
-            "Real": s.setReal,
-            "Integer": s.setInteger,
-            "Enumeration": s.setInteger,
-            "Boolean": s.setBoolean,
-            "String": s.setString,
-        }[typ]
+        return self._accessor("set", typ)
 
     def _getter(self, typ: str):
-        s = self._slave
-        if self.is_fmi3:
-            return getattr(s, f"get{typ}")
-        return {
-            "Real": s.getReal,
-            "Integer": s.getInteger,
-            "Enumeration": s.getInteger,
-            "Boolean": s.getBoolean,
-            "String": s.getString,
-        }[typ]
+        return self._accessor("get", typ)
+
+    def _accessor(self, verb: str, typ: str):
+        """fmpy's ``set<Type>`` / ``get<Type>`` for a variable type (FMI 2 enumerations are integers)."""
+        name = typ if self.is_fmi3 else {"Enumeration": "Integer"}.get(typ, typ)
+        return getattr(self._slave, f"{verb}{name}")
 
     def binding(self, inputs: Sequence[str], outputs: Sequence[str]) -> Binding:
         """A fast set-inputs / doStep / get-outputs path for real variables.
@@ -497,122 +478,3 @@ class FMU:
         ins = [self.require(n, ("input",)) for n in inputs]
         outs = [self.require(n, ("output", "local")) for n in outputs]
         return Binding(self, ins, outs)
-
-
-class _StatusError(RuntimeError):
-    """An FMI call returned discard, error or fatal (what fmpy's FMICallException says)."""
-
-    def __init__(self, function: str, status: int):
-        super().__init__(f"{function} failed with status {status}")
-        self.function, self.status = function, status
-
-
-def _raw(slave: Any, name: str):
-    """``slave.<name>`` without fmpy's per-call Python layer, with the same status check.
-
-    fmpy's methods go through ``_FMU._call`` (a dict lookup, the optional FMI call logger,
-    the status check), a Python layer per call that is a sizeable part of a compiled FMU's
-    whole step. The binding calls the same ctypes function (argument types set by fmpy) and raises
-    on a status above warning, as fmpy does. Deliberately bypassed: fmpy's call logger,
-    which twin never enables. Falls back to the public method if fmpy's internals change.
-    """
-    fn = getattr(slave, "_functions", {}).get(name)
-    if fn is None or getattr(slave, "fmiCallLogger", None) is not None:
-        return getattr(slave, name)
-
-    def call(*args):
-        res = fn(*args)
-        if res > 1:  # fmi2Warning / fmi3Warning
-            raise _StatusError(name, res)
-        return res
-
-    return call
-
-
-class Binding:
-    """Set fixed real inputs, step, read fixed real outputs: the hot loop.
-
-    Calls the FMI functions directly with ctypes arrays allocated once; every
-    FMI status is still checked (fmpy raises on error, turned into
-    :class:`FMUCallError` with the simulation time).
-    """
-
-    def __init__(self, fmu: FMU, inputs: Sequence[Variable], outputs: Sequence[Variable]):
-        self._fmu = fmu
-        self.inputs = [v.name for v in inputs]
-        self.outputs = [v.name for v in outputs]
-        n_in, n_out = len(inputs), len(outputs)
-        self._n_in, self._n_out = n_in, n_out
-        self._vr_in = (ctypes.c_uint * n_in)(*[v.value_reference for v in inputs])
-        self._vr_out = (ctypes.c_uint * n_out)(*[v.value_reference for v in outputs])
-        self._val_in = (ctypes.c_double * n_in)()
-        self._val_out = (ctypes.c_double * n_out)()
-        s = fmu._slave
-        if fmu.is_fmi3:
-            self._set = _raw(s, "fmi3SetFloat64")
-            self._get = _raw(s, "fmi3GetFloat64")
-            self._do = self._do3
-        else:
-            self._set = _raw(s, "fmi2SetReal")
-            self._get = _raw(s, "fmi2GetReal")
-            self._do = _raw(s, "fmi2DoStep")
-
-    def _do3(self, c, t, dt, no_set):
-        f = self._fmu._slave
-        ev, term, early, last = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()
-        f.fmi3DoStep(
-            c,
-            t,
-            dt,
-            no_set,
-            ctypes.byref(ev),
-            ctypes.byref(term),
-            ctypes.byref(early),
-            ctypes.byref(last),
-        )
-        if term.value:
-            raise RuntimeError("the FMU asked to terminate")
-
-    def read(self) -> tuple[float, ...]:
-        """Current values of the bound outputs."""
-        fmu = self._fmu
-        fmu._check_alive("get")
-        try:
-            if fmu.is_fmi3:
-                self._get(
-                    fmu._slave.component, self._vr_out, self._n_out, self._val_out, self._n_out
-                )
-            else:
-                self._get(fmu._slave.component, self._vr_out, self._n_out, self._val_out)
-        except Exception as exc:
-            raise fmu._wrap("fmi3GetFloat64" if fmu.is_fmi3 else "fmi2GetReal", exc) from exc
-        return tuple(self._val_out)
-
-    def step(self, values: Sequence[float], dt: float) -> tuple[float, ...]:
-        """Set the inputs to ``values``, advance ``dt`` [s], return the outputs."""
-        fmu = self._fmu
-        if fmu._state[0] != "initialized":
-            fmu._check_alive("fmi3DoStep" if fmu.is_fmi3 else "fmi2DoStep")
-            raise FMUCallError(fmu._label, "doStep", fmu.time, detail=fmu._not_initialized())
-        c = fmu._slave.component
-        val_in = self._val_in
-        for i in range(self._n_in):
-            val_in[i] = values[i]
-        fmi3 = fmu.is_fmi3
-        call = "fmi3SetFloat64" if fmi3 else "fmi2SetReal"
-        try:
-            if fmi3:
-                self._set(c, self._vr_in, self._n_in, val_in, self._n_in)
-            else:
-                self._set(c, self._vr_in, self._n_in, val_in)
-            call = "fmi3DoStep" if fmi3 else "fmi2DoStep"
-            self._do(c, fmu.time, dt, 1)
-            fmu.time += dt
-            call = "fmi3GetFloat64" if fmi3 else "fmi2GetReal"
-            if fmi3:
-                self._get(c, self._vr_out, self._n_out, self._val_out, self._n_out)
-            else:
-                self._get(c, self._vr_out, self._n_out, self._val_out)
-        except Exception as exc:
-            raise fmu._wrap(call, exc) from exc
-        return tuple(self._val_out[:])  # via a slice: half the cost of tuple() on the ctypes array

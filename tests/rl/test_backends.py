@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 from box_env import box_vec
-from rl_helpers import ROOT, TINY
+from rl_helpers import ROOT
 
 from records.train_config import Backend as BackendName
 from rl.backends import BACKENDS, get_backend
@@ -98,7 +98,7 @@ def test_each_backend_builds_ppo_with_every_field_of_the_config(backend, fast_up
     assert bool(opt.defaults.get("fused")) is (cls == "FastUpdatePPO")
 
 
-def _validation_seen_in_training(backend, fast_update, twin_fmu, tmp_path):
+def _validation_seen_in_training(backend, fast_update, twin_fmu, tmp_path, tiny):
     """``torch.distributions``' process-wide validation flag as seen at every training step."""
     from rl.train import train_policy
     from twin.env_config import EnvConfig
@@ -109,16 +109,22 @@ def _validation_seen_in_training(backend, fast_update, twin_fmu, tmp_path):
         seen.append(torch.distributions.Distribution._validate_args)
         return None
 
-    cfg = TrainConfig(**{**TINY, "backend": backend, "fast_update": fast_update})
+    cfg = TrainConfig(**{**tiny, "backend": backend, "fast_update": fast_update})
     train_policy(cfg, EnvConfig(alpha=0.5, fmu=str(twin_fmu)), 0, tmp_path, should_stop)
     return set(seen)
 
 
-def test_fast_update_changes_no_process_wide_setting_on_the_numpy_backend(twin_fmu, tmp_path):
+def test_fast_update_changes_no_process_wide_setting_on_the_numpy_backend(
+    twin_fmu, tmp_path, tiny_train
+):
     before = torch.distributions.Distribution._validate_args
-    assert _validation_seen_in_training("numpy", True, twin_fmu, tmp_path / "n") == {before}
+    assert _validation_seen_in_training("numpy", True, twin_fmu, tmp_path / "n", tiny_train) == {
+        before
+    }
     # on the sb3 backend it switches validation off while learning, and restores it
-    assert _validation_seen_in_training("sb3", True, twin_fmu, tmp_path / "s") == {False}
+    assert _validation_seen_in_training("sb3", True, twin_fmu, tmp_path / "s", tiny_train) == {
+        False
+    }
     assert torch.distributions.Distribution._validate_args is before
 
 

@@ -2,12 +2,28 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+from rl_helpers import ROOT
 
-from records import TRACE_FILE, RecordError, TrialResult, read_result, sha256_file, write_result
+from records import (
+    TRACE_FILE,
+    RecordError,
+    TrialResult,
+    read_request,
+    read_result,
+    sha256_file,
+    write_result,
+)
 from rl.trial import run_trial
 
 
@@ -51,6 +67,25 @@ def test_sha256_mismatch_fails_before_training(make_trial, twin_fmu):
     r = run_trial(d)
     assert r.status == "failed" and r.error.type == "FMUChecksumError"
     assert r.fmu_sha256 == sha256_file(twin_fmu) and not (d / "policy.zip").exists()
+
+
+def test_the_variable_map_used_is_recorded_and_checked(make_trial, twin_fmu, tmp_path):
+    import shutil
+
+    from twin.varmap import DEFAULT_MAP_PATH
+
+    r = run_trial(make_trial())  # no map beside the FMU: the built-in names
+    builtin = Path(DEFAULT_MAP_PATH).resolve()
+    assert (r.variable_map, r.variable_map_sha256) == (str(builtin), sha256_file(builtin))
+    fmu = tmp_path / "copy.fmu"
+    shutil.copy2(twin_fmu, fmu)
+    beside = fmu.with_suffix(".toml")
+    beside.write_bytes(builtin.read_bytes())
+    d = make_trial(fmu=str(fmu), variable_map_sha256="0" * 64)
+    r = run_trial(d)
+    assert r.status == "failed" and r.error.type == "VariableMapChecksumError"
+    assert r.variable_map == str(beside.resolve()) and "copy.toml" in r.error.message
+    assert not (d / "policy.zip").exists()
 
 
 def test_matching_sha256_is_accepted(make_trial, twin_fmu):
@@ -118,9 +153,9 @@ def test_nan_power_in_validation_gives_failed_record(make_trial, monkeypatch):
     assert not (d / TRACE_FILE).exists()
 
 
-def _fake_completed(d, request_alpha: float) -> TrialResult:
+def _fake_completed(d, request_alpha: float, trial_id: str | None = None) -> TrialResult:
     fake = TrialResult(
-        trial_id=d.name,
+        trial_id=trial_id or read_request(d).trial_id,
         status="completed",
         alpha=request_alpha,
         seed=0,
@@ -137,6 +172,15 @@ def test_completed_trial_is_a_no_op(make_trial):
     assert run_trial(d) == fake
     assert (d / "result.json").stat().st_mtime_ns == before
     assert not (d / "policy.zip").exists()
+
+
+@pytest.mark.parametrize(("alpha", "trial_id"), [(0.9, None), (0.5, "other")])
+def test_a_completed_result_for_another_request_does_not_count(make_trial, alpha, trial_id):
+    d = make_trial(alpha=0.5)
+    _fake_completed(d, alpha, trial_id)
+    r = run_trial(d)
+    assert r.status == "completed" and (r.alpha, r.trial_id) == (0.5, read_request(d).trial_id)
+    assert (d / "policy.zip").is_file()
 
 
 def test_force_reruns_a_completed_trial(make_trial):
@@ -163,3 +207,91 @@ def test_unreadable_result_is_replaced(make_trial):
     d = make_trial()
     (d / "result.json").write_text("{ half a rec")
     assert run_trial(d).status == "completed" and read_result(d).status == "completed"
+
+
+# -- stopping: SIGTERM during setup, a trial stuck in an FMU call, the exit status -----------
+def _trial_process(d, patch: str, grace: float = 1.0) -> subprocess.Popen:
+    """``python -m rl train d`` with ``patch`` applied first, in its own session."""
+    code = (
+        f"import ctypes, sys, time\n{patch}\nfrom rl.cli import main\n"
+        f"sys.exit(main(['train', {str(d)!r}, '--stop-grace', '{grace}']))\n"
+    )
+    return subprocess.Popen(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def _until(proc: subprocess.Popen, marker: str) -> list[str]:
+    seen = []
+    for line in proc.stdout:
+        seen.append(line)
+        if line.strip() == marker:
+            return seen
+    raise AssertionError(f"{marker!r} never printed:\n{''.join(seen)}")
+
+
+def _stop_and_time(proc: subprocess.Popen, timeout: float = 20.0) -> tuple[int, float]:
+    t0 = time.monotonic()
+    os.kill(proc.pid, signal.SIGTERM)
+    try:
+        rc = proc.wait(timeout)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # the trial's session: any child left
+        proc.stdout.close()
+    return rc, time.monotonic() - t0
+
+
+def test_sigterm_during_setup_stops_at_once_with_an_interrupted_record(make_trial):
+    d = make_trial()
+    proc = _trial_process(
+        d,
+        "import twin.env\n"
+        "def slow_init(self, *a, **k):\n"
+        "    print('setup', flush=True)\n"
+        "    time.sleep(60)\n"
+        "twin.env.Aero2PitchEnv.__init__ = slow_init\n",
+    )
+    _until(proc, "setup")
+    rc, took = _stop_and_time(proc)
+    assert rc == 128 + signal.SIGTERM and took < 10.0
+    r = read_result(d)
+    assert r.status == "interrupted" and r.error.type == "TrialInterrupted"
+    assert r.error.signal == "SIGTERM"
+
+
+def test_a_trial_stuck_in_an_fmu_call_is_killed_after_its_grace(make_trial):
+    """SIGTERM cannot run a Python handler while the main thread is inside a C call (here
+    libc's system(), which restarts its wait on signals): the watchdog kills the trial."""
+    d = make_trial()
+    proc = _trial_process(
+        d,
+        "import twin.fmu\n"
+        "def stuck(self, values, dt):\n"
+        "    print('stuck', flush=True)\n"
+        "    ctypes.CDLL(None).system(b'sleep 60')\n"
+        "twin.fmu.Binding.step = stuck\n",
+        grace=1.0,
+    )
+    _until(proc, "stuck")
+    time.sleep(0.5)  # let the main thread enter the C call
+    rc, took = _stop_and_time(proc)
+    assert rc == -signal.SIGKILL and 0.9 < took < 10.0
+
+
+def test_exit_code_takes_the_signal_from_the_record():
+    from records import TrialError
+    from rl.trial import exit_code
+
+    def interrupted(sig, message="interrupted by SIGINT"):
+        err = TrialError(type="TrialInterrupted", message=message, signal=sig)
+        return TrialResult(trial_id="0", status="interrupted", alpha=0.5, seed=0, error=err)
+
+    assert exit_code(interrupted("SIGTERM")) == 143  # whatever the message says
+    assert exit_code(interrupted("SIGINT", "interrupted by SIGTERM")) == 130
+    assert exit_code(interrupted(None)) == 130
