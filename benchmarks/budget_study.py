@@ -169,7 +169,7 @@ def cmd_report(a: argparse.Namespace) -> None:
         sys.exit(f"no completed runs of the reference config '{a.reference}' in {study}")
     ref_curves = {al: _mean_curve(s) for al, s in data[a.reference].items()}
     # the reference value: the mean over the last --ref-last evaluations (1 = the final one). One
-    # evaluation is one policy snapshot; on a plateau snapshots scatter by ~10 % (docs/rl.md)
+    # evaluation is one policy snapshot; on a plateau snapshots scatter by ~10 % (docs/results/budget-study.md)
     ref = {}
     for al, c in ref_curves.items():
         last = sorted(c)[-a.ref_last :]

@@ -6,13 +6,13 @@ into the result record (``result.train_config``). It lives here, beside the
 record schema, so that the sweep can validate a study's ``[train]`` table
 without importing torch or stable-baselines3; :mod:`rl` re-exports it.
 
-The defaults are chosen by measurement (``docs/rl.md``): stable-baselines3's
+The defaults are chosen by measurement (``docs/results/budget-study.md``): stable-baselines3's
 PPO algorithm and hyperparameters, as in :meth:`TrainConfig.authors`, with the
 2048-sample rollout collected by 4 envs x 512 steps instead of 1 x 2048 and
 computed by the numpy backend (tested equal to stock SB3), for the smallest
 budget from which every later evaluation of a long run stays within 5 % of its
 plateau at every alpha. :meth:`TrainConfig.fast` is a cheaper candidate for
-quick sweeps, with the measured caveats in ``docs/rl.md``.
+quick sweeps, with the measured caveats in ``docs/results/budget-study.md``.
 """
 
 from __future__ import annotations
@@ -45,14 +45,14 @@ class TrainConfig:
     total_timesteps: int = 471_040
     """Environment steps of training (rounded up to whole rollouts of ``n_envs * n_steps``).
 
-    The default is the plateau budget of ``docs/rl.md``: from it on, every
+    The default is the plateau budget of ``docs/results/budget-study.md``: from it on, every
     evaluation of a longer run stays within 5 % of that run's plateau at every
     alpha of the budget study."""
     n_envs: int = 4
     """Parallel training environments (``DummyVecEnv``, one process); env ``i`` is seeded ``seed + i``.
 
     4 x 512 keeps the authors' 2048-sample rollout and update and batches the
-    policy's forward passes; ``docs/rl.md`` compares it with the authors' 1 x 2048."""
+    policy's forward passes; ``docs/results/budget-study.md`` compares it with the authors' 1 x 2048."""
     n_steps: int = 512
     """Steps per environment per rollout; a rollout holds ``n_envs * n_steps`` samples."""
     batch_size: int = 64
@@ -228,7 +228,7 @@ class TrainConfig:
     def fast(cls, **overrides: Any) -> TrainConfig:
         """A cheaper candidate for exploratory sweeps: 8 envs x 256, 5 epochs, 102,400 steps.
 
-        It is not the default: it misses the plateau criterion of ``docs/rl.md``
+        It is not the default: it misses the plateau criterion of ``docs/results/budget-study.md``
         at some alphas (its trade-off differs from the default's).
         """
         base = dict(
