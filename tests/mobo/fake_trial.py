@@ -9,6 +9,8 @@ writes ``result.json`` with objectives from a known function of alpha::
 Behaviour is set by ``request.train["fake"]`` (a dict, default ``{}``):
 
 * ``sleep_s``: seconds to sleep before writing the result (default 0),
+* ``sleep_ids``: ``{trial_id: seconds}`` overriding ``sleep_s`` for those trials
+  (a slow trial that others finish beside),
 * ``fail_ids``: trial ids that write a ``failed`` result,
 * ``crash_ids``: trial ids that exit with code 3 and no result,
 * ``invalid_ids``: trial ids that write a result that is not a valid record,
@@ -53,8 +55,8 @@ def main(trial_dir: str) -> int:
 
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _log(fake.get("calls_log"), f"start {req.trial_id} {os.getpid()}")
-    time.sleep(float(fake.get("sleep_s", 0.0)))
     tid = req.trial_id
+    time.sleep(float(fake.get("sleep_ids", {}).get(tid, fake.get("sleep_s", 0.0))))
     if tid in fake.get("crash_ids", []):
         print("fake trial: crashing on purpose", file=sys.stderr)
         return 3

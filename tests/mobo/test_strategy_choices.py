@@ -260,7 +260,11 @@ def test_two_workers_respect_pending_trials_and_a_failure(
         return Check()
 
     monkeypatch.setattr(mobo.sweep, "make_strategy", checked)
-    config = fake_config(strategy, budget=8, workers=2, sleep_s=0.3, fail_ids=["0002"])
+    # Trial 0001 runs long, so the trials after 0000 are suggested while it is pending
+    # (equal sleeps let both workers finish together and never test that).
+    config = fake_config(
+        strategy, budget=8, workers=2, sleep_s=0.1, sleep_ids={"0001": 3.0}, fail_ids=["0002"]
+    )
     run_sweep(tmp_path / "s", config, out=None)
     rs = Study.load(tmp_path / "s").records()
     assert len(rs) == 8 and all(r.final for r in rs) and not rs[2].completed
