@@ -26,6 +26,7 @@ from .env_config import P_MAX_W, THETA_SCALE_RAD, U_MAX_V, EnvConfig, EnvConfigE
 from .errors import NonFiniteSignalError, VariableMapError
 from .plant import Aero2Params
 from .references import make_reference
+from .safety import MotorModel, SafetyLayer
 from .simulator import FMUPlant, PythonPlant, Signals
 
 __all__ = ["ENV_ID", "Aero2PitchEnv", "EnvConfig", "EnvConfigError", "NonFiniteStateError"]
@@ -35,6 +36,9 @@ ENV_ID = "twin/Aero2Pitch-v0"
 
 _RESET_OPTIONS = ("theta0_deg",)
 _DEG = 180.0 / math.pi
+_NAN = math.nan
+#: The wear term's normalization: the largest voltage change, from -u_max to +u_max [V].
+_D_SCALE_V = 2.0 * U_MAX_V
 
 
 #: The plant returned a NaN or infinite signal (pitch, rate, power, ...): the
@@ -43,7 +47,7 @@ NonFiniteStateError = NonFiniteSignalError
 
 
 class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
-    """Track a pitch reference on the Aero 2 twin; reward = -(1-alpha) error - alpha power.
+    """Track a pitch reference on the Aero 2 twin; reward = -(1-alpha) error - alpha power (- wear).
 
     Built from an :class:`EnvConfig` (``Aero2PitchEnv(cfg)``), from its fields
     as keywords (``Aero2PitchEnv(alpha=0.3, reference="sine")``), or both
@@ -69,15 +73,20 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     2    reference ``theta_ref``       rad     ``theta_ref / (pi/2)``
     ===  ============================  ======  ============================
 
-    Reward, in [-1, 0] for every alpha:
+    Reward, in [-1, 0] for every alpha and wear weight ``w = config.wear_weight``:
 
     =============  ==========================================  ======
     term           definition                                  range
     =============  ==========================================  ======
     ``e``          ``min(|theta - theta_ref| / (pi/2), 1)``    [0, 1]
     ``p``          ``min(P / 96 W, 1)``, ``P_max = 2 u_max i_max``  [0, 1]
-    reward         ``-(1 - alpha) e - alpha p``                [-1, 0]
+    ``d``          ``|u_k - u_k-1| / 48 V`` (``u_-1 = 0``)     [0, 1]
+    reward         ``-((1 - alpha - w) e + alpha p + w d)``    [-1, 0]
     =============  ==========================================  ======
+
+    With ``w = 0`` (the default) it is computed as ``-(1 - alpha) e - alpha p``,
+    the paper's. ``u`` is the voltage the FMU receives: an opt-in safety layer
+    (:class:`twin.safety.SafetyLayer`) limits its rate and the currents it drives.
 
     ``P`` [W] is the electrical power ``|u0 i0| + |u1 i1|`` over the step.
     With ``power_model="measured"`` (the default) it is the FMU's: the mean
@@ -100,7 +109,12 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     ``"plant_params"`` and ``"power_definition"``): ``time_s``, ``theta_deg``,
     ``theta_ref_deg``, ``omega_rad_s``, ``u_v``, ``power_w`` (``P``, raw,
     unclipped), ``power_sampled_w`` (the FMU's power at the end of the step,
-    NaN if it reports none), ``e_norm``, ``p_norm``.
+    NaN if it reports none), ``e_norm``, ``p_norm``; ``d_norm`` with a wear
+    weight or ``config.actuator_info``; with ``actuator_info`` the armature
+    currents [A] at the end (``i0_a``, ``i1_a``, NaN if the map names none)
+    and at the start of the step (``i0_start_a``, ``i1_start_a``, NaN without
+    rotor speeds); with a safety layer ``u_cmd_v`` (the commanded voltage),
+    ``rate_clip_v`` and ``current_clip_v`` (what each limit added, V).
 
     Episode end: truncation after ``config.n_steps`` steps (the env's own, as
     the length is a config field: registration sets no ``max_episode_steps``);
@@ -150,6 +164,8 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self._alpha = config.alpha
+        self._wear = config.wear_weight
+        self._actuator_info = config.actuator_info
         self._omega_max = config.omega_max
         self._n = config.n_steps
         self._dt = config.dt
@@ -163,6 +179,14 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self.plant_params: dict[str, float] = {}
         self._r_m = Aero2Params().R_m
         self._plant = self._make_plant(config)
+        self._speeds = self._plant.speeds_available
+        self._motor = MotorModel.of(self._fixed)
+        self._safety = (
+            SafetyLayer(config.dt, config.voltage_rate_limit_v_per_s, config.current_limit_a)
+            if config.voltage_rate_limit_v_per_s is not None or config.current_limit_a is not None
+            else None
+        )
+        self._prev: Signals | None = None  # the signals at the start of the current step
         #: What ``P`` (``info["power_w"]``, the reward's power term) is: ``"step_mean"``
         #: (the mean over each step), ``"sampled"`` (at the end of each step) or ``"stall"``.
         self.power_definition: str = (
@@ -174,7 +198,8 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     def _make_plant(self, cfg: EnvConfig) -> FMUPlant | PythonPlant:
         if cfg.backend == "python":
             return PythonPlant(dt=cfg.dt, params=self._fixed)
-        plant = FMUPlant(cfg.fmu, cfg.variable_map, dt=cfg.dt, params=self._fixed)
+        speeds = cfg.current_limit_a is not None or cfg.actuator_info  # else never used
+        plant = FMUPlant(cfg.fmu, cfg.variable_map, dt=cfg.dt, params=self._fixed, speeds=speeds)
         try:
             missing = [name for name, _ in self._ranges if name not in plant.vmap.parameters]
             if missing:
@@ -190,6 +215,14 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
                     f"[parameters] of {plant.vmap.source or 'the variable map'}; init_theta_deg=0.0 "
                     "runs without them, but every episode then starts at rest at 0 deg, a "
                     "different RL problem (README, 'Swapping in a vendor FMU')",
+                )
+            if cfg.current_limit_a is not None and not plant.vmap.has_speeds:
+                raise EnvConfigError(
+                    "current_limit_a",
+                    f"{plant.path.name}: the current limit needs the rotor speeds (the current "
+                    "right after a voltage step depends on them): map both in [signals] of "
+                    f"{plant.vmap.source or 'the variable map'} (speed0, speed1 [rad/s]), or "
+                    "leave current_limit_a unset",
                 )
             model = cfg.power_model
             if model == "measured" and not plant.power_available:
@@ -239,9 +272,20 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             theta0 = math.radians(float(options["theta0_deg"]))
         self.plant_params = {**self._fixed, **drawn}
         self._r_m = self.plant_params.get("R_m", Aero2Params().R_m)
+        if self._actuator_info or self._safety is not None:
+            self._motor = MotorModel.of(self.plant_params)
+            if self._safety is not None:
+                self._safety.reset(self._motor)
         sig = self._plant.reset(theta0, 0.0, drawn)
+        self._prev = sig
         self._k = 0
         info = self._info(sig, self._ref_list[0])
+        if self._actuator_info:
+            self._add_actuator_info(info, sig, sig)
+        elif self._wear:
+            info["d_norm"] = 0.0
+        if self._safety is not None:
+            info.update(u_cmd_v=0.0, rate_clip_v=0.0, current_clip_v=0.0)
         info["plant_params"] = dict(self.plant_params)
         info["power_definition"] = self.power_definition
         return self._obs(sig.theta, sig.omega, self._ref_list[0]), info
@@ -259,11 +303,29 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         if a != a:
             raise ValueError(f"action is NaN at step {k}")
         a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
-        sig = self._plant.step(a * U_MAX_V)
+        prev = self._prev
+        u = a * U_MAX_V
+        if self._safety is not None:
+            u_cmd = u
+            u, rate_clip, current_clip = self._safety.apply(u, prev.u, prev.w0, prev.w1)
+        sig = self._plant.step(u)
+        self._prev = sig
         ref = self._ref_list[k]
         info = self._info(sig, ref)
         info["time_s"] = round((k + 1) * self._dt, 9)
-        reward = -(1.0 - self._alpha) * info["e_norm"] - self._alpha * info["p_norm"]
+        if self._actuator_info:
+            self._add_actuator_info(info, sig, prev)
+        if self._safety is not None:
+            info.update(u_cmd_v=u_cmd, rate_clip_v=rate_clip, current_clip_v=current_clip)
+        if self._wear:
+            d = info["d_norm"] = abs(sig.u - prev.u) / _D_SCALE_V
+            reward = (
+                -(1.0 - self._alpha - self._wear) * info["e_norm"]
+                - self._alpha * info["p_norm"]
+                - self._wear * d
+            )
+        else:
+            reward = -(1.0 - self._alpha) * info["e_norm"] - self._alpha * info["p_norm"]
         self._k = k = k + 1
         truncated = k >= self._n
         next_ref = self._ref_list[k if not truncated else k - 1]
@@ -286,6 +348,12 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     def reference_rad(self) -> np.ndarray:
         """The current episode's reference [rad], one sample per step (a copy)."""
         return self._ref.copy()
+
+    @property
+    def motor(self) -> MotorModel:
+        """The motor and amplifier constants of the current episode's plant (after a reset:
+        its parameters; before: the fixed ones)."""
+        return MotorModel.of(self.plant_params or self._fixed)
 
     @property
     def elapsed_steps(self) -> int:
@@ -315,6 +383,15 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             "e_norm": e if e < 1.0 else 1.0,
             "p_norm": p if p < 1.0 else 1.0,
         }
+
+    def _add_actuator_info(self, info: dict[str, Any], sig: Signals, prev: Signals) -> None:
+        """``EnvConfig.actuator_info``: the wear term and the currents at both ends of the step."""
+        info["d_norm"] = abs(sig.u - prev.u) / _D_SCALE_V
+        info["i0_a"], info["i1_a"] = sig.i0, sig.i1
+        if self._speeds:
+            info["i0_start_a"], info["i1_start_a"] = self._motor.currents(sig.u, prev.w0, prev.w1)
+        else:
+            info["i0_start_a"] = info["i1_start_a"] = _NAN
 
     def _obs(self, theta: float, omega: float, ref: float) -> np.ndarray:
         x = theta / THETA_SCALE_RAD

@@ -28,6 +28,7 @@ __all__ = [
     "P_MAX_W",
     "THETA_SCALE_RAD",
     "U_MAX_V",
+    "WEIGHT_TOLERANCE",
 ]
 
 #: Action scale: action 1.0 is this voltage [V] (plant.md, Quanser maximum).
@@ -41,6 +42,9 @@ THETA_SCALE_RAD: float = math.pi / 2.0
 #: Default pitch-rate scale [rad/s]: about the largest rate full thrust builds up
 #: between -90 and +90 deg (5.3 rad/s), rounded up to one turn per second.
 OMEGA_MAX_RAD_S: float = 2.0 * math.pi
+
+#: How far ``alpha + wear_weight`` may exceed 1 (rounding of a point of the weight simplex).
+WEIGHT_TOLERANCE: float = 1e-9
 
 #: How the env's power ``P`` is obtained (``EnvConfig.power_model``).
 POWER_MODELS: tuple[str, ...] = ("measured", "step_mean", "sampled", "stall")
@@ -106,6 +110,9 @@ class EnvConfig:
 
     alpha: float
     """Reward weight in [0, 1]: 0 = tracking only, 1 = energy only."""
+    wear_weight: float = 0.0
+    """Weight of the wear term ``d`` (the normalized voltage change per step), in [0, 1 - alpha];
+    the tracking weight is ``1 - alpha - wear_weight``. 0 = the paper's two-term reward."""
     fmu: str | None = None
     """FMU path; ``None`` = the built-in twin (built on first use). Only with ``backend="fmu"``."""
     variable_map: str | None = None
@@ -130,6 +137,16 @@ class EnvConfig:
     output, or ``|u0 i0| + |u1 i1|`` from its currents). ``"step_mean"``: the mean over each step,
     an error if the FMU cannot give it. ``"sampled"``: the value at the end of each step even if
     the mean is known. ``"stall"``: ``(u0^2 + u1^2) / R_m``, constant over a step (zero-order hold)."""
+    voltage_rate_limit_v_per_s: float | None = None
+    """Safety layer: the largest voltage change the FMU receives, [V/s] (``|u_k - u_k-1| <=
+    this * dt``, from ``u = 0`` before the first step); ``None`` = no limit."""
+    current_limit_a: float | None = None
+    """Safety layer: the voltage is clipped so that both armature currents stay within +-this
+    [A] over each step (needs the rotor speeds in the variable map); ``None`` = no limit."""
+    actuator_info: bool = False
+    """Add the actuator signals to every step's ``info``: ``d_norm`` and the armature currents at
+    the start and at the end of the step (``EnvConfig.validation`` and the trial's validation env
+    turn it on; off, training pays nothing for them)."""
     omega_max: float = OMEGA_MAX_RAD_S
     """Pitch-rate scale of the observation [rad/s]; faster rates are clipped to +-1."""
 
@@ -139,6 +156,7 @@ class EnvConfig:
         if not 0.0 <= alpha <= 1.0:
             raise EnvConfigError("alpha", f"must lie in [0, 1], got {alpha!r}")
         set_(self, "alpha", alpha)
+        self._check_actuator_fields()
         set_(self, "fmu", _path_or_none("fmu", self.fmu))
         set_(self, "variable_map", _path_or_none("variable_map", self.variable_map))
         _choice("backend", self.backend, BACKENDS)
@@ -179,6 +197,28 @@ class EnvConfig:
                 )
         _choice("power_model", self.power_model, POWER_MODELS)
         set_(self, "omega_max", _positive("omega_max", self.omega_max))
+
+    def _check_actuator_fields(self) -> None:
+        """The wear weight (with alpha) and the safety-layer limits."""
+        set_ = object.__setattr__
+        wear = _real("wear_weight", self.wear_weight)
+        if not 0.0 <= wear <= 1.0:
+            raise EnvConfigError("wear_weight", f"must lie in [0, 1], got {wear!r}")
+        if self.alpha + wear > 1.0 + WEIGHT_TOLERANCE:
+            raise EnvConfigError(
+                "wear_weight",
+                f"alpha + wear_weight must not exceed 1 (the tracking weight is 1 - alpha - "
+                f"wear_weight), got alpha {self.alpha!r} + wear_weight {wear!r}",
+            )
+        set_(self, "wear_weight", wear)
+        for name in ("voltage_rate_limit_v_per_s", "current_limit_a"):
+            value = getattr(self, name)
+            if value is not None:
+                set_(self, name, _positive(name, value))
+        if not isinstance(self.actuator_info, bool):
+            raise EnvConfigError(
+                "actuator_info", f"must be true or false, got {self.actuator_info!r}"
+            )
 
     @staticmethod
     def _check_ranges(ranges: Any) -> dict[str, tuple[float, float]] | None:
@@ -239,6 +279,7 @@ class EnvConfig:
             "reference": "validation",
             "init_theta_deg": 0.0,
             "episode_seconds": 80.0,
+            "actuator_info": True,
         }
         values.update(overrides)
         return cls.from_dict({"alpha": alpha, **values})

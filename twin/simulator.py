@@ -46,8 +46,11 @@ class Signals(NamedTuple):
     step yet) it is the sampled value at ``t = 0`` where one is known, else
     0 (no energy drawn yet). ``power_sampled`` [W] is the value at the end
     of the step (NaN if unknown), ``energy`` [J] the energy drawn since the
-    reset (NaN if unknown). Every value the plant read is finite: a NaN or
-    infinite one raises :class:`twin.errors.NonFiniteSignalError` instead.
+    reset (NaN if unknown). ``i0``, ``i1`` [A] are the armature currents and
+    ``w0``, ``w1`` [rad/s] the rotor speeds at the end of the step (NaN
+    where the plant does not report them). Every value the plant read is
+    finite: a NaN or infinite one raises
+    :class:`twin.errors.NonFiniteSignalError` instead.
     """
 
     time: float
@@ -59,6 +62,8 @@ class Signals(NamedTuple):
     i1: float = _NAN
     power_sampled: float = _NAN
     energy: float = _NAN
+    w0: float = _NAN
+    w1: float = _NAN
 
 
 def resolve_fmu(
@@ -110,6 +115,9 @@ class FMUPlant:
         dt: communication step [s].
         params: plant parameters (names of :mod:`twin.plant`) set at every
             reset; each must be mapped in ``[parameters]``.
+        speeds: read the rotor speeds where the map names them (``False``
+            leaves them NaN and saves their reading, for callers that do not
+            use them).
 
     Raises:
         twin.errors.TwinError: bad FMU, unknown or ill-typed variables (the
@@ -127,6 +135,7 @@ class FMUPlant:
         variable_map: str | Path | VariableMap | None = None,
         dt: float = 0.1,
         params: Mapping[str, float] | None = None,
+        speeds: bool = True,
     ):
         from .fmu import FMU
 
@@ -146,6 +155,8 @@ class FMUPlant:
                     ("energy", m.energy),
                     ("current0", m.current0),
                     ("current1", m.current1),
+                    ("speed0", m.speed0 if speeds else None),
+                    ("speed1", m.speed1 if speeds else None),
                 )
                 if sig is not None
             ]
@@ -170,6 +181,7 @@ class FMUPlant:
         self._power_is_mean = m.power is not None and m.power.kind == "mean"
         self._i_energy = index.get("energy", -1)
         self._i_current = index.get("current0", -1) if m.has_currents else -1
+        self._i_speed = index.get("speed0", -1) if m.has_speeds and speeds else -1
         self._definition = m.power_definition
         self._energy = 0.0  # [J] at the last communication point
 
@@ -216,6 +228,16 @@ class FMUPlant:
         """Whether ``theta0`` and ``omega0`` are mapped (initial-state randomization)."""
         return "theta0" in self.vmap.parameters and "omega0" in self.vmap.parameters
 
+    @property
+    def currents_available(self) -> bool:
+        """Whether :attr:`Signals.i0` and :attr:`Signals.i1` are known (both currents mapped)."""
+        return self.vmap.has_currents
+
+    @property
+    def speeds_available(self) -> bool:
+        """Whether :attr:`Signals.w0` and :attr:`Signals.w1` are known (both speeds mapped and read)."""
+        return self._i_speed >= 0
+
     def reset(
         self, theta0: float = 0.0, omega0: float = 0.0, params: Mapping[str, float] | None = None
     ) -> Signals:
@@ -252,10 +274,12 @@ class FMUPlant:
         # One check for all: a NaN or an infinity anywhere makes the sum non-finite.
         if not _isfinite(sum(vals)):
             self._raise_non_finite(vals)
-        sampled = mean = energy = i0 = i1 = _NAN
+        sampled = mean = energy = i0 = i1 = w0 = w1 = _NAN
         if self._i_current >= 0:
             i0, i1 = vals[self._i_current], vals[self._i_current + 1]
             sampled = abs(u * i0) + abs(u * i1)
+        if self._i_speed >= 0:
+            w0, w1 = vals[self._i_speed], vals[self._i_speed + 1]
         if self._i_power >= 0:
             if self._power_is_mean:
                 mean = vals[self._i_power]
@@ -271,7 +295,7 @@ class FMUPlant:
             power = sampled if sampled == sampled else 0.0
         else:
             power = mean
-        return Signals(self.fmu.time, vals[0], vals[1], u, power, i0, i1, sampled, energy)
+        return Signals(self.fmu.time, vals[0], vals[1], u, power, i0, i1, sampled, energy, w0, w1)
 
     def _raise_non_finite(self, vals: Sequence[float]) -> None:
         """Raise for the first non-finite value (a sum of finite values may overflow: then none)."""
@@ -303,6 +327,8 @@ class PythonPlant:
     sampled_power_available = True
     power_definition = "step_mean"
     supports_initial_state = True
+    currents_available = True
+    speeds_available = True
 
     def __init__(
         self, dt: float = 0.1, params: Mapping[str, float] | None = None, inner_step: float = 0.01
@@ -326,7 +352,7 @@ class PythonPlant:
         p = self._plant
         self._energy = p.energy
         return self._checked(
-            Signals(0.0, p.theta, p.omega, 0.0, p.power, p.i0, p.i1, p.power, p.energy)
+            Signals(0.0, p.theta, p.omega, 0.0, p.power, p.i0, p.i1, p.power, p.energy, p.w0, p.w1)
         )
 
     def step(self, u: float) -> Signals:
@@ -336,13 +362,24 @@ class PythonPlant:
         mean = (energy - self._energy) / self.dt  # as FMUPlant computes it from the FMU's energy
         self._energy = energy
         return self._checked(
-            Signals(p.time, p.theta, p.omega, u, mean, p.i0, p.i1, p.power, energy)
+            Signals(p.time, p.theta, p.omega, u, mean, p.i0, p.i1, p.power, energy, p.w0, p.w1)
         )
 
     @staticmethod
     def _checked(s: Signals) -> Signals:
-        if not _isfinite(s.theta + s.omega + s.power + s.power_sampled + s.energy + s.i0 + s.i1):
-            for name in ("theta", "omega", "power", "power_sampled", "energy", "i0", "i1"):
+        total = s.theta + s.omega + s.power + s.power_sampled + s.energy + s.i0 + s.i1
+        if not _isfinite(total + s.w0 + s.w1):
+            for name in (
+                "theta",
+                "omega",
+                "power",
+                "power_sampled",
+                "energy",
+                "i0",
+                "i1",
+                "w0",
+                "w1",
+            ):
                 value = getattr(s, name)
                 if not _isfinite(value):
                     raise NonFiniteSignalError(s.time, name, value)

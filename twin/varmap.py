@@ -15,6 +15,8 @@ currents, and which FMU parameters stand for the plant parameters of
     energy = "E_el"                                      # optional [J] since initialization
     current0 = "i0"                                      # optional [A]
     current1 = "i1"
+    speed0 = "w0"                                        # optional rotor speeds [rad/s]
+    speed1 = "w1"
 
     [parameters]
     theta0 = "phi_init"
@@ -26,7 +28,10 @@ communication step, ``kind = "sampled"`` (the default) for the value at the
 communication point. :attr:`VariableMap.power_definition` says what the
 environment's power is then: the step mean (from ``energy``, or a ``"mean"``
 power) or the sampled value (a sampled power, or ``|u i0| + |u i1|`` from
-the currents).
+the currents). Both rotor speeds ``speed0`` / ``speed1``
+let the environment compute the armature current at the start of each step
+(its surge right after a voltage step) and enforce a current limit
+(``docs/env.md``, "Safety layer").
 """
 
 from __future__ import annotations
@@ -52,7 +57,7 @@ __all__ = [
 
 DEFAULT_MAP_PATH = Path(__file__).resolve().parent / "aero2pitch.toml"
 _REQUIRED = ("input", "theta", "omega")
-_OPTIONAL = ("power", "energy", "current0", "current1")
+_OPTIONAL = ("power", "energy", "current0", "current1", "speed0", "speed1")
 _PARAMETERS = (*PARAMETER_DOC, "theta0", "omega0")
 #: What a mapped ``power`` output is: the value at the communication point
 #: (``"sampled"``, the default) or the mean over the last communication step.
@@ -81,6 +86,8 @@ class VariableMap:
     energy: Signal | None = None
     current0: Signal | None = None
     current1: Signal | None = None
+    speed0: Signal | None = None
+    speed1: Signal | None = None
     parameters: Mapping[str, str] = field(default_factory=dict)
     source: Path | None = None
 
@@ -159,7 +166,13 @@ class VariableMap:
 
     @property
     def has_currents(self) -> bool:
+        """Whether both armature currents are mapped."""
         return self.current0 is not None and self.current1 is not None
+
+    @property
+    def has_speeds(self) -> bool:
+        """Whether both rotor speeds are mapped."""
+        return self.speed0 is not None and self.speed1 is not None
 
     @property
     def has_sampled_power(self) -> bool:
