@@ -28,10 +28,11 @@ def test_default_map_names_the_builtin_fmu_variables(twin_fmu):
         Signal("power"),
     )
     assert m.has_power and m.has_currents and m.energy == Signal("energy")
+    assert m.has_speeds and (m.speed0, m.speed1) == (Signal("w0"), Signal("w1"))
     assert m.power_definition == "step_mean" and m.has_sampled_power
     assert set(m.parameters) == set(PARAMETER_DOC) | {"theta0", "omega0"}
     with FMU(twin_fmu) as fmu:  # every mapped name exists with the right causality
-        for s in (m.input, m.theta, m.omega, m.power, m.energy, m.current0, m.current1):
+        for s in (m.input, m.theta, m.omega, m.power, m.energy, m.current0, m.current1, m.speed0):
             fmu.require(s.name, ("input", "output"))
         for name in m.parameters.values():
             fmu.require(name, ("parameter",))
@@ -156,3 +157,29 @@ def test_missing_or_invalid_toml(tmp_path):
         VariableMap.from_toml(tmp_path / "none.toml")
     with pytest.raises(VariableMapError, match="not valid TOML"):
         VariableMap.from_toml(_write(tmp_path, "[signals\ninput = "))
+
+
+def test_rotor_speeds_both_or_none(tmp_path):
+    base = '[signals]\ninput="a"\ntheta="b"\nomega="c"\n'
+    both = VariableMap.from_toml(
+        _write(tmp_path, base + 'speed0={name="n0", scale=0.10471975511965977}\nspeed1="n1"\n')
+    )
+    assert both.has_speeds and both.speed0 == Signal("n0", 0.10471975511965977)  # rpm -> rad/s
+    one = VariableMap.from_toml(_write(tmp_path, base + 'speed0="n0"\n', "one.toml"))
+    assert (
+        not one.has_speeds
+        and not VariableMap.from_toml(_write(tmp_path, base, "no.toml")).has_speeds
+    )
+
+
+def test_the_plant_reads_the_rotor_speeds_only_when_asked(twin_fmu):
+    from twin.simulator import FMUPlant, PythonPlant
+
+    with FMUPlant(twin_fmu) as fp, FMUPlant(twin_fmu, speeds=False) as lean:
+        py = PythonPlant()
+        assert fp.speeds_available and not lean.speeds_available
+        fp.reset(), lean.reset(), py.reset()
+        for u in (12.0, -24.0, 3.0):
+            a, b, c = fp.step(u), lean.step(u), py.step(u)
+            assert a == c and a.w0 == -a.w1 != 0.0  # the Python plant's; mirrored rotors
+            assert math.isnan(b.w0) and math.isnan(b.w1) and b._replace(w0=a.w0, w1=a.w1) == a
