@@ -24,6 +24,7 @@ from .objectives import (
     REWARD_TERMS,
     TRACE_COLUMNS,
     TRACE_FILE,
+    TRACE_OPTIONAL_COLUMNS,
     Metric,
 )
 from .schema import (
@@ -63,6 +64,7 @@ __all__ = [
     "RESULT_SCHEMAS",
     "TRACE_COLUMNS",
     "TRACE_FILE",
+    "TRACE_OPTIONAL_COLUMNS",
     "Objectives",
     "RecordError",
     "RecordsError",

@@ -25,6 +25,7 @@ __all__ = [
     "REWARD_TERMS",
     "TRACE_COLUMNS",
     "TRACE_FILE",
+    "TRACE_OPTIONAL_COLUMNS",
     "Metric",
 ]
 
@@ -52,6 +53,21 @@ TRACE_FILE = "validation_trace.csv"
 
 #: Columns of the validation trace: ``info`` keys of the env.
 TRACE_COLUMNS: tuple[str, ...] = ("time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w")
+
+#: Optional columns of the validation trace, after :data:`TRACE_COLUMNS` where the env reports
+#: them: the armature currents of both motors at the end and at the start of each step [A] (NaN
+#: where the plant does not report them), and, with a safety layer, the commanded voltage and what
+#: its voltage-rate and current limits removed [V] (``u_v = u_cmd_v + rate_clip_v +
+#: current_clip_v``).
+TRACE_OPTIONAL_COLUMNS: tuple[str, ...] = (
+    "i0_a",
+    "i1_a",
+    "i0_start_a",
+    "i1_start_a",
+    "u_cmd_v",
+    "rate_clip_v",
+    "current_clip_v",
+)
 
 
 #: The reward terms a trial's weights act on, in this order: the normalized tracking error,
@@ -81,8 +97,8 @@ METRICS: dict[str, Metric] = {
         Metric(
             "voltage_tv_v_per_s",
             "V/s",
-            "total variation of the voltage command over the validation profile per second "
-            "(sum of |u_k - u_k-1|, from u = 0 at the start, over 80 s)",
+            "total variation of the voltage the plant receives over the validation profile per "
+            "second (sum of |u_k - u_k-1|, from u = 0 at the start, over 80 s)",
             "actuator",
             "wear",
         ),
@@ -92,14 +108,25 @@ METRICS: dict[str, Metric] = {
             "share of the validation steps whose voltage is at the amplifier limit (+-u_max)",
             "actuator",
         ),
-        Metric("current_rms_a", "A", "RMS motor current over the validation profile", "actuator"),
         Metric(
-            "current_peak_a", "A", "peak |motor current| over the validation profile", "actuator"
+            "current_rms_a",
+            "A",
+            "RMS armature current of the more loaded motor over the validation profile (the "
+            "current linear within each step, from its start to its end)",
+            "actuator",
+        ),
+        Metric(
+            "current_peak_a",
+            "A",
+            "largest |armature current| of either motor on the validation profile, the surge at "
+            "the start of each step included",
+            "actuator",
         ),
         Metric(
             "current_limit_s",
             "s",
-            "time a motor spends at the amplifier's current limit i_max on the validation profile",
+            "time a motor's current is at the amplifier's limit i_max on the validation profile "
+            "(trapezoidal rule over the start and the end of each step)",
             "actuator",
         ),
         Metric("max_abs_pitch_deg", "deg", "largest |theta| on the validation profile", "actuator"),

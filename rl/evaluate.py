@@ -8,8 +8,12 @@ the reward:
 * ``power_w`` = mean over the profile's steps of the electrical power.
 
 The validation env is ``EnvConfig(reference="validation",
-init_theta_deg=0.0, episode_seconds=80.0)`` with the trial's alpha, FMU and
-plant: 800 steps of 0.1 s from rest.
+init_theta_deg=0.0, episode_seconds=80.0, actuator_info=True)`` with the
+trial's alpha, FMU, plant, reward weights and safety layer: 800 steps of
+0.1 s from rest. Its trace also holds the optional columns
+(:data:`records.TRACE_OPTIONAL_COLUMNS`: currents, safety layer) the env
+reports, from which :meth:`ValidationTrace.actuator_metrics` computes what the
+policy asked of the actuator (:mod:`rl.actuator`).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from records import TRACE_COLUMNS, atomic_text_file
+from records import TRACE_COLUMNS, TRACE_OPTIONAL_COLUMNS, atomic_text_file
 
 from .errors import NonFiniteError, TrialInterrupted
 
@@ -36,7 +40,12 @@ __all__ = [
 
 
 #: The validation episode (plant.md): 80 s from rest on the fixed profile.
-_VALIDATION = {"reference": "validation", "init_theta_deg": 0.0, "episode_seconds": 80.0}
+_VALIDATION = {
+    "reference": "validation",
+    "init_theta_deg": 0.0,
+    "episode_seconds": 80.0,
+    "actuator_info": True,
+}
 
 
 def validation_env_config(train_env_config: Any) -> Any:
@@ -51,16 +60,44 @@ def validation_env_config(train_env_config: Any) -> Any:
 
 @dataclass(frozen=True)
 class ValidationTrace:
-    """One validation rollout: ``n`` steps, each column an ``n`` float64 array."""
+    """One validation rollout: ``n`` steps, each column an ``n`` float64 array.
+
+    The :data:`records.TRACE_COLUMNS` always; each of :data:`records.TRACE_OPTIONAL_COLUMNS`
+    where the env reported it, else ``None``.
+    """
 
     time_s: np.ndarray
     theta_deg: np.ndarray
     theta_ref_deg: np.ndarray
     u_v: np.ndarray
     power_w: np.ndarray
+    i0_a: np.ndarray | None = None
+    i1_a: np.ndarray | None = None
+    i0_start_a: np.ndarray | None = None
+    i1_start_a: np.ndarray | None = None
+    u_cmd_v: np.ndarray | None = None
+    rate_clip_v: np.ndarray | None = None
+    current_clip_v: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.time_s)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The columns this trace holds, in file order."""
+        present = tuple(c for c in TRACE_OPTIONAL_COLUMNS if getattr(self, c) is not None)
+        return TRACE_COLUMNS + present
+
+    def actuator_metrics(self, u_max_v: float, i_max_a: float) -> dict[str, float | None]:
+        """The :class:`records.ActuatorMetrics` fields (:func:`rl.actuator.actuator_metrics`).
+
+        Args:
+            u_max_v: the amplifier's voltage limit [V].
+            i_max_a: the amplifier's current limit [A].
+        """
+        from .actuator import actuator_metrics
+
+        return actuator_metrics(self, u_max_v=u_max_v, i_max_a=i_max_a)
 
     @property
     def tracking_error_deg(self) -> float:
@@ -85,22 +122,26 @@ class ValidationTrace:
         return {"tracking_error_deg": self.tracking_error_deg, "power_w": self.mean_power_w}
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
-        """Write the trace as CSV (header :data:`TRACE_COLUMNS`) atomically."""
+        """Write the trace as CSV (header :attr:`columns`) atomically."""
         path = Path(path)
+        columns = self.columns
         with atomic_text_file(path, newline="") as f:
             w = csv.writer(f)
-            w.writerow(TRACE_COLUMNS)
-            cols = [getattr(self, c) for c in TRACE_COLUMNS]
+            w.writerow(columns)
+            cols = [getattr(self, c) for c in columns]
             for row in zip(*cols, strict=True):
                 w.writerow([repr(float(x)) for x in row])
         return path
 
 
 def read_trace(path: str | os.PathLike[str]) -> ValidationTrace:
-    """Read a trace written by :meth:`ValidationTrace.to_csv`."""
+    """Read a trace written by :meth:`ValidationTrace.to_csv` (the optional columns it has)."""
     with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
-    return ValidationTrace(**{c: np.array([float(r[c]) for r in rows]) for c in TRACE_COLUMNS})
+        reader = csv.DictReader(f)
+        rows = list(reader)
+        header = reader.fieldnames or []
+    columns = TRACE_COLUMNS + tuple(c for c in TRACE_OPTIONAL_COLUMNS if c in header)
+    return ValidationTrace(**{c: np.array([float(r[c]) for r in rows]) for c in columns})
 
 
 def rollout(
@@ -135,6 +176,9 @@ def rollout(
         obs, _, terminated, truncated, info = env.step(action)
         for c in TRACE_COLUMNS:
             rows[c].append(float(info[c]))
+        for c in TRACE_OPTIONAL_COLUMNS:  # those the env reports (actuator_info, safety layer)
+            if c in info:
+                rows.setdefault(c, []).append(float(info[c]))
         k += 1
         if terminated or truncated:
             break

@@ -3,9 +3,10 @@
 :func:`evaluate_trial` loads ``policy.zip`` (and the normalization
 statistics) from a trial folder, runs the validation profile on another FMU
 (or the same one), writes that trace beside the original
-(``validation_trace.<label>.csv``) and appends the objectives to
-``result.extra["evaluations"]`` (one entry per label; re-running a label
-replaces its entry). The original objectives are left untouched.
+(``validation_trace.<label>.csv``) and appends the objectives and the
+actuator metrics to ``result.extra["evaluations"]`` (one entry per label;
+re-running a label replaces its entry). The original objectives are left
+untouched.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from records import read_request, read_result, sha256_file, utc_now, write_result
+from records import ActuatorMetrics, read_request, read_result, sha256_file, utc_now, write_result
 
 from .errors import TrialConfigError
 
@@ -52,6 +53,7 @@ def evaluate_trial(
     """
     from twin.env import Aero2PitchEnv
 
+    from .actuator import amplifier_limits
     from .evaluate import rollout, validation_env_config
     from .train import load_policy
     from .trial import build_env_config
@@ -73,9 +75,11 @@ def evaluate_trial(
     try:
         model, normalizer = load_policy(d, env)
         trace = rollout(model, env, normalizer)
+        limits = amplifier_limits(env)
     finally:
         env.close()
     objectives = trace.objectives()
+    actuator = ActuatorMetrics(**trace.actuator_metrics(**limits)).model_dump()
     trace_file = f"validation_trace.{label}.csv"
     trace.to_csv(d / trace_file)
     sha = None
@@ -89,6 +93,7 @@ def evaluate_trial(
         "fmu_sha256": sha,
         "variable_map": map_s,
         "objectives": objectives,
+        "actuator": actuator,
         "eval_seconds": round(time.perf_counter() - t0, 3),
         "evaluated_at": utc_now(),
         "trace": trace_file,

@@ -20,6 +20,7 @@ from typing import Any
 
 from records import (
     TRACE_FILE,
+    ActuatorMetrics,
     RecordError,
     TrainConfigError,
     TrialError,
@@ -64,7 +65,7 @@ _PACKAGES = (
     "pythonfmu",
     "pydantic",
 )
-_ENV_OWNED = ("alpha", "fmu", "variable_map")
+_ENV_OWNED = ("alpha", "fmu", "variable_map", "wear_weight")
 
 
 def package_versions() -> dict[str, str]:
@@ -83,7 +84,10 @@ def build_env_config(
 
     ``request.env`` holds EnvConfig fields; ``alpha``, ``fmu`` and
     ``variable_map`` come from the request's top level (``fmu`` /
-    ``variable_map`` arguments override them, for re-evaluation).
+    ``variable_map`` arguments override them, for re-evaluation), and
+    ``wear_weight`` from the request's reward weights (``weights["wear"]``;
+    the env's tracking weight is then ``1 - alpha - wear_weight``, the
+    request's ``weights["tracking"]``).
 
     Raises:
         TrialConfigError: a bad env field (``field`` is ``"env.<name>"``), or
@@ -91,21 +95,18 @@ def build_env_config(
     """
     from twin.env import EnvConfig
 
-    if request.reward_weights["wear"] > 0.0:
-        raise TrialConfigError(
-            "weights.wear", "this trial command does not train the wear reward term yet"
-        )
     d = dict(request.env)
     top = {
         "alpha": request.alpha,
         "fmu": fmu or request.fmu,
         "variable_map": variable_map or request.variable_map,
+        "wear_weight": request.reward_weights["wear"],
     }
     for key in _ENV_OWNED:
         if key in d and d[key] != top[key] and not (fmu or variable_map):
+            source = "weights.wear" if key == "wear_weight" else f"top-level {key}"
             raise TrialConfigError(
-                f"env.{key}",
-                f"{d[key]!r} conflicts with the request's top-level {key} {top[key]!r}",
+                f"env.{key}", f"{d[key]!r} conflicts with the request's {source} {top[key]!r}"
             )
         d[key] = top[key]
     try:
@@ -218,6 +219,7 @@ def run_trial(
     installed = contextlib.nullcontext(stop) if stop is not None else StopFlag().installed()
     with installed as stop:
         try:
+            from .actuator import amplifier_limits
             from .evaluate import rollout, validation_env_config
             from .train import CURVE_FILE, LOG_DIR, load_policy, save_policy, train_policy
 
@@ -262,9 +264,11 @@ def run_trial(
                 model, normalizer = load_policy(d, val_env)  # evaluate what was saved
                 trace = rollout(model, val_env, normalizer, stop)
                 base["power_definition"] = val_env.power_definition
+                limits = amplifier_limits(val_env)
             finally:
                 val_env.close()
             objectives = trace.objectives()
+            actuator = ActuatorMetrics(**trace.actuator_metrics(**limits))
             trace.to_csv(d / TRACE_FILE)
             base["eval_seconds"] = round(time.perf_counter() - t_eval, 3)
             artifacts.update(validation_trace=TRACE_FILE, learning_curve=f"{LOG_DIR}/progress.csv")
@@ -279,6 +283,7 @@ def run_trial(
             result = TrialResult(
                 status="completed",
                 objectives=objectives,
+                actuator=actuator,
                 artifacts=artifacts,
                 finished_at=utc_now(),
                 wall_seconds=round(time.perf_counter() - t_start, 3),

@@ -54,7 +54,17 @@ def test_train_writes_every_artifact(trained):
     for f in r.artifacts.values():
         assert (d / f).is_file(), f
     trace = np.genfromtxt(d / r.artifacts["validation_trace"], delimiter=",", names=True)
-    assert trace.dtype.names == ("time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w")
+    assert trace.dtype.names == (
+        "time_s",
+        "theta_deg",
+        "theta_ref_deg",
+        "u_v",
+        "power_w",
+        "i0_a",
+        "i1_a",
+        "i0_start_a",
+        "i1_start_a",
+    )
     assert len(trace) == 800 and trace["time_s"][-1] == pytest.approx(80.0)
     assert r.objectives.tracking_error_deg == pytest.approx(
         np.abs(trace["theta_deg"] - trace["theta_ref_deg"]).mean()
@@ -100,6 +110,8 @@ def test_evaluate_on_a_copy_of_the_twin_reproduces_the_objectives(trained, tmp_p
     )
     assert entry["objectives"]["power_w"] == pytest.approx(original.objectives.power_w, rel=1e-9)
     assert entry["fmu_sha256"] == original.fmu_sha256 and (d / entry["trace"]).is_file()
+    for name, value in original.actuator.model_dump().items():
+        assert entry["actuator"][name] == pytest.approx(value, rel=1e-9), name
 
 
 @pytest.mark.slow
@@ -118,6 +130,13 @@ def test_evaluate_on_a_vendor_fmi3_fmu(trained, fmi3_fmu, pitchdeg_map):
         original.objectives.tracking_error_deg, rel=1e-3
     )
     assert entry["objectives"]["power_w"] == pytest.approx(original.objectives.power_w, rel=1e-3)
+    # no currents or rotor speeds in that FMU's map: its current metrics are unknown
+    assert (
+        entry["actuator"]["current_peak_a"] is None and entry["actuator"]["current_rms_a"] is None
+    )
+    assert entry["actuator"]["voltage_tv_v_per_s"] == pytest.approx(
+        original.actuator.voltage_tv_v_per_s, rel=1e-3
+    )
 
 
 @pytest.mark.slow

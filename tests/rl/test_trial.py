@@ -17,6 +17,7 @@ from rl_helpers import ROOT
 
 from records import (
     TRACE_FILE,
+    ActuatorMetrics,
     RecordError,
     TrialResult,
     read_request,
@@ -24,6 +25,7 @@ from records import (
     sha256_file,
     write_result,
 )
+from rl.evaluate import read_trace
 from rl.trial import run_trial
 
 
@@ -44,6 +46,51 @@ def test_tiny_trial_completes_and_objectives_match_its_trace(make_trial):
     assert (d / "policy.zip").is_file() and (d / "logs" / "progress.csv").is_file()
     assert r.fmu_sha256 == sha256_file(r.env_config["fmu"])
     assert r.versions["stable-baselines3"] and r.wall_seconds >= r.train_seconds + r.eval_seconds
+    # the actuator metrics are those of the trace written (its currents included)
+    assert r.actuator == ActuatorMetrics(
+        **read_trace(d / TRACE_FILE).actuator_metrics(u_max_v=24.0, i_max_a=2.0)
+    )
+    assert r.actuator.current_peak_a is not None and r.actuator.voltage_tv_v_per_s > 0
+    assert r.env_config["wear_weight"] == 0.0
+
+
+def test_a_trial_trains_the_wear_term_behind_a_safety_layer(make_trial):
+    """Reward weights with wear, a voltage-rate and a current limit: the trial trains, and its
+    validation trace shows the limits holding and what they clipped."""
+    env = {"voltage_rate_limit_v_per_s": 60.0, "current_limit_a": 1.2}
+    weights = {"tracking": 0.5, "energy": 0.2, "wear": 0.3}
+    d = make_trial(alpha=0.2, weights=weights, env=env)
+    r = run_trial(d)
+    assert r.status == "completed", r.error
+    assert r.env_config["wear_weight"] == 0.3 and r.env_config["current_limit_a"] == 1.2
+    trace = read_trace(d / TRACE_FILE)
+    assert trace.u_cmd_v is not None and trace.rate_clip_v is not None
+    steps = np.abs(np.diff(trace.u_v, prepend=0.0))
+    assert steps.max() <= 6.0 * (1 + 1e-12)  # 60 V/s over 0.1 s, from 0 V
+    np.testing.assert_allclose(
+        trace.u_v, trace.u_cmd_v + trace.rate_clip_v + trace.current_clip_v, atol=1e-12
+    )
+    currents = np.abs([trace.i0_a, trace.i1_a, trace.i0_start_a, trace.i1_start_a])
+    assert currents.max() <= 1.2 * (1 + 1e-12)
+    assert r.actuator.current_peak_a <= 1.2 * (1 + 1e-12) and r.actuator.current_limit_s == 0.0
+    assert r.actuator.voltage_tv_v_per_s == pytest.approx(steps.sum() / 80.0)
+
+
+def test_reward_weights_reach_the_env_config(make_trial):
+    from rl.errors import TrialConfigError
+    from rl.trial import build_env_config
+
+    weights = {"tracking": 0.5, "energy": 0.3, "wear": 0.2}
+    req = read_request(make_trial(alpha=0.3, weights=weights))
+    cfg = build_env_config(req)
+    assert (cfg.alpha, cfg.wear_weight) == (0.3, 0.2)
+    assert build_env_config(read_request(make_trial(alpha=0.3))).wear_weight == 0.0
+    same = read_request(make_trial(alpha=0.3, weights=weights, env={"wear_weight": 0.2}))
+    assert build_env_config(same).wear_weight == 0.2
+    other = read_request(make_trial(alpha=0.3, weights=weights, env={"wear_weight": 0.1}))
+    with pytest.raises(TrialConfigError) as err:
+        build_env_config(other)
+    assert err.value.field == "env.wear_weight" and "weights.wear" in str(err.value)
 
 
 def test_broken_fmu_gives_failed_record(make_trial, tmp_path):
