@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import StudyConfigError
+from .objectives import DEFAULT_OBJECTIVES, check_objectives, lattice_size, parse_constraint
 
 __all__ = [
     "DEFAULT_TRIAL_COMMAND",
@@ -104,6 +105,12 @@ class StudyConfig:
     """Normalization of the metrics: the nadir; each coordinate larger than the ideal's."""
     reference_front: str | None = None
     """IGD+ reference front (and the normalization when no ideal/nadir is given): a replay table or a CSV."""
+    objectives: tuple[str, ...] = DEFAULT_OBJECTIVES
+    """2 or 3 names of :data:`records.METRICS` a reward term trains; a trial's weights are a point of their simplex."""
+    constraints: tuple[str, ...] = ()
+    """``"<metric> <= <bound>"`` (or ``>=``) over any :data:`records.METRICS` name: feasibility of a trial."""
+    grid_points: int | None = None
+    """Grid strategies: lattice points per edge of the weight simplex; ``None`` = from the budget."""
     source: str | None = field(default=None, compare=False)
     """The file the config was read from (for error messages); not part of the config."""
 
@@ -123,7 +130,7 @@ class StudyConfig:
         values = dict(data)
         if "trial_command" in values and isinstance(values["trial_command"], list):
             values["trial_command"] = tuple(values["trial_command"])
-        for name in ("reference_point", "ideal_point", "nadir_point"):
+        for name in ("reference_point", "ideal_point", "nadir_point", "objectives", "constraints"):
             if isinstance(values.get(name), list):
                 values[name] = tuple(values[name])
         return cls(**values, source=str(source) if source is not None else None)
@@ -156,6 +163,13 @@ class StudyConfig:
         out["train"] = comparable_train(out["train"])
         if out["reference_point"] is not None:
             out["reference_point"] = list(out["reference_point"])
+        # added with k objectives: at their defaults they are left out, so a study made
+        # before them resumes, and any other value differs from it
+        for name, default in (("objectives", DEFAULT_OBJECTIVES), ("constraints", ())):
+            if getattr(self, name) != default:
+                out[name] = list(getattr(self, name))
+        if self.grid_points is not None:
+            out["grid_points"] = self.grid_points
         from .strategies import STRATEGIES
 
         used = STRATEGIES[
@@ -170,6 +184,7 @@ class StudyConfig:
         out = {f.name: copy.deepcopy(getattr(self, f.name)) for f in dataclasses.fields(self)}
         out.pop("source")
         out["trial_command"] = list(self.trial_command)
+        out["objectives"], out["constraints"] = list(self.objectives), list(self.constraints)
         for name in ("reference_point", "ideal_point", "nadir_point"):
             if getattr(self, name) is not None:
                 out[name] = list(getattr(self, name))
@@ -213,11 +228,13 @@ class StudyConfig:
             or not math.isfinite(t)
         ):
             bad("trial_timeout_s", f"must be a positive number of seconds, got {t!r}")
+        self._validate_objectives(bad)
+        k = len(self.objectives)
         r = self.reference_point
         if r is not None:
             ok = (
                 isinstance(r, tuple)
-                and len(r) == 2
+                and len(r) == k
                 and all(
                     isinstance(x, (int, float))
                     and not isinstance(x, bool)
@@ -229,7 +246,7 @@ class StudyConfig:
             if not ok:
                 bad(
                     "reference_point",
-                    f"must be [tracking_error_deg, power_w], two positive numbers, got {r!r}",
+                    f"must be [{', '.join(self.objectives)}], {k} positive numbers, got {r!r}",
                 )
         m = self.reference_margin
         if isinstance(m, bool) or not isinstance(m, (int, float)) or not (0 <= m <= 10):
@@ -254,15 +271,16 @@ class StudyConfig:
             v = getattr(self, name)
             if v is None:
                 continue
+            k = len(self.objectives)
             if not (
                 isinstance(v, tuple)
-                and len(v) == 2
+                and len(v) == k
                 and all(
                     isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
                     for x in v
                 )
             ):
-                bad(name, f"must be [tracking_error_deg, power_w], two finite numbers, got {v!r}")
+                bad(name, f"must be [{', '.join(self.objectives)}], {k} finite numbers, got {v!r}")
             points[name] = v
         if len(points) == 1:
             missing = ({"ideal_point", "nadir_point"} - set(points)).pop()
@@ -276,6 +294,36 @@ class StudyConfig:
         f = self.reference_front
         if f is not None and (not isinstance(f, str) or not f):
             bad("reference_front", f"must be a path string, got {f!r}")
+
+    def _validate_objectives(self, bad: Any) -> None:
+        """``objectives``, ``constraints`` (each parsed: ``constraints[i]`` names a bad entry), ``grid_points``."""
+        try:
+            check_objectives(self.objectives)
+        except ValueError as exc:
+            bad("objectives", str(exc))
+        if not isinstance(self.constraints, tuple):
+            bad("constraints", f"must be a list of strings, got {self.constraints!r}")
+        for i, text in enumerate(self.constraints):
+            try:
+                c = parse_constraint(text)
+            except ValueError as exc:
+                bad(f"constraints[{i}]", str(exc))
+            if c.op == ">=" and c.metric in self.objectives:
+                bad(f"constraints[{i}]", f"{c.metric} is a minimized objective: bound it with <=")
+        g, k = self.grid_points, len(self.objectives)
+        if g is not None and (isinstance(g, bool) or not isinstance(g, int) or g < 2):
+            bad("grid_points", f"must be an integer >= 2 (points per edge), got {g!r}")
+        if not self.strategy.startswith("grid"):
+            return
+        if g is not None and self.budget > lattice_size(k, g):
+            bad("budget", f"exceeds the {lattice_size(k, g)} points of the grid ({g} per edge)")
+        sizes = [lattice_size(k, n) for n in range(2, 40)]
+        if g is None and k > 2 and self.budget not in sizes:
+            bad(
+                "budget",
+                f"{self.budget} is not the size of a lattice over {k} objectives "
+                f"({', '.join(map(str, sizes[:10]))}, ...): set grid_points, or budget to one of them",
+            )
 
 
 def comparable_train(train: dict[str, Any]) -> dict[str, Any]:

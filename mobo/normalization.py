@@ -13,29 +13,28 @@ came from (:meth:`MetricBasis.describe`):
 
 A reference front file is a replay table (``aero2-replay-table/1``: its
 completed records' non-dominated set) or a CSV whose header names the
-objectives (``tracking_error_deg,power_w``; other columns are ignored).
+study's objectives (``tracking_error_deg,power_w`` by default; other columns
+are ignored).
 """
 
 from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from records import OBJECTIVES
+from records import METRICS, OBJECTIVE_NAMES
 
 from .config import StudyConfig
 from .errors import MoboError
 from .metrics import Normalization, pareto_front
 
 __all__ = ["MetricBasis", "ReferenceFrontError", "load_front", "metric_basis"]
-
-_NAMES = tuple(o["name"] for o in OBJECTIVES)
-_UNITS = tuple(o.get("unit", "") for o in OBJECTIVES)
 
 
 class ReferenceFrontError(MoboError):
@@ -46,8 +45,10 @@ class ReferenceFrontError(MoboError):
         super().__init__(f"{self.path}: {message}")
 
 
-def load_front(path: str | Path) -> tuple[np.ndarray, str]:
-    """The non-dominated set of a reference front file, and a description of it.
+def load_front(
+    path: str | Path, objectives: Sequence[str] = OBJECTIVE_NAMES
+) -> tuple[np.ndarray, str]:
+    """The non-dominated set of a reference front file over ``objectives``, and a description of it.
 
     Raises:
         ReferenceFrontError: not found, or neither a replay table nor a CSV with the objective columns.
@@ -64,19 +65,20 @@ def load_front(path: str | Path) -> tuple[np.ndarray, str]:
         except ValueError as exc:
             raise ReferenceFrontError(path, f"not JSON: {exc}") from None
         table = ReplayTable.load(path)
-        front = table.front()
+        front = table.front(objectives)
         what = (
             f"replay table {path} (rows sha256 {table.sha256[:12]}, {len(table.rows)} records): "
             f"its non-dominated set, {len(front)} points"
         )
         return front, what
     rows = list(csv.DictReader(text.splitlines()))
-    if not rows or not set(_NAMES) <= set(rows[0]):
+    names = tuple(objectives)
+    if not rows or not set(names) <= set(rows[0]):
         raise ReferenceFrontError(
-            path, f"a reference front CSV needs the columns {', '.join(_NAMES)} in its header"
+            path, f"a reference front CSV needs the columns {', '.join(names)} in its header"
         )
     try:
-        F = np.array([[float(r[n]) for n in _NAMES] for r in rows])
+        F = np.array([[float(r[n]) for n in names] for r in rows])
     except ValueError as exc:
         raise ReferenceFrontError(path, f"not a number: {exc}") from None
     if not np.all(np.isfinite(F)):
@@ -93,11 +95,13 @@ class MetricBasis:
     front: np.ndarray | None  # None: no reference front (IGD+ undefined)
     front_source: str
     declared: bool
+    objectives: tuple[str, ...] = OBJECTIVE_NAMES
 
     def describe(self) -> list[str]:
         """Lines for a report."""
+        units = [METRICS[n].unit for n in self.objectives]
         lines = [
-            f"Normalization (normalized HV, IGD+): {self.normalization.describe(_UNITS)}.",
+            f"Normalization (normalized HV, IGD+): {self.normalization.describe(units)}.",
             f"IGD+ reference front: {self.front_source}.",
         ]
         if not self.declared:
@@ -110,6 +114,7 @@ class MetricBasis:
 
     def to_dict(self) -> dict[str, Any]:
         return {
+            "objectives": list(self.objectives),
             "normalization": self.normalization.to_dict(),
             "reference_front": self.front.tolist() if self.front is not None else None,
             "reference_front_source": self.front_source,
@@ -138,10 +143,11 @@ def metric_basis(
         ReferenceFrontError: the declared front file cannot be read.
     """
     front, front_source = None, ""
+    names = tuple(config.objectives) if config is not None else OBJECTIVE_NAMES
     if config is not None and config.reference_front:
-        front, front_source = load_front(config.reference_front)
+        front, front_source = load_front(config.reference_front, names)
     elif table is not None:
-        front = table.front()
+        front = table.front(names)
         where = f"{table.path}" if table.path else "the replay table"
         front_source = (
             f"replay table {where} (rows sha256 {table.sha256[:12]}, {len(table.rows)} records): "
@@ -149,7 +155,7 @@ def metric_basis(
         )
     declared = front is not None
     if front is None:
-        front = pareto_front(results)
+        front = pareto_front(np.asarray(results, dtype=float).reshape(-1, len(names)))
         front_source = f"the pooled non-dominated set of {what} ({len(front)} points), computed after they were seen"
     if not len(front):
         front, front_source = None, "none (no completed trial yet)"
@@ -167,4 +173,4 @@ def metric_basis(
             "reference front" if declared else "results",
             "ideal and nadir of the IGD+ reference front",
         )
-    return MetricBasis(norm, front, front_source, declared)
+    return MetricBasis(norm, front, front_source, declared, names)

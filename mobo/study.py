@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from records import (
+    OBJECTIVE_NAMES,
     REQUEST_FILE,
     RESULT_FILE,
     RecordError,
@@ -42,6 +43,7 @@ from records import (
 
 from .config import StudyConfig, comparable_train
 from .errors import StudyError, StudyLockedError, StudyMismatchError
+from .objectives import Constraint, objective_values, parse_constraint, weights_of
 
 __all__ = [
     "LOCK_FILE",
@@ -73,6 +75,10 @@ class TrialRecord:
     suggestion: dict[str, Any]
     result_error: str | None = None
     """Why ``result.json`` exists but could not be read (the trial is then pending)."""
+    objective_names: tuple[str, ...] = OBJECTIVE_NAMES
+    """The study's objectives (:mod:`mobo.objectives`): what :attr:`objectives` holds."""
+    constraints: tuple[Constraint, ...] = ()
+    """The study's constraints: what :attr:`feasible` checks."""
 
     @property
     def trial_id(self) -> str:
@@ -96,11 +102,33 @@ class TrialRecord:
         return self.result is not None and self.result.status == "completed"
 
     @property
-    def objectives(self) -> tuple[float, float] | None:
-        """``(tracking_error_deg, power_w)`` of a completed trial, else ``None``."""
+    def objectives(self) -> tuple[float, ...] | None:
+        """The study's objectives of a completed trial (``(tracking_error_deg, power_w)`` by
+        default), else ``None``; also ``None`` when the result lacks one of them."""
         if self.completed and self.result is not None and self.result.objectives is not None:
-            return self.result.objectives.as_tuple()
+            if self.objective_names == OBJECTIVE_NAMES:
+                return self.result.objectives.as_tuple()
+            return objective_values(self.result, self.objective_names)
         return None
+
+    @property
+    def weights(self) -> tuple[float, ...]:
+        """The reward weights in objective order, a point of the simplex (``(1 - alpha, alpha)``)."""
+        return weights_of(self.request, self.objective_names)
+
+    @property
+    def violations(self) -> tuple[str, ...]:
+        """The constraints a completed trial violates, in words (empty for other trials)."""
+        if not self.completed or self.result is None:
+            return ()
+        return tuple(v for c in self.constraints if (v := c.violation(self.result)) is not None)
+
+    @property
+    def feasible(self) -> bool | None:
+        """Completed with every objective and no violated constraint; ``None`` if not completed."""
+        if not self.completed:
+            return None
+        return self.objectives is not None and not self.violations
 
 
 class Study:
@@ -240,9 +268,21 @@ class Study:
         return StudyConfig.from_dict(self.meta["config"], source=self.path / STUDY_FILE)
 
     @property
-    def reference_point(self) -> tuple[float, float]:
+    def objective_names(self) -> tuple[str, ...]:
+        """The study's objectives (the paper's two for a study made before they could be chosen)."""
+        return tuple(self.meta.get("config", {}).get("objectives") or OBJECTIVE_NAMES)
+
+    @property
+    def constraints(self) -> tuple[Constraint, ...]:
+        return tuple(
+            parse_constraint(t) for t in self.meta.get("config", {}).get("constraints") or ()
+        )
+
+    @property
+    def reference_point(self) -> tuple[float, ...]:
+        """The fixed hypervolume reference point, one value per objective."""
         r = self.meta["reference_point"]
-        return float(r["tracking_error_deg"]), float(r["power_w"])
+        return tuple(float(r[n]) for n in self.objective_names)
 
     def trial_dir(self, number: int) -> Path:
         return self.path / TRIALS_DIR / f"{number:04d}"
@@ -255,6 +295,7 @@ class Study:
         """
         out = []
         root = self.path / TRIALS_DIR
+        setup = (self.objective_names, self.constraints)
         for d in sorted(root.iterdir()) if root.exists() else []:
             if not (d.is_dir() and d.name.isdigit() and (d / REQUEST_FILE).exists()):
                 continue
@@ -281,7 +322,7 @@ class Study:
                     # sweep died before checking it: the trial is pending
                     result, bad = None, str(exc)
             sugg = read_json(d / SUGGESTION_FILE) if (d / SUGGESTION_FILE).exists() else {}
-            out.append(TrialRecord(int(d.name), d, request, result, sugg, bad))
+            out.append(TrialRecord(int(d.name), d, request, result, sugg, bad, *setup))
         numbers = [r.number for r in out]
         if numbers != list(range(len(numbers))):
             raise StudyError(
@@ -304,7 +345,9 @@ class Study:
         suggestion = {**suggestion, "suggested_at": utc_now()}
         write_json_atomic(d / SUGGESTION_FILE, suggestion)
         write_request(d, request)
-        return TrialRecord(number, d, request, None, suggestion)
+        return TrialRecord(
+            number, d, request, None, suggestion, None, self.objective_names, self.constraints
+        )
 
 
 def _alive(pid: int) -> bool:

@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from records import (
-    OBJECTIVES,
     RESULT_FILE,
     RecordError,
     TrialError,
@@ -51,6 +50,7 @@ from .config import StudyConfig
 from .errors import SweepError, SweepInterrupted
 from .executors import Completion, Executor, LocalExecutor, TrialSpec
 from .metrics import hypervolume
+from .objectives import objective_specs, request_weights
 from .plant import check_plant, resolve_fmu, resolve_variable_map
 from .reference import derive_reference_point
 from .strategies import make_strategy
@@ -107,7 +107,7 @@ def study_meta(
         "budget": config.budget,
         "budget_counts": "trials with a final record (completed or failed); interrupted/lost trials are re-run",
         "seed": config.seed,
-        "objectives": list(OBJECTIVES),
+        "objectives": objective_specs(config.objectives),
         "reference_point": reference,
         "fmu": fmu,
         "fmu_sha256": fmu_sha256,
@@ -237,9 +237,11 @@ class _Driver:
             for s in self.strategy.suggest(records, min(self.executor.free, room)):
                 suggested += 1
                 number = len(records)
+                alpha, weights = request_weights(self.config.objectives, s.point)
                 req = TrialRequest(
                     trial_id=f"{number:04d}",
-                    alpha=min(1.0, max(0.0, s.alpha)),
+                    alpha=alpha,
+                    weights=weights,
                     seed=self.config.trial_seed(number),
                     fmu=self.fmu,
                     fmu_sha256=self.study.meta["fmu_sha256"],
@@ -343,10 +345,12 @@ def run_sweep(
     if executor is None or executor.runs_trial_command:
         check_plant(config, fmu)
     if config.reference_point is not None:
-        e, p = config.reference_point
-        reference = {"tracking_error_deg": float(e), "power_w": float(p), "source": "config"}
+        reference = {
+            **{n: float(v) for n, v in zip(config.objectives, config.reference_point, strict=True)},
+            "source": "config",
+        }
     else:
-        reference = derive_reference_point(config.reference_margin, config.env)
+        reference = derive_reference_point(config.reference_margin, config.env, config.objectives)
     meta = study_meta(config, study_dir.name, reference, fmu, sha, vmap, vmap_sha)
     study = Study.create_or_resume(study_dir, meta, fresh=fresh)
     if executor is None:
@@ -360,6 +364,7 @@ def run_sweep(
                 pass
         records = study.records()
         pts = [r.objectives for r in records if r.objectives is not None]
+        feasible = [r.objectives for r in records if r.objectives is not None and r.feasible]
         failed = [r for r in records if r.final and not r.completed]
         first = None
         if failed and failed[0].result is not None and failed[0].result.error is not None:
@@ -371,7 +376,7 @@ def run_sweep(
             study.path,
             len(pts),
             len(failed),
-            hypervolume(pts, study.reference_point),
+            hypervolume(feasible, study.reference_point),
             time.monotonic() - t0,
             driver.trial_seconds,
             first,

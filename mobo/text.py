@@ -8,12 +8,13 @@ import time
 from typing import TYPE_CHECKING, TextIO
 
 from .metrics import hypervolume
+from .objectives import DEFAULT_OBJECTIVES, describe_point
 
 if TYPE_CHECKING:
     from .config import StudyConfig
     from .study import Study, TrialRecord
 
-__all__ = ["Progress", "hms", "number"]
+__all__ = ["Progress", "hms", "number", "weights_text"]
 
 
 def number(x: float | None, nd: int = 2) -> str:
@@ -25,6 +26,13 @@ def hms(seconds: float) -> str:
     """A duration as ``h:mm:ss``."""
     s = int(round(seconds))
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+def weights_text(rec: TrialRecord) -> str:
+    """``alpha=0.2500`` for the paper's objectives, else ``w=(0.500, 0.250, 0.250)``."""
+    if rec.objective_names == DEFAULT_OBJECTIVES:
+        return f"alpha={rec.alpha:.4f}"
+    return "w=(" + ", ".join(f"{w:.3f}" for w in rec.weights) + ")"
 
 
 class Progress:
@@ -50,7 +58,7 @@ class Progress:
             if left
             else "0:00:00"
         )
-        pts = [r.objectives for r in records if r.objectives is not None]
+        pts = [r.objectives for r in records if r.objectives is not None and r.feasible]
         return (
             f"elapsed {hms(elapsed)}, remaining {remaining} | HV {hypervolume(pts, self.ref):.2f}"
         )
@@ -62,20 +70,28 @@ class Progress:
     def started(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
         what = "re-run" if rerun else "started"
         self.say(
-            f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} ({rec.generator}) {what} | {self.status(records)}"
+            f"trial {rec.number + 1}/{self.budget} {weights_text(rec)} ({rec.generator}) {what} | {self.status(records)}"
         )
 
     def finished(self, rec: TrialRecord, records: list[TrialRecord], wall: float) -> None:
         self.walls.append(wall)
         res = rec.result
-        if rec.objectives is not None:
+        if rec.objectives is not None and rec.objective_names == DEFAULT_OBJECTIVES:
             e, p = rec.objectives
             what = f"completed in {hms(wall)}: error {e:.3f} deg, power {p:.3f} W"
+        elif rec.objectives is not None:
+            what = (
+                f"completed in {hms(wall)}: {describe_point(rec.objective_names, rec.objectives)}"
+            )
         else:
             msg = (
-                res.error.message.splitlines()[0] if res and res.error and res.error.message else ""
+                res.error.message.splitlines()[0]
+                if res and res.error and res.error.message
+                else "a study objective is missing from the result"
             )
             what = f"{res.status if res else '?'} in {hms(wall)}: {msg}"
+        if rec.violations:
+            what += f" (infeasible: {'; '.join(rec.violations)})"
         self.say(
-            f"trial {rec.number + 1}/{self.budget} alpha={rec.alpha:.4f} {what} | {self.status(records)}"
+            f"trial {rec.number + 1}/{self.budget} {weights_text(rec)} {what} | {self.status(records)}"
         )

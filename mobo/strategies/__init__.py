@@ -1,4 +1,4 @@
-"""How the next alpha is chosen: one registry table of strategies, chosen by name.
+"""How the next reward weights are chosen: one registry table of strategies, chosen by name.
 
 Every strategy is a function of the trial records only (see
 :class:`~mobo.strategies.base.Strategy`): a resumed sweep suggests what the
@@ -14,6 +14,9 @@ uninterrupted one would have. :data:`STRATEGIES` is the one table of them;
 ``ols``            alpha 0 and 1, then optimistic linear support corner weights
 ``mobo-extremes``  alpha 0 and 1, then qLogNEHVI on normalized objectives
 =================  ==========================================================
+
+With ``k > 2`` objectives every strategy works over the weight simplex
+(``alpha 0 and 1`` become its vertices; :mod:`mobo.strategies.simplex`).
 """
 
 from __future__ import annotations
@@ -26,8 +29,9 @@ from ..config import StudyConfig
 from .ax_mobo import BO_OPTIMIZER, BO_TORCH_THREADS, MoboExtremesStrategy, MoboStrategy
 from .base import Observed, Strategy, Suggestion, free_points
 from .extremes import ExtremesStrategy, front_gaps
-from .grid import GridStrategy, coarse_to_fine
+from .grid import GridStrategy, coarse_to_fine, farthest_first
 from .ols import OLSStrategy, corner_weights, reward_scale
+from .simplex import Points, corner_weights_simplex
 
 __all__ = [
     "BO_OPTIMIZER",
@@ -39,18 +43,21 @@ __all__ = [
     "MoboStrategy",
     "OLSStrategy",
     "Observed",
+    "Points",
     "Strategy",
     "StrategyInfo",
     "Suggestion",
     "coarse_to_fine",
     "corner_weights",
+    "corner_weights_simplex",
+    "farthest_first",
     "free_points",
     "front_gaps",
     "make_strategy",
     "reward_scale",
 ]
 
-Factory = Callable[[StudyConfig, tuple[float, float], Path | None], Strategy]
+Factory = Callable[[StudyConfig, tuple[float, ...], Path | None], Strategy]
 
 
 def _snapshot(study_dir: Path | None) -> Path | None:
@@ -76,13 +83,15 @@ class StrategyInfo:
 #: The strategies, by name. The one place a strategy is registered.
 STRATEGIES: dict[str, StrategyInfo] = {
     "grid": StrategyInfo(
-        lambda c, r, d: GridStrategy(c.budget),
-        (),
-        "the paper's grid: budget equally spaced alpha in [0, 1], ascending",
+        lambda c, r, d: GridStrategy(c.budget, k=len(c.objectives), points_per_edge=c.grid_points),
+        ("grid_points",),
+        "the paper's grid: budget equally spaced alpha in [0, 1], ascending (a simplex lattice)",
     ),
     "grid-coarse": StrategyInfo(
-        lambda c, r, d: GridStrategy(c.budget, order="coarse-to-fine"),
-        (),
+        lambda c, r, d: GridStrategy(
+            c.budget, "coarse-to-fine", len(c.objectives), points_per_edge=c.grid_points
+        ),
+        ("grid_points",),
         "the same grid values, coarse to fine (0, 1, 0.5, ...)",
     ),
     "mobo": StrategyInfo(
@@ -91,12 +100,14 @@ STRATEGIES: dict[str, StrategyInfo] = {
         "the paper's MOBO: Ax, n_sobol Sobol then qLogNEHVI, the fixed reference point",
     ),
     "extremes": StrategyInfo(
-        lambda c, r, d: ExtremesStrategy(c.min_spacing),
+        lambda c, r, d: ExtremesStrategy(c.min_spacing, k=len(c.objectives)),
         ("min_spacing",),
         "alpha 0 and 1, then bisect the largest normalized gap between front points",
     ),
     "ols": StrategyInfo(
-        lambda c, r, d: OLSStrategy(c.min_spacing),
+        lambda c, r, d: OLSStrategy(
+            c.min_spacing, objectives=c.objectives, dt=float(c.env.get("dt", 0.1))
+        ),
         ("min_spacing",),
         "alpha 0 and 1, then optimistic linear support corner weights (then gaps)",
     ),
@@ -109,7 +120,7 @@ STRATEGIES: dict[str, StrategyInfo] = {
 
 
 def make_strategy(
-    config: StudyConfig, reference: tuple[float, float], study_dir: Path | None = None
+    config: StudyConfig, reference: tuple[float, ...], study_dir: Path | None = None
 ) -> Strategy:
     """The strategy a config asks for (``config.strategy``, an entry of :data:`STRATEGIES`)."""
     return STRATEGIES[config.strategy].build(config, reference, study_dir)

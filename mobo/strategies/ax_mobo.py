@@ -11,6 +11,19 @@ study as a cache for people who want to inspect it in Ax, never read back.
 Reproducibility: ``Client(random_seed=seed)`` seeds every ``get_next_trials``
 (torch, numpy, random); the Sobol step gets ``seed`` and ``init_position`` = the
 number of Sobol trials so far, so a rebuilt client continues the same sequence.
+
+Objectives and weights (:mod:`mobo.objectives`): for the paper's two
+objectives one float parameter ``alpha`` in [0, 1]; for another pair the
+weight of the second objective, ``w_<term>``; for ``k > 2`` objectives the
+simplex as ``k - 1`` float parameters ``w_<term>`` in [0, 1] (the weights of
+objectives 2..k) with the parameter constraint ``sum <= 1`` (the first
+objective's weight is the rest). Sobol draws inside the simplex by rejection
+(Ax), so a Sobol suggestion records the engine's position after it
+(``sobol_position``) and the next continues from there. The study's
+constraints are Ax outcome constraints; one on an objective tightens its
+threshold. A completed trial is attached with its objectives and the
+constrained metrics it has (a missing one is left out: Ax models it from the
+others).
 """
 
 from __future__ import annotations
@@ -22,16 +35,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from records import OBJECTIVES
+from records import METRICS, OBJECTIVE_NAMES, metric_value
 
 from ..config import StudyConfig
+from ..objectives import parse_constraint, simplex_distance
 from ..study import TrialRecord
+from . import simplex
 from .base import EPS, Observed, Strategy, Suggestion
 from .extremes import select_extreme, select_fill
 
 __all__ = ["BO_OPTIMIZER", "BO_TORCH_THREADS", "MoboExtremesStrategy", "MoboStrategy"]
 
-_E, _P = (o["name"] for o in OBJECTIVES)
 #: Acquisition optimizer settings. BoTorch's defaults (20 restarts, 1024 raw
 #: samples) are sized for many parameters; alpha is one, and these settings
 #: give the same candidates faster (docs/benchmarks.md, "## Sweep").
@@ -49,6 +63,13 @@ def _ensure_torch_extensions_dir() -> None:
         os.environ["TORCH_EXTENSIONS_DIR"] = str(root / ".cache" / "torch_extensions")
 
 
+def parameter_names(objectives: Sequence[str]) -> tuple[str, ...]:
+    """Ax's parameters: ``("alpha",)`` for the paper's objectives, else ``w_<term>`` of objectives 2..k."""
+    if tuple(objectives) == OBJECTIVE_NAMES:
+        return ("alpha",)
+    return tuple(f"w_{METRICS[n].reward_term}" for n in objectives[1:])
+
+
 def _quiet_ax() -> None:
     from ax.utils.common.logger import set_ax_logger_levels
 
@@ -58,27 +79,32 @@ def _quiet_ax() -> None:
 
 
 class MoboStrategy(Strategy):
-    """Ax ``Client``: one float parameter alpha in [0, 1], two minimized objectives.
+    """Ax ``Client``: the weights as float parameters, the study's objectives minimized.
 
     Generation strategy: ``n_sobol`` Sobol trials (``GenerationStep(num_trials=n_sobol,
     min_trials_observed=n_sobol)``), then BoTorch with qLogNEHVI. The objective
-    thresholds are the study's fixed reference point, given explicitly.
+    thresholds are the study's fixed reference point, given explicitly; the
+    study's constraints are outcome constraints (see the module docstring).
 
     Args:
-        config: the study config (``seed``, ``n_sobol``).
-        reference: ``(tracking_error_deg, power_w)`` thresholds.
+        config: the study config (``seed``, ``n_sobol``, ``objectives``, ``constraints``).
+        reference: the thresholds, one per objective.
         snapshot: where to save the Ax JSON snapshot after each suggestion (a cache), or ``None``.
     """
 
     name = "mobo"
 
     def __init__(
-        self, config: StudyConfig, reference: tuple[float, float], snapshot: Path | None = None
+        self, config: StudyConfig, reference: tuple[float, ...], snapshot: Path | None = None
     ):
         self.seed = config.seed
         self.n_sobol = config.n_sobol
-        self.reference = reference
+        self.reference = tuple(reference)
         self.snapshot = snapshot
+        self.objectives = tuple(config.objectives)
+        self.k = len(self.objectives)
+        self.constraints = tuple(parse_constraint(c) for c in config.constraints)
+        self.params = parameter_names(self.objectives)
         _ensure_torch_extensions_dir()
 
     def build_client(self, records: Sequence[TrialRecord]) -> Any:
@@ -89,16 +115,21 @@ class MoboStrategy(Strategy):
         client = Client(random_seed=self.seed)  # not in Ax's snapshot: set on every rebuild
         client.configure_experiment(
             parameters=[
-                RangeParameterConfig(name="alpha", parameter_type="float", bounds=(0.0, 1.0))
+                RangeParameterConfig(name=p, parameter_type="float", bounds=(0.0, 1.0))
+                for p in self.params
             ],
-            name="alpha_sweep",
+            parameter_constraints=[" + ".join(self.params) + " <= 1.0"] if self.k > 2 else None,
+            name="alpha_sweep" if self.k == 2 else "weight_sweep",
         )
         self._configure(client, records)
         for rec in records:
-            index = client.attach_trial({"alpha": float(rec.alpha)})  # same alpha twice = same arm
+            # same weights twice = same arm
+            index = client.attach_trial(
+                dict(zip(self.params, map(float, rec.weights[1:]), strict=True))
+            )
             obj = rec.objectives
             if obj is not None:
-                client.complete_trial(index, self._outcomes(obj))
+                client.complete_trial(index, self._outcomes(rec))
             elif rec.final:  # failed: never NaN into Ax
                 msg = rec.result.error.message if rec.result and rec.result.error else "failed"
                 client.mark_trial_failed(index, failed_reason=msg[:500])
@@ -111,12 +142,18 @@ class MoboStrategy(Strategy):
         from ax.generation_strategy.generation_node import GenerationStep
         from ax.generation_strategy.generation_strategy import GenerationStrategy
 
-        r_e, r_p = self.reference
         client.configure_optimization(
-            objective=f"-{_E}, -{_P}",
-            outcome_constraints=[f"{_E} <= {r_e!r}", f"{_P} <= {r_p!r}"],  # = objective thresholds
+            objective=", ".join(f"-{n}" for n in self.objectives),
+            outcome_constraints=self._outcome_constraints(
+                dict(zip(self.objectives, self.reference, strict=True))
+            ),
         )
-        n_sobol_done = sum(1 for r in records if r.generator == "Sobol")
+        sobol = [r for r in records if r.generator == "Sobol"]
+        n_sobol_done = len(sobol)
+        if self.k > 2:  # rejection sampling in the simplex skips draws: continue after the last
+            n_sobol_done = max(
+                (int(r.suggestion.get("sobol_position", 0)) for r in sobol), default=0
+            )
         gs = GenerationStrategy(
             name=f"Sobol{self.n_sobol}+qLogNEHVI",
             nodes=[
@@ -132,8 +169,28 @@ class MoboStrategy(Strategy):
         )
         client.set_generation_strategy(gs)
 
-    def _outcomes(self, obj: Sequence[float]) -> dict[str, float]:
-        return {_E: float(obj[0]), _P: float(obj[1])}
+    def _outcome_constraints(self, thresholds: dict[str, float], suffix: str = "") -> list[str]:
+        """Objective thresholds (``<name><suffix> <= t``), tightened by constraints on objectives,
+        then the constraints on other metrics (raw units)."""
+        t = dict(thresholds)
+        others = []
+        for c in self.constraints:
+            if c.metric in t:  # a minimized objective: only an upper bound is allowed
+                t[c.metric] = min(t[c.metric], self._scaled(c.metric, c.bound))
+            else:
+                others.append(c.text)
+        return [f"{n}{suffix} <= {v!r}" for n, v in t.items()] + others  # = objective thresholds
+
+    def _scaled(self, name: str, value: float) -> float:
+        """An objective's value as Ax sees it (raw here)."""
+        return float(value)
+
+    def _outcomes(self, rec: TrialRecord) -> dict[str, float]:
+        out = {n: float(v) for n, v in zip(self.objectives, rec.objectives, strict=True)}
+        for c in self.constraints:
+            if c.metric not in out and (v := metric_value(rec.result, c.metric)) is not None:
+                out[c.metric] = float(v)
+        return out
 
     def _ask(self, client: Any, n: int) -> list[Suggestion]:
         """Up to ``n`` candidates from the client (none when Ax must wait for data)."""
@@ -167,7 +224,16 @@ class MoboStrategy(Strategy):
             extra = {"ax_trial_index": index, "ax_node": node}
             if generator == "BoTorch":
                 extra["acquisition"] = "qLogNoisyExpectedHypervolumeImprovement"
-            out.append(Suggestion(float(params["alpha"]), generator, extra))
+            state = getattr(gr, "_generator_state_after_gen", None) or {}
+            if self.k > 2 and generator == "Sobol" and "init_position" in state:
+                extra["sobol_position"] = int(state["init_position"])
+            if self.k == 2:
+                out.append(Suggestion(float(params[self.params[0]]), generator, extra))
+            else:
+                rest = [min(1.0, max(0.0, float(params[p]))) for p in self.params]
+                if sum(rest) > 1.0:  # Ax's tolerance on the parameter constraint
+                    rest = [x / sum(rest) for x in rest]
+                out.append(Suggestion.at((max(0.0, 1.0 - sum(rest)), *rest), generator, extra))
         return out
 
     def _save_snapshot(self, client: Any) -> None:
@@ -203,23 +269,24 @@ def _bo_step() -> Any:
 
 
 class MoboExtremesStrategy(MoboStrategy):
-    """``mobo-extremes``: alpha 0 and 1, then qLogNEHVI on normalized objectives.
+    """``mobo-extremes``: alpha 0 and 1 (the simplex's vertices), then qLogNEHVI on normalized objectives.
 
-    After the two extremes (suggested directly, generator ``extremes``), Ax
+    After the extremes (suggested directly, generator ``extremes``), Ax
     runs qLogNEHVI alone (no Sobol step) on the objectives scaled by the
     completed trials' own ideal and nadir, with the reference point inferred
     from the data: nadir + 10 % of the range, i.e. 1.1 in normalized units,
     as the thresholds. The scaling is recomputed from the records at every
     suggestion (the client is rebuilt anyway), so it is a function of the
-    records like everything else.
+    records like everything else. Constraints stay in raw units (one on an
+    objective is scaled like it).
 
-    Candidates within ``min_spacing`` of a pending or failed trial are
-    dropped (a failed alpha is not retried; BO may otherwise ask for it
-    again); when nothing is left and nothing is pending, the widest free
-    stretch of [0, 1] is filled (generator ``fill``).
+    Candidates within ``min_spacing`` of a pending or failed (or infeasible)
+    trial are dropped (a failed alpha is not retried; BO may otherwise ask
+    for it again); when nothing is left and nothing is pending, the widest free
+    stretch of [0, 1] (the simplex's farthest point) is filled (generator ``fill``).
 
     Args:
-        config: the study config (``seed``, ``min_spacing``).
+        config: the study config (``seed``, ``min_spacing``, ``objectives``, ``constraints``).
         reference: the study's fixed reference point (not used for the acquisition).
         snapshot: the Ax JSON snapshot cache, or ``None``.
     """
@@ -229,21 +296,21 @@ class MoboExtremesStrategy(MoboStrategy):
     MARGIN = 0.1
 
     def __init__(
-        self, config: StudyConfig, reference: tuple[float, float], snapshot: Path | None = None
+        self, config: StudyConfig, reference: tuple[float, ...], snapshot: Path | None = None
     ):
         super().__init__(config, reference, snapshot)
         self.min_spacing = float(config.min_spacing)
-        self._lo: tuple[float, float] = (0.0, 0.0)
-        self._span: tuple[float, float] = (1.0, 1.0)
+        self._lo: tuple[float, ...] = (0.0,) * self.k
+        self._span: tuple[float, ...] = (1.0,) * self.k
 
     def _scaling(self, records: Sequence[TrialRecord]) -> None:
         pts = [r.objectives for r in records if r.objectives is not None]
         if not pts:
-            self._lo, self._span = (0.0, 0.0), (1.0, 1.0)
+            self._lo, self._span = (0.0,) * self.k, (1.0,) * self.k
             return
-        lo = [min(p[k] for p in pts) for k in range(2)]
-        hi = [max(p[k] for p in pts) for k in range(2)]
-        self._lo = (lo[0], lo[1])
+        lo = [min(p[k] for p in pts) for k in range(self.k)]
+        hi = [max(p[k] for p in pts) for k in range(self.k)]
+        self._lo = tuple(lo)
         self._span = tuple(h - low if h > low else 1.0 for low, h in zip(lo, hi, strict=True))
 
     def _configure(self, client: Any, records: Sequence[TrialRecord]) -> None:
@@ -251,18 +318,37 @@ class MoboExtremesStrategy(MoboStrategy):
 
         t = 1.0 + self.MARGIN
         client.configure_optimization(
-            objective=f"-{_E}_norm, -{_P}_norm",
-            outcome_constraints=[f"{_E}_norm <= {t!r}", f"{_P}_norm <= {t!r}"],
+            objective=", ".join(f"-{n}_norm" for n in self.objectives),
+            outcome_constraints=self._outcome_constraints(
+                dict.fromkeys(self.objectives, t), suffix="_norm"
+            ),
         )
         client.set_generation_strategy(GenerationStrategy(name="qLogNEHVI", nodes=[_bo_step()]))
 
-    def _outcomes(self, obj: Sequence[float]) -> dict[str, float]:
-        (le, lp), (se, sp) = self._lo, self._span
-        return {f"{_E}_norm": (float(obj[0]) - le) / se, f"{_P}_norm": (float(obj[1]) - lp) / sp}
+    def _scaled(self, name: str, value: float) -> float:
+        i = self.objectives.index(name)
+        return (float(value) - self._lo[i]) / self._span[i]
+
+    def _outcomes(self, rec: TrialRecord) -> dict[str, float]:
+        out = {
+            f"{n}_norm": (float(v) - lo) / span
+            for n, v, lo, span in zip(
+                self.objectives, rec.objectives, self._lo, self._span, strict=True
+            )
+        }
+        for c in self.constraints:
+            if (
+                c.metric not in self.objectives
+                and (v := metric_value(rec.result, c.metric)) is not None
+            ):
+                out[c.metric] = float(v)
+        return out
 
     def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:
         if n < 1:
             return []
+        if self.k > 2:
+            return self._suggest_simplex(records, n)
         obs = Observed.of(records)
         out: list[Suggestion] = []
         while len(out) < n and (s := select_extreme(obs, self.min_spacing)) is not None:
@@ -280,5 +366,28 @@ class MoboExtremesStrategy(MoboStrategy):
         self._save_snapshot(client)
         if not out and not obs.pending:
             fill = select_fill(obs, self.min_spacing)
+            return [fill] if fill is not None else []
+        return out
+
+    def _suggest_simplex(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:
+        """The same over the simplex of ``k > 2`` objectives (vertices, then BO, then fill)."""
+        obs = simplex.Points.of(records)
+        out: list[Suggestion] = []
+        while len(out) < n and (s := simplex.select_vertex(obs, self.k, self.min_spacing)):
+            out.append(s)
+            obs = obs.plus_pending(s.point)
+        if out:
+            return out
+        self._scaling(records)
+        client = self.build_client(records)
+        blocked = [*obs.pending, *obs.failed]
+        for s in self._ask(client, n):
+            near = min((simplex_distance(s.point, b) for b in blocked), default=1.0)
+            if near >= self.min_spacing - EPS:
+                out.append(s)
+                blocked.append(s.point)
+        self._save_snapshot(client)
+        if not out and not obs.pending:
+            fill = simplex.select_fill(obs, self.k, self.min_spacing)
             return [fill] if fill is not None else []
         return out

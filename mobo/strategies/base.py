@@ -32,11 +32,35 @@ EPS = 1e-9
 
 @dataclass(frozen=True)
 class Suggestion:
-    """A new alpha and who chose it (``grid``, ``Sobol``, ``BoTorch``, ``extremes``, ``gap``, ...)."""
+    """New reward weights and who chose them (``grid``, ``Sobol``, ``BoTorch``, ``extremes``, ``gap``, ...).
+
+    Attributes:
+        alpha: with two objectives, the weight of the second (the paper's alpha,
+            the energy weight, for the paper's objectives); the first gets ``1 - alpha``.
+        weights: with ``k > 2`` objectives, the point of the simplex (one weight
+            per objective, in objective order); ``alpha`` is then its second weight.
+    """
 
     alpha: float
     generator: str
     extra: dict[str, Any] = field(default_factory=dict)
+    weights: tuple[float, ...] | None = None
+
+    @classmethod
+    def at(
+        cls, weights: Sequence[float], generator: str, extra: dict[str, Any] | None = None
+    ) -> Suggestion:
+        """A suggestion of a point of the simplex (``k >= 2`` weights)."""
+        w = tuple(float(x) for x in weights)
+        return cls(w[1], generator, dict(extra or {}), w)
+
+    @property
+    def point(self) -> tuple[float, ...]:
+        """The weights, one per objective: ``weights``, or ``(1 - alpha, alpha)``."""
+        if self.weights is not None:
+            return self.weights
+        a = min(1.0, max(0.0, float(self.alpha)))
+        return (1.0 - a, a)
 
 
 class Strategy(ABC):
@@ -65,14 +89,17 @@ class Observed:
 
     @classmethod
     def of(cls, records: Sequence[TrialRecord]) -> Observed:
+        """Two objectives: each trial at its second weight (the paper's alpha). An
+        infeasible trial (a violated constraint) counts as failed: tried, not on the front."""
         done, failed, pending = [], [], []
         for r in records:
-            if r.objectives is not None:
-                done.append((float(r.alpha), tuple(map(float, r.objectives))))
+            t = float(r.weights[1])
+            if r.objectives is not None and r.feasible:
+                done.append((t, tuple(map(float, r.objectives))))
             elif r.final:
-                failed.append(float(r.alpha))
+                failed.append(t)
             else:
-                pending.append(float(r.alpha))
+                pending.append(t)
         return cls(tuple(done), tuple(failed), tuple(pending))
 
     def plus_pending(self, alpha: float) -> Observed:

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..metrics import pareto_mask
 from ..study import TrialRecord
+from . import simplex
 from .base import EPS, Observed, Strategy, Suggestion, free_points
 
 __all__ = [
@@ -138,19 +139,35 @@ def suggest_sequentially(obs: Observed, n: int, step) -> list[Suggestion]:
 class ExtremesStrategy(Strategy):
     """Extremes first, then largest-gap bisection (see the module docstring).
 
+    With ``k > 2`` objectives the same over the weight simplex
+    (:mod:`mobo.strategies.simplex`): its vertices, then the midpoint of the
+    farthest neighbouring front points, then filling.
+
     Args:
-        min_spacing: no suggestion within this alpha distance of a pending
-            trial, nor (while avoidable) of any tried alpha.
+        min_spacing: no suggestion within this distance of a pending
+            trial's weights, nor (while avoidable) of any tried weights.
+        k: the number of objectives.
     """
 
     name = "extremes"
 
-    def __init__(self, min_spacing: float):
+    def __init__(self, min_spacing: float, k: int = 2):
         self.min_spacing = float(min_spacing)
+        self.k = int(k)
 
     def step(self, obs: Observed) -> Suggestion | None:
         d = self.min_spacing
         return select_extreme(obs, d) or select_gap(obs, d) or select_fill(obs, d)
 
+    def step_simplex(self, obs: simplex.Points) -> Suggestion | None:
+        d, k = self.min_spacing, self.k
+        return (
+            simplex.select_vertex(obs, k, d)
+            or simplex.select_gap(obs, d)
+            or simplex.select_fill(obs, k, d)
+        )
+
     def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:
+        if self.k > 2:
+            return simplex.suggest_points(simplex.Points.of(records), n, self.step_simplex)
         return suggest_sequentially(Observed.of(records), n, self.step)

@@ -32,7 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from records import OBJECTIVE_NAMES
+
 from ..study import TrialRecord
+from . import simplex
 from .base import EPS, Observed, Strategy, Suggestion
 from .extremes import select_extreme, select_fill, select_gap, suggest_sequentially
 
@@ -42,11 +45,23 @@ __all__ = ["Corner", "OLSStrategy", "corner_weights", "reward_scale"]
 MIN_IMPROVEMENT = 1e-12
 
 
-def reward_scale() -> tuple[float, float]:
-    """``(deg, W)`` per unit of the env's reward terms ``e`` and ``p``: ``(90, 96)`` by default."""
-    from twin.env_config import P_MAX_W, THETA_SCALE_RAD
+def reward_scale(objectives: Sequence[str] = OBJECTIVE_NAMES, dt: float = 0.1) -> tuple[float, ...]:
+    """Raw units per unit of each objective's reward term: ``(90 deg, 96 W)`` for the paper's.
 
-    return math.degrees(THETA_SCALE_RAD), float(P_MAX_W)
+    ``tracking_error_deg``: ``pi/2`` in degrees; ``power_w``: ``P_max``;
+    ``voltage_tv_v_per_s``: ``twin.env_config.WEAR_SCALE_V_PER_S`` where the
+    env defines it, else ``2 u_max / dt`` (a wear term of 1 per step being a
+    voltage change across the whole range, ``2 u_max``).
+    """
+    import twin.env_config as ec
+
+    wear = getattr(ec, "WEAR_SCALE_V_PER_S", None)
+    scale = {
+        "tracking_error_deg": math.degrees(ec.THETA_SCALE_RAD),
+        "power_w": float(ec.P_MAX_W),
+        "voltage_tv_v_per_s": float(wear) if wear is not None else 2.0 * ec.U_MAX_V / dt,
+    }
+    return tuple(scale[n] for n in objectives)
 
 
 @dataclass(frozen=True)
@@ -109,17 +124,39 @@ def corner_weights(
 class OLSStrategy(Strategy):
     """Optimistic linear support (see the module docstring).
 
+    With ``k > 2`` objectives the same over the weight simplex
+    (:mod:`mobo.strategies.simplex`): its vertices, then the CCS's corner
+    weights by their optimistic improvement bound, then the gap step, then filling.
+
     Args:
-        min_spacing: no suggestion within this alpha distance of a pending
-            trial, nor (while avoidable) of any tried alpha.
-        scale: ``(deg, W)`` per reward unit; default :func:`reward_scale`.
+        min_spacing: no suggestion within this distance of a pending
+            trial's weights, nor (while avoidable) of any tried weights.
+        scale: raw units per reward unit, one per objective; default :func:`reward_scale`.
+        objectives: the study's objectives (their number is ``k``).
+        dt: the env's step [s] (the wear term's scale).
     """
 
     name = "ols"
 
-    def __init__(self, min_spacing: float, scale: Sequence[float] | None = None):
+    def __init__(
+        self,
+        min_spacing: float,
+        scale: Sequence[float] | None = None,
+        objectives: Sequence[str] = OBJECTIVE_NAMES,
+        dt: float = 0.1,
+    ):
         self.min_spacing = float(min_spacing)
-        self.scale = tuple(scale) if scale is not None else reward_scale()
+        self.k = len(objectives)
+        self.scale = tuple(scale) if scale is not None else reward_scale(objectives, dt)
+
+    def step_simplex(self, obs: simplex.Points) -> Suggestion | None:
+        d, k = self.min_spacing, self.k
+        return (
+            simplex.select_vertex(obs, k, d)
+            or simplex.select_corner(obs, self.scale, d)
+            or simplex.select_gap(obs, d)
+            or simplex.select_fill(obs, k, d)
+        )
 
     def step(self, obs: Observed) -> Suggestion | None:
         d = self.min_spacing
@@ -133,4 +170,6 @@ class OLSStrategy(Strategy):
         return select_gap(obs, d) or select_fill(obs, d)
 
     def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:
+        if self.k > 2:
+            return simplex.suggest_points(simplex.Points.of(records), n, self.step_simplex)
         return suggest_sequentially(Observed.of(records), n, self.step)

@@ -1,10 +1,19 @@
 """A fake trial command for the sweep tests: ``python fake_trial.py <trial_dir>``.
 
 It reads ``request.json`` through :mod:`records` like ``rl`` does, and
-writes ``result.json`` with objectives from a known function of alpha::
+writes ``result.json`` with objectives and actuator metrics from a known
+function of the reward weights ``(w_t, w_e, w_w)`` (tracking, energy, wear;
+``(1 - alpha, alpha, 0)`` for a request without weights), a smooth front over
+the whole simplex (each objective falls as its own weight grows)::
 
-    tracking_error_deg = 2 + 16 * alpha**2
-    power_w            = 3 + 60 * (1 - alpha)**2
+    tracking_error_deg = 2 + 16 * (w_e + w_w)**2        # = 2 + 16 alpha^2 on the paper's edge
+    power_w            = 3 + 60 * (w_t + w_w)**2        # = 3 + 60 (1 - alpha)^2
+    voltage_tv_v_per_s = 5 + 100 * (w_t + w_e)**2       # actuator metrics:
+    current_peak_a     = 0.5 + 1.5 * w_t                #   tracking-heavy policies drive hard
+    current_rms_a      = 0.2 + 0.8 * w_t
+    saturation_share   = 0.6 * w_t**2
+    current_limit_s    = 8 * max(0, w_t - 0.9)
+    max_abs_pitch_deg  = 30 + 10 * w_t
 
 Behaviour is set by ``request.train["fake"]`` (a dict, default ``{}``):
 
@@ -16,6 +25,7 @@ Behaviour is set by ``request.train["fake"]`` (a dict, default ``{}``):
 * ``abort_after_ids``: trial ids that write a completed result, then SIGABRT
   themselves (a crash at interpreter exit),
 * ``deaf_ids``: trial ids that ignore SIGTERM (a trial stuck where no handler runs),
+* ``no_actuator_ids``: trial ids whose completed result has no actuator metrics,
 * ``calls_log``: file to which ``start <id>`` and ``done <id>`` lines are appended.
 """
 
@@ -28,11 +38,32 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from records import Objectives, TrialError, TrialResult, read_request, write_result  # noqa: E402
+from records import (  # noqa: E402
+    ActuatorMetrics,
+    Objectives,
+    TrialError,
+    TrialResult,
+    read_request,
+    write_result,
+)
 
 
 def objectives(alpha: float) -> tuple[float, float]:
     return 2.0 + 16.0 * alpha**2, 3.0 + 60.0 * (1.0 - alpha) ** 2
+
+
+def point(w_t: float, w_e: float, w_w: float) -> dict[str, float]:
+    """Every metric at reward weights ``(w_t, w_e, w_w)`` (see the module docstring)."""
+    return {
+        "tracking_error_deg": 2.0 + 16.0 * (w_e + w_w) ** 2,
+        "power_w": 3.0 + 60.0 * (w_t + w_w) ** 2,
+        "voltage_tv_v_per_s": 5.0 + 100.0 * (w_t + w_e) ** 2,
+        "current_peak_a": 0.5 + 1.5 * w_t,
+        "current_rms_a": 0.2 + 0.8 * w_t,
+        "saturation_share": 0.6 * w_t**2,
+        "current_limit_s": 8.0 * max(0.0, w_t - 0.9),
+        "max_abs_pitch_deg": 30.0 + 10.0 * w_t,
+    }
 
 
 def _log(path: str | None, text: str) -> None:
@@ -79,7 +110,9 @@ def main(trial_dir: str) -> int:
             **common,
         )
     else:
-        e, p = objectives(req.alpha)
+        w = req.reward_weights
+        m = point(w["tracking"], w["energy"], w["wear"])
+        e, p = m["tracking_error_deg"], m["power_w"]
         trace = d / "validation_trace.csv"
         with open(trace, "w") as f:
             f.write("time_s,theta_deg,theta_ref_deg,u_v,power_w\n")
@@ -87,9 +120,15 @@ def main(trial_dir: str) -> int:
                 f.write(
                     f"{k * 0.1:.1f},{10 * (1 - req.alpha) * k / 50:.4f},10.0,{12 * (1 - req.alpha):.3f},{p:.3f}\n"
                 )
+        actuator = None
+        if tid not in fake.get("no_actuator_ids", []):
+            actuator = ActuatorMetrics(
+                **{k: v for k, v in m.items() if k in ActuatorMetrics.model_fields}
+            )
         res = TrialResult(
             status="completed",
             objectives=Objectives(tracking_error_deg=e, power_w=p),
+            actuator=actuator,
             artifacts={"validation_trace": "validation_trace.csv"},
             **common,
         )
