@@ -28,12 +28,19 @@ from .plant import Aero2Params
 from .references import make_reference
 from .simulator import FMUPlant, PythonPlant, Signals
 
-__all__ = ["ENV_ID", "Aero2PitchEnv", "EnvConfig", "EnvConfigError", "NonFiniteStateError"]
+__all__ = [
+    "ENV_ID",
+    "Aero2PitchEnv",
+    "EnvConfig",
+    "EnvConfigError",
+    "NonFiniteStateError",
+    "ResetOptionError",
+]
 
 #: The gymnasium id: ``gymnasium.make(ENV_ID, alpha=...)``.
 ENV_ID = "twin/Aero2Pitch-v0"
 
-_RESET_OPTIONS = ("theta0_deg",)
+_RESET_OPTIONS = ("theta0_deg", "alpha")
 _DEG = 180.0 / math.pi
 
 
@@ -45,6 +52,24 @@ class NonFiniteStateError(TwinError, RuntimeError):
         super().__init__(
             f"non-finite plant state at t = {time:.6g} s: theta = {theta!r}, omega = {omega!r}"
         )
+
+
+class ResetOptionError(TwinError, ValueError):
+    """A bad ``reset(options=...)`` entry; ``option`` names it (``None``: unknown keys)."""
+
+    def __init__(self, option: str | None, message: str):
+        self.option = option
+        where = f"reset option {option!r}: " if option else ""
+        super().__init__(f"{where}{message}")
+
+
+def _episode_alpha(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise ResetOptionError("alpha", f"must be a number, got {type(value).__name__} {value!r}")
+    alpha = float(value)
+    if not 0.0 <= alpha <= 1.0:  # (NaN fails this too)
+        raise ResetOptionError("alpha", f"must lie in [0, 1], got {alpha!r}")
+    return alpha
 
 
 class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -64,7 +89,8 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     0    motor voltage ``u``           V       ``u = 24 a``; rotor 0 gets u, rotor 1 gets -u
     ===  ============================  ======  ============================
 
-    Observation (``Box(-1, 1, (3,), float32)``, each entry clipped to [-1, 1]):
+    Observation (``Box(-1, 1, (3,), float32)``, or ``(4,)`` with ``observe_alpha``; each entry
+    clipped to [-1, 1]):
 
     ===  ============================  ======  ============================
     idx  meaning                       unit    scaling
@@ -72,6 +98,7 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     0    pitch ``theta``               rad     ``theta / (pi/2)``  (+-90 deg)
     1    pitch rate ``omega``          rad/s   ``omega / omega_max`` (default 2 pi)
     2    reference ``theta_ref``       rad     ``theta_ref / (pi/2)``
+    3    the episode's ``alpha``       1       ``2 alpha - 1`` (only with ``observe_alpha``)
     ===  ============================  ======  ============================
 
     Reward, in [-1, 0] for every alpha:
@@ -115,6 +142,13 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     plant parameters (in that order) from ``self.np_random`` only, so the
     same seed gives the same episode bit for bit. ``reset(options={"theta0_deg":
     x})`` overrides the initial pitch.
+
+    Alpha per episode: ``reset(options={"alpha": a})`` sets the reward weight
+    (and the alpha observation) of the episode that reset starts; a reset
+    without it uses ``config.alpha``. Alpha never changes within an episode,
+    draws nothing from ``np_random`` (the same seed gives the same reference,
+    initial pitch and parameters whatever the alpha) and is readable as
+    :attr:`alpha`.
     """
 
     metadata = {"render_modes": [], "render_fps": 10}
@@ -144,8 +178,10 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self.config: EnvConfig = config
         self.render_mode = None
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        self.observation_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        n_obs = 4 if config.observe_alpha else 3
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(n_obs,), dtype=np.float32)
         self._alpha = config.alpha
+        self._observe_alpha = config.observe_alpha
         self._omega_max = config.omega_max
         self._n = config.n_steps
         self._dt = config.dt
@@ -190,15 +226,17 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # -- gymnasium API --------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
         cfg = self.config
-        rng = self.np_random
         options = dict(options or {})
         unknown = sorted(set(options) - set(_RESET_OPTIONS))
         if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {unknown}; known: {', '.join(_RESET_OPTIONS)}"
+            raise ResetOptionError(
+                None, f"unknown reset option(s) {unknown}; known: {', '.join(_RESET_OPTIONS)}"
             )
+        alpha = _episode_alpha(options["alpha"]) if "alpha" in options else cfg.alpha
+        super().reset(seed=seed)
+        rng = self.np_random
+        self._alpha = alpha
         self._ref = make_reference(cfg.reference, rng, cfg.episode_seconds, cfg.dt)
         self._ref_list = self._ref.tolist()
         theta0 = (
@@ -259,6 +297,11 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._ref.copy()
 
     @property
+    def alpha(self) -> float:
+        """The reward weight of the current episode (set at reset, see the class docstring)."""
+        return self._alpha
+
+    @property
     def elapsed_steps(self) -> int:
         """Steps taken in the current episode."""
         return self._k or 0
@@ -290,14 +333,14 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         x = theta / THETA_SCALE_RAD
         w = omega / self._omega_max
         r = ref / THETA_SCALE_RAD
-        return np.array(
-            [
-                -1.0 if x < -1.0 else (1.0 if x > 1.0 else x),
-                -1.0 if w < -1.0 else (1.0 if w > 1.0 else w),
-                -1.0 if r < -1.0 else (1.0 if r > 1.0 else r),
-            ],
-            dtype=np.float32,
-        )
+        obs = [
+            -1.0 if x < -1.0 else (1.0 if x > 1.0 else x),
+            -1.0 if w < -1.0 else (1.0 if w > 1.0 else w),
+            -1.0 if r < -1.0 else (1.0 if r > 1.0 else r),
+        ]
+        if self._observe_alpha:
+            obs.append(2.0 * self._alpha - 1.0)
+        return np.array(obs, dtype=np.float32)
 
 
 if ENV_ID not in gym.registry:

@@ -126,6 +126,9 @@ class EnvConfig:
     """``"measured"`` = ``|u0 i0| + |u1 i1|`` from the FMU; ``"stall"`` = ``(u0^2 + u1^2) / R_m``."""
     omega_max: float = OMEGA_MAX_RAD_S
     """Pitch-rate scale of the observation [rad/s]; faster rates are clipped to +-1."""
+    observe_alpha: bool = False
+    """Append the episode's alpha to the observation, scaled to [-1, 1] as ``2 alpha - 1``
+    (for alpha-conditioned policies); the observation then has 4 entries instead of 3."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -173,6 +176,10 @@ class EnvConfig:
                 )
         _choice("power_model", self.power_model, POWER_MODELS)
         set_(self, "omega_max", _positive("omega_max", self.omega_max))
+        if not isinstance(self.observe_alpha, bool):
+            raise EnvConfigError(
+                "observe_alpha", f"must be true or false, got {self.observe_alpha!r}"
+            )
 
     @staticmethod
     def _check_ranges(ranges: Any) -> dict[str, tuple[float, float]] | None:
