@@ -8,7 +8,20 @@ sha256, UTC timestamps, package versions). ``docs/records.md`` documents every
 field. Imports only the standard library and pydantic.
 """
 
-from .errors import RecordError, RecordsError, TrainConfigError
+from .conditioning import ConditioningConfig, parse_alphas
+from .errors import ConditioningConfigError, RecordError, RecordsError, TrainConfigError
+from .front import (
+    FRONT_SCHEMA,
+    FRONTS_DIR,
+    FrontPoint,
+    FrontRecord,
+    PolicyFront,
+    UnionPoint,
+    non_dominated,
+    read_front,
+    union_front,
+    write_front,
+)
 from .io import (
     atomic_text_file,
     package_versions,
@@ -17,12 +30,14 @@ from .io import (
     utc_now,
     write_json_atomic,
 )
+from .lineage import Lineage, ParentRef
 from .objectives import OBJECTIVE_NAMES, OBJECTIVES, TRACE_COLUMNS, TRACE_FILE
 from .schema import (
     REQUEST_FILE,
     REQUEST_SCHEMA,
     RESULT_FILE,
     RESULT_SCHEMA,
+    RESULT_SCHEMAS,
     Objectives,
     TrialError,
     TrialRequest,
@@ -35,15 +50,25 @@ from .schema import (
 from .train_config import TrainConfig
 
 __all__ = [
+    "FRONTS_DIR",
+    "FRONT_SCHEMA",
     "OBJECTIVES",
     "OBJECTIVE_NAMES",
     "REQUEST_FILE",
     "REQUEST_SCHEMA",
     "RESULT_FILE",
     "RESULT_SCHEMA",
+    "RESULT_SCHEMAS",
     "TRACE_COLUMNS",
     "TRACE_FILE",
+    "ConditioningConfig",
+    "ConditioningConfigError",
+    "FrontPoint",
+    "FrontRecord",
+    "Lineage",
     "Objectives",
+    "ParentRef",
+    "PolicyFront",
     "RecordError",
     "RecordsError",
     "TrainConfig",
@@ -51,13 +76,19 @@ __all__ = [
     "TrialError",
     "TrialRequest",
     "TrialResult",
+    "UnionPoint",
     "atomic_text_file",
     "package_versions",
+    "non_dominated",
+    "parse_alphas",
+    "read_front",
     "read_json",
     "read_request",
     "read_result",
     "sha256_file",
+    "union_front",
     "utc_now",
+    "write_front",
     "write_json_atomic",
     "write_request",
     "write_result",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["RecordError", "RecordsError", "TrainConfigError"]
+__all__ = ["ConditioningConfigError", "RecordError", "RecordsError", "TrainConfigError"]
 
 
 class RecordsError(Exception):
@@ -32,6 +32,20 @@ class TrainConfigError(RecordsError, ValueError):
 
     Attributes:
         field: dotted name of the bad field, e.g. ``"train.batch_size"``.
+        reason: what is wrong with it, without the field name.
+    """
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        self.reason = message
+        super().__init__(f"field '{field}': {message}")
+
+
+class ConditioningConfigError(RecordsError, ValueError):
+    """A conditioning configuration (:class:`records.ConditioningConfig`) is invalid.
+
+    Attributes:
+        field: dotted name of the bad field, e.g. ``"conditioning.weights"``.
         reason: what is wrong with it, without the field name.
     """
 

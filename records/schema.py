@@ -24,16 +24,20 @@ import re
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import ConfigDict, Field, ValidationError, field_validator
 
+from ._models import Objectives, _Record
 from .errors import RecordError
+from .front import PolicyFront, UnionPoint
 from .io import read_json, write_json_atomic
+from .lineage import Lineage, ParentRef
 
 __all__ = [
     "REQUEST_FILE",
     "RESULT_FILE",
     "REQUEST_SCHEMA",
     "RESULT_SCHEMA",
+    "RESULT_SCHEMAS",
     "Objectives",
     "TrialError",
     "TrialRequest",
@@ -47,32 +51,10 @@ __all__ = [
 REQUEST_FILE = "request.json"
 RESULT_FILE = "result.json"
 REQUEST_SCHEMA = "aero2-trial-request/1"
-RESULT_SCHEMA = "aero2-trial-result/1"
+RESULT_SCHEMA = "aero2-trial-result/2"
+#: Result versions this reader accepts (a v1 record has none of the v2 fields and loads as is).
+RESULT_SCHEMAS = ("aero2-trial-result/1", RESULT_SCHEMA)
 _TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
-
-
-class _Record(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-
-class Objectives(_Record):
-    """The two minimized objectives, from the raw validation trace."""
-
-    tracking_error_deg: float = Field(
-        description="mean |theta - theta_ref| [deg] on the validation profile"
-    )
-    power_w: float = Field(description="mean electrical power [W] on the validation profile")
-
-    @field_validator("tracking_error_deg", "power_w")
-    @classmethod
-    def _finite_nonneg(cls, v: float) -> float:
-        if not math.isfinite(v) or v < 0:
-            raise ValueError(f"must be a finite non-negative number, got {v!r}")
-        return v
-
-    def as_tuple(self) -> tuple[float, float]:
-        """``(tracking_error_deg, power_w)``."""
-        return self.tracking_error_deg, self.power_w
 
 
 class TrialRequest(_Record):
@@ -96,6 +78,14 @@ class TrialRequest(_Record):
         default_factory=dict, description="env config (twin.EnvConfig fields)"
     )
     study: str | None = Field(None, description="name of the study the trial belongs to")
+    conditioning: dict[str, Any] | None = Field(
+        None,
+        description="train one policy over a range of alpha (records.ConditioningConfig fields); "
+        "None = one alpha",
+    )
+    parent: ParentRef | None = Field(
+        None, description="warm start: the policy this trial starts from (None = from scratch)"
+    )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
 
@@ -125,7 +115,9 @@ class TrialError(_Record):
 class TrialResult(_Record):
     """What a trial reports. ``objectives`` is set exactly when completed."""
 
-    schema_: Literal["aero2-trial-result/1"] = Field(RESULT_SCHEMA, alias="schema")
+    schema_: Literal["aero2-trial-result/1", "aero2-trial-result/2"] = Field(
+        RESULT_SCHEMA, alias="schema"
+    )
     trial_id: str
     status: Literal["completed", "failed", "interrupted"]
     alpha: float = Field(ge=0.0, le=1.0)
@@ -152,14 +144,48 @@ class TrialResult(_Record):
     extra: dict[str, Any] = Field(
         default_factory=dict, description="free-form, e.g. re-evaluations"
     )
+    # -- v2 --------------------------------------------------------------------------------
+    policy_sha256: str | None = Field(None, description="sha256 of policy.zip (v2)")
+    total_training_steps: int | None = Field(
+        None, ge=0, description="training_steps plus those of every ancestor policy (v2)"
+    )
+    parent: Lineage | None = Field(None, description="warm start: where the policy came from")
+    conditioning: dict[str, Any] | None = Field(
+        None, description="the resolved records.ConditioningConfig of a conditioned trial"
+    )
+    front: PolicyFront | None = Field(
+        None, description="conditioned: the final policy at every eval alpha"
+    )
+    checkpoint_fronts: list[PolicyFront] = Field(
+        default_factory=list, description="conditioned: each saved checkpoint at every eval alpha"
+    )
+    union_front: list[UnionPoint] = Field(
+        default_factory=list,
+        description="conditioned: the non-dominated union of front and checkpoint_fronts",
+    )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
 
     def model_post_init(self, __context: Any) -> None:
+        if self.schema_ == "aero2-trial-result/1":
+            v2 = [name for name in _V2_FIELDS if getattr(self, name)]
+            if v2:
+                raise ValueError(f"{v2} need schema {RESULT_SCHEMA!r}, not 'aero2-trial-result/1'")
         if self.status == "completed" and self.objectives is None:
             raise ValueError("a completed result needs objectives")
         if self.status != "completed" and self.error is None:
             raise ValueError(f"a {self.status} result needs an error")
+
+
+_V2_FIELDS = (
+    "policy_sha256",
+    "total_training_steps",
+    "parent",
+    "conditioning",
+    "front",
+    "checkpoint_fronts",
+    "union_front",
+)
 
 
 def _validate(model: type[_Record], data: Any, path: Path) -> Any:
@@ -201,5 +227,7 @@ def write_request(trial_dir: str | os.PathLike[str], request: TrialRequest) -> P
 def write_result(trial_dir: str | os.PathLike[str], result: TrialResult) -> Path:
     """Write ``result.json`` into ``trial_dir`` atomically; returns its path."""
     path = Path(trial_dir) / RESULT_FILE
-    write_json_atomic(path, result.model_dump(mode="json", by_alias=True))
+    v1 = result.schema_ == "aero2-trial-result/1"  # a v1 record keeps its v1 fields only
+    data = result.model_dump(mode="json", by_alias=True, exclude=set(_V2_FIELDS) if v1 else None)
+    write_json_atomic(path, data)
     return path

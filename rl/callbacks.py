@@ -8,6 +8,8 @@
   from) into ``validation_curve.csv`` and SB3's logger.
 * :class:`ProgressCallback` draws a tqdm bar on a TTY, or logs a plain line
   every 10 % otherwise.
+* :class:`CheckpointCallback` saves the policy every ``every`` steps (a
+  conditioned trial's checkpoints, whose fronts are evaluated afterwards).
 """
 
 from __future__ import annotations
@@ -24,7 +26,13 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from .errors import NonFiniteError, TrainingTimeoutError
 
-__all__ = ["CURVE_COLUMNS", "GuardCallback", "ProgressCallback", "ValidationCurveCallback"]
+__all__ = [
+    "CURVE_COLUMNS",
+    "CheckpointCallback",
+    "GuardCallback",
+    "ProgressCallback",
+    "ValidationCurveCallback",
+]
 
 log = logging.getLogger("rl")
 
@@ -182,3 +190,34 @@ class ProgressCallback(BaseCallback):
             self._bar.n = min(self.num_timesteps, self._total)
             self._bar.close()
             self._bar = None
+
+
+class CheckpointCallback(BaseCallback):
+    """Save the policy at the first rollout boundary at or past each multiple of ``every`` steps.
+
+    As for :class:`ValidationCurveCallback`, the policy saved at ``timesteps``
+    is exactly what a run with that budget returns. Step 0 (the untrained
+    policy) is not saved, nor the end of training (the trial saves that).
+
+    Args:
+        every: checkpoint period [steps], > 0.
+        save: ``save(model, timesteps)`` writes the checkpoint.
+    """
+
+    def __init__(self, every: int, save: Callable[[Any, int], Any]):
+        super().__init__()
+        self._every = every
+        self._save = save
+        self._next = every
+        self.saved: list[int] = []
+
+    def _on_rollout_start(self) -> None:
+        n = self.num_timesteps
+        if n >= self._next:
+            self._save(self.model, n)
+            self.saved.append(n)
+            while self._next <= n:
+                self._next += self._every
+
+    def _on_step(self) -> bool:
+        return True

@@ -4,6 +4,7 @@
 
     python -m rl train <trial_dir> [--force] [--progress auto|bar|log|none]
     python -m rl evaluate <trial_dir> [--fmu other.fmu] [--map other.toml] [--label NAME]
+    python -m rl evaluate-front <trial_dir> [--alphas 0:1:0.01] [--label NAME] [--policy FILE]
     python -m rl defaults [--authors]        # the TrainConfig defaults as JSON
 
 Heavy imports (torch, stable-baselines3, fmpy) happen only inside the
@@ -19,6 +20,7 @@ import json
 import logging
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 __all__ = ["main"]
 
@@ -50,12 +52,63 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument(
         "--label", default=None, help="name of this evaluation (default: the FMU's stem)"
     )
+    _add_evaluate_front(sub)
     d = sub.add_parser("defaults", help="print the default TrainConfig as JSON")
     d.add_argument(
         "--authors", action="store_true", help="the authors' setup (SB3 PPO defaults, 150k steps)"
     )
     p.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")
     return p
+
+
+def _add_evaluate_front(sub: Any) -> None:
+    f = sub.add_parser(
+        "evaluate-front",
+        help="evaluate a conditioned trial's saved policy at many alphas (no training); "
+        "writes front.<label>.json",
+    )
+    f.add_argument("trial_dir")
+    f.add_argument(
+        "--alphas",
+        default="0:1:0.01",
+        help="start:stop:step (both ends included) or a comma list (default 0:1:0.01)",
+    )
+    f.add_argument("--label", default="front", help="names the record (default: front)")
+    f.add_argument(
+        "--policy",
+        default=None,
+        help="policy file in the trial folder, e.g. checkpoints/0000491520/policy.zip "
+        "(default: policy.zip)",
+    )
+    f.add_argument("--fmu", default=None, help="FMU to evaluate on (default: the trial's own)")
+    f.add_argument("--map", dest="variable_map", default=None, help="variable-map TOML of that FMU")
+
+
+def _evaluate_front(args: argparse.Namespace) -> int:
+    from .front import evaluate_front
+
+    alphas: Any = args.alphas
+    if ":" not in alphas:
+        try:
+            alphas = [float(a) for a in alphas.split(",") if a.strip()]
+        except ValueError:
+            from .errors import TrialConfigError
+
+            raise TrialConfigError(
+                "alphas", f"expected start:stop:step or a comma list, got {args.alphas!r}"
+            ) from None
+    record = evaluate_front(
+        args.trial_dir,
+        alphas,
+        label=args.label,
+        policy=args.policy,
+        fmu=args.fmu,
+        variable_map=args.variable_map,
+    )
+    print(
+        json.dumps([{"alpha": p.alpha, **p.objectives.model_dump()} for p in record.front.points])
+    )
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -88,6 +141,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if args.progress in ("log", "none"):
                     show_bar = False
             return exit_code(run_trial(args.trial_dir, force=args.force, show_bar=show_bar))
+        if args.command == "evaluate-front":
+            return _evaluate_front(args)
         from .reevaluate import evaluate_trial
 
         entry = evaluate_trial(

@@ -8,6 +8,8 @@ __all__ = [
     "TrialConfigError",
     "FMUChecksumError",
     "NonFiniteError",
+    "NotConditionedError",
+    "ParentPolicyError",
     "PolicyNotFoundError",
     "RLError",
     "TrainingTimeoutError",
@@ -78,3 +80,43 @@ class PolicyNotFoundError(RLError):
     def __init__(self, path: str | Path):
         self.path = Path(path)
         super().__init__(f"{self.path}: no saved policy (train the trial first)")
+
+
+class NotConditionedError(RLError):
+    """A front was asked of a policy that does not observe alpha.
+
+    Attributes:
+        path: the policy's folder.
+        reason: why it cannot be evaluated across alphas.
+    """
+
+    def __init__(self, path: str | Path, reason: str):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")
+
+
+class ParentPolicyError(RLError):
+    """A warm start's parent policy is missing, altered or does not fit this trial.
+
+    Attributes:
+        path: the parent's policy file.
+        problem: ``"missing"``, ``"sha256"``, ``"observation"``, ``"network"``,
+            ``"normalize"`` or ``"record"``.
+        expected, actual: what the request or this trial needs, and what the parent has
+            (sha256 digests, observation shapes, network widths; ``None`` when not applicable).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        problem: str,
+        message: str,
+        expected: object = None,
+        actual: object = None,
+    ):
+        self.path = Path(path)
+        self.problem = problem
+        self.expected = expected
+        self.actual = actual
+        super().__init__(f"parent policy {self.path}: {message}")

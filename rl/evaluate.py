@@ -29,6 +29,7 @@ from .errors import NonFiniteError, TrialInterrupted
 
 __all__ = [
     "ValidationTrace",
+    "deterministic_actor",
     "read_trace",
     "rollout",
     "validation_env_config",
@@ -103,26 +104,69 @@ def read_trace(path: str | os.PathLike[str]) -> ValidationTrace:
     return ValidationTrace(**{c: np.array([float(r[c]) for r in rows]) for c in TRACE_COLUMNS})
 
 
+def deterministic_actor(model: Any) -> Callable[[np.ndarray], np.ndarray]:
+    """``act(obs) -> action``: ``model.predict(obs, deterministic=True)[0]`` for one observation.
+
+    For SB3's ``ActorCriticPolicy`` with a Gaussian action (what every trial
+    trains) it runs the same torch operations as ``predict`` (float32 input,
+    features, actor MLP, ``action_net``: the distribution's mode is that mean;
+    then clipping to the action space) without ``predict``'s per-call
+    bookkeeping, so its actions are bit for bit ``predict``'s
+    (``tests/rl/test_evaluate.py``). Any other policy falls back to ``predict``.
+    """
+    import torch
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy, BaseModel
+
+    policy = model.policy
+    plain = (
+        isinstance(policy, ActorCriticPolicy)
+        and type(policy)._predict is ActorCriticPolicy._predict
+        and type(policy).get_distribution is ActorCriticPolicy.get_distribution
+        and isinstance(policy.action_dist, DiagGaussianDistribution)
+        and not policy.squash_output
+    )
+    if not plain:
+        return lambda obs: model.predict(obs, deterministic=True)[0]
+    low, high = policy.action_space.low, policy.action_space.high
+    features = policy.pi_features_extractor
+    actor, head = policy.mlp_extractor.forward_actor, policy.action_net
+    policy.set_training_mode(False)
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            x = torch.as_tensor(np.asarray(obs), dtype=torch.float32).reshape(1, -1)
+            # BaseModel.extract_features, as get_distribution calls it (preprocess, then features)
+            mean = head(actor(BaseModel.extract_features(policy, x, features)))
+        return np.clip(mean.numpy().reshape(policy.action_space.shape), low, high)
+
+    return act
+
+
 def rollout(
     model: Any,
     env: Any,
     normalize_obs: Callable[[np.ndarray], np.ndarray] | None = None,
     should_stop: Callable[[], str | None] | None = None,
+    options: dict[str, Any] | None = None,
 ) -> ValidationTrace:
     """Run the deterministic policy for one episode of ``env``.
 
     Args:
-        model: a stable-baselines3 model (``predict``).
+        model: a stable-baselines3 model (actions as ``predict(obs, deterministic=True)``,
+            computed by :func:`deterministic_actor`).
         env: a gymnasium env (the validation :class:`twin.env.Aero2PitchEnv`);
-            reset here, not closed.
+            reset here (``seed=0``), not closed.
         normalize_obs: ``VecNormalize.normalize_obs`` when training used it.
         should_stop: returns a signal name when the trial must stop.
+        options: passed to ``env.reset``, e.g. ``{"alpha": 0.3}`` for a conditioned policy.
 
     Raises:
         TrialInterrupted: ``should_stop`` said so.
         NonFiniteError: the env returned a non-finite observation.
     """
-    obs, _ = env.reset(seed=0)
+    obs, _ = env.reset(seed=0, options=options)
+    act = deterministic_actor(model)
     rows: dict[str, list[float]] = {c: [] for c in TRACE_COLUMNS}
     k = 0
     while True:
@@ -131,7 +175,7 @@ def rollout(
         if not np.all(np.isfinite(obs)):
             raise NonFiniteError("validation observation", k)
         x = normalize_obs(obs) if normalize_obs is not None else obs
-        action, _ = model.predict(x, deterministic=True)
+        action = act(x)
         obs, _, terminated, truncated, info = env.step(action)
         for c in TRACE_COLUMNS:
             rows[c].append(float(info[c]))

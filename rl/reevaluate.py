@@ -55,6 +55,7 @@ def evaluate_trial(
     from .evaluate import rollout, validation_env_config
     from .train import load_policy
     from .trial import build_env_config
+    from .trial_plan import training_env_config
 
     d = Path(trial_dir)
     request = read_request(d)
@@ -67,7 +68,10 @@ def evaluate_trial(
         raise TrialConfigError(
             "label", f"must match {_LABEL.pattern} (it names a file), got {label!r}"
         )
-    env_cfg = validation_env_config(build_env_config(request, fmu=fmu_s, variable_map=map_s))
+    train_env = training_env_config(
+        request, build_env_config(request, fmu=fmu_s, variable_map=map_s)
+    )
+    env_cfg = validation_env_config(train_env)
     t0 = time.perf_counter()
     env = Aero2PitchEnv(env_cfg)
     try:

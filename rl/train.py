@@ -7,6 +7,12 @@ installed, so no empty ``SB3-<time>`` folder is left in the temp directory),
 and trains with the callbacks of :mod:`rl.callbacks`. :func:`save_policy`
 and :func:`load_policy` handle the policy zip and the ``VecNormalize``
 statistics.
+
+A conditioned trial (``conditioning``) trains on the vector env of
+:func:`rl.conditioned.make_conditioned_vec_env` (alpha drawn per episode and
+observed) and saves checkpoints into ``checkpoints/<timesteps>/``; a
+warm-started trial (``parent``) starts from the parent's weights, Adam state
+and normalization statistics (:mod:`rl.warmstart`).
 """
 
 from __future__ import annotations
@@ -14,23 +20,30 @@ from __future__ import annotations
 import importlib.util
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .callbacks import GuardCallback, ProgressCallback, ValidationCurveCallback
+from .callbacks import (
+    CheckpointCallback,
+    GuardCallback,
+    ProgressCallback,
+    ValidationCurveCallback,
+)
 from .config import TrainConfig
 from .errors import PolicyNotFoundError
 
 __all__ = [
+    "CHECKPOINT_DIR",
     "CURVE_FILE",
     "LOG_DIR",
     "POLICY_FILE",
     "VECNORM_FILE",
     "TrainOutcome",
+    "checkpoint_dir",
     "load_policy",
     "make_validation_evaluator",
     "save_policy",
@@ -41,6 +54,12 @@ POLICY_FILE = "policy.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 LOG_DIR = "logs"
 CURVE_FILE = "validation_curve.csv"
+CHECKPOINT_DIR = "checkpoints"
+
+
+def checkpoint_dir(trial_dir: str | os.PathLike[str], timesteps: int) -> Path:
+    """``<trial_dir>/checkpoints/<timesteps, 10 digits>``: one checkpoint's policy and statistics."""
+    return Path(trial_dir) / CHECKPOINT_DIR / f"{timesteps:010d}"
 
 
 @dataclass
@@ -53,6 +72,8 @@ class TrainOutcome:
     train_seconds: float
     curve: list[dict[str, float]] = field(default_factory=list)
     curve_eval_seconds: float = 0.0
+    checkpoints: list[int] = field(default_factory=list)
+    """Step counts of the checkpoints saved (:func:`checkpoint_dir`), ascending."""
 
     def normalize_obs(self) -> Callable[[np.ndarray], np.ndarray] | None:
         """The observation normalizer the policy expects, or ``None``."""
@@ -94,6 +115,10 @@ def train_policy(
     out_dir: str | os.PathLike[str],
     should_stop: Callable[[], str | None],
     show_bar: bool = False,
+    *,
+    conditioning: Any | None = None,
+    parent: Any | None = None,
+    extra_callbacks: Sequence[Any] = (),
 ) -> TrainOutcome:
     """Train PPO on ``env_cfg`` for ``cfg.total_timesteps`` steps.
 
@@ -105,6 +130,10 @@ def train_policy(
         should_stop: returns a signal name once training must stop; training
             then returns early with the steps done so far.
         show_bar: progress bar (else log lines), when ``cfg.progress`` allows.
+        conditioning: a :class:`records.ConditioningConfig`: alpha drawn per episode
+            (``env_cfg`` must observe alpha), checkpoints every ``checkpoint_every`` steps.
+        parent: a :class:`rl.warmstart.ParentPolicy` to start from.
+        extra_callbacks: more SB3 callbacks, run after the trial's own.
 
     Raises:
         NonFiniteError, TrainingTimeoutError: see :class:`rl.callbacks.GuardCallback`.
@@ -138,9 +167,16 @@ def train_policy(
     # the sb3 backend stays stock SB3 throughout (the reference); the numpy backend skips
     # DummyVecEnv's per-step deep copies (same values, rl/vec_env.py)
     vec_cls = LeanDummyVecEnv if cfg.backend == "numpy" else DummyVecEnv
-    vec = make_vec_env(
-        lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=vec_cls
-    )
+    if conditioning is not None:
+        from .conditioned import make_conditioned_vec_env
+
+        vec = make_conditioned_vec_env(
+            lambda: Aero2PitchEnv(env_cfg), conditioning, cfg.n_envs, seed, vec_cls, cfg.gamma
+        )
+    else:
+        vec = make_vec_env(
+            lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=vec_cls
+        )
     vecnorm = None
     val_env = None
     try:
@@ -148,6 +184,8 @@ def train_policy(
             torch.distributions.Distribution.set_default_validate_args(False)
         if cfg.normalize:
             vec = vecnorm = VecNormalize(vec, norm_obs=True, norm_reward=True, gamma=cfg.gamma)
+            if parent is not None:
+                parent.load_normalization(vecnorm)
         model = (NumpyPPO if cfg.backend == "numpy" else PPO)(
             "MlpPolicy",
             vec,
@@ -168,6 +206,8 @@ def train_policy(
             device="cpu",
             verbose=0,
         )
+        if parent is not None:
+            parent.load_into(model)
         model.set_logger(configure(str(out / LOG_DIR), _logger_formats()))
         progress = cfg.progress
         bar = progress == "bar" or (progress == "auto" and show_bar)
@@ -182,6 +222,14 @@ def train_policy(
             callbacks.append(curve_cb)
         if progress != "none":
             callbacks.append(ProgressCallback(cfg.trained_timesteps, bar))
+        ckpt_cb = None
+        if conditioning is not None and conditioning.checkpoint_every > 0:
+            ckpt_cb = CheckpointCallback(
+                conditioning.checkpoint_every,
+                lambda m, n: _save_model(m, vecnorm, checkpoint_dir(out, n)),
+            )
+            callbacks.append(ckpt_cb)
+        callbacks.extend(extra_callbacks)
         t0 = time.perf_counter()
         try:
             model.learn(total_timesteps=cfg.total_timesteps, callback=CallbackList(callbacks))
@@ -197,6 +245,7 @@ def train_policy(
             train_seconds=seconds - curve_eval,
             curve=list(curve_cb.rows) if curve_cb is not None else [],
             curve_eval_seconds=curve_eval,
+            checkpoints=list(ckpt_cb.saved) if ckpt_cb is not None else [],
         )
     finally:
         torch.distributions.Distribution.set_default_validate_args(validate_args)
@@ -215,22 +264,26 @@ def _replace_atomic(save: Callable[[Path], None], path: Path) -> None:
         raise
 
 
-def save_policy(outcome: TrainOutcome, trial_dir: str | os.PathLike[str]) -> dict[str, str]:
-    """Save the policy (and the normalization statistics); returns artifact name -> file."""
-    d = Path(trial_dir)
+def _save_model(model: Any, vecnormalize: Any | None, d: Path) -> dict[str, str]:
+    d.mkdir(parents=True, exist_ok=True)
     # model.save appends ".zip" to names without it: save under a .zip temp name
     tmp = d / f".tmp-{POLICY_FILE}"
     try:
-        outcome.model.save(tmp)
+        model.save(tmp)
         os.replace(tmp, d / POLICY_FILE)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     artifacts = {"policy": POLICY_FILE}
-    if outcome.vecnormalize is not None:
-        _replace_atomic(lambda p: outcome.vecnormalize.save(str(p)), d / VECNORM_FILE)
+    if vecnormalize is not None:
+        _replace_atomic(lambda p: vecnormalize.save(str(p)), d / VECNORM_FILE)
         artifacts["vecnormalize"] = VECNORM_FILE
     return artifacts
+
+
+def save_policy(outcome: TrainOutcome, trial_dir: str | os.PathLike[str]) -> dict[str, str]:
+    """Save the policy (and the normalization statistics); returns artifact name -> file."""
+    return _save_model(outcome.model, outcome.vecnormalize, Path(trial_dir))
 
 
 def load_policy(

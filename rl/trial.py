@@ -38,6 +38,7 @@ from records import package_versions as _package_versions
 
 from .config import TrainConfig
 from .errors import FMUChecksumError, TrialConfigError, TrialInterrupted
+from .trial_plan import plan_trial
 
 __all__ = [
     "build_env_config",
@@ -225,6 +226,10 @@ def run_trial(
             base["train_config"] = cfg.to_dict()
             env_cfg = build_env_config(request)
             base["env_config"] = env_cfg.to_dict()
+            plan = plan_trial(request, d, cfg, env_cfg)  # conditioning, warm start (or none)
+            env_cfg = plan.env_config
+            base["env_config"] = env_cfg.to_dict()
+            base.update(plan.record_fields())
             fmu = _fmu_file(env_cfg)
             if fmu is not None:
                 if not fmu.is_file():
@@ -241,12 +246,16 @@ def run_trial(
                 cfg.n_envs,
                 cfg.n_steps,
             )
-            outcome = train_policy(cfg, env_cfg, request.seed, d, stop, show_bar=show_bar)
+            outcome = train_policy(
+                cfg, env_cfg, request.seed, d, stop, show_bar=show_bar, **plan.train_kwargs()
+            )
             base["training_steps"] = outcome.timesteps
+            base["total_training_steps"] = plan.total_training_steps(outcome.timesteps)
             base["train_seconds"] = round(outcome.train_seconds, 3)
             if stop():
                 raise TrialInterrupted(stop() or "signal")
             artifacts = save_policy(outcome, d)
+            base["policy_sha256"] = sha256_file(d / artifacts["policy"])
             t_eval = time.perf_counter()
             from twin.env import Aero2PitchEnv
 
@@ -267,6 +276,9 @@ def run_trial(
                         f"{objectives['tracking_error_deg']!r},{objectives['power_w']!r}\n"
                     )
                 artifacts["validation_curve"] = CURVE_FILE
+            fronts = plan.evaluate_fronts(d, outcome, stop)
+            front_eval = fronts.pop("front_eval_seconds", None)
+            base.update(fronts)
             result = TrialResult(
                 status="completed",
                 objectives=objectives,
@@ -276,6 +288,7 @@ def run_trial(
                 extra={
                     "peak_rss_mb": _peak_rss_mb(),
                     "curve_eval_seconds": round(outcome.curve_eval_seconds, 3),
+                    **({"front_eval_seconds": front_eval} if front_eval is not None else {}),
                 },
                 **base,
             )

@@ -1,0 +1,287 @@
+"""Conditioned-training study: one PPO policy for all alphas, front quality against env steps.
+
+Each (variant, seed) is one real conditioned trial (``python -m rl train`` on
+a request with ``conditioning``), run one at a time. The trial saves a
+checkpoint every ``--every`` steps and evaluates every checkpoint and the
+final policy at the eval alphas, so one run gives the whole budget curve (the
+learning rate is constant: the checkpoint at ``B`` steps is the policy a
+``B``-step run returns).
+
+    python benchmarks/conditioned_study.py run --name uniform --seeds 0,1,2 --steps 2000000
+    python benchmarks/conditioned_study.py run --name scaled --cond reward_scale='"per_alpha"' --seeds 0,1,2
+    python benchmarks/conditioned_study.py run --name w128 --train net_arch='[128,128]' --seeds 0
+    python benchmarks/conditioned_study.py report [--tag TAG] [--names a,b]
+    python benchmarks/conditioned_study.py warm --parent runs/conditioned_study/uniform/s0 ...
+
+Metrics (the normalized scale of issue 12): objectives scaled by the ideal
+(2.97 deg, 0 W) and the nadir (20.0 deg, 14.25 W) of the dense replay table,
+reference point at nadir + 10 % of the range, i.e. (1.1, 1.1) normalized;
+hypervolume by pymoo. Per checkpoint: the normalized HV of that policy's
+front, its lowest tracking error, and the normalized HV of the union of all
+checkpoints up to it (what a run of that budget reports as its union front).
+The grid baseline is the 11-point grid (alpha 0, 0.1, ..., 1) of each seed of
+the committed replay table (``docs/results/replay/replay_table.json``), at
+11 x 471,040 env steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from records import TrialRequest, read_result, write_request  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results"
+STUDY = ROOT / "runs" / "conditioned_study"
+IDEAL = np.array([2.97, 0.0])
+NADIR = np.array([20.0, 14.25])
+REPLAY = ROOT / "docs" / "results" / "replay" / "replay_table.json"
+GRID_STEPS = 11 * 471_040
+
+
+def nhv(points: list[tuple[float, float]]) -> float:
+    """Normalized hypervolume of objective pairs (deg, W); reference (1.1, 1.1) normalized."""
+    from pymoo.indicators.hv import HV
+
+    if not points:
+        return 0.0
+    p = (np.asarray(points, dtype=float) - IDEAL) / (NADIR - IDEAL)
+    return float(HV(ref_point=np.full(2, 1.1))(p))
+
+
+def grid_baseline() -> dict[int, dict[str, float]]:
+    """Per seed of the replay table: the 11-point grid's normalized HV and lowest error."""
+    rows = json.loads(REPLAY.read_text())["rows"]
+    out: dict[int, dict[str, float]] = {}
+    for seed in sorted({r["record"]["seed"] for r in rows}):
+        pts = [
+            tuple(r["record"]["objectives"][k] for k in ("tracking_error_deg", "power_w"))
+            for r in rows
+            if r["record"]["seed"] == seed
+            and abs(r["record"]["alpha"] * 10 - round(r["record"]["alpha"] * 10)) < 1e-9
+        ]
+        a0 = [
+            r["record"]["objectives"]["tracking_error_deg"]
+            for r in rows
+            if r["record"]["seed"] == seed and r["record"]["alpha"] == 0.0
+        ]
+        out[seed] = {"nhv": nhv(pts), "min_err": min(p[0] for p in pts), "a0_err": a0[0]}
+    return out
+
+
+def _parse_sets(sets: list[str]) -> dict:
+    out = {}
+    for s in sets:
+        k, _, v = s.partition("=")
+        out[k] = json.loads(v)
+    return out
+
+
+def _run(d: Path, request: TrialRequest, limit_s: float) -> None:
+    if (d / "result.json").exists() and read_result(d).status == "completed":
+        print(f"{d}: done already", flush=True)
+        return
+    write_request(d, request)
+    t0 = time.time()
+    proc = subprocess.run(
+        [sys.executable, "-m", "rl", "-q", "train", str(d), "--force"],
+        cwd=ROOT,
+        timeout=limit_s,
+    )
+    print(f"{d}: exit {proc.returncode} in {time.time() - t0:.0f} s", flush=True)
+
+
+def cmd_run(args: argparse.Namespace) -> None:
+    cond = {"checkpoint_every": args.every, **_parse_sets(args.cond)}
+    train = {"total_timesteps": args.steps, "progress": "none", **_parse_sets(args.train)}
+    for seed in [int(s) for s in args.seeds.split(",")]:
+        d = STUDY / args.name / f"s{seed}"
+        req = TrialRequest(
+            trial_id=f"{args.name}-s{seed}"[:64],
+            alpha=args.alpha,
+            seed=seed,
+            train=train,
+            env=_parse_sets(args.env),
+            conditioning=cond,
+            study="conditioned_study",
+        )
+        _run(d, req, args.limit)
+
+
+def cmd_warm(args: argparse.Namespace) -> None:
+    """Warm-started one-alpha trials from a parent, at several budgets (one trial each)."""
+    parent = Path(args.parent).resolve()
+    res = read_result(parent)
+    policy = args.policy
+    from records import sha256_file
+
+    sha = sha256_file(parent / policy)
+    env = {"observe_alpha": True} if res.env_config.get("observe_alpha") else {}
+    for alpha in [float(a) for a in args.alphas.split(",")]:
+        for seed in [int(s) for s in args.seeds.split(",")]:
+            for steps in [int(s) for s in args.steps.split(",")]:
+                d = STUDY / "warm" / args.name / f"a{alpha:g}-s{seed}-n{steps}"
+                req = TrialRequest(
+                    trial_id=f"{args.name}-a{alpha:g}-s{seed}-n{steps}"[:64],
+                    alpha=alpha,
+                    seed=seed,
+                    train={"total_timesteps": steps, "progress": "none", **_parse_sets(args.train)},
+                    env=env,
+                    parent={"trial": str(parent), "policy_sha256": sha, "policy": policy},
+                    study="conditioned_study",
+                )
+                _run(d, req, args.limit)
+
+
+def _variant_rows(name: str) -> list[dict]:
+    rows = []
+    for d in sorted((STUDY / name).glob("s*")):
+        if not (d / "result.json").exists():
+            continue
+        r = read_result(d)
+        if r.status != "completed":
+            continue
+        fronts = sorted([*r.checkpoint_fronts, r.front], key=lambda f: f.timesteps)
+        seen: list[tuple[float, float]] = []
+        curve = []
+        for f in fronts:
+            pts = [p.objectives.as_tuple() for p in f.points]
+            seen += pts
+            curve.append(
+                {
+                    "steps": f.timesteps,
+                    "nhv": nhv(pts),
+                    "min_err": min(p[0] for p in pts),
+                    "union_nhv": nhv(seen),
+                    "union_min_err": min(p[0] for p in seen),
+                }
+            )
+        rows.append(
+            {
+                "seed": r.seed,
+                "train_seconds": r.train_seconds,
+                "front_eval_seconds": r.extra.get("front_eval_seconds"),
+                "conditioning": r.conditioning,
+                "train": {k: r.train_config[k] for k in ("net_arch", "total_timesteps")},
+                "curve": curve,
+            }
+        )
+    return rows
+
+
+def _fmt(xs: list[float]) -> str:
+    if not xs:
+        return "-"
+    if len(xs) == 1:
+        return f"{xs[0]:.3f}"
+    return f"{statistics.mean(xs):.3f} ± {statistics.stdev(xs):.3f}"
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    grid = grid_baseline()
+    grid_mean = statistics.mean(g["nhv"] for g in grid.values())
+    names = (
+        args.names.split(",")
+        if args.names
+        else sorted(p.name for p in STUDY.iterdir() if p.is_dir() and p.name != "warm")
+    )
+    data = {"grid": grid, "grid_mean_nhv": grid_mean, "grid_steps": GRID_STEPS, "variants": {}}
+    lines = [
+        "# Conditioned training: front quality against env steps",
+        "",
+        f"Generated by `python benchmarks/conditioned_study.py report` on {time.strftime('%Y-%m-%d')}.",
+        "Normalized HV: ideal (2.97 deg, 0 W), nadir (20.0 deg, 14.25 W), reference at nadir + 10 %.",
+        f"11-trial grid (replay table, {GRID_STEPS:,} env steps): "
+        + ", ".join(
+            f"seed {s} {g['nhv']:.3f} (lowest error {g['min_err']:.2f} deg)"
+            for s, g in grid.items()
+        )
+        + f"; mean {grid_mean:.4f}.",
+        "",
+        "Per budget: mean ± sd over seeds of the front's normalized HV (`front`), of the union of the",
+        "checkpoints up to that budget (`union`), of the lowest error of the union [deg], and the seeds",
+        "whose union beats the grid mean.",
+        "",
+    ]
+    for name in names:
+        rows = _variant_rows(name)
+        if not rows:
+            continue
+        data["variants"][name] = rows
+        cfg = rows[0]["conditioning"]
+        diff = {k: v for k, v in cfg.items() if k not in ("eval_alphas", "checkpoint_every")}
+        lines += [
+            f"## `{name}` ({len(rows)} seed(s): {', '.join(str(r['seed']) for r in rows)})",
+            "",
+            f"conditioning {json.dumps(diff)}, net_arch {rows[0]['train']['net_arch']}, "
+            f"{len(cfg['eval_alphas'])} eval alphas; train time {_fmt([r['train_seconds'] for r in rows])} s",
+            "",
+            "| steps | % of grid | front nHV | union nHV | union lowest error | union > grid mean |",
+            "|---|---|---|---|---|---|",
+        ]
+        steps = sorted({c["steps"] for r in rows for c in r["curve"]})
+        for n in steps:
+            at = [c for r in rows for c in r["curve"] if c["steps"] == n]
+            if len(at) < len(rows):
+                continue
+            wins = sum(c["union_nhv"] > grid_mean for c in at)
+            lines.append(
+                f"| {n:,} | {100 * n / GRID_STEPS:.0f} % | {_fmt([c['nhv'] for c in at])} | "
+                f"{_fmt([c['union_nhv'] for c in at])} | {_fmt([c['union_min_err'] for c in at])} | "
+                f"{wins} of {len(at)} |"
+            )
+        lines.append("")
+    tag = f"_{args.tag}" if args.tag else ""
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / f"conditioned_study{tag}.md").write_text("\n".join(lines) + "\n")
+    (RESULTS / f"conditioned_study{tag}.json").write_text(json.dumps(data, indent=1) + "\n")
+    print("\n".join(lines))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--name", required=True)
+    r.add_argument("--seeds", default="0")
+    r.add_argument("--steps", type=int, default=2_000_000)
+    r.add_argument("--every", type=int, default=250_000)
+    r.add_argument(
+        "--alpha", type=float, default=0.0, help="the trial's own alpha (top-level objectives)"
+    )
+    r.add_argument("--cond", action="append", default=[], help="ConditioningConfig field=JSON")
+    r.add_argument("--train", action="append", default=[], help="TrainConfig field=JSON")
+    r.add_argument("--env", action="append", default=[], help="EnvConfig field=JSON")
+    r.add_argument("--limit", type=float, default=1800.0, help="seconds per trial")
+    w = sub.add_parser("warm")
+    w.add_argument("--name", required=True)
+    w.add_argument("--parent", required=True)
+    w.add_argument("--policy", default="policy.zip")
+    w.add_argument("--alphas", required=True)
+    w.add_argument("--seeds", default="0")
+    w.add_argument("--steps", required=True, help="comma list of budgets")
+    w.add_argument("--train", action="append", default=[])
+    w.add_argument("--limit", type=float, default=1800.0)
+    rep = sub.add_parser("report")
+    rep.add_argument("--names", default="")
+    rep.add_argument("--tag", default="")
+    args = p.parse_args()
+    os.nice(5)
+    {"run": cmd_run, "warm": cmd_warm, "report": cmd_report}[args.cmd](args)
+
+
+if __name__ == "__main__":
+    main()

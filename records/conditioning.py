@@ -1,0 +1,215 @@
+"""How an alpha-conditioned trial trains and evaluates: :class:`ConditioningConfig`.
+
+A request whose ``conditioning`` object is set (any subset of the fields
+below; the rest take their defaults) trains one policy for a whole range of
+alpha: the episode's alpha is appended to the observation and drawn afresh at
+every reset from :attr:`ConditioningConfig.distribution`. The resolved config
+goes verbatim into the result record (``result.conditioning``). It lives
+here, beside the record schema, so that the sweep can validate it without
+importing torch; ``docs/records.md`` documents every field and ``docs/rl.md``
+the measurements the defaults come from.
+
+Alpha sets are given as a list of numbers or as a ``"start:stop:step"``
+string (both ends included, :func:`parse_alphas`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import ConditioningConfigError
+
+__all__ = [
+    "DISTRIBUTIONS",
+    "REWARD_SCALES",
+    "ConditioningConfig",
+    "parse_alphas",
+]
+
+#: How the episode's alpha is drawn (``ConditioningConfig.distribution``).
+DISTRIBUTIONS: tuple[str, ...] = ("uniform", "bins", "discrete")
+#: How rewards of different alphas are put on one scale (``ConditioningConfig.reward_scale``).
+REWARD_SCALES: tuple[str, ...] = ("none", "per_alpha")
+
+#: Alphas are rounded to this many decimals (they name trace files).
+ALPHA_DECIMALS = 6
+
+
+def parse_alphas(spec: Any, field: str = "alphas") -> tuple[float, ...]:
+    """An alpha set from ``"start:stop:step"`` (ends included) or a list of numbers.
+
+    Returns:
+        The alphas, each in [0, 1], rounded to 6 decimals, sorted, no duplicates.
+
+    Raises:
+        ConditioningConfigError: not a list or range string, an alpha outside
+            [0, 1], a non-positive step, a duplicate, or an empty set.
+    """
+    if isinstance(spec, str):
+        parts = spec.split(":")
+        if len(parts) != 3:
+            raise ConditioningConfigError(field, f"expected 'start:stop:step', got {spec!r}")
+        try:
+            start, stop, step = (float(p) for p in parts)
+        except ValueError:
+            raise ConditioningConfigError(
+                field, f"expected three numbers 'start:stop:step', got {spec!r}"
+            ) from None
+        if not (math.isfinite(step) and step > 0):
+            raise ConditioningConfigError(field, f"the step must be positive, got {step!r}")
+        if not (math.isfinite(start) and math.isfinite(stop)) or stop < start:
+            raise ConditioningConfigError(field, f"needs start <= stop, got {spec!r}")
+        n = int(math.floor((stop - start) / step + 1e-9))
+        values: list[Any] = [start + k * step for k in range(n + 1)]
+    elif isinstance(spec, Sequence) and not isinstance(spec, bytes):
+        values = list(spec)
+    else:
+        raise ConditioningConfigError(
+            field, f"must be a list of alphas or 'start:stop:step', got {spec!r}"
+        )
+    out: list[float] = []
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ConditioningConfigError(field, f"alphas must be finite numbers, got {v!r}")
+        a = round(float(v), ALPHA_DECIMALS)
+        if not 0.0 <= a <= 1.0:
+            raise ConditioningConfigError(field, f"alphas must lie in [0, 1], got {v!r}")
+        out.append(a + 0.0)  # no -0.0
+    if not out:
+        raise ConditioningConfigError(field, "is empty")
+    if len(set(out)) != len(out):
+        dup = sorted({a for a in out if out.count(a) > 1})
+        raise ConditioningConfigError(field, f"repeats alpha(s) {dup}")
+    return tuple(sorted(out))
+
+
+def _unit(name: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ConditioningConfigError(name, f"must be a finite number, got {v!r}")
+    if not 0.0 <= v <= 1.0:
+        raise ConditioningConfigError(name, f"must lie in [0, 1], got {v!r}")
+    return float(v)
+
+
+@dataclass(frozen=True)
+class ConditioningConfig:
+    """One policy for a range of alpha: how alpha is drawn, how rewards are scaled, what is evaluated."""
+
+    alpha_low: float = 0.0
+    """Lowest alpha drawn in training."""
+    alpha_high: float = 1.0
+    """Highest alpha drawn in training."""
+    distribution: str = "uniform"
+    """How the episode's alpha is drawn at each reset: ``"uniform"`` on [low, high];
+    ``"bins"``: [low, high] cut into ``len(weights)`` equal bins, a bin drawn with
+    probability proportional to its weight, then uniform within it; ``"discrete"``: one of
+    ``alphas``, each equally likely."""
+    weights: tuple[float, ...] | None = None
+    """With ``"bins"``: the relative weight of each equal-width bin (non-negative, not all 0)."""
+    alphas: tuple[float, ...] | None = None
+    """With ``"discrete"``: the alphas drawn from (within [low, high])."""
+    reward_scale: str = "none"
+    """``"none"``: the env's reward. ``"per_alpha"``: each reward divided by a running
+    standard deviation of the discounted return of episodes in its alpha bin (``scale_bins``
+    equal bins over [low, high]), so that every alpha contributes advantages of one scale."""
+    scale_bins: int = 10
+    """Alpha bins of ``reward_scale = "per_alpha"``."""
+    eval_alphas: tuple[float, ...] = tuple(round(0.05 * k, 6) for k in range(21))
+    """The alphas at which the final policy and every checkpoint are evaluated (the front)."""
+    checkpoint_every: int = 0
+    """Save the policy every this many env steps (at the first rollout boundary at or past each
+    multiple) into ``checkpoints/`` and evaluate its front; 0 = the final policy only."""
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        lo, hi = _unit("alpha_low", self.alpha_low), _unit("alpha_high", self.alpha_high)
+        if lo > hi:
+            raise ConditioningConfigError("alpha_low", f"{lo!r} is above alpha_high {hi!r}")
+        set_(self, "alpha_low", lo)
+        set_(self, "alpha_high", hi)
+        if self.distribution not in DISTRIBUTIONS:
+            raise ConditioningConfigError(
+                "distribution",
+                f"must be one of {', '.join(DISTRIBUTIONS)}, got {self.distribution!r}",
+            )
+        w = self.weights
+        if self.distribution == "bins":
+            if not isinstance(w, Sequence) or isinstance(w, str) or not w:
+                raise ConditioningConfigError(
+                    "weights", f"'bins' needs a non-empty list of bin weights, got {w!r}"
+                )
+            for v in w:
+                if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
+                    raise ConditioningConfigError(
+                        "weights", f"bin weights must be numbers >= 0, got {v!r}"
+                    )
+                if not math.isfinite(v):
+                    raise ConditioningConfigError("weights", f"must be finite, got {v!r}")
+            if not sum(w) > 0:
+                raise ConditioningConfigError("weights", "at least one bin weight must be > 0")
+            set_(self, "weights", tuple(float(v) for v in w))
+        elif w is not None:
+            raise ConditioningConfigError("weights", "is only used with distribution 'bins'")
+        if self.distribution == "discrete":
+            if self.alphas is None:
+                raise ConditioningConfigError("alphas", "'discrete' needs the list of alphas")
+            alphas = parse_alphas(self.alphas, "alphas")
+            out = [a for a in alphas if not lo <= a <= hi]
+            if out:
+                raise ConditioningConfigError(
+                    "alphas", f"{out} lie outside [alpha_low, alpha_high] = [{lo:g}, {hi:g}]"
+                )
+            set_(self, "alphas", alphas)
+        elif self.alphas is not None:
+            raise ConditioningConfigError("alphas", "is only used with distribution 'discrete'")
+        if self.reward_scale not in REWARD_SCALES:
+            raise ConditioningConfigError(
+                "reward_scale",
+                f"must be one of {', '.join(REWARD_SCALES)}, got {self.reward_scale!r}",
+            )
+        for name in ("scale_bins", "checkpoint_every"):
+            v = getattr(self, name)
+            least = 1 if name == "scale_bins" else 0
+            if isinstance(v, bool) or not isinstance(v, int) or v < least:
+                raise ConditioningConfigError(name, f"must be an integer >= {least}, got {v!r}")
+        set_(self, "eval_alphas", parse_alphas(self.eval_alphas, "eval_alphas"))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], prefix: str = "") -> ConditioningConfig:
+        """Build from a mapping (a request's ``conditioning`` object).
+
+        Args:
+            data: any subset of the fields; the rest take their defaults.
+            prefix: prepended to field names in errors (e.g. ``"conditioning."``).
+
+        Raises:
+            ConditioningConfigError: unknown field, wrong type or out of range; ``field``
+                names it.
+        """
+        if not isinstance(data, Mapping):
+            raise ConditioningConfigError(
+                prefix.rstrip(".") or "conditioning",
+                f"must be an object, got {type(data).__name__}",
+            )
+        names = {f.name for f in dataclasses.fields(cls)}
+        for key in data:
+            if key not in names:
+                raise ConditioningConfigError(
+                    f"{prefix}{key}", f"unknown field (known: {', '.join(sorted(names))})"
+                )
+        try:
+            return cls(**dict(data))
+        except ConditioningConfigError as exc:
+            raise ConditioningConfigError(f"{prefix}{exc.field}", exc.reason) from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready mapping of every field (``from_dict`` inverts it)."""
+        d = dataclasses.asdict(self)
+        for k in ("weights", "alphas", "eval_alphas"):
+            if d[k] is not None:
+                d[k] = list(d[k])
+        return d

@@ -1,0 +1,188 @@
+"""Conditioned trials' fronts and ``python -m rl evaluate-front``: real rollouts of saved policies, reproducible.
+
+Expected values: every front point's objectives recomputed from its own trace
+file with numpy, the union checked with pymoo's non-dominated sorting, and
+re-evaluations of the same saved policy (which must agree exactly).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rl_helpers import TINY, rl_command
+
+from records import (
+    TrialRequest,
+    read_front,
+    read_result,
+    sha256_file,
+    write_request,
+)
+from rl.errors import NotConditionedError, TrialConfigError
+from rl.evaluate import read_trace
+from rl.front import evaluate_front
+from rl.trial import run_trial
+
+COND = {"eval_alphas": "0:1:0.5", "checkpoint_every": 128}
+
+
+@pytest.fixture(scope="module")
+def cond_trial(tmp_path_factory, twin_fmu) -> Path:
+    """A tiny conditioned trial: 2 PPO iterations of 2 x 64 steps, a checkpoint after the first."""
+    d = tmp_path_factory.mktemp("cond") / "c0"
+    write_request(
+        d,
+        TrialRequest(
+            trial_id="c0", alpha=0.5, seed=0, fmu=str(twin_fmu), train=TINY, conditioning=COND
+        ),
+    )
+    res = run_trial(d)
+    assert res.status == "completed", res.error
+    return d
+
+
+def _objectives_of(trace_path: Path) -> tuple[float, float]:
+    t = read_trace(trace_path)
+    return float(np.mean(np.abs(t.theta_deg - t.theta_ref_deg))), float(np.mean(t.power_w))
+
+
+def test_conditioned_result_holds_real_rollouts_of_saved_policies(cond_trial):
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    r = read_result(cond_trial)
+    assert r.schema_ == "aero2-trial-result/2" and r.env_config["observe_alpha"] is True
+    assert r.conditioning["eval_alphas"] == [0.0, 0.5, 1.0]
+    assert [f.label for f in r.checkpoint_fronts] == ["0000000128"]
+    assert r.front.label == "final" and r.front.timesteps == r.training_steps == 256
+    assert r.policy_sha256 == r.front.policy_sha256 == sha256_file(cond_trial / "policy.zip")
+    everything = []
+    for f in [*r.checkpoint_fronts, r.front]:
+        assert f.policy_sha256 == sha256_file(cond_trial / f.policy)
+        assert [p.alpha for p in f.points] == [0.0, 0.5, 1.0]
+        for p in f.points:
+            assert p.objectives.as_tuple() == _objectives_of(cond_trial / p.trace)
+            everything.append((p.objectives.as_tuple(), f.label, p.alpha))
+    # the top-level objectives are the final policy at the trial's own alpha
+    at_half = next(p for p in r.front.points if p.alpha == 0.5)
+    assert r.objectives == at_half.objectives
+    # the union: exactly the non-dominated points of every front, each naming its policy
+    objs = np.array([o for o, _, _ in everything])
+    nd = NonDominatedSorting().do(objs, only_non_dominated_front=True)
+    expect = {(everything[i][1], everything[i][2]) for i in nd}
+    got = {(p.label, p.alpha) for p in r.union_front}
+    # exact duplicates (the same rollout twice) keep one copy; pymoo keeps both
+    assert got <= expect and {tuple(objs[i]) for i in nd} == {
+        p.objectives.as_tuple() for p in r.union_front
+    }
+    for p in r.union_front:
+        assert (cond_trial / p.policy).is_file() and (cond_trial / p.trace).is_file()
+
+
+def test_evaluate_front_is_reproducible_and_agrees_with_the_trial(cond_trial):
+    a = evaluate_front(cond_trial, "0:1:0.25", label="rep-a")
+    b = evaluate_front(cond_trial, [0.0, 0.25, 0.5, 0.75, 1.0], label="rep-b")
+    assert [p.objectives for p in a.front.points] == [p.objectives for p in b.front.points]
+    assert read_front(cond_trial / "front.rep-a.json") == a
+    own = {p.alpha: p.objectives for p in read_result(cond_trial).front.points}
+    for p in a.front.points:
+        if p.alpha in own:
+            assert p.objectives == own[p.alpha]
+        assert p.trace.startswith("fronts/rep-a/")
+        assert p.objectives.as_tuple() == _objectives_of(cond_trial / p.trace)
+    assert a.front.policy_sha256 == read_result(cond_trial).policy_sha256
+
+
+def test_evaluate_front_of_a_checkpoint(cond_trial):
+    r = read_result(cond_trial)
+    ck = r.checkpoint_fronts[0]
+    rec = evaluate_front(cond_trial, "0:1:0.5", label="ck", policy=ck.policy)
+    assert rec.front.timesteps == 128 and rec.front.policy_sha256 == ck.policy_sha256
+    assert [p.objectives for p in rec.front.points] == [p.objectives for p in ck.points]
+
+
+def test_evaluate_front_command(cond_trial):
+    proc = rl_command("-q", "evaluate-front", str(cond_trial), "--alphas", "0,1", "--label", "cli")
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out
+    printed = json.loads(out.strip().splitlines()[-1])
+    rec = read_front(cond_trial / "front.cli.json")
+    assert [p["alpha"] for p in printed] == [0.0, 1.0]
+    assert printed[1]["power_w"] == rec.front.points[1].objectives.power_w
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"label": "final"}, "label"),
+        ({"label": "0000000128"}, "label"),
+        ({"label": "a/b"}, "label"),
+        ({"alphas": "0:1:-1"}, "alphas"),
+        ({"alphas": [0.5, 2.0]}, "alphas"),
+        ({"policy": "../elsewhere/policy.zip"}, "policy"),
+        ({"policy": "result.json"}, "policy"),
+    ],
+)
+def test_evaluate_front_refuses_bad_arguments_naming_them(cond_trial, kwargs, field):
+    args = {"alphas": "0:1:0.5", "label": "bad", **kwargs}
+    with pytest.raises(TrialConfigError) as exc:
+        evaluate_front(cond_trial, args.pop("alphas"), **args)
+    assert exc.value.field == field
+    assert not (cond_trial / "front.bad.json").exists()
+
+
+def test_evaluate_front_command_reports_bad_alphas(cond_trial):
+    proc = rl_command("evaluate-front", str(cond_trial), "--alphas", "0,x")
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 1 and "alphas" in out
+
+
+def test_a_failed_evaluation_leaves_the_previous_record(cond_trial, monkeypatch):
+    import rl.evaluate
+
+    before = evaluate_front(cond_trial, "0:1:1", label="keep")
+    calls = []
+    real = rl.evaluate.rollout
+
+    def failing(*a, **kw):
+        calls.append(1)
+        if len(calls) > 1:
+            raise RuntimeError("FMU died")
+        return real(*a, **kw)
+
+    monkeypatch.setattr(rl.evaluate, "rollout", failing)
+    with pytest.raises(RuntimeError):
+        evaluate_front(cond_trial, "0:1:0.5", label="keep")
+    assert read_front(cond_trial / "front.keep.json") == before
+
+
+def test_a_one_alpha_trial_has_no_front(make_trial):
+    d = make_trial(alpha=0.3)
+    assert run_trial(d).status == "completed"
+    r = read_result(d)
+    assert r.front is None and r.conditioning is None and r.env_config["observe_alpha"] is False
+    assert r.policy_sha256 == sha256_file(d / "policy.zip") and r.total_training_steps == 256
+    with pytest.raises(NotConditionedError):
+        evaluate_front(d, "0:1:0.5")
+
+
+def test_conditioned_request_refuses_observe_alpha_false(make_trial):
+    d = make_trial(conditioning={}, env={"observe_alpha": False})
+    r = run_trial(d)
+    assert r.status == "failed" and "env.observe_alpha" in r.error.message
+
+
+@pytest.mark.parametrize(
+    ("cond", "field"),
+    [
+        ({"distribution": "bins"}, "conditioning.weights"),
+        ({"eval_alphas": "0:1"}, "conditioning.eval_alphas"),
+        ({"unknown": 1}, "conditioning.unknown"),
+    ],
+)
+def test_bad_conditioning_gives_a_failed_record_naming_the_field(make_trial, cond, field):
+    r = run_trial(make_trial(conditioning=cond))
+    assert r.status == "failed" and r.error.type == "TrialConfigError"
+    assert f"'{field}'" in r.error.message and r.training_steps == 0
