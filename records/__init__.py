@@ -8,7 +8,7 @@ sha256, UTC timestamps, package versions). ``docs/records.md`` documents every
 field. Imports only the standard library and pydantic.
 """
 
-from .conditioning import ConditioningConfig, parse_alphas
+from .conditioning import CONDITIONED_TOTAL_TIMESTEPS, ConditioningConfig, parse_alphas
 from .errors import ConditioningConfigError, RecordError, RecordsError, TrainConfigError
 from .front import (
     FRONT_SCHEMA,
@@ -50,6 +50,7 @@ from .schema import (
 from .train_config import TrainConfig
 
 __all__ = [
+    "CONDITIONED_TOTAL_TIMESTEPS",
     "FRONTS_DIR",
     "FRONT_SCHEMA",
     "OBJECTIVES",

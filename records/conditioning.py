@@ -24,6 +24,7 @@ from typing import Any
 from .errors import ConditioningConfigError
 
 __all__ = [
+    "CONDITIONED_TOTAL_TIMESTEPS",
     "DISTRIBUTIONS",
     "REWARD_SCALES",
     "ConditioningConfig",
@@ -34,6 +35,9 @@ __all__ = [
 DISTRIBUTIONS: tuple[str, ...] = ("uniform", "bins", "discrete")
 #: How rewards of different alphas are put on one scale (``ConditioningConfig.reward_scale``).
 REWARD_SCALES: tuple[str, ...] = ("none", "per_alpha")
+
+#: ``train.total_timesteps`` of a conditioned request that does not give it (``docs/rl.md``).
+CONDITIONED_TOTAL_TIMESTEPS = 1_500_000
 
 #: Alphas are rounded to this many decimals (they name trace files).
 ALPHA_DECIMALS = 6

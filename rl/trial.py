@@ -227,7 +227,8 @@ def run_trial(
             env_cfg = build_env_config(request)
             base["env_config"] = env_cfg.to_dict()
             plan = plan_trial(request, d, cfg, env_cfg)  # conditioning, warm start (or none)
-            env_cfg = plan.env_config
+            cfg, env_cfg = plan.train_config, plan.env_config
+            base["train_config"] = cfg.to_dict()
             base["env_config"] = env_cfg.to_dict()
             base.update(plan.record_fields())
             fmu = _fmu_file(env_cfg)

@@ -20,7 +20,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from records import ConditioningConfig, ConditioningConfigError, TrialRequest, union_front
+from records import (
+    CONDITIONED_TOTAL_TIMESTEPS,
+    ConditioningConfig,
+    ConditioningConfigError,
+    TrialRequest,
+    union_front,
+)
 
 from .errors import TrialConfigError
 
@@ -48,6 +54,9 @@ class TrialPlan:
 
     env_config: Any
     """The training :class:`twin.env.EnvConfig` (observing alpha when conditioned)."""
+    train_config: Any = None
+    """The :class:`records.TrainConfig` (a conditioned request without ``total_timesteps``
+    trains :data:`records.CONDITIONED_TOTAL_TIMESTEPS`)."""
     conditioning: ConditioningConfig | None = None
     parent: Any | None = None
     """A :class:`rl.warmstart.ParentPolicy`, or ``None`` for a cold start."""
@@ -109,6 +118,9 @@ def plan_trial(
 ) -> TrialPlan:
     """Resolve and check a request's ``conditioning`` and ``parent``.
 
+    Returns:
+        The plan: the training env and train configs to use, the conditioning, the parent.
+
     Raises:
         TrialConfigError: a bad ``conditioning`` field (``field`` is
             ``"conditioning.<name>"``) or ``env.observe_alpha`` false with conditioning.
@@ -123,9 +135,13 @@ def plan_trial(
         except ConditioningConfigError as exc:
             raise TrialConfigError(exc.field, exc.reason) from None
     env_cfg = training_env_config(request, env_cfg)
+    if conditioning is not None and "total_timesteps" not in request.train:
+        cfg = cfg.replace(total_timesteps=CONDITIONED_TOTAL_TIMESTEPS)
     parent = None
     if request.parent is not None:
         from .warmstart import resolve_parent
 
         parent = resolve_parent(request.parent, trial_dir, cfg)
-    return TrialPlan(env_config=env_cfg, conditioning=conditioning, parent=parent)
+    return TrialPlan(
+        env_config=env_cfg, train_config=cfg, conditioning=conditioning, parent=parent
+    )

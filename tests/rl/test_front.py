@@ -186,3 +186,69 @@ def test_bad_conditioning_gives_a_failed_record_naming_the_field(make_trial, con
     r = run_trial(make_trial(conditioning=cond))
     assert r.status == "failed" and r.error.type == "TrialConfigError"
     assert f"'{field}'" in r.error.message and r.training_steps == 0
+
+
+@pytest.mark.slow
+def test_a_small_conditioned_training_by_command_writes_a_valid_front_record(tmp_path, twin_fmu):
+    """``python -m rl train`` on a conditioned request (bins, per-alpha scale, checkpoints),
+    then ``evaluate-front`` twice: the records validate, every trace backs its point, and the
+    re-evaluations agree with each other and with the trial's own front."""
+    d = tmp_path / "c"
+    train = {"total_timesteps": 8192, "n_envs": 4, "n_steps": 256, "progress": "none"}
+    cond = {
+        "distribution": "bins",
+        "weights": [2, 1, 1, 2],
+        "reward_scale": "per_alpha",
+        "eval_alphas": "0:1:0.25",
+        "checkpoint_every": 4096,
+    }
+    write_request(
+        d,
+        TrialRequest(
+            trial_id="c", alpha=0.0, seed=2, fmu=str(twin_fmu), train=train, conditioning=cond
+        ),
+    )
+    proc = rl_command("-q", "train", str(d))
+    out, _ = proc.communicate(timeout=600)
+    assert proc.returncode == 0, out
+    r = read_result(d)
+    assert r.status == "completed" and r.training_steps == 8192
+    assert [f.timesteps for f in r.checkpoint_fronts] == [4096]
+    for f in [*r.checkpoint_fronts, r.front]:
+        assert f.policy_sha256 == sha256_file(d / f.policy)
+        assert [p.alpha for p in f.points] == [0.0, 0.25, 0.5, 0.75, 1.0]
+        for p in f.points:
+            assert p.objectives.as_tuple() == _objectives_of(d / p.trace)
+    outs = []
+    for label in ("x", "y"):
+        proc = rl_command("-q", "evaluate-front", str(d), "--alphas", "0:1:0.125", "--label", label)
+        o, _ = proc.communicate(timeout=600)
+        assert proc.returncode == 0, o
+        outs.append(read_front(d / f"front.{label}.json"))
+    assert [p.objectives for p in outs[0].front.points] == [
+        p.objectives for p in outs[1].front.points
+    ]
+    own = {p.alpha: p.objectives for p in r.front.points}
+    shared = [p for p in outs[0].front.points if p.alpha in own]
+    assert len(shared) == 5 and all(p.objectives == own[p.alpha] for p in shared)
+
+
+def test_a_conditioned_request_without_a_budget_trains_the_conditioned_default(make_trial):
+    from records import CONDITIONED_TOTAL_TIMESTEPS, TrainConfig, read_request
+    from rl.trial import build_env_config, build_train_config
+    from rl.trial_plan import plan_trial
+
+    for cond, steps in (({}, CONDITIONED_TOTAL_TIMESTEPS), (None, TrainConfig().total_timesteps)):
+        d = make_trial(train={"progress": "none"}, conditioning=cond)
+        req = read_request(d)
+        plan = plan_trial(req, d, build_train_config(req), build_env_config(req))
+        assert plan.train_config.total_timesteps == steps
+        assert plan.env_config.observe_alpha is (cond is not None)
+    d = make_trial(train={"total_timesteps": 4096}, conditioning={})
+    req = read_request(d)
+    assert (
+        plan_trial(
+            req, d, build_train_config(req), build_env_config(req)
+        ).train_config.total_timesteps
+        == 4096
+    )
