@@ -65,3 +65,34 @@ def test_trace_write_is_atomic(tmp_path, monkeypatch):
         _trace(7).to_csv(path)
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["trace.csv"]  # no temp file left
+
+
+@pytest.mark.parametrize(("n_obs", "arch"), [(3, [64, 64]), (4, [128, 128]), (4, [16])])
+def test_deterministic_actor_is_predict_bit_for_bit(n_obs, arch):
+    """The rollout's fast action path against SB3's own ``predict(deterministic=True)``."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    from rl.evaluate import deterministic_actor
+
+    class Spaces(gym.Env):
+        observation_space = gym.spaces.Box(-1.0, 1.0, (n_obs,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    model = PPO("MlpPolicy", Spaces(), policy_kwargs={"net_arch": arch}, seed=7, device="cpu")
+    with __import__("torch").no_grad():  # large output weights: many actions get clipped
+        model.policy.action_net.weight.mul_(300.0)
+    act = deterministic_actor(model)
+    rng = np.random.default_rng(0)
+    clipped = 0
+    for _ in range(200):
+        for obs in (
+            rng.uniform(-1.2, 1.2, n_obs).astype(np.float32),
+            rng.normal(size=n_obs),  # float64, as VecNormalize returns
+        ):
+            want = model.predict(obs, deterministic=True)[0]
+            got = act(obs)
+            assert got.dtype == want.dtype and got.shape == want.shape
+            assert got.tobytes() == want.tobytes()
+            clipped += abs(float(want[0])) == 1.0
+    assert 20 < clipped < 380  # both the clipped and the interior branch are exercised
