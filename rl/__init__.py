@@ -1,4 +1,4 @@
-"""rl: one trial — train PPO for one alpha on the twin, evaluate it, write the trial record.
+"""rl: one trial — train PPO for one alpha (or one policy over a range of alpha) on the twin, evaluate it, write the trial record.
 
 ``import rl`` is light (no torch, no stable-baselines3); the names below load
 on first use. Knows nothing of sweeps: it reads ``request.json`` and writes
@@ -14,12 +14,15 @@ __all__ = [
     "TrialConfigError",
     "FMUChecksumError",
     "NonFiniteError",
+    "NotConditionedError",
+    "ParentPolicyError",
     "PolicyNotFoundError",
     "RLError",
     "TrainConfig",
     "TrainingTimeoutError",
     "TrialInterrupted",
     "ValidationTrace",
+    "evaluate_front",
     "evaluate_trial",
     "rollout",
     "run_trial",
@@ -31,6 +34,7 @@ _WHERE = {
     "rollout": "evaluate",
     "run_trial": "trial",
     "evaluate_trial": "reevaluate",
+    "evaluate_front": "front",
     **{name: "errors" for name in __all__ if name.endswith(("Error", "Interrupted"))},
 }
 

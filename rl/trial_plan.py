@@ -142,6 +142,4 @@ def plan_trial(
         from .warmstart import resolve_parent
 
         parent = resolve_parent(request.parent, trial_dir, cfg)
-    return TrialPlan(
-        env_config=env_cfg, train_config=cfg, conditioning=conditioning, parent=parent
-    )
+    return TrialPlan(env_config=env_cfg, train_config=cfg, conditioning=conditioning, parent=parent)
