@@ -197,8 +197,11 @@ def cmd_warm_report(args: argparse.Namespace) -> None:
         "weighting of the validation objectives. A child matches at B steps when",
         "J(B) <= 1.05 J_cold; `holds` = from B on at every later evaluation.",
         "",
-        "| parent | alpha | seed | start (0 steps) deg / W | first match | holds from | at the end deg / W | cold deg / W |",
-        "|---|---|---|---|---|---|---|---|",
+        "Objectives (deg / W) after 0, 20,480, 51,200, 102,400 and 204,800 steps of fine-tuning",
+        "(the first curve evaluation at or past each).",
+        "",
+        "| parent | alpha | seed | first match | holds from | 0 | 20k | 51k | 102k | 205k | cold |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     data = []
     for d in sorted((STUDY / "warm").glob("*/a*-s*")):
@@ -229,10 +232,15 @@ def cmd_warm_report(args: argparse.Namespace) -> None:
                 "cold": ref,
             }
         )
+        at = []
+        for b in (0, 20_480, 51_200, 102_400, 204_800):
+            row = next((x for x in rows if x[0] >= b), rows[-1])
+            at.append(f"{row[1]:.2f} / {row[2]:.2f}")
         lines.append(
-            f"| {label} | {r.alpha:g} | {r.seed} | {rows[0][1]:.2f} / {rows[0][2]:.2f} | "
+            f"| {label} | {r.alpha:g} | {r.seed} | "
             f"{'-' if first is None else f'{first:,}'} | {'-' if holds is None else f'{holds:,}'} | "
-            f"{rows[-1][1]:.2f} / {rows[-1][2]:.2f} | {ref['e']:.2f} / {ref['p']:.2f} |"
+            + " | ".join(at)
+            + f" | {ref['e']:.2f} / {ref['p']:.2f} |"
         )
     RESULTS.mkdir(exist_ok=True)
     tag = f"_{args.tag}" if args.tag else ""

@@ -173,8 +173,15 @@ def evaluate_front(
     if policy_path.parent != d.resolve():
         stem = policy_path.parent.name
         timesteps = int(stem) if stem.isdigit() else 0
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # one observation per forward pass: threads only contend
     t0 = time.perf_counter()
-    front = evaluate_policy_front(d, policy_path.parent, label, val_cfg, alpha_set, timesteps)
+    try:
+        front = evaluate_policy_front(d, policy_path.parent, label, val_cfg, alpha_set, timesteps)
+    finally:
+        torch.set_num_threads(threads)
     fmu_file = _fmu_file(val_cfg)
     record = FrontRecord(
         trial_id=request.trial_id,
