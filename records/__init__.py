@@ -8,7 +8,20 @@ sha256, UTC timestamps, package versions). ``docs/records.md`` documents every
 field. Imports only the standard library and pydantic.
 """
 
-from .errors import RecordError, RecordsError, TrainConfigError
+from .conditioning import CONDITIONED_TOTAL_TIMESTEPS, ConditioningConfig, parse_alphas
+from .errors import ConditioningConfigError, RecordError, RecordsError, TrainConfigError
+from .front import (
+    FRONT_SCHEMA,
+    FRONTS_DIR,
+    FrontPoint,
+    FrontRecord,
+    PolicyFront,
+    UnionPoint,
+    non_dominated,
+    read_front,
+    union_front,
+    write_front,
+)
 from .io import (
     atomic_text_file,
     package_versions,
@@ -17,6 +30,7 @@ from .io import (
     utc_now,
     write_json_atomic,
 )
+from .lineage import Lineage, ParentRef
 from .objectives import (
     METRICS,
     OBJECTIVE_NAMES,
@@ -55,6 +69,9 @@ __all__ = [
     "Metric",
     "metric_value",
     "EXECUTION_FIELDS",
+    "CONDITIONED_TOTAL_TIMESTEPS",
+    "FRONTS_DIR",
+    "FRONT_SCHEMA",
     "OBJECTIVES",
     "OBJECTIVE_NAMES",
     "REQUEST_FILE",
@@ -65,7 +82,14 @@ __all__ = [
     "TRACE_COLUMNS",
     "TRACE_FILE",
     "TRACE_OPTIONAL_COLUMNS",
+    "ConditioningConfig",
+    "ConditioningConfigError",
+    "FrontPoint",
+    "FrontRecord",
+    "Lineage",
     "Objectives",
+    "ParentRef",
+    "PolicyFront",
     "RecordError",
     "RecordsError",
     "TrainConfig",
@@ -73,15 +97,21 @@ __all__ = [
     "TrialError",
     "TrialRequest",
     "TrialResult",
+    "UnionPoint",
     "atomic_text_file",
     "dump_result",
     "check_result_for",
     "package_versions",
+    "non_dominated",
+    "parse_alphas",
+    "read_front",
     "read_json",
     "read_request",
     "read_result",
     "sha256_file",
+    "union_front",
     "utc_now",
+    "write_front",
     "write_json_atomic",
     "write_request",
     "write_result",

@@ -24,10 +24,13 @@ import re
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import ConfigDict, Field, ValidationError, field_validator
 
+from ._models import Objectives, _Record
 from .errors import RecordError
+from .front import PolicyFront, UnionPoint
 from .io import read_json, write_json_atomic
+from .lineage import Lineage, ParentRef
 from .objectives import METRICS, REWARD_TERMS
 
 __all__ = [
@@ -59,30 +62,6 @@ RESULT_SCHEMA = "aero2-trial-result/2"
 #: (the validation energy over the profile's duration), see ``power_definition``.
 RESULT_SCHEMAS = ("aero2-trial-result/1", RESULT_SCHEMA)
 _TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
-
-
-class _Record(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-
-class Objectives(_Record):
-    """The two minimized objectives, from the raw validation trace."""
-
-    tracking_error_deg: float = Field(
-        description="mean |theta - theta_ref| [deg] on the validation profile"
-    )
-    power_w: float = Field(description="mean electrical power [W] on the validation profile")
-
-    @field_validator("tracking_error_deg", "power_w")
-    @classmethod
-    def _finite_nonneg(cls, v: float) -> float:
-        if not math.isfinite(v) or v < 0:
-            raise ValueError(f"must be a finite non-negative number, got {v!r}")
-        return v
-
-    def as_tuple(self) -> tuple[float, float]:
-        """``(tracking_error_deg, power_w)``."""
-        return self.tracking_error_deg, self.power_w
 
 
 def _finite_nonneg_or_none(v: float | None) -> float | None:
@@ -142,6 +121,14 @@ class TrialRequest(_Record):
         None,
         description="reward weights over records.REWARD_TERMS, a point of the simplex whose "
         "'energy' weight is alpha; None = (1 - alpha, alpha, 0)",
+    )
+    conditioning: dict[str, Any] | None = Field(
+        None,
+        description="train one policy over a range of alpha (records.ConditioningConfig fields); "
+        "None = one alpha",
+    )
+    parent: ParentRef | None = Field(
+        None, description="warm start: the policy this trial starts from (None = from scratch)"
     )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
@@ -249,6 +236,24 @@ class TrialResult(_Record):
         "step), 'sampled' (the power at the end of each step) or 'stall' (the stall bound); "
         "None in v1 records, whose power is 'sampled'",
     )
+    policy_sha256: str | None = Field(None, description="sha256 of policy.zip (v2)")
+    total_training_steps: int | None = Field(
+        None, ge=0, description="training_steps plus those of every ancestor policy (v2)"
+    )
+    parent: Lineage | None = Field(None, description="warm start: where the policy came from")
+    conditioning: dict[str, Any] | None = Field(
+        None, description="the resolved records.ConditioningConfig of a conditioned trial"
+    )
+    front: PolicyFront | None = Field(
+        None, description="conditioned: the final policy at every eval alpha"
+    )
+    checkpoint_fronts: list[PolicyFront] = Field(
+        default_factory=list, description="conditioned: each saved checkpoint at every eval alpha"
+    )
+    union_front: list[UnionPoint] = Field(
+        default_factory=list,
+        description="conditioned: the non-dominated union of front and checkpoint_fronts",
+    )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
 
@@ -261,7 +266,7 @@ class TrialResult(_Record):
 
     def model_post_init(self, __context: Any) -> None:
         if self.schema_ == "aero2-trial-result/1":
-            v2 = [name for name in _V2_FIELDS if getattr(self, name) is not None]
+            v2 = [name for name in _V2_FIELDS if getattr(self, name) not in (None, [])]
             if v2:
                 raise ValueError(f"{v2} need schema {RESULT_SCHEMA!r}, not 'aero2-trial-result/1'")
         if self.status == "completed" and self.objectives is None:
@@ -271,7 +276,17 @@ class TrialResult(_Record):
 
 
 #: Fields a v1 result record does not have.
-_V2_FIELDS = ("actuator", "power_definition")
+_V2_FIELDS = (
+    "actuator",
+    "power_definition",
+    "policy_sha256",
+    "total_training_steps",
+    "parent",
+    "conditioning",
+    "front",
+    "checkpoint_fronts",
+    "union_front",
+)
 
 
 def metric_value(result: TrialResult, name: str) -> float | None:
@@ -347,9 +362,14 @@ def write_request(trial_dir: str | os.PathLike[str], request: TrialRequest) -> P
 
 
 def dump_result(result: TrialResult) -> dict[str, Any]:
-    """The JSON form of a result; a v1 record keeps its v1 fields only."""
-    v1 = result.schema_ == "aero2-trial-result/1"
-    return result.model_dump(mode="json", by_alias=True, exclude=set(_V2_FIELDS) if v1 else None)
+    """The JSON form of a result; a v1 record keeps its own v1 fields only."""
+    if result.schema_ == "aero2-trial-result/1":
+        # only the fields the record holds: a v1 file read and written back is unchanged
+        # (fields added within v1 later are not filled in with their defaults)
+        return result.model_dump(
+            mode="json", by_alias=True, exclude=set(_V2_FIELDS), exclude_unset=True
+        )
+    return result.model_dump(mode="json", by_alias=True)
 
 
 def write_result(trial_dir: str | os.PathLike[str], result: TrialResult) -> Path:

@@ -1,4 +1,4 @@
-"""rl: one trial — train PPO for one alpha on the twin, evaluate it, write the trial record.
+"""rl: one trial — train PPO for one alpha (or one policy over a range of alpha) on the twin, evaluate it, write the trial record.
 
 ``import rl`` is light (no torch, no stable-baselines3); the names below load
 on first use. Knows nothing of sweeps: it reads ``request.json`` and writes
@@ -15,6 +15,8 @@ __all__ = [
     "TrialConfigError",
     "FMUChecksumError",
     "NonFiniteError",
+    "NotConditionedError",
+    "ParentPolicyError",
     "PolicyNotFoundError",
     "RLError",
     "TrainConfig",
@@ -22,6 +24,7 @@ __all__ = [
     "TrialInterrupted",
     "ValidationTrace",
     "VariableMapChecksumError",
+    "evaluate_front",
     "evaluate_trial",
     "rollout",
     "run_trial",
@@ -33,6 +36,7 @@ _WHERE = {
     "rollout": "evaluate",
     "run_trial": "trial",
     "evaluate_trial": "reevaluate",
+    "evaluate_front": "front",
     **{name: "errors" for name in __all__ if name.endswith(("Error", "Interrupted"))},
 }
 

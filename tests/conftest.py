@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import shutil
 import sys
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import pytest
@@ -29,6 +31,12 @@ TINY_TRAIN: dict[str, Any] = {
 def tiny_train() -> dict[str, Any]:
     """A fresh copy of :data:`TINY_TRAIN`, the smallest real training."""
     return dict(TINY_TRAIN)
+
+
+@pytest.fixture(scope="session")
+def tiny_train_shared() -> Mapping[str, Any]:
+    """:data:`TINY_TRAIN`, read-only, for module- and session-scoped fixtures."""
+    return MappingProxyType(TINY_TRAIN)
 
 
 @pytest.fixture(scope="session")
