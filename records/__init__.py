@@ -8,7 +8,13 @@ sha256, UTC timestamps, package versions). ``docs/records.md`` documents every
 field. Imports only the standard library and pydantic.
 """
 
-from .conditioning import CONDITIONED_TOTAL_TIMESTEPS, ConditioningConfig, parse_alphas
+from .conditioning import (
+    CONDITIONED_TOTAL_TIMESTEPS,
+    DEFAULT_BIN_WEIGHTS,
+    DEFAULT_CHECKPOINT_EVERY,
+    ConditioningConfig,
+    parse_alphas,
+)
 from .errors import ConditioningConfigError, RecordError, RecordsError, TrainConfigError
 from .front import (
     FRONT_SCHEMA,
@@ -70,6 +76,8 @@ __all__ = [
     "metric_value",
     "EXECUTION_FIELDS",
     "CONDITIONED_TOTAL_TIMESTEPS",
+    "DEFAULT_BIN_WEIGHTS",
+    "DEFAULT_CHECKPOINT_EVERY",
     "FRONTS_DIR",
     "FRONT_SCHEMA",
     "OBJECTIVES",

@@ -25,6 +25,8 @@ from .errors import ConditioningConfigError
 
 __all__ = [
     "CONDITIONED_TOTAL_TIMESTEPS",
+    "DEFAULT_BIN_WEIGHTS",
+    "DEFAULT_CHECKPOINT_EVERY",
     "DISTRIBUTIONS",
     "REWARD_SCALES",
     "ConditioningConfig",
@@ -38,6 +40,14 @@ REWARD_SCALES: tuple[str, ...] = ("none", "per_alpha")
 
 #: ``train.total_timesteps`` of a conditioned request that does not give it (``docs/rl.md``).
 CONDITIONED_TOTAL_TIMESTEPS = 1_500_000
+#: The bin weights of ``distribution = "bins"`` when none are given: ten equal alpha bins,
+#: the lowest drawn four times and the next twice as often as the middle ones, the highest
+#: half as often. The low-error end of the front (alpha near 0) is the hardest to learn
+#: from a policy shared with the other alphas; ``docs/results/conditioned.md`` compares it
+#: with uniform draws.
+DEFAULT_BIN_WEIGHTS: tuple[float, ...] = (4.0, 2.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5)
+#: ``checkpoint_every`` when not given: checkpoint fronts widen the reported union front.
+DEFAULT_CHECKPOINT_EVERY = 125_000
 
 #: Alphas are rounded to this many decimals (they name trace files).
 ALPHA_DECIMALS = 6
@@ -107,13 +117,14 @@ class ConditioningConfig:
     """Lowest alpha drawn in training."""
     alpha_high: float = 1.0
     """Highest alpha drawn in training."""
-    distribution: str = "uniform"
+    distribution: str = "bins"
     """How the episode's alpha is drawn at each reset: ``"uniform"`` on [low, high];
     ``"bins"``: [low, high] cut into ``len(weights)`` equal bins, a bin drawn with
     probability proportional to its weight, then uniform within it; ``"discrete"``: one of
     ``alphas``, each equally likely."""
     weights: tuple[float, ...] | None = None
-    """With ``"bins"``: the relative weight of each equal-width bin (non-negative, not all 0)."""
+    """With ``"bins"``: the relative weight of each equal-width bin (non-negative, not all 0);
+    ``None`` = :data:`DEFAULT_BIN_WEIGHTS`."""
     alphas: tuple[float, ...] | None = None
     """With ``"discrete"``: the alphas drawn from (within [low, high])."""
     reward_scale: str = "none"
@@ -124,7 +135,7 @@ class ConditioningConfig:
     """Alpha bins of ``reward_scale = "per_alpha"``."""
     eval_alphas: tuple[float, ...] = tuple(round(0.05 * k, 6) for k in range(21))
     """The alphas at which the final policy and every checkpoint are evaluated (the front)."""
-    checkpoint_every: int = 0
+    checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY
     """Save the policy every this many env steps (at the first rollout boundary at or past each
     multiple) into ``checkpoints/`` and evaluate its front; 0 = the final policy only."""
 
@@ -142,6 +153,8 @@ class ConditioningConfig:
             )
         w = self.weights
         if self.distribution == "bins":
+            if w is None:
+                w = DEFAULT_BIN_WEIGHTS
             if not isinstance(w, Sequence) or isinstance(w, str) or not w:
                 raise ConditioningConfigError(
                     "weights", f"'bins' needs a non-empty list of bin weights, got {w!r}"

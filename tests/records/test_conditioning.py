@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from records import ConditioningConfig, ConditioningConfigError, parse_alphas
@@ -41,7 +42,13 @@ def test_bad_alpha_sets_say_what_is_wrong(spec, says):
 
 def test_defaults_and_round_trip():
     cfg = ConditioningConfig()
-    assert (cfg.alpha_low, cfg.alpha_high, cfg.distribution) == (0.0, 1.0, "uniform")
+    assert (cfg.alpha_low, cfg.alpha_high, cfg.distribution) == (0.0, 1.0, "bins")
+    # ten equal bins over [0, 1]: P(alpha < 0.1) = 4 / 13.5, P(alpha > 0.9) = 0.5 / 13.5
+    w = np.asarray(cfg.weights)
+    assert len(w) == 10 and w[0] / w.sum() == pytest.approx(4 / 13.5)
+    assert w[-1] / w.sum() == pytest.approx(0.5 / 13.5)
+    assert cfg.checkpoint_every == 125_000
+    assert ConditioningConfig(distribution="uniform").weights is None
     assert cfg.eval_alphas == parse_alphas("0:1:0.05")
     d = cfg.to_dict()
     assert ConditioningConfig.from_dict(d) == cfg
@@ -58,10 +65,10 @@ def test_defaults_and_round_trip():
         ({"alpha_low": 0.6, "alpha_high": 0.5}, "conditioning.alpha_low"),
         ({"alpha_high": 1.2}, "conditioning.alpha_high"),
         ({"distribution": "beta"}, "conditioning.distribution"),
-        ({"distribution": "bins"}, "conditioning.weights"),
+        ({"distribution": "bins", "weights": []}, "conditioning.weights"),
         ({"distribution": "bins", "weights": [0, 0]}, "conditioning.weights"),
         ({"distribution": "bins", "weights": [1, -1]}, "conditioning.weights"),
-        ({"weights": [1, 2]}, "conditioning.weights"),
+        ({"distribution": "uniform", "weights": [1, 2]}, "conditioning.weights"),
         ({"distribution": "discrete"}, "conditioning.alphas"),
         (
             {"distribution": "discrete", "alphas": [0.1, 0.9], "alpha_high": 0.5},

@@ -36,7 +36,7 @@ def _draws(cfg: ConditioningConfig, n: int = 20000, seed: int = 0) -> np.ndarray
 
 # -- the sampler -------------------------------------------------------------------------------
 def test_uniform_draws_are_uniform_on_the_range():
-    x = _draws(ConditioningConfig(alpha_low=0.2, alpha_high=0.7))
+    x = _draws(ConditioningConfig(alpha_low=0.2, alpha_high=0.7, distribution="uniform"))
     assert x.min() >= 0.2 and x.max() <= 0.7
     assert stats.kstest(x, stats.uniform(loc=0.2, scale=0.5).cdf).pvalue > 1e-3
 

@@ -182,7 +182,7 @@ def test_conditioned_request_refuses_observe_alpha_false(make_trial):
 @pytest.mark.parametrize(
     ("cond", "field"),
     [
-        ({"distribution": "bins"}, "conditioning.weights"),
+        ({"distribution": "bins", "weights": []}, "conditioning.weights"),
         ({"eval_alphas": "0:1"}, "conditioning.eval_alphas"),
         ({"unknown": 1}, "conditioning.unknown"),
     ],
