@@ -19,6 +19,8 @@ STUDY      ?= runs/$(STRATEGY)
 STRATEGIES ?= grid,mobo
 REPEATS    ?= 5
 REPLAY     ?=
+DENSE_ALPHAS ?= 41
+DENSE_SEEDS  ?= 5
 EXECUTOR   ?= local
 ADDRESS    ?= auto
 
@@ -31,7 +33,7 @@ help:
 	@echo "make sweep        any strategy, STRATEGY=grid|grid-coarse|mobo|extremes|ols|mobo-extremes (runs/<name>)"
 	@echo "make compare      report (Table 1 + figures) from the grid and MOBO studies"
 	@echo "make repeat       R paired sweeps per strategy, metrics with intervals (STRATEGIES=grid,mobo, REPEATS=5, REPLAY=table, EXECUTOR=ray)"
-	@echo "make dense        train the dense replay table, 21 alpha x 3 seeds (real PPO, 63 trials)"
+	@echo "make dense        train the dense replay table, 41 alpha x 5 seeds (real PPO, 205 trials)"
 	@echo "make test         the whole test suite (slow end-to-end tests included)"
 	@echo "make test-fast    the test suite without the slow tests"
 	@echo "make bench        benchmark scripts (figures go to benchmarks/results/)"
@@ -75,7 +77,7 @@ repeat: $(STAMP)
 	$(BIN)/python -m mobo repeat --strategies $(STRATEGIES) --repeats $(REPEATS) --workers $(WORKERS) --executor $(EXECUTOR) --address $(ADDRESS) $(if $(REPLAY),--replay $(REPLAY))
 
 dense: $(STAMP)
-	$(BIN)/python -m mobo dense --alphas 21 --seeds 3 --study runs/dense --workers $(WORKERS) --executor $(EXECUTOR) --address $(ADDRESS)
+	$(BIN)/python -m mobo dense --alphas $(DENSE_ALPHAS) --seeds $(DENSE_SEEDS) --study runs/dense --workers $(WORKERS) --executor $(EXECUTOR) --address $(ADDRESS)
 
 # The quick benchmarks (a few minutes); the trial, sweep, Ray and replay
 # benchmarks take longer and are run by hand (commands in docs/benchmarks.md).
