@@ -13,20 +13,20 @@ learning rate is constant: the checkpoint at ``B`` steps is the policy a
     python benchmarks/conditioned_study.py report [--tag TAG] [--names a,b]
     python benchmarks/conditioned_study.py warm --parent runs/conditioned_study/uniform/s0 ...
 
-Metrics (the normalized scale of issue 12): objectives scaled by the ideal
-(2.97 deg, 0 W) and the nadir (20.0 deg, 14.25 W) of the dense replay table,
-reference point at nadir + 10 % of the range, i.e. (1.1, 1.1) normalized;
-hypervolume by pymoo. Per checkpoint: the normalized HV of that policy's
-front, its lowest tracking error, and the normalized HV of the union of all
-checkpoints up to it (what a run of that budget reports as its union front).
-The grid baseline is the 11-point grid (alpha 0, 0.1, ..., 1) of each seed of
-the committed replay table (``docs/results/replay/replay_table.json``), at
-11 x 471,040 env steps.
+Metrics: the normalized HV of the sweeps' reports (:mod:`mobo.metrics`),
+objectives scaled by the ideal and nadir of the non-dominated set of the
+dense table (``docs/results/dense/replay_table.json``), reference point at
+nadir + 10 % of the range. Per checkpoint: the normalized HV of that
+policy's front, its lowest tracking error, and the normalized HV of the
+union of all checkpoints up to it (what a run of that budget reports as its
+union front). The grid baseline is the 11-point grid (alpha 0, 0.1, ..., 1)
+on each seed of the dense table.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import statistics
@@ -43,40 +43,41 @@ sys.path.insert(0, str(ROOT))
 from records import TrialRequest, read_result, write_request  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
-STUDY = ROOT / "runs" / "conditioned_study"
-IDEAL = np.array([2.97, 0.0])
-NADIR = np.array([20.0, 14.25])
-REPLAY = ROOT / "docs" / "results" / "replay" / "replay_table.json"
-GRID_STEPS = 11 * 471_040
+STUDY = Path(os.environ.get("CONDITIONED_STUDY", ROOT / "runs" / "conditioned_study"))
+REPLAY = ROOT / "docs" / "results" / "dense" / "replay_table.json"
+GRID = [round(0.1 * k, 10) for k in range(11)]
+
+
+@functools.cache
+def _basis():
+    """The dense table and the normalization every replayed study of it uses (mobo.normalization)."""
+    from mobo.metrics import Normalization
+    from mobo.replay import ReplayTable
+
+    table = ReplayTable.load(REPLAY)
+    return table, Normalization.from_front(table.front(), "replay", str(REPLAY.relative_to(ROOT)))
 
 
 def nhv(points: list[tuple[float, float]]) -> float:
-    """Normalized hypervolume of objective pairs (deg, W); reference (1.1, 1.1) normalized."""
-    from pymoo.indicators.hv import HV
+    """Normalized hypervolume of objective pairs (deg, W), as the sweeps' reports compute it."""
+    from mobo.metrics import hypervolume_normalized
 
-    if not points:
-        return 0.0
-    p = (np.asarray(points, dtype=float) - IDEAL) / (NADIR - IDEAL)
-    return float(HV(ref_point=np.full(2, 1.1))(p))
+    return hypervolume_normalized(points, _basis()[1]) if points else 0.0
 
 
 def grid_baseline() -> dict[int, dict[str, float]]:
-    """Per seed of the replay table: the 11-point grid's normalized HV and lowest error."""
-    rows = json.loads(REPLAY.read_text())["rows"]
+    """Per seed of the dense table: the 11-point grid's normalized HV, lowest error and env steps."""
+    table, _ = _basis()
     out: dict[int, dict[str, float]] = {}
-    for seed in sorted({r["record"]["seed"] for r in rows}):
-        pts = [
-            tuple(r["record"]["objectives"][k] for k in ("tracking_error_deg", "power_w"))
-            for r in rows
-            if r["record"]["seed"] == seed
-            and abs(r["record"]["alpha"] * 10 - round(r["record"]["alpha"] * 10)) < 1e-9
-        ]
-        a0 = [
-            r["record"]["objectives"]["tracking_error_deg"]
-            for r in rows
-            if r["record"]["seed"] == seed and r["record"]["alpha"] == 0.0
-        ]
-        out[seed] = {"nhv": nhv(pts), "min_err": min(p[0] for p in pts), "a0_err": a0[0]}
+    rows = [r for r in table.rows if r.status == "completed"]
+    for seed in sorted({r.seed for r in rows}):
+        grid = [r for r in rows if r.seed == seed and any(abs(r.alpha - g) < 1e-9 for g in GRID)]
+        pts = [r.objectives.as_tuple() for r in grid]
+        out[seed] = {
+            "nhv": nhv(pts),
+            "min_err": min(p[0] for p in pts),
+            "steps": sum(r.training_steps or 0 for r in grid),
+        }
     return out
 
 
@@ -355,9 +356,22 @@ def _fmt(xs: list[float]) -> str:
     return f"{statistics.mean(xs):.3f} ± {statistics.stdev(xs):.3f}"
 
 
+def _ci95(xs: list[float]) -> str:
+    """Mean and 95 % Student-t interval."""
+    from scipy import stats
+
+    m = statistics.mean(xs)
+    if len(xs) < 2:
+        return f"{m:+.4f}"
+    h = stats.t.ppf(0.975, len(xs) - 1) * statistics.stdev(xs) / len(xs) ** 0.5
+    return f"{m:+.4f} [{m - h:+.4f}, {m + h:+.4f}]"
+
+
 def cmd_report(args: argparse.Namespace) -> None:
     grid = grid_baseline()
     grid_mean = statistics.mean(g["nhv"] for g in grid.values())
+    grid_steps = round(statistics.mean(g["steps"] for g in grid.values()))
+    _, norm = _basis()
     names = (
         args.names.split(",")
         if args.names
@@ -365,22 +379,27 @@ def cmd_report(args: argparse.Namespace) -> None:
             p.name for p in STUDY.iterdir() if p.is_dir() and p.name not in ("warm", "cold")
         )
     )
-    data = {"grid": grid, "grid_mean_nhv": grid_mean, "grid_steps": GRID_STEPS, "variants": {}}
+    data = {"grid": grid, "grid_mean_nhv": grid_mean, "grid_steps": grid_steps, "variants": {}}
     lines = [
         "# Conditioned training: front quality against env steps",
         "",
-        f"Generated by `python benchmarks/conditioned_study.py report` on {time.strftime('%Y-%m-%d')}.",
-        "Normalized HV: ideal (2.97 deg, 0 W), nadir (20.0 deg, 14.25 W), reference at nadir + 10 %.",
-        f"11-trial grid (replay table, {GRID_STEPS:,} env steps): "
+        f"Generated by `python benchmarks/conditioned_study.py report"
+        f"{' --names ' + args.names if args.names else ''}` on {time.strftime('%Y-%m-%d')}.",
+        f"Normalized HV (mobo.metrics): {norm.describe(['deg', 'W'])}.",
+        f"The 11-trial grid (alpha 0, 0.1, ..., 1) on each seed of the dense table "
+        f"({grid_steps:,} env steps): "
         + ", ".join(
-            f"seed {s} {g['nhv']:.3f} (lowest error {g['min_err']:.2f} deg)"
+            f"seed {s} {g['nhv']:.4f} (lowest error {g['min_err']:.2f} deg)"
             for s, g in grid.items()
         )
         + f"; mean {grid_mean:.4f}.",
         "",
-        "Per budget: mean ± sd over seeds of the front's normalized HV (`front`), of the union of the",
-        "checkpoints up to that budget (`union`), of the lowest error of the union [deg], and the seeds",
-        "whose union beats the grid mean.",
+        "Per budget (the checkpoint at that many steps; the learning rate is constant, so it is "
+        "the policy a run of that budget returns): mean ± sd over seeds of the normalized HV of "
+        "that policy's front (`front`) and of the union of the fronts of every checkpoint up to "
+        "it (`union`, what a run of that budget reports), the lowest error of the union [deg], "
+        "and the difference union - grid paired by seed index with its 95 % interval "
+        "(seed s of the conditioned runs against seed s of the dense table).",
         "",
     ]
     for name in names:
@@ -389,26 +408,30 @@ def cmd_report(args: argparse.Namespace) -> None:
             continue
         data["variants"][name] = rows
         cfg = rows[0]["conditioning"]
-        diff = {k: v for k, v in cfg.items() if k not in ("eval_alphas", "checkpoint_every")}
+        diff = {k: v for k, v in cfg.items() if k not in ("eval_alphas",)}
         lines += [
             f"## `{name}` ({len(rows)} seed(s): {', '.join(str(r['seed']) for r in rows)})",
             "",
             f"conditioning {json.dumps(diff)}, net_arch {rows[0]['train']['net_arch']}, "
-            f"{len(cfg['eval_alphas'])} eval alphas; train time {_fmt([r['train_seconds'] for r in rows])} s",
+            f"{len(cfg['eval_alphas'])} eval alphas; train time "
+            f"{_fmt([r['train_seconds'] for r in rows])} s, front evaluation "
+            f"{_fmt([r['front_eval_seconds'] or 0.0 for r in rows])} s",
             "",
-            "| steps | % of grid | front nHV | union nHV | union lowest error | union > grid mean |",
-            "|---|---|---|---|---|---|",
+            "| steps | % of grid | front nHV | union nHV | union lowest error | union - grid [95 % CI] | seeds above their grid |",
+            "|---|---|---|---|---|---|---|",
         ]
         steps = sorted({c["steps"] for r in rows for c in r["curve"]})
         for n in steps:
-            at = [c for r in rows for c in r["curve"] if c["steps"] == n]
+            at = [(r["seed"], c) for r in rows for c in r["curve"] if c["steps"] == n]
             if len(at) < len(rows):
                 continue
-            wins = sum(c["union_nhv"] > grid_mean for c in at)
+            paired = [c["union_nhv"] - grid[s]["nhv"] for s, c in at if s in grid]
+            wins = sum(d > 0 for d in paired)
             lines.append(
-                f"| {n:,} | {100 * n / GRID_STEPS:.0f} % | {_fmt([c['nhv'] for c in at])} | "
-                f"{_fmt([c['union_nhv'] for c in at])} | {_fmt([c['union_min_err'] for c in at])} | "
-                f"{wins} of {len(at)} |"
+                f"| {n:,} | {100 * n / grid_steps:.0f} % | {_fmt([c['nhv'] for _, c in at])} | "
+                f"{_fmt([c['union_nhv'] for _, c in at])} | "
+                f"{_fmt([c['union_min_err'] for _, c in at])} | "
+                f"{_ci95(paired) if paired else '-'} | {wins} of {len(paired)} |"
             )
         lines.append("")
     tag = f"_{args.tag}" if args.tag else ""
