@@ -15,7 +15,13 @@ from .conditioning import (
     ConditioningConfig,
     parse_alphas,
 )
-from .errors import ConditioningConfigError, RecordError, RecordsError, TrainConfigError
+from .errors import (
+    ConditioningConfigError,
+    ConfigFieldError,
+    RecordError,
+    RecordsError,
+    TrainConfigError,
+)
 from .front import (
     FRONT_SCHEMA,
     FRONTS_DIR,
@@ -92,6 +98,7 @@ __all__ = [
     "TRACE_OPTIONAL_COLUMNS",
     "ConditioningConfig",
     "ConditioningConfigError",
+    "ConfigFieldError",
     "FrontPoint",
     "FrontRecord",
     "Lineage",

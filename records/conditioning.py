@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from .errors import ConditioningConfigError
+from .errors import ConditioningConfigError, config_from_mapping
 
 __all__ = [
     "CONDITIONED_TOTAL_TIMESTEPS",
@@ -207,21 +207,7 @@ class ConditioningConfig:
             ConditioningConfigError: unknown field, wrong type or out of range; ``field``
                 names it.
         """
-        if not isinstance(data, Mapping):
-            raise ConditioningConfigError(
-                prefix.rstrip(".") or "conditioning",
-                f"must be an object, got {type(data).__name__}",
-            )
-        names = {f.name for f in dataclasses.fields(cls)}
-        for key in data:
-            if key not in names:
-                raise ConditioningConfigError(
-                    f"{prefix}{key}", f"unknown field (known: {', '.join(sorted(names))})"
-                )
-        try:
-            return cls(**dict(data))
-        except ConditioningConfigError as exc:
-            raise ConditioningConfigError(f"{prefix}{exc.field}", exc.reason) from None
+        return config_from_mapping(cls, data, prefix, ConditioningConfigError, "conditioning")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready mapping of every field (``from_dict`` inverts it)."""

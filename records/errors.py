@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any, TypeVar
 
-__all__ = ["ConditioningConfigError", "RecordError", "RecordsError", "TrainConfigError"]
+T = TypeVar("T")
+
+__all__ = [
+    "ConditioningConfigError",
+    "ConfigFieldError",
+    "RecordError",
+    "RecordsError",
+    "TrainConfigError",
+]
 
 
 class RecordsError(Exception):
@@ -27,8 +38,8 @@ class RecordError(RecordsError, ValueError):
         super().__init__(f"{self.path}{where}: {message}")
 
 
-class TrainConfigError(RecordsError, ValueError):
-    """A training configuration (:class:`records.TrainConfig`) is invalid.
+class ConfigFieldError(RecordsError, ValueError):
+    """A field of a configuration carried by a request is invalid.
 
     Attributes:
         field: dotted name of the bad field, e.g. ``"train.batch_size"``.
@@ -41,15 +52,31 @@ class TrainConfigError(RecordsError, ValueError):
         super().__init__(f"field '{field}': {message}")
 
 
-class ConditioningConfigError(RecordsError, ValueError):
-    """A conditioning configuration (:class:`records.ConditioningConfig`) is invalid.
+class TrainConfigError(ConfigFieldError):
+    """A training configuration (:class:`records.TrainConfig`) is invalid."""
 
-    Attributes:
-        field: dotted name of the bad field, e.g. ``"conditioning.weights"``.
-        reason: what is wrong with it, without the field name.
+
+class ConditioningConfigError(ConfigFieldError):
+    """A conditioning configuration (:class:`records.ConditioningConfig`) is invalid."""
+
+
+def config_from_mapping(
+    cls: type[T], data: Any, prefix: str, error: type[ConfigFieldError], name: str
+) -> T:
+    """``cls(**data)`` for a frozen config dataclass, with every error naming its dotted field.
+
+    Raises:
+        error: ``data`` is not a mapping, has a field ``cls`` does not know, or a value
+            ``cls`` refuses; ``field`` is prefixed with ``prefix`` (e.g. ``"train."``), or is
+            ``name`` for a ``data`` that is not a mapping and no prefix.
     """
-
-    def __init__(self, field: str, message: str):
-        self.field = field
-        self.reason = message
-        super().__init__(f"field '{field}': {message}")
+    if not isinstance(data, Mapping):
+        raise error(prefix.rstrip(".") or name, f"must be an object, got {type(data).__name__}")
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in names:
+            raise error(f"{prefix}{key}", f"unknown field (known: {', '.join(sorted(names))})")
+    try:
+        return cls(**dict(data))
+    except error as exc:
+        raise error(f"{prefix}{exc.field}", exc.reason) from None

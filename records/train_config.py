@@ -23,7 +23,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from .errors import TrainConfigError
+from .errors import TrainConfigError, config_from_mapping
 
 __all__ = ["EXECUTION_FIELDS", "TrainConfig"]
 
@@ -254,20 +254,7 @@ class TrainConfig:
             TrainConfigError: unknown field, wrong type or out of range; ``field``
                 names it.
         """
-        if not isinstance(data, Mapping):
-            raise TrainConfigError(
-                prefix.rstrip(".") or "train", f"must be an object, got {type(data).__name__}"
-            )
-        names = {f.name for f in dataclasses.fields(cls)}
-        for key in data:
-            if key not in names:
-                raise TrainConfigError(
-                    f"{prefix}{key}", f"unknown field (known: {', '.join(sorted(names))})"
-                )
-        try:
-            return cls(**dict(data))
-        except TrainConfigError as exc:
-            raise TrainConfigError(f"{prefix}{exc.field}", exc.reason) from None
+        return config_from_mapping(cls, data, prefix, TrainConfigError, "train")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready mapping of every field (``from_dict`` inverts it)."""
