@@ -35,7 +35,10 @@ from .objectives import DEFAULT_OBJECTIVES, check_objectives, lattice_size, pars
 
 __all__ = [
     "DEFAULT_TRIAL_COMMAND",
+    "FINETUNE_STRATEGIES",
     "IDENTITY_FIELDS",
+    "WARM_STARTS",
+    "WARM_START_TIMESTEPS",
     "StudyConfig",
     "check_trial_tables",
     "comparable_train",
@@ -60,7 +63,17 @@ IDENTITY_FIELDS = (
     "variable_map",
     "train",
     "env",
+    "conditioning",
+    "finetune_strategy",
+    "finetune_timesteps",
 )
+#: Per-alpha strategies that can choose the fine-tuning alphas of the ``conditioned`` strategy.
+FINETUNE_STRATEGIES = ("extremes", "ols")
+#: ``warm_start`` values: ``"none"`` (every trial from scratch) or ``"nearest"``.
+WARM_STARTS = ("none", "nearest")
+#: Training steps of a warm-started trial (fine-tuning, ``warm_start = "nearest"``) by default:
+#: the budget of :meth:`records.TrainConfig.fast`.
+WARM_START_TIMESTEPS = 102_400
 
 
 @dataclass(frozen=True)
@@ -111,6 +124,22 @@ class StudyConfig:
     """``"<metric> <= <bound>"`` (or ``>=``) over any :data:`records.METRICS` name: feasibility of a trial."""
     grid_points: int | None = None
     """Grid strategies: lattice points per edge of the weight simplex; ``None`` = from the budget."""
+    budget_steps: int | None = None
+    """Budget in training env steps as well: no trial is started whose requested
+    ``total_timesteps`` would take the study's requested steps past it; ``None`` = trials only."""
+    warm_start: str = "none"
+    """Per-alpha strategies: ``"nearest"`` starts each new trial from the completed trial whose
+    alpha is nearest (``warm_start_timesteps`` steps); ``"none"``: every trial from scratch."""
+    warm_start_timesteps: int = WARM_START_TIMESTEPS
+    """Training steps of a trial warm-started by ``warm_start = "nearest"``."""
+    conditioning: dict[str, Any] | None = None
+    """Strategy ``conditioned``: the conditioned trial's ``conditioning`` table
+    (:class:`records.ConditioningConfig` fields), passed verbatim; ``None`` = its defaults."""
+    finetune_strategy: str = "extremes"
+    """Strategy ``conditioned``: the per-alpha strategy choosing the fine-tuning alphas after
+    alpha 0 (one of :data:`FINETUNE_STRATEGIES`)."""
+    finetune_timesteps: int = WARM_START_TIMESTEPS
+    """Strategy ``conditioned``: training steps of each fine-tuning trial."""
     source: str | None = field(default=None, compare=False)
     """The file the config was read from (for error messages); not part of the config."""
 
@@ -170,6 +199,12 @@ class StudyConfig:
                 out[name] = list(getattr(self, name))
         if self.grid_points is not None:
             out["grid_points"] = self.grid_points
+        # added with warm starts and budgets in steps: left out at their defaults, as above
+        if self.budget_steps is not None:
+            out["budget_steps"] = self.budget_steps
+        if self.warm_start != "none":
+            out["warm_start"] = self.warm_start
+            out["warm_start_timesteps"] = self.warm_start_timesteps
         from .strategies import STRATEGIES
 
         used = STRATEGIES[
@@ -259,7 +294,50 @@ class StudyConfig:
             if not isinstance(getattr(self, name), dict):
                 bad(name, f"must be a table, got {getattr(self, name)!r}")
         self._validate_fronts(bad)
+        self._validate_warm_starts(bad)
         check_trial_tables(self)
+
+    def _validate_warm_starts(self, bad: Any) -> None:
+        """``budget_steps``, ``warm_start``, and the ``conditioned`` strategy's fields."""
+        for name in ("warm_start_timesteps", "finetune_timesteps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                bad(name, f"must be an integer >= 1 (training env steps), got {v!r}")
+        b = self.budget_steps
+        if b is not None and (isinstance(b, bool) or not isinstance(b, int) or b < 1):
+            bad("budget_steps", f"must be an integer >= 1 (training env steps), got {b!r}")
+        if self.warm_start not in WARM_STARTS:
+            bad("warm_start", f"must be one of {', '.join(WARM_STARTS)}, got {self.warm_start!r}")
+        conditioned = self.strategy == "conditioned"
+        if conditioned and self.warm_start != "none":
+            bad("warm_start", "the conditioned strategy warm-starts its fine-tuning trials itself")
+        if conditioned and len(self.objectives) != 2:
+            bad("objectives", "the conditioned strategy works with two objectives only")
+        if conditioned and self.constraints:
+            bad(
+                "constraints", "the conditioned strategy's union points carry no constraint metrics"
+            )
+        if self.finetune_strategy not in FINETUNE_STRATEGIES:
+            bad(
+                "finetune_strategy",
+                f"must be one of {', '.join(FINETUNE_STRATEGIES)}, got {self.finetune_strategy!r}",
+            )
+        c = self.conditioning
+        if c is None:
+            return
+        if not conditioned:
+            bad("conditioning", "is only read by strategy = 'conditioned'")
+        from records import ConditioningConfig, ConditioningConfigError
+
+        try:
+            ConditioningConfig.from_dict(c, prefix="conditioning.")
+        except ConditioningConfigError as exc:
+            bad(exc.field, exc.reason)
+
+    @property
+    def warm_starts(self) -> bool:
+        """Whether trials of this study may start from another trial's policy."""
+        return self.warm_start != "none" or (self.strategy == "conditioned" and self.budget > 1)
 
     def _validate_fronts(self, bad: Any) -> None:
         """``min_spacing`` and the metrics' normalization (``ideal_point``, ``nadir_point``, ``reference_front``)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
+    "ConditionedTrialError",
     "StudyConfigError",
     "MoboError",
     "StudyError",
@@ -12,6 +13,7 @@ __all__ = [
     "StudyMismatchError",
     "SweepError",
     "SweepInterrupted",
+    "WarmStartError",
 ]
 
 
@@ -97,3 +99,35 @@ class SweepInterrupted(MoboError):
             f"sweep interrupted by {signal.Signals(signum).name}; running trials were stopped "
             "and will be re-run when the same sweep command is run again"
         )
+
+
+class ConditionedTrialError(SweepError):
+    """The conditioned trial of a ``conditioned`` study failed, or left nothing to fine-tune from.
+
+    Attributes:
+        trial_id: the conditioned trial.
+        error_type: its result's error type (or what is missing).
+        detail: the first line of its error message.
+    """
+
+    def __init__(self, path: str | Path, trial_id: str, error_type: str, detail: str):
+        self.path, self.trial_id = Path(path), trial_id
+        self.error_type, self.detail = error_type, detail
+        super().__init__(
+            f"{self.path}: the conditioned trial {trial_id} failed ({error_type}: {detail}); "
+            "its front seeds the study and its policies parent every fine-tuning trial, so the "
+            "sweep stops (rerun with --fresh after fixing the cause)"
+        )
+
+
+class WarmStartError(SweepError):
+    """A warm start cannot be set up: its parent names no policy file or sha256.
+
+    Attributes:
+        path: the parent's trial folder.
+        reason: what is missing.
+    """
+
+    def __init__(self, path: str | Path, reason: str):
+        self.path, self.reason = Path(path), reason
+        super().__init__(f"{self.path}: cannot warm-start from this trial: {reason}")

@@ -113,6 +113,9 @@ class Executor(ABC):
     #: Whether trials run the trial command (``False``: answered otherwise, e.g. replayed;
     #: the sweep then does not open the plant before the first trial).
     runs_trial_command: bool = True
+    #: Why this executor cannot run warm-started or conditioned trials (``None``: it can).
+    #: A warm-started trial reads its parent's folder beside its own (``../<parent id>``).
+    refuses_lineage: str | None = None
 
     @abstractmethod
     def submit(self, spec: TrialSpec) -> TrialHandle:

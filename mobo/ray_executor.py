@@ -40,7 +40,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from records import REQUEST_FILE, sha256_file, utc_now
 
@@ -147,6 +147,11 @@ class RayExecutor(Executor):
     _owns_ray: bool = field(default=False, init=False)
     _shipped: dict[str, Any] = field(default_factory=dict, init=False)
     _remote: Any = field(default=None, init=False)
+    refuses_lineage: ClassVar[str | None] = (
+        "the Ray executor runs each trial in a scratch folder on a worker, where the parent "
+        "trial's folder is not: run warm starts (warm_start, strategy conditioned) with the "
+        "local executor"
+    )
 
     def __post_init__(self) -> None:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:

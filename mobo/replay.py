@@ -366,6 +366,10 @@ class ReplayExecutor(Executor):
     """
 
     runs_trial_command = False
+    refuses_lineage = (
+        "a replay table holds cold one-alpha trainings: a conditioned or warm-started trial "
+        "has no row to replay (run it for real, without --replay)"
+    )
 
     def __init__(
         self,
@@ -397,6 +401,8 @@ class ReplayExecutor(Executor):
             raise ValueError(f"trial {spec.trial_id} is already running")
         handle = TrialHandle(spec, 0.0, utc_now(), worker="replay")
         req = read_request(spec.trial_dir / REQUEST_FILE)
+        if req.conditioning is not None or req.parent is not None:
+            raise ReplayTableError(self.table.path or "<table>", self.refuses_lineage)
         point = weights_point(req.weights, req.alpha)
         if self.shared:
             visit = self._visit(Path(spec.trial_dir), point)

@@ -20,6 +20,7 @@ lost trials are re-run and not counted; a trial lost more than
 
 from __future__ import annotations
 
+import copy
 import os
 import signal
 import sys
@@ -47,17 +48,19 @@ from records import (
 )
 
 from .config import StudyConfig
-from .errors import SweepError, SweepInterrupted
+from .cost import requested_steps
+from .errors import StudyConfigError, SweepError, SweepInterrupted
 from .executors import Completion, Executor, LocalExecutor, TrialSpec
 from .metrics import hypervolume
 from .objectives import objective_specs, request_weights
+from .parents import nearest_parent
 from .plant import check_plant, resolve_fmu, resolve_variable_map
 from .reference import derive_reference_point
-from .strategies import make_strategy
+from .strategies import Suggestion, make_strategy
 from .study import LOG_FILE, STUDY_SCHEMA, Study, TrialRecord
 from .text import Progress, hms
 
-__all__ = ["SweepSummary", "materialize_files", "run_sweep", "study_meta"]
+__all__ = ["SweepSummary", "check_executor", "materialize_files", "run_sweep", "study_meta"]
 
 
 @dataclass(frozen=True)
@@ -201,6 +204,7 @@ class _Driver:
         self.progress = Progress(study, config, out)
         self.retries: Counter[str] = Counter()
         self.trial_seconds = 0.0
+        self.steps_spent = False  # budget_steps leaves no room for the next suggested trial
 
     def _submit(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
         if (
@@ -231,33 +235,30 @@ class _Driver:
         for rec in waiting[: self.executor.free]:
             self._submit(rec, records, rerun=True)
             running.add(rec.trial_id)
-        room = self.config.budget - len(records)
+        room = 0 if self.steps_spent else self.config.budget - len(records)
         suggested = 0
         if self.executor.free > 0 and room > 0 and all(r.trial_id in running for r in waiting):
             for s in self.strategy.suggest(records, min(self.executor.free, room)):
-                suggested += 1
                 number = len(records)
-                alpha, weights = request_weights(self.config.objectives, s.point)
-                req = TrialRequest(
-                    trial_id=f"{number:04d}",
-                    alpha=alpha,
-                    weights=weights,
-                    seed=self.config.trial_seed(number),
-                    fmu=self.fmu,
-                    fmu_sha256=self.study.meta["fmu_sha256"],
-                    variable_map=self.config.variable_map,
-                    variable_map_sha256=self.variable_map_sha256,
-                    train=self.config.train,
-                    env=self.config.env,
-                    study=self.study.name,
-                )
-                rec = self.study.new_trial(number, req, {"generator": s.generator, **s.extra})
+                req = self._request(number, s, records)
+                if not self._fits(req, records):
+                    break
+                suggested += 1
+                extra = {"generator": s.generator, **s.extra}
+                rec = self.study.new_trial(number, req, extra)
                 records.append(rec)
                 self._submit(rec, records, rerun=False)
-        if suggested and self.executor.free > 0 and len(records) < self.config.budget:
+        if (
+            suggested
+            and self.executor.free > 0
+            and len(records) < self.config.budget
+            and not self.steps_spent
+        ):
             return True  # Ax may give fewer candidates than asked (e.g. at the Sobol -> BO switch): ask again
         if not self.executor.running():
-            if all(r.final for r in records) and len(records) >= self.config.budget:
+            if all(r.final for r in records) and (
+                len(records) >= self.config.budget or self.steps_spent
+            ):
                 return False
             raise SweepError(
                 f"{self.study.path}: the strategy suggested no trial and none is running"
@@ -274,6 +275,54 @@ class _Driver:
             )
             self.progress.say(f"running: {busy} | {self.progress.status(records)}")
         return True
+
+    def _request(self, number: int, s: Suggestion, records: list[TrialRecord]) -> TrialRequest:
+        """Trial ``number``'s request: the study's tables, then the suggestion's own fields, then
+        (``warm_start = "nearest"``) the nearest completed trial as its parent."""
+        alpha, weights = request_weights(self.config.objectives, s.point)
+        fields = {k: copy.deepcopy(v) for k, v in s.request.items()}
+        if self.config.warm_start == "nearest" and "parent" not in fields:
+            parent = nearest_parent(records, alpha)
+            if parent is not None:
+                fields.update(parent.request_fields(self.config.warm_start_timesteps))
+                s.extra.update(parent.describe())
+        train = {**self.config.train, **fields.pop("train", {})}
+        env = {**self.config.env, **fields.pop("env", {})}
+        return TrialRequest(
+            trial_id=f"{number:04d}",
+            alpha=alpha,
+            weights=weights,
+            seed=self.config.trial_seed(number),
+            fmu=self.fmu,
+            fmu_sha256=self.study.meta["fmu_sha256"],
+            variable_map=self.config.variable_map,
+            variable_map_sha256=self.variable_map_sha256,
+            train=train,
+            env=env,
+            study=self.study.name,
+            **fields,
+        )
+
+    def _fits(self, req: TrialRequest, records: list[TrialRecord]) -> bool:
+        """Whether ``req`` fits ``budget_steps`` beside every trial so far (by requested steps)."""
+        limit = self.config.budget_steps
+        if limit is None:
+            return True
+        spent = sum(requested_steps(r.request) for r in records)
+        if spent + requested_steps(req) <= limit:
+            return True
+        if not records:
+            raise StudyConfigError(
+                "budget_steps",
+                f"{limit} env steps do not cover the first trial's {requested_steps(req)}",
+                self.config.source,
+            )
+        self.steps_spent = True
+        self.progress.say(
+            f"budget_steps: {spent} env steps requested so far, the next trial asks "
+            f"{requested_steps(req)} more than the {limit} left room for: no more trials"
+        )
+        return False
 
     def _finish(self, c: Completion) -> None:
         d = c.spec.trial_dir
@@ -323,6 +372,21 @@ class _Driver:
         self.progress.finished(records[number], records, c.wall_seconds)
 
 
+def check_executor(config: StudyConfig, executor: Executor | None) -> None:
+    """Refuse a study whose trials the executor cannot run (warm starts, conditioned trials).
+
+    Raises:
+        StudyConfigError: naming ``warm_start`` or ``strategy`` and the executor's reason.
+    """
+    why = getattr(executor, "refuses_lineage", None)
+    if why is None:
+        return
+    if config.warm_start != "none":
+        raise StudyConfigError("warm_start", why, config.source)
+    if config.strategy == "conditioned":
+        raise StudyConfigError("strategy", why, config.source)
+
+
 def run_sweep(
     study_dir: str | Path,
     config: StudyConfig,
@@ -339,6 +403,7 @@ def run_sweep(
         SweepInterrupted: SIGTERM / SIGINT / SIGHUP; trials were stopped and stay pending.
     """
     t0 = time.monotonic()
+    check_executor(config, executor)
     study_dir = Path(os.path.abspath(study_dir))  # "." gets its folder's name
     fmu, sha = resolve_fmu(config)
     vmap, vmap_sha = resolve_variable_map(config, fmu)

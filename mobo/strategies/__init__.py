@@ -13,6 +13,7 @@ uninterrupted one would have. :data:`STRATEGIES` is the one table of them;
 ``extremes``       alpha 0 and 1, then bisect the largest normalized front gap
 ``ols``            alpha 0 and 1, then optimistic linear support corner weights
 ``mobo-extremes``  alpha 0 and 1, then qLogNEHVI on normalized objectives
+``conditioned``    one alpha-conditioned training, then warm-started fine-tuning trials
 =================  ==========================================================
 
 With ``k > 2`` objectives every strategy works over the weight simplex
@@ -28,6 +29,7 @@ from pathlib import Path
 from ..config import StudyConfig
 from .ax_mobo import BO_OPTIMIZER, BO_TORCH_THREADS, MoboExtremesStrategy, MoboStrategy
 from .base import Observed, Strategy, Suggestion, free_points
+from .conditioned import ConditionedStrategy
 from .extremes import ExtremesStrategy, front_gaps
 from .grid import GridStrategy, coarse_to_fine, farthest_first
 from .ols import OLSStrategy, corner_weights, reward_scale
@@ -37,6 +39,7 @@ __all__ = [
     "BO_OPTIMIZER",
     "BO_TORCH_THREADS",
     "STRATEGIES",
+    "ConditionedStrategy",
     "ExtremesStrategy",
     "GridStrategy",
     "MoboExtremesStrategy",
@@ -115,6 +118,17 @@ STRATEGIES: dict[str, StrategyInfo] = {
         lambda c, r, d: MoboExtremesStrategy(c, r, _snapshot(d)),
         ("min_spacing",),
         "alpha 0 and 1, then qLogNEHVI on normalized objectives (reference from the data)",
+    ),
+    "conditioned": StrategyInfo(
+        lambda c, r, d: ConditionedStrategy(
+            c.conditioning,
+            c.finetune_strategy,
+            c.finetune_timesteps,
+            c.min_spacing,
+            dt=float(c.env.get("dt", 0.1)),
+        ),
+        ("conditioning", "finetune_strategy", "finetune_timesteps", "min_spacing"),
+        "one alpha-conditioned training (its union front), then warm-started fine-tuning trials",
     ),
 }
 

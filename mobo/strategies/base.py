@@ -39,12 +39,15 @@ class Suggestion:
             the energy weight, for the paper's objectives); the first gets ``1 - alpha``.
         weights: with ``k > 2`` objectives, the point of the simplex (one weight
             per objective, in objective order); ``alpha`` is then its second weight.
+        request: fields of the trial request beyond the study's (``conditioning``,
+            ``parent``; ``train`` and ``env`` entries update the study's tables).
     """
 
     alpha: float
     generator: str
     extra: dict[str, Any] = field(default_factory=dict)
     weights: tuple[float, ...] | None = None
+    request: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def at(
@@ -81,11 +84,15 @@ class Observed:
         done: ``(alpha, objectives)`` of each completed trial, in trial order.
         failed: alphas of failed trials.
         pending: alphas of trials without a final record (running, or about to be).
+        seeded: the first ``seeded`` entries of ``done`` shape the front but are
+            no trials at their alphas (the union front of a conditioned trial,
+            whose alphas are still free for fine-tuning trials).
     """
 
     done: tuple[tuple[float, tuple[float, ...]], ...] = ()
     failed: tuple[float, ...] = ()
     pending: tuple[float, ...] = ()
+    seeded: int = 0
 
     @classmethod
     def of(cls, records: Sequence[TrialRecord]) -> Observed:
@@ -109,7 +116,8 @@ class Observed:
     @property
     def tried(self) -> tuple[float, ...]:
         """Every alpha with a trial (completed, failed or pending), ascending."""
-        return tuple(sorted({a for a, _ in self.done} | set(self.failed) | set(self.pending)))
+        own = self.done[self.seeded :]
+        return tuple(sorted({a for a, _ in own} | set(self.failed) | set(self.pending)))
 
     def clearance(self, alpha: float, pending_only: bool = False) -> float:
         """Distance from ``alpha`` to the nearest tried (or pending) alpha; ``inf`` if none."""
