@@ -63,7 +63,9 @@ def executor_from_args(args: argparse.Namespace, config: Any) -> Any:
     if getattr(args, "executor", "local") != "ray":
         return None
     from .ray_executor import RayExecutor
+    from .sweep import check_executor
 
+    check_executor(config, RayExecutor)  # warm starts need the local executor
     address = None if args.address == "local" else args.address
     ex = RayExecutor(
         address=address,

@@ -134,7 +134,8 @@ class StudyConfig:
     """Training steps of a trial warm-started by ``warm_start = "nearest"``."""
     conditioning: dict[str, Any] | None = None
     """Strategy ``conditioned``: the conditioned trial's ``conditioning`` table
-    (:class:`records.ConditioningConfig` fields), passed verbatim; ``None`` = its defaults."""
+    (:class:`records.ConditioningConfig` fields, checked with any strategy, read by
+    ``conditioned`` only), passed verbatim; ``None`` = rl's defaults."""
     finetune_strategy: str = "extremes"
     """Strategy ``conditioned``: the per-alpha strategy choosing the fine-tuning alphas after
     alpha 0 (one of :data:`FINETUNE_STRATEGIES`)."""
@@ -325,8 +326,6 @@ class StudyConfig:
         c = self.conditioning
         if c is None:
             return
-        if not conditioned:
-            bad("conditioning", "is only read by strategy = 'conditioned'")
         from records import ConditioningConfig, ConditioningConfigError
 
         try:

@@ -417,3 +417,35 @@ def plot_validation_traces(
         ax.grid(alpha=0.3)
     axes[0].set_title(f"Validation profile: policies on the Pareto front {title}".strip())
     return _save(fig, path)
+
+
+def plot_cost_progression(
+    series: dict[str, Sequence[tuple[float, float, float, float]]],
+    path: Path,
+    title: str = "",
+) -> Path:
+    """Front quality against training cost: normalized HV against env steps and wall time.
+
+    Args:
+        series: label -> ``(env_steps, wall_seconds, hypervolume_normalized, hypervolume)``
+            after each trial (for repeated sweeps: means over the seeds at each trial count).
+        title: figure title.
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for label, pts in series.items():
+        if not pts:
+            continue
+        st = _style(label.split(" ")[0])
+        steps, secs, hvn, _ = (np.asarray(c, dtype=float) for c in zip(*pts, strict=True))
+        for ax, x in zip(axes, (steps, secs), strict=True):
+            ax.plot(x, hvn, marker=st["marker"], ms=4, color=st["color"], label=label)
+    axes[0].set_xlabel("training env steps (sum of the trials' own)")
+    axes[1].set_xlabel("trial wall time [s] (summed)")
+    for ax in axes:
+        ax.set_ylabel("normalized hypervolume")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return _save(fig, path)

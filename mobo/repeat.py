@@ -47,8 +47,9 @@ from typing import Any, TextIO
 from records import utc_now, write_json_atomic
 
 from .config import StudyConfig
+from .cost import point_progression, study_objectives
 from .executors import Executor
-from .metrics import FrontMetrics, progression, trials_to_reach
+from .metrics import FrontMetrics, trials_to_reach
 from .normalization import MetricBasis, metric_basis
 from .paired import mean_interval, paired_comparison
 from .study import Study
@@ -142,11 +143,10 @@ def progress_rows(
     study = Study.load(study_dir)
     recs = [r for r in study.records() if r.final]
     norm, front = (basis.normalization, basis.front) if basis is not None else (None, None)
-    prog: list[FrontMetrics] = progression(
-        [r.objectives for r in recs], study.reference_point, norm, front
-    )
-    rows, steps, secs = [], 0, 0.0
+    prog: list[FrontMetrics] = point_progression(recs, study.reference_point, norm, front)
+    rows, steps, secs, done = [], 0, 0.0, 0
     for k, (rec, m) in enumerate(zip(recs, prog, strict=True), start=1):
+        done += rec.objectives is not None
         steps += int(rec.result.training_steps or 0)
         secs += float(rec.result.wall_seconds or 0.0)
         rows.append(
@@ -161,7 +161,7 @@ def progress_rows(
                 float(rec.alpha),
                 rec.generator,
                 rec.result.status,
-                m.n_points,
+                done,
                 m.n_front,
                 m.hypervolume,
                 m.hypervolume_normalized,
@@ -325,6 +325,10 @@ def run_repeat(
     mode = "real" if replay is None else "replay"
     if replay is not None:
         from .replay import ReplayExecutor
+        from .sweep import check_executor
+
+        for strategy in strategies:  # before any sweep runs
+            check_executor(config.replace(strategy=strategy), ReplayExecutor)
 
         config = config.replace(reference_point=replay.reference_point)
         if config.reference_front is None and replay.path is not None and replay.path.is_file():
@@ -363,9 +367,7 @@ def run_repeat(
             )
             run_sweep(d, cfg, fresh=fresh, executor=ex, out=out)
             dirs.append((strategy, k, seed, d))
-    pooled = [
-        r.objectives for *_, d in dirs for r in Study.load(d).records() if r.objectives is not None
-    ]
+    pooled = [p for *_, d in dirs for p in study_objectives(Study.load(d).records())]
     basis = metric_basis(config, pooled, table=replay, what=f"all {len(dirs)} sweeps")
     rows = [row for s, k, seed, d in dirs for row in progress_rows(d, mode, s, k, seed, basis)]
     by_sweep: dict[tuple[str, int], list[ProgressRow]] = {}

@@ -215,6 +215,7 @@ def write_report(
             f"![metrics against trials]({figure.name})",
             "",
         ]
+    lines += cost_section(root, rows, strategies, mode)
     lines += [
         f"## Every sweep ({mode} mode), after its last trial",
         "",
@@ -239,3 +240,48 @@ def write_report(
     with atomic_text_file(report) as f:
         f.write("\n".join(lines))
     return report, runs_csv, summary_csv, paired_csv, figure
+
+
+def cost_section(
+    root: Path, rows: Sequence[Any], strategies: Sequence[str], mode: str
+) -> list[str]:
+    """Front quality against cost: per strategy and trial count, the mean env steps, trial wall
+    time and normalized HV over the seeds (a table and ``repeat_cost.png``)."""
+    series: dict[str, list[tuple[float, float, float, float]]] = {}
+    lines = [
+        f"## Front quality against cost ({mode} mode)",
+        "",
+        "Per strategy and trial count, the mean over the seeds of the training env steps so far "
+        "(the sum of the trials' own `training_steps`), the trial wall time so far (summed) and "
+        "the normalized and paper hypervolume.",
+        "",
+        "| strategy | trials | sweeps | env steps | trial time [s] | normalized HV | paper HV |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for strategy in strategies:
+        by: dict[int, list[Any]] = {}
+        for r in rows:
+            if r.strategy == strategy:
+                by.setdefault(r.trials, []).append(r)
+        pts = []
+        for k in sorted(by):
+            rs = by[k]
+            mean = [
+                sum(getattr(r, a) for r in rs) / len(rs)
+                for a in ("env_steps", "trial_seconds", "hypervolume_normalized", "hypervolume")
+            ]
+            pts.append(tuple(mean))
+            lines.append(
+                f"| {strategy} | {k} | {len(rs)} | {mean[0]:.0f} | {mean[1]:.0f} | "
+                f"{_f(mean[2], 4)} | {_f(mean[3])} |"
+            )
+        series[strategy] = pts
+    lines.append("")
+    if rows:
+        from . import plots
+
+        fig = plots.plot_cost_progression(
+            series, root / "repeat_cost.png", f"{mode} mode: normalized HV against cost"
+        )
+        lines += [f"![normalized HV against cost]({fig.name})", ""]
+    return lines

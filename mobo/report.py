@@ -30,8 +30,9 @@ import numpy as np
 
 from records import atomic_text_file
 
+from .cost import cost_lines, cost_progression, point_progression, study_objectives
 from .errors import StudyError
-from .metrics import FrontMetrics, front_metrics, pareto_mask, progression, trials_to_reach
+from .metrics import FrontMetrics, front_metrics, pareto_mask, trials_to_reach
 from .normalization import MetricBasis, metric_basis
 from .study import Study, TrialRecord
 from .text import number as _fmt
@@ -97,7 +98,8 @@ def strategy_label(strategy: str) -> str:
 
 
 def _final_objectives(study: Study) -> list[tuple[float, float]]:
-    return [r.objectives for r in study.records() if r.objectives is not None]
+    """Every point of the completed trials (a conditioned trial's whole union front)."""
+    return study_objectives(study.records())
 
 
 def load_study_data(
@@ -120,7 +122,7 @@ def load_study_data(
             study.config, _final_objectives(study), what=f"study {study.path.name}'s own trials"
         )
     norm, front = (basis.normalization, basis.front) if basis is not None else (None, None)
-    prog = progression([r.objectives for r in records], ref, norm, front)
+    prog = point_progression(records, ref, norm, front)
     strategy = str(study.meta.get("strategy", "?"))
     return StudyData(
         label or f"{strategy_label(strategy)} ({study.path.name})",
@@ -286,6 +288,7 @@ def compare(
             plots.plot_validation_traces(traces, out / name, f"of {s.label}")
             trace_figs.append((s.label, name))
     write_summary_csv(summary_rows(grid) + summary_rows(mobo), out / "summary.csv")
+    cost_md = _cost_section(studies, out, norm, basis.front if basis is not None else None)
 
     def reach(attr: str) -> int | None:
         if not grid.progression:
@@ -351,6 +354,7 @@ def compare(
     lines += [
         f"Validation time series, {label}:\n\n![{label}]({name})\n" for label, name in trace_figs
     ]
+    lines += cost_md
     lines += ["## Pareto fronts", ""]
     for s in studies:
         lines.append(
@@ -391,4 +395,37 @@ def status_text(study_dir: str | Path) -> str:
     )
     if data.basis is not None:
         lines += data.basis.describe()
+    norm, front = (
+        (data.basis.normalization, data.basis.front) if data.basis is not None else (None, None)
+    )
+    cost = cost_progression(data.records, data.reference, norm, front)
+    if cost:
+        lines += [
+            "",
+            *cost_lines(cost, "Front quality against cost (env steps: sum of training_steps):"),
+        ]
     return "\n".join(lines)
+
+
+def _cost_section(studies: list[StudyData], out: Path, norm: Any, front: Any) -> list[str]:
+    """The report's "Front quality against cost" section and its figure ``hv_cost.png``."""
+    from . import plots
+
+    lines = [
+        "## Front quality against cost",
+        "",
+        "Env steps = the sum of the trials' own `training_steps` (a warm-started trial's "
+        "ancestors are counted once, in their own trials); wall time = the sum of the trials' "
+        "`wall_seconds`. A conditioned trial adds its whole union front at once.",
+        "",
+    ]
+    series = {}
+    for s in studies:
+        cost = cost_progression(s.records, s.reference, norm, front)
+        series[s.label] = [
+            (c.env_steps, c.wall_seconds, c.metrics.hypervolume_normalized, c.metrics.hypervolume)
+            for c in cost
+        ]
+        lines += [*cost_lines(cost, f"**{s.label}**"), ""]
+    plots.plot_cost_progression(series, out / "hv_cost.png", "front quality against cost")
+    return lines + ["![cost](hv_cost.png)", ""]

@@ -48,7 +48,7 @@ from records import (
 )
 
 from .config import StudyConfig
-from .cost import requested_steps
+from .cost import requested_steps, study_objectives
 from .errors import StudyConfigError, SweepError, SweepInterrupted
 from .executors import Completion, Executor, LocalExecutor, TrialSpec
 from .metrics import hypervolume
@@ -429,7 +429,7 @@ def run_sweep(
                 pass
         records = study.records()
         pts = [r.objectives for r in records if r.objectives is not None]
-        feasible = [r.objectives for r in records if r.objectives is not None and r.feasible]
+        feasible = study_objectives([r for r in records if r.objectives is not None and r.feasible])
         failed = [r for r in records if r.final and not r.completed]
         first = None
         if failed and failed[0].result is not None and failed[0].result.error is not None:

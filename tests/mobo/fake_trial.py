@@ -29,6 +29,32 @@ Behaviour is set by ``request.train["fake"]`` (a dict, default ``{}``):
 * ``deaf_ids``: trial ids that ignore SIGTERM (a trial stuck where no handler runs),
 * ``no_actuator_ids``: trial ids whose completed result has no actuator metrics,
 * ``calls_log``: file to which ``start <id>`` and ``done <id>`` lines are appended.
+
+Every completed trial saves a stand-in ``policy.zip`` (bytes naming the trial)
+and records its ``policy_sha256``; ``training_steps`` is the request's
+``train.total_timesteps`` (0 when not given; a conditioned request without it:
+``records.CONDITIONED_TOTAL_TIMESTEPS``).
+
+A **conditioned** request (``conditioning`` set) writes a v2 result with a toy
+front at the conditioning's ``eval_alphas`` (``a``), a known function a little
+worse than the one-alpha trial's::
+
+    final policy:  tracking_error_deg = 2.5 + 16 a^2,  power_w = 3.5 + 60 (1 - a)^2
+    checkpoint:    the final policy's point + (1, 1), except at the largest eval alpha,
+                   where it is the final policy's point - (0.5, 0.5)
+
+The checkpoint (only with ``checkpoint_every > 0``) is at half the training
+steps, ``checkpoints/<steps, 10 digits>/policy.zip``. ``front``,
+``checkpoint_fronts`` and ``union_front`` (``records.union_front``) are
+filled as rl fills them, each policy with its sha256; the top-level
+objectives are the final policy's at the request's alpha.
+
+A **warm-started** request (``parent`` set) checks as rl does that the
+parent's policy file exists with the sha256 named, that the parent's record
+is completed, and that a conditioned parent's child sets
+``env.observe_alpha = true``; otherwise it writes a failed result
+(``ParentPolicyError``). It records the lineage (``parent``) and
+``total_training_steps`` (its own plus the parent policy's lineage).
 """
 
 from __future__ import annotations
@@ -41,13 +67,114 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from records import (  # noqa: E402
+    CONDITIONED_TOTAL_TIMESTEPS,
     ActuatorMetrics,
+    ConditioningConfig,
+    FrontPoint,
+    Lineage,
     Objectives,
+    PolicyFront,
     TrialError,
     TrialResult,
     read_request,
+    read_result,
+    sha256_file,
+    union_front,
     write_result,
 )
+
+
+def _save_policy(d: Path, rel: str, text: str) -> str:
+    """A stand-in policy file; its sha256."""
+    f = d / rel
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_text(text)
+    return sha256_file(f)
+
+
+def toy_front(a: float, checkpoint: bool, top: float) -> tuple[float, float]:
+    """The conditioned toy front at ``a`` (see the module docstring)."""
+    e, p = 2.5 + 16.0 * a**2, 3.5 + 60.0 * (1.0 - a) ** 2
+    if not checkpoint:
+        return e, p
+    return (e - 0.5, p - 0.5) if abs(a - top) < 1e-12 else (e + 1.0, p + 1.0)
+
+
+def conditioned_fields(d: Path, req, steps: int) -> dict:
+    """The v2 fields of a conditioned fake result (front, checkpoint fronts, union, sha256)."""
+    cond = ConditioningConfig.from_dict(req.conditioning or {})
+    alphas, top = cond.eval_alphas, max(cond.eval_alphas)
+    fronts = []
+    specs = [("final", "policy.zip", steps, False)]
+    if cond.checkpoint_every > 0:
+        half = steps // 2
+        specs.append((f"{half:010d}", f"checkpoints/{half:010d}/policy.zip", half, True))
+    for label, policy, ts, ckpt in specs:
+        sha = _save_policy(d, policy, f"fake conditioned policy {req.trial_id} {label}\n")
+        points = []
+        for a in alphas:
+            e, p = toy_front(a, ckpt, top)
+            trace = f"fronts/{label}/a{a:.6f}.csv"
+            (d / trace).parent.mkdir(parents=True, exist_ok=True)
+            (d / trace).write_text(
+                f"time_s,theta_deg,theta_ref_deg,u_v,power_w\n0.0,0.0,10.0,0.0,{p:.3f}\n"
+            )
+            points.append(
+                FrontPoint(
+                    alpha=a, objectives=Objectives(tracking_error_deg=e, power_w=p), trace=trace
+                )
+            )
+        fronts.append(
+            PolicyFront(label=label, policy=policy, policy_sha256=sha, timesteps=ts, points=points)
+        )
+    e, p = toy_front(req.alpha, False, top)
+    return dict(
+        objectives=Objectives(tracking_error_deg=e, power_w=p),
+        conditioning=cond.to_dict(),
+        front=fronts[0],
+        checkpoint_fronts=fronts[1:],
+        union_front=union_front(fronts),
+        policy_sha256=fronts[0].policy_sha256,
+    )
+
+
+def check_parent(d: Path, req) -> tuple[Lineage | None, str | None]:
+    """The lineage of a warm-started request, or why rl would refuse its parent."""
+    ref = req.parent
+    trial = Path(ref.trial)
+    trial = (trial if trial.is_absolute() else d / trial).resolve()
+    policy = trial / ref.policy
+    if not policy.is_file():
+        return None, f"{policy}: missing: no such file"
+    if sha256_file(policy) != ref.policy_sha256:
+        return None, f"{policy}: sha256: differs from the request's"
+    try:
+        parent = read_result(trial)
+    except Exception as exc:  # noqa: BLE001 - any unusable record
+        return None, f"{policy}: record: {exc}"
+    if parent.status != "completed":
+        return None, f"{policy}: record: parent is {parent.status}"
+    conditioned = parent.conditioning is not None
+    if conditioned and not req.env.get("observe_alpha", False):
+        return None, f"{policy}: observation: the parent observes alpha, the child does not"
+    steps = parent.training_steps
+    for f in parent.checkpoint_fronts:
+        if f.policy == ref.policy:
+            steps = f.timesteps
+    ancestors = parent.parent.total_training_steps if parent.parent is not None else 0
+    lineage = Lineage(
+        trial=str(trial),
+        trial_id=parent.trial_id,
+        policy=ref.policy,
+        policy_sha256=ref.policy_sha256,
+        alpha=parent.alpha,
+        seed=parent.seed,
+        conditioned=conditioned,
+        training_steps=steps,
+        total_training_steps=steps + ancestors,
+        parent=parent.parent,
+    )
+    return lineage, None
 
 
 def objectives(alpha: float) -> tuple[float, float]:
@@ -105,11 +232,23 @@ def main(trial_dir: str) -> int:
         wall_seconds=time.time() - t0,
         train_seconds=time.time() - t0,
     )
-    if tid in fake.get("fail_ids", []):
+    default_steps = CONDITIONED_TOTAL_TIMESTEPS if req.conditioning is not None else 0
+    steps = int(req.train.get("total_timesteps", default_steps))
+    lineage, refused = check_parent(d, req) if req.parent is not None else (None, None)
+    if tid in fake.get("fail_ids", []) or refused:
+        error = (
+            TrialError(type="ParentPolicyError", message=refused)
+            if refused
+            else TrialError(type="FakeError", message="failed on purpose")
+        )
+        res = TrialResult(status="failed", error=error, **common)
+    elif req.conditioning is not None:
         res = TrialResult(
-            status="failed",
-            error=TrialError(type="FakeError", message="failed on purpose"),
+            status="completed",
+            training_steps=steps,
+            total_training_steps=steps,
             **common,
+            **conditioned_fields(d, req, steps),
         )
     else:
         w = req.reward_weights
@@ -127,11 +266,16 @@ def main(trial_dir: str) -> int:
             actuator = ActuatorMetrics(
                 **{k: v for k, v in m.items() if k in ActuatorMetrics.model_fields}
             )
+        sha = _save_policy(d, "policy.zip", f"fake policy {tid}\n")
         res = TrialResult(
             status="completed",
             objectives=Objectives(tracking_error_deg=e, power_w=p),
             actuator=actuator,
-            artifacts={"validation_trace": "validation_trace.csv"},
+            artifacts={"validation_trace": "validation_trace.csv", "policy": "policy.zip"},
+            training_steps=steps,
+            total_training_steps=steps + (lineage.total_training_steps if lineage else 0),
+            policy_sha256=sha,
+            parent=lineage,
             **common,
         )
     write_result(d, res)

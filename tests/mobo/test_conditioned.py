@@ -1,0 +1,306 @@
+"""The conditioned strategy, warm starts, budgets in env steps and the cost axis (fake trials).
+
+Expected values are hand calculations from the fake trial's known functions
+(``tests/mobo/fake_trial.py``): the one-alpha trial at alpha gives
+``(2 + 16 alpha^2, 3 + 60 (1 - alpha)^2)``; a conditioned trial with
+``eval_alphas = "0:1:0.5"`` and a checkpoint has the final policy's points
+(2.5, 63.5), (6.5, 18.5), (18.5, 3.5) and the checkpoint's (3.5, 64.5),
+(7.5, 19.5), (18.0, 3.0), so its union front is (2.5, 63.5) and (6.5, 18.5)
+(final) and (18.0, 3.0) (the checkpoint at half the steps).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mobo_helpers import calls
+
+from mobo.config import StudyConfig
+from mobo.cost import cost_progression, study_objectives
+from mobo.errors import ConditionedTrialError, StudyConfigError
+from mobo.metrics import hypervolume
+from mobo.report import status_text
+from mobo.strategies import make_strategy
+from mobo.study import Study
+from mobo.sweep import check_executor, run_sweep
+
+COND = {"eval_alphas": "0:1:0.5", "checkpoint_every": 500}
+UNION = [(2.5, 63.5), (6.5, 18.5), (18.0, 3.0)]
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def conditioned(fake_config, budget=3, workers=1, **fields):
+    base = fake_config("grid", budget=budget, workers=workers)
+    train = {**base.train, "total_timesteps": 1000}
+    return base.replace(
+        strategy="conditioned",
+        conditioning=COND,
+        finetune_timesteps=100,
+        train=train,
+        **fields,
+    )
+
+
+def _requests(study: Path) -> list[dict]:
+    return [
+        json.loads((d / "request.json").read_text()) for d in sorted((study / "trials").iterdir())
+    ]
+
+
+def test_conditioned_sweep_seeds_the_front_with_the_union_and_fine_tunes_from_it(
+    fake_config, tmp_path
+):
+    study = tmp_path / "cond"
+    summary = run_sweep(study, conditioned(fake_config), out=None)
+    assert (summary.completed, summary.failed) == (3, 0)
+    reqs = _requests(study)
+    # trial 1: the conditioned training at alpha 0, conditioning verbatim, from scratch
+    assert reqs[0]["alpha"] == 0.0 and reqs[0]["conditioning"] == COND
+    assert reqs[0].get("parent") is None and reqs[0]["train"]["total_timesteps"] == 1000
+    t0 = study / "trials" / "0000"
+    # trial 2: the low-error end first, from the union point at alpha 0 (the final policy)
+    assert reqs[1]["alpha"] == 0.0
+    assert reqs[1]["parent"] == {
+        "trial": "../0000",
+        "policy": "policy.zip",
+        "policy_sha256": _sha(t0 / "policy.zip"),
+    }
+    assert reqs[1]["env"]["observe_alpha"] is True
+    assert reqs[1]["train"]["total_timesteps"] == 100 and reqs[1].get("conditioning") is None
+    # trial 3: extremes' next, alpha 1, from the union point there: the checkpoint
+    ckpt = "checkpoints/0000000500/policy.zip"
+    assert reqs[2]["alpha"] == 1.0
+    assert reqs[2]["parent"]["policy"] == ckpt
+    assert reqs[2]["parent"]["policy_sha256"] == _sha(t0 / ckpt)
+
+    recs = Study.load(study).records()
+    # the study's points: the union (3 points), then each fine-tuned point
+    assert study_objectives(recs) == [*UNION, (2.0, 63.0), (18.0, 3.0)]
+    # front (2, 63), (6.5, 18.5), (18, 3) against r = (22, 105.6), by hand:
+    # 20 x 42.6 + 15.5 x 44.5 + 4 x 15.5 = 1603.75
+    assert summary.hypervolume == pytest.approx(1603.75)
+    # lineage: total_training_steps includes the parent policy's steps (1000 final, 500 checkpoint)
+    assert [r.result.total_training_steps for r in recs] == [1000, 1100, 600]
+    assert recs[2].result.parent.policy == ckpt and recs[2].result.parent.conditioned
+    # cost: the sum of training_steps (1000 + 100 + 100), never of total_training_steps
+    cost = cost_progression(recs, (22.0, 105.6))
+    assert [c.env_steps for c in cost] == [1000, 1100, 1200]
+    assert cost[0].metrics.hypervolume == pytest.approx(
+        (22 - 2.5) * (105.6 - 63.5) + (22 - 6.5) * (63.5 - 18.5) + (22 - 18) * (18.5 - 3)
+    )
+    text = status_text(study)
+    assert "Front quality against cost" in text and "| 3 | 1200 |" in text
+
+
+def test_the_strategy_is_a_pure_function_of_the_records(fake_config, tmp_path):
+    config = conditioned(fake_config)
+    run_sweep(tmp_path / "s", config, out=None)
+    recs = Study.load(tmp_path / "s").records()
+    again = make_strategy(config, (22.0, 105.6)).suggest(recs[:2], 1)
+    req = recs[2].request
+    assert again[0].alpha == req.alpha
+    assert again[0].request["parent"]["policy"] == req.parent.policy
+
+
+def test_resume_reruns_a_pending_fine_tuning_trial_with_its_request(fake_config, tmp_path):
+    config = conditioned(fake_config)
+    study = tmp_path / "s"
+    run_sweep(study, config, out=None)
+    before = _requests(study)
+    (study / "trials" / "0002" / "result.json").unlink()  # as if killed mid-trial
+    run_sweep(study, config, out=None)
+    assert _requests(study) == before
+    assert [e for e in calls(tmp_path) if e[0] == "start"][-1] == ("start", "0002")
+
+
+def test_fine_tuning_trials_run_in_parallel(fake_config, tmp_path):
+    config = conditioned(fake_config, workers=2, budget=3)
+    config = config.replace(
+        train={**config.train, "fake": {**config.train["fake"], "sleep_s": 1.0}}
+    )
+    run_sweep(tmp_path / "s", config, out=None)
+    events = calls(tmp_path)
+    # the conditioned trial alone, then both fine-tuning trials started before either ends
+    assert events[:2] == [("start", "0000"), ("done", "0000")]
+    assert {e for e in events[2:4]} == {("start", "0001"), ("start", "0002")}
+    reqs = _requests(tmp_path / "s")
+    assert [r["alpha"] for r in reqs] == [0.0, 0.0, 1.0]
+
+
+def test_a_failed_conditioned_trial_stops_the_sweep_with_a_clear_error(fake_config, tmp_path):
+    base = conditioned(fake_config)
+    config = base.replace(
+        train={**base.train, "fake": {**base.train["fake"], "fail_ids": ["0000"]}}
+    )
+    with pytest.raises(ConditionedTrialError) as err:
+        run_sweep(tmp_path / "s", config, out=None)
+    assert err.value.trial_id == "0000" and err.value.error_type == "FakeError"
+    assert "conditioned trial 0000 failed" in str(err.value)
+    # the failed record is kept, nothing else was started
+    assert [r.trial_id for r in Study.load(tmp_path / "s").records()] == ["0000"]
+
+
+def test_the_cli_exits_non_zero_when_the_conditioned_trial_fails(fake_config, tmp_path):
+    base = conditioned(fake_config)
+    train = {**base.train, "fake": {**base.train["fake"], "fail_ids": ["0000"]}}
+    cfg = tmp_path / "study.toml"
+    cfg.write_text(
+        f'strategy = "conditioned"\nbudget = 3\nfmu = "{base.fmu}"\n'
+        f"trial_command = {json.dumps(list(base.trial_command))}\n"
+        "reference_point = [22.0, 105.6]\nfinetune_timesteps = 100\n"
+        f"[train]\ntotal_timesteps = 1000\n[train.fake]\nfail_ids = {json.dumps(train['fake']['fail_ids'])}\n"
+        '[conditioning]\neval_alphas = "0:1:0.5"\n'
+    )
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mobo",
+            "sweep",
+            "--config",
+            str(cfg),
+            "--study",
+            str(tmp_path / "s"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=Path(__file__).resolve().parents[2],
+    )
+    assert p.returncode == 1
+    assert "conditioned trial 0000 failed" in p.stderr
+
+
+def test_budget_steps_stops_before_a_trial_that_would_exceed_it(fake_config, tmp_path):
+    # 1000 (conditioned) + 100 + 100 = 1200 <= 1250; a fourth trial would make it 1300
+    config = conditioned(fake_config, budget=11, budget_steps=1250)
+    summary = run_sweep(tmp_path / "c", config, out=None)
+    assert summary.completed == 3
+    # a grid of 1000-step trials: 2 fit in 2500 steps
+    base = fake_config("grid", budget=4)
+    grid = base.replace(train={**base.train, "total_timesteps": 1000}, budget_steps=2500)
+    assert run_sweep(tmp_path / "g", grid, out=None).completed == 2
+    with pytest.raises(StudyConfigError) as err:
+        run_sweep(tmp_path / "x", grid.replace(budget_steps=999), out=None)
+    assert err.value.field == "budget_steps"
+
+
+def test_warm_start_nearest_starts_each_trial_from_the_nearest_completed_one(fake_config, tmp_path):
+    base = fake_config("grid-coarse", budget=3)
+    config = base.replace(
+        train={**base.train, "total_timesteps": 1000},
+        warm_start="nearest",
+        warm_start_timesteps=50,
+    )
+    study = tmp_path / "w"
+    run_sweep(study, config, out=None)
+    reqs = _requests(study)
+    assert [r["alpha"] for r in reqs] == [0.0, 1.0, 0.5]
+    assert reqs[0].get("parent") is None and reqs[0]["train"]["total_timesteps"] == 1000
+    sha0 = _sha(study / "trials" / "0000" / "policy.zip")
+    assert reqs[1]["parent"] == {"trial": "../0000", "policy": "policy.zip", "policy_sha256": sha0}
+    # 0.5 is as near to 0000 (alpha 0) as to 0001 (alpha 1): the earliest
+    assert reqs[2]["parent"]["trial"] == "../0000"
+    assert all("observe_alpha" not in r["env"] for r in reqs)  # one-alpha parents
+    assert [r["train"]["total_timesteps"] for r in reqs] == [1000, 50, 50]
+    recs = Study.load(study).records()
+    assert [r.result.total_training_steps for r in recs] == [1000, 1050, 1050]
+    assert cost_progression(recs, (22.0, 105.6))[-1].env_steps == 1100
+    # the default: no warm start, and the identity of such a study is unchanged
+    assert "warm_start" not in base.identity()
+    assert config.identity()["warm_start"] == "nearest"
+
+
+def test_executors_without_the_parents_folder_refuse_warm_starts(fake_config):
+    from mobo.ray_executor import RayExecutor
+    from mobo.replay import ReplayExecutor
+
+    nearest = fake_config("extremes").replace(warm_start="nearest")
+    for ex in (RayExecutor(workers=1), ReplayExecutor):
+        with pytest.raises(StudyConfigError) as err:
+            check_executor(nearest, ex)
+        assert err.value.field == "warm_start"
+        with pytest.raises(StudyConfigError) as err:
+            check_executor(conditioned(fake_config, budget=1), ex)
+        assert err.value.field == "strategy"
+    check_executor(fake_config("extremes"), RayExecutor(workers=1))  # cold trials: fine
+
+
+def test_conditioning_table_is_checked_at_load_naming_file_and_field(tmp_path):
+    cfg = tmp_path / "study.toml"
+    cfg.write_text('strategy = "conditioned"\n[conditioning]\neval_alpha = "0:1:0.5"\n')
+    with pytest.raises(StudyConfigError) as err:
+        StudyConfig.from_toml(cfg)
+    assert err.value.field == "conditioning.eval_alpha" and str(cfg) in str(err.value)
+    cfg.write_text('strategy = "conditioned"\n[conditioning]\ndistribution = "normal"\n')
+    with pytest.raises(StudyConfigError, match="conditioning.distribution"):
+        StudyConfig.from_toml(cfg)
+    bad = {
+        "conditioning.alpha_low": dict(strategy="grid", conditioning={"alpha_low": 2}),
+        "objectives": dict(
+            strategy="conditioned",
+            objectives=("tracking_error_deg", "power_w", "voltage_tv_v_per_s"),
+            budget=10,
+        ),
+        "finetune_strategy": dict(strategy="conditioned", finetune_strategy="mobo"),
+        "warm_start": dict(strategy="grid", warm_start="parent"),
+        "budget_steps": dict(budget_steps=0),
+        "finetune_timesteps": dict(strategy="conditioned", finetune_timesteps=0),
+    }
+    for field, values in bad.items():
+        with pytest.raises(StudyConfigError) as err:
+            StudyConfig(**values)
+        assert err.value.field == field, values
+
+
+def test_loading_a_conditioned_config_imports_no_torch(tmp_path):
+    cfg = tmp_path / "study.toml"
+    cfg.write_text('strategy = "conditioned"\n[conditioning]\neval_alphas = "0:1:0.5"\n')
+    code = (
+        "import sys; from mobo.config import StudyConfig; "
+        f"c = StudyConfig.from_toml({str(cfg)!r}); "
+        "assert c.conditioning == {'eval_alphas': '0:1:0.5'}; "
+        "assert 'torch' not in sys.modules and 'ax' not in sys.modules"
+    )
+    subprocess.run(
+        [sys.executable, "-c", code], check=True, cwd=Path(__file__).resolve().parents[2]
+    )
+
+
+def test_repeat_rows_carry_env_steps_and_the_report_plots_against_them(fake_config, tmp_path):
+    from mobo.repeat import run_repeat
+
+    config = conditioned(fake_config, budget=2)
+    res = run_repeat(tmp_path / "bench", config, 1, strategies=("grid", "conditioned"), early=1)
+    cond = [r for r in res.rows if r.strategy == "conditioned"]
+    assert [r.env_steps for r in cond] == [1000, 1100]
+    assert [r.n_completed for r in cond] == [1, 2]  # trials, not points
+    grid = [r for r in res.rows if r.strategy == "grid"]
+    assert [r.env_steps for r in grid] == [1000, 2000]
+    md = res.report.read_text()
+    assert "Front quality against cost" in md
+    assert (tmp_path / "bench" / "repeat_cost.png").stat().st_size > 0
+
+
+def test_repeat_refuses_conditioned_sweeps_in_replay_mode(fake_config, tmp_path):
+    from mobo.repeat import run_repeat
+
+    class Table:  # the check runs before the table is read
+        reference_point = (22.0, 105.6)
+
+    with pytest.raises(StudyConfigError, match="replay table holds cold one-alpha"):
+        run_repeat(
+            tmp_path / "b",
+            conditioned(fake_config),
+            1,
+            strategies=("grid", "conditioned"),
+            replay=Table(),
+        )
+    assert not (tmp_path / "b").exists()
