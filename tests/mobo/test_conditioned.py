@@ -23,7 +23,6 @@ from mobo_helpers import calls
 from mobo.config import StudyConfig
 from mobo.cost import cost_progression, study_objectives
 from mobo.errors import ConditionedTrialError, StudyConfigError
-from mobo.metrics import hypervolume
 from mobo.report import status_text
 from mobo.strategies import make_strategy
 from mobo.study import Study
@@ -304,3 +303,43 @@ def test_repeat_refuses_conditioned_sweeps_in_replay_mode(fake_config, tmp_path)
             replay=Table(),
         )
     assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.slow
+def test_a_tiny_conditioned_sweep_through_real_rl(tmp_path, tiny_train):
+    """Real rl: one conditioned trial (3 eval alphas, a checkpoint), one fine-tuning trial."""
+    from pymoo.indicators.hv import HV
+
+    config = StudyConfig(
+        strategy="conditioned",
+        budget=2,
+        seed=0,
+        train=tiny_train,
+        conditioning={"eval_alphas": "0:1:0.5", "checkpoint_every": 128},
+        finetune_timesteps=128,
+        reference_point=(22.0, 105.6),
+    )
+    summary = run_sweep(tmp_path / "c", config, out=None)
+    recs = Study.load(tmp_path / "c").records()
+    errors = [r.result.error.message[:800] for r in recs if r.result and r.result.error]
+    assert summary.completed == 2, errors
+    cond, tuned = recs[0].result, recs[1].result
+    assert [p.alpha for p in cond.front.points] == [0.0, 0.5, 1.0]
+    assert cond.union_front and cond.checkpoint_fronts
+    # the fine-tuning trial: alpha 0, from the union point nearest 0, with its lineage
+    nearest = min(cond.union_front, key=lambda u: (u.alpha, 0))
+    assert recs[1].alpha == 0.0 and tuned.parent.trial_id == "0000" and tuned.parent.conditioned
+    assert tuned.parent.policy == nearest.policy
+    assert tuned.total_training_steps == tuned.training_steps + nearest.timesteps
+    # the study's points: every union point, then the fine-tuned one
+    union = [p.objectives.as_tuple() for p in cond.union_front]
+    assert study_objectives(recs) == [*union, tuned.objectives.as_tuple()]
+    # its hypervolume, by pymoo on the same points
+    import numpy as np
+
+    pts = np.array([*union, tuned.objectives.as_tuple()])
+    assert summary.hypervolume == pytest.approx(float(HV(ref_point=np.array([22.0, 105.6]))(pts)))
+    # cost: the two trials' own training steps (not the fine-tune's total with its parent's)
+    cost = cost_progression(recs, (22.0, 105.6))
+    assert cost[-1].env_steps == cond.training_steps + tuned.training_steps
+    assert tuned.training_steps >= 128 and cond.training_steps >= 256
