@@ -14,6 +14,8 @@ WORKERS    ?= 1
 # make sweep STRATEGY=<name>: any strategy of mobo.strategies.STRATEGIES, into runs/<name>.
 STRATEGY   ?= mobo
 STUDY      ?= runs/$(STRATEGY)
+# CONFIG=<study.toml>: a study config for make sweep (e.g. configs/conditioned.toml).
+CONFIG     ?=
 # make repeat: R paired sweeps of each of STRATEGIES; REPLAY=<table> replays a dense table instead
 # of training; EXECUTOR=ray ADDRESS=auto runs the trials on a Ray cluster.
 STRATEGIES ?= grid,mobo
@@ -28,7 +30,7 @@ help:
 	@echo "make twin         build + validate the FMU, run the 80 s validation profile under PID, plot"
 	@echo "make sweep-grid   the paper's 11-point grid over alpha (real PPO)"
 	@echo "make sweep-mobo   the paper's MOBO sweep: 5 Sobol + 6 qLogNEHVI trials (real PPO)"
-	@echo "make sweep        any strategy, STRATEGY=grid|grid-coarse|mobo|extremes|ols|mobo-extremes (runs/<name>)"
+	@echo "make sweep        any strategy, STRATEGY=grid|grid-coarse|mobo|extremes|ols|mobo-extremes|conditioned (runs/<name>, CONFIG=study.toml)"
 	@echo "make compare      report (Table 1 + figures) from the grid and MOBO studies"
 	@echo "make repeat       R paired sweeps per strategy, metrics with intervals (STRATEGIES=grid,mobo, REPEATS=5, REPLAY=table, EXECUTOR=ray)"
 	@echo "make dense        train the dense replay table, 21 alpha x 3 seeds (real PPO, 63 trials)"
@@ -60,7 +62,7 @@ twin: $(STAMP)
 	$(BIN)/python -m twin run --out runs/twin
 
 sweep: $(STAMP)
-	$(BIN)/python -m mobo sweep --strategy $(STRATEGY) --study $(STUDY) --workers $(WORKERS)
+	$(BIN)/python -m mobo sweep --strategy $(STRATEGY) --study $(STUDY) --workers $(WORKERS) $(if $(CONFIG),--config $(CONFIG))
 
 sweep-grid: $(STAMP)
 	$(BIN)/python -m mobo sweep --strategy grid --study $(STUDY_GRID) --workers $(WORKERS)

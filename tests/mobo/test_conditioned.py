@@ -343,3 +343,11 @@ def test_a_tiny_conditioned_sweep_through_real_rl(tmp_path, tiny_train):
     cost = cost_progression(recs, (22.0, 105.6))
     assert cost[-1].env_steps == cond.training_steps + tuned.training_steps
     assert tuned.training_steps >= 128 and cond.training_steps >= 256
+
+
+def test_the_example_config_loads_and_its_budgets_agree():
+    config = StudyConfig.from_toml(Path(__file__).resolve().parents[2] / "configs/conditioned.toml")
+    assert config.strategy == "conditioned" and config.conditioning["checkpoint_every"] == 250000
+    # 1,500,000 (records.CONDITIONED_TOTAL_TIMESTEPS: [train] sets none) + 4 x 102,400
+    assert 1_500_000 + (config.budget - 1) * config.finetune_timesteps == 1_909_600
+    assert 1_909_600 <= config.budget_steps
