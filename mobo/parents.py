@@ -15,7 +15,7 @@ all three before training. The parent is a completed trial of the same study:
 ``parent.trial`` is ``"../<parent id>"``, which rl resolves against the
 child's trial folder, so a study folder may be moved. Trials therefore need
 the parent's folder beside them: the Ray executor, which runs each trial in a
-scratch folder of a worker, refuses warm starts (:data:`mobo.executors.Executor.shares_trial_folders`).
+scratch folder of a worker, refuses warm starts (:attr:`mobo.executors.Executor.refuses_lineage`).
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ import numpy as np
 
 from records import atomic_text_file
 
-from .cost import cost_lines, cost_progression, point_progression, study_objectives
+from .cost import cost_lines, cost_progression, point_progression, study_objectives, trial_points
 from .errors import StudyError
 from .metrics import FrontMetrics, front_metrics, pareto_mask, trials_to_reach
 from .normalization import MetricBasis, metric_basis
@@ -70,22 +70,24 @@ class StudyData:
 
     @property
     def points(self) -> np.ndarray:
-        """``k x 2`` objectives of the completed trials, in trial order."""
-        c = self.completed
-        return np.array([r.objectives for r in c], dtype=float) if c else np.zeros((0, 2))
+        """``k x 2`` objectives of the completed trials' points (:mod:`mobo.cost`: a
+        conditioned trial's whole union front), in trial order."""
+        pts = study_objectives(self.completed)
+        return np.array(pts, dtype=float) if pts else np.zeros((0, 2))
 
     @property
     def point_alphas(self) -> list[float]:
-        return [r.alpha for r in self.completed]
+        """The alpha of each of :attr:`points`."""
+        return [p.alpha for r in self.completed for p in trial_points(r)]
 
     @property
     def front_records(self) -> list[TrialRecord]:
-        """Completed trials on the Pareto front (duplicates once), by tracking error."""
-        c = self.completed
-        if not c:
+        """Completed trials with a point on the Pareto front (duplicates once), by tracking error."""
+        owners = [r for r in self.completed for _ in trial_points(r)]
+        if not owners:
             return []
-        mask = pareto_mask(self.points)
-        return sorted((r for r, m in zip(c, mask, strict=True) if m), key=lambda r: r.objectives)
+        ids = {r.trial_id for r, m in zip(owners, pareto_mask(self.points), strict=True) if m}
+        return sorted((r for r in self.completed if r.trial_id in ids), key=lambda r: r.objectives)
 
     @property
     def final(self) -> FrontMetrics:
@@ -385,6 +387,8 @@ def status_text(study_dir: str | Path) -> str:
         obj = r.objectives
         st = r.result.status if r.result else "pending"
         o = f"{obj[0]:8.3f} deg {obj[1]:8.3f} W" if obj else ""
+        if r.result is not None and r.result.union_front:
+            o += f" (conditioned: {len(r.result.union_front)} union points)"
         lines.append(f"  {r.trial_id} alpha={r.alpha:.4f} {r.generator:8s} {st:10s} {o}")
     f = data.final
     lines.append(

@@ -351,3 +351,23 @@ def test_the_example_config_loads_and_its_budgets_agree():
     # 1,500,000 (records.CONDITIONED_TOTAL_TIMESTEPS: [train] sets none) + 4 x 102,400
     assert 1_500_000 + (config.budget - 1) * config.finetune_timesteps == 1_909_600
     assert 1_909_600 <= config.budget_steps
+
+
+def test_compare_plots_the_union_points_and_reports_cost(fake_config, tmp_path):
+    from mobo.report import compare, load_study_data
+
+    base = fake_config("grid", budget=3)
+    grid = base.replace(train={**base.train, "total_timesteps": 1000})
+    run_sweep(tmp_path / "grid", grid, out=None)
+    run_sweep(tmp_path / "cond", conditioned(fake_config), out=None)
+    data = load_study_data(tmp_path / "cond")
+    assert data.points.tolist() == [list(p) for p in [*UNION, (2.0, 63.0), (18.0, 3.0)]]
+    assert data.point_alphas == [0.0, 0.5, 1.0, 0.0, 1.0]
+    # front (2, 63) of 0001, (6.5, 18.5) and (18, 3) of 0000; 0002's (18, 3) equals 0000's,
+    # and of duplicates the first counts
+    assert {r.trial_id for r in data.front_records} == {"0000", "0001"}
+    md = compare(tmp_path / "grid", tmp_path / "cond", tmp_path / "report")
+    assert "## Front quality against cost" in md
+    assert (tmp_path / "report" / "hv_cost.png").stat().st_size > 0
+    # grid: 3 trials of 1000 steps; conditioned: 1000 + 100 + 100
+    assert "| 3 | 3000 |" in md and "| 3 | 1200 |" in md
