@@ -240,11 +240,11 @@ class _Driver:
         if self.executor.free > 0 and room > 0 and all(r.trial_id in running for r in waiting):
             for s in self.strategy.suggest(records, min(self.executor.free, room)):
                 number = len(records)
-                req = self._request(number, s, records)
+                req, parent = self._request(number, s, records)
                 if not self._fits(req, records):
                     break
                 suggested += 1
-                extra = {"generator": s.generator, **s.extra}
+                extra = {"generator": s.generator, **s.extra, **parent}
                 rec = self.study.new_trial(number, req, extra)
                 records.append(rec)
                 self._submit(rec, records, rerun=False)
@@ -276,16 +276,20 @@ class _Driver:
             self.progress.say(f"running: {busy} | {self.progress.status(records)}")
         return True
 
-    def _request(self, number: int, s: Suggestion, records: list[TrialRecord]) -> TrialRequest:
+    def _request(
+        self, number: int, s: Suggestion, records: list[TrialRecord]
+    ) -> tuple[TrialRequest, dict[str, Any]]:
         """Trial ``number``'s request: the study's tables, then the suggestion's own fields, then
-        (``warm_start = "nearest"``) the nearest completed trial as its parent."""
+        (``warm_start = "nearest"``) the nearest completed trial as its parent; and what
+        ``suggestion.json`` records of that parent (empty without one)."""
         alpha, weights = request_weights(self.config.objectives, s.point)
         fields = {k: copy.deepcopy(v) for k, v in s.request.items()}
+        described: dict[str, Any] = {}
         if self.config.warm_start == "nearest" and "parent" not in fields:
             parent = nearest_parent(records, alpha)
             if parent is not None:
                 fields.update(parent.request_fields(self.config.warm_start_timesteps))
-                s.extra.update(parent.describe())
+                described = parent.describe()
         train = {**self.config.train, **fields.pop("train", {})}
         env = {**self.config.env, **fields.pop("env", {})}
         return TrialRequest(
@@ -301,7 +305,7 @@ class _Driver:
             env=env,
             study=self.study.name,
             **fields,
-        )
+        ), described
 
     def _fits(self, req: TrialRequest, records: list[TrialRecord]) -> bool:
         """Whether ``req`` fits ``budget_steps`` beside every trial so far (by requested steps)."""
@@ -319,8 +323,8 @@ class _Driver:
             )
         self.steps_spent = True
         self.progress.say(
-            f"budget_steps: {spent} env steps requested so far, the next trial asks "
-            f"{requested_steps(req)} more than the {limit} left room for: no more trials"
+            f"budget_steps: {spent} of {limit} env steps requested; the next trial's "
+            f"{requested_steps(req)} do not fit: no more trials"
         )
         return False
 

@@ -58,7 +58,9 @@ class Progress:
             if left
             else "0:00:00"
         )
-        pts = [r.objectives for r in records if r.objectives is not None and r.feasible]
+        from .cost import study_objectives  # mobo.cost uses this module's number()
+
+        pts = study_objectives([r for r in records if r.objectives is not None and r.feasible])
         return (
             f"elapsed {hms(elapsed)}, remaining {remaining} | HV {hypervolume(pts, self.ref):.2f}"
         )
