@@ -30,8 +30,9 @@ import numpy as np
 
 from records import atomic_text_file
 
+from .cost import cost_lines, cost_progression, point_progression, study_objectives, trial_points
 from .errors import StudyError
-from .metrics import FrontMetrics, front_metrics, pareto_mask, progression, trials_to_reach
+from .metrics import FrontMetrics, front_metrics, pareto_mask, trials_to_reach
 from .normalization import MetricBasis, metric_basis
 from .study import Study, TrialRecord
 from .text import number as _fmt
@@ -69,22 +70,24 @@ class StudyData:
 
     @property
     def points(self) -> np.ndarray:
-        """``k x 2`` objectives of the completed trials, in trial order."""
-        c = self.completed
-        return np.array([r.objectives for r in c], dtype=float) if c else np.zeros((0, 2))
+        """``k x 2`` objectives of the completed trials' points (:mod:`mobo.cost`: a
+        conditioned trial's whole union front), in trial order."""
+        pts = study_objectives(self.completed)
+        return np.array(pts, dtype=float) if pts else np.zeros((0, 2))
 
     @property
     def point_alphas(self) -> list[float]:
-        return [r.alpha for r in self.completed]
+        """The alpha of each of :attr:`points`."""
+        return [p.alpha for r in self.completed for p in trial_points(r)]
 
     @property
     def front_records(self) -> list[TrialRecord]:
-        """Completed trials on the Pareto front (duplicates once), by tracking error."""
-        c = self.completed
-        if not c:
+        """Completed trials with a point on the Pareto front (duplicates once), by tracking error."""
+        owners = [r for r in self.completed for _ in trial_points(r)]
+        if not owners:
             return []
-        mask = pareto_mask(self.points)
-        return sorted((r for r, m in zip(c, mask, strict=True) if m), key=lambda r: r.objectives)
+        ids = {r.trial_id for r, m in zip(owners, pareto_mask(self.points), strict=True) if m}
+        return sorted((r for r in self.completed if r.trial_id in ids), key=lambda r: r.objectives)
 
     @property
     def final(self) -> FrontMetrics:
@@ -97,7 +100,8 @@ def strategy_label(strategy: str) -> str:
 
 
 def _final_objectives(study: Study) -> list[tuple[float, float]]:
-    return [r.objectives for r in study.records() if r.objectives is not None]
+    """Every point of the completed trials (a conditioned trial's whole union front)."""
+    return study_objectives(study.records())
 
 
 def load_study_data(
@@ -120,7 +124,7 @@ def load_study_data(
             study.config, _final_objectives(study), what=f"study {study.path.name}'s own trials"
         )
     norm, front = (basis.normalization, basis.front) if basis is not None else (None, None)
-    prog = progression([r.objectives for r in records], ref, norm, front)
+    prog = point_progression(records, ref, norm, front)
     strategy = str(study.meta.get("strategy", "?"))
     return StudyData(
         label or f"{strategy_label(strategy)} ({study.path.name})",
@@ -286,6 +290,7 @@ def compare(
             plots.plot_validation_traces(traces, out / name, f"of {s.label}")
             trace_figs.append((s.label, name))
     write_summary_csv(summary_rows(grid) + summary_rows(mobo), out / "summary.csv")
+    cost_md = _cost_section(studies, out, norm, basis.front if basis is not None else None)
 
     def reach(attr: str) -> int | None:
         if not grid.progression:
@@ -351,6 +356,7 @@ def compare(
     lines += [
         f"Validation time series, {label}:\n\n![{label}]({name})\n" for label, name in trace_figs
     ]
+    lines += cost_md
     lines += ["## Pareto fronts", ""]
     for s in studies:
         lines.append(
@@ -381,6 +387,8 @@ def status_text(study_dir: str | Path) -> str:
         obj = r.objectives
         st = r.result.status if r.result else "pending"
         o = f"{obj[0]:8.3f} deg {obj[1]:8.3f} W" if obj else ""
+        if r.result is not None and r.result.union_front:
+            o += f" (conditioned: {len(r.result.union_front)} union points)"
         lines.append(f"  {r.trial_id} alpha={r.alpha:.4f} {r.generator:8s} {st:10s} {o}")
     f = data.final
     lines.append(
@@ -391,4 +399,37 @@ def status_text(study_dir: str | Path) -> str:
     )
     if data.basis is not None:
         lines += data.basis.describe()
+    norm, front = (
+        (data.basis.normalization, data.basis.front) if data.basis is not None else (None, None)
+    )
+    cost = cost_progression(data.records, data.reference, norm, front)
+    if cost:
+        lines += [
+            "",
+            *cost_lines(cost, "Front quality against cost (env steps: sum of training_steps):"),
+        ]
     return "\n".join(lines)
+
+
+def _cost_section(studies: list[StudyData], out: Path, norm: Any, front: Any) -> list[str]:
+    """The report's "Front quality against cost" section and its figure ``hv_cost.png``."""
+    from . import plots
+
+    lines = [
+        "## Front quality against cost",
+        "",
+        "Env steps = the sum of the trials' own `training_steps` (a warm-started trial's "
+        "ancestors are counted once, in their own trials); wall time = the sum of the trials' "
+        "`wall_seconds`. A conditioned trial adds its whole union front at once.",
+        "",
+    ]
+    series = {}
+    for s in studies:
+        cost = cost_progression(s.records, s.reference, norm, front)
+        series[s.label] = [
+            (c.env_steps, c.wall_seconds, c.metrics.hypervolume_normalized, c.metrics.hypervolume)
+            for c in cost
+        ]
+        lines += [*cost_lines(cost, f"**{s.label}**"), ""]
+    plots.plot_cost_progression(series, out / "hv_cost.png", "front quality against cost")
+    return lines + ["![cost](hv_cost.png)", ""]
