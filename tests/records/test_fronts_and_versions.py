@@ -32,7 +32,9 @@ from records import (
 )
 
 ROOT = Path(__file__).resolve().parents[2]
-PAPER = ROOT / "docs" / "results" / "paper-run" / "records"
+#: The v1 result records of the paper run on the sampled-power twin (2026-12-13), kept as
+#: the fixture of what a v1 reader must still load.
+PAPER = Path(__file__).resolve().parent / "data" / "v1_paper_run"
 SHA = "ab" * 32
 
 
