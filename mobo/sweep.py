@@ -73,6 +73,8 @@ class SweepSummary:
     first_failure: str | None = (
         None  # "trial 0000: <error type>: <first line>" of the first failed trial
     )
+    infeasible: int = 0
+    """Completed trials that violate a constraint or lack a constrained metric (in ``completed``)."""
 
     @property
     def all_failed(self) -> bool:
@@ -366,6 +368,7 @@ def run_sweep(
         pts = [r.objectives for r in records if r.objectives is not None]
         feasible = [r.objectives for r in records if r.objectives is not None and r.feasible]
         failed = [r for r in records if r.final and not r.completed]
+        infeasible = [r for r in records if r.completed and r.violations]
         first = None
         if failed and failed[0].result is not None and failed[0].result.error is not None:
             err = failed[0].result.error
@@ -380,6 +383,7 @@ def run_sweep(
             time.monotonic() - t0,
             driver.trial_seconds,
             first,
+            len(infeasible),
         )
         try:
             from .report import load_study_data, summary_rows, write_summary_csv
@@ -388,7 +392,9 @@ def run_sweep(
         except Exception as exc:  # a convenience copy: the records are already safe
             driver.progress.say(f"could not write summary.csv: {exc}")
         driver.progress.say(
-            f"done: {summary.completed} completed, {summary.failed} failed, HV {summary.hypervolume:.2f}, "
+            f"done: {summary.completed} completed"
+            + (f" ({summary.infeasible} infeasible)" if infeasible else "")
+            + f", {summary.failed} failed, HV {summary.hypervolume:.2f}, "
             f"wall {hms(summary.wall_seconds)}"
         )
         return summary

@@ -22,8 +22,10 @@ objective's weight is the rest). Sobol draws inside the simplex by rejection
 (``sobol_position``) and the next continues from there. The study's
 constraints are Ax outcome constraints; one on an objective tightens its
 threshold. A completed trial is attached with its objectives and the
-constrained metrics it has (a missing one is left out: Ax models it from the
-others).
+constrained metrics; one that lacks a constrained metric (its feasibility is
+unknown) is marked failed in Ax, as is one that lacks an objective: Ax counts a
+trial as observed only with data for every metric of the optimization config,
+so a trial completed without one would hold the Sobol step forever.
 """
 
 from __future__ import annotations
@@ -128,10 +130,13 @@ class MoboStrategy(Strategy):
                 dict(zip(self.params, map(float, rec.weights[1:]), strict=True))
             )
             obj = rec.objectives
-            if obj is not None:
+            missing = self._missing(rec)
+            if obj is not None and not missing:
                 client.complete_trial(index, self._outcomes(rec))
-            elif rec.final:  # failed: never NaN into Ax
+            elif rec.final:  # failed, or an unknown metric: never NaN into Ax
                 msg = rec.result.error.message if rec.result and rec.result.error else "failed"
+                if rec.completed:
+                    msg = f"completed without {', '.join(missing) or 'an objective'}"
                 client.mark_trial_failed(index, failed_reason=msg[:500])
             # else pending: stays RUNNING, so BO treats it as a pending point
         return client
@@ -185,11 +190,21 @@ class MoboStrategy(Strategy):
         """An objective's value as Ax sees it (raw here)."""
         return float(value)
 
+    def _missing(self, rec: TrialRecord) -> list[str]:
+        """The constrained metrics (not objectives) a completed trial's result lacks."""
+        if not rec.completed or rec.result is None:
+            return []
+        return [
+            c.metric
+            for c in self.constraints
+            if c.metric not in self.objectives and metric_value(rec.result, c.metric) is None
+        ]
+
     def _outcomes(self, rec: TrialRecord) -> dict[str, float]:
         out = {n: float(v) for n, v in zip(self.objectives, rec.objectives, strict=True)}
         for c in self.constraints:
-            if c.metric not in out and (v := metric_value(rec.result, c.metric)) is not None:
-                out[c.metric] = float(v)
+            if c.metric not in out:
+                out[c.metric] = float(metric_value(rec.result, c.metric))
         return out
 
     def _ask(self, client: Any, n: int) -> list[Suggestion]:
@@ -337,11 +352,8 @@ class MoboExtremesStrategy(MoboStrategy):
             )
         }
         for c in self.constraints:
-            if (
-                c.metric not in self.objectives
-                and (v := metric_value(rec.result, c.metric)) is not None
-            ):
-                out[c.metric] = float(v)
+            if c.metric not in self.objectives:
+                out[c.metric] = float(metric_value(rec.result, c.metric))
         return out
 
     def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:

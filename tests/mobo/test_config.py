@@ -130,3 +130,85 @@ def test_loading_a_config_imports_neither_torch_nor_ax(tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+# -- objectives, weights, constraints ----------------------------------------------------------
+
+THREE = ["tracking_error_deg", "power_w", "voltage_tv_v_per_s"]
+
+
+def test_objectives_and_constraints_are_parsed_at_load(tmp_path):
+    p = tmp_path / "k.toml"
+    p.write_text(
+        'strategy = "grid"\nbudget = 66\n'
+        'objectives = ["tracking_error_deg", "power_w", "voltage_tv_v_per_s"]\n'
+        'constraints = ["current_peak_a <= 1.8", "saturation_share <= 0.2"]\n'
+        "reference_point = [22.0, 105.6, 528.0]\n"
+    )
+    c = StudyConfig.from_toml(p)
+    assert c.objectives == tuple(THREE)
+    assert c.constraints == ("current_peak_a <= 1.8", "saturation_share <= 0.2")
+    assert c.identity()["objectives"] == THREE
+    assert c.identity()["constraints"] == list(c.constraints)
+    assert StudyConfig.from_dict(c.to_dict()) == c
+
+
+def test_old_configs_mean_the_papers_two_objectives(tmp_path):
+    p = tmp_path / "old.toml"
+    p.write_text('strategy = "grid"\nbudget = 11\nreference_point = [22.0, 105.6]\n')
+    c = StudyConfig.from_toml(p)
+    assert c.objectives == ("tracking_error_deg", "power_w") and c.constraints == ()
+    # at their defaults they stay out of the identity, so a study made before them compares equal
+    assert not {"objectives", "constraints", "grid_points"} & set(c.identity())
+
+
+@pytest.mark.parametrize(
+    "body, field, message",
+    [
+        (
+            'objectives = ["tracking_error_deg", "current_peak_a"]',
+            "objectives",
+            "cannot be objectives",
+        ),
+        ('objectives = ["power_w"]', "objectives", "2 to 3 distinct"),
+        (
+            'constraints = ["current_peak_a <= 1.8", "bogus <= 1"]',
+            "constraints[1]",
+            "unknown metric",
+        ),
+        ('constraints = ["current_peak_a = 1.8"]', "constraints[0]", "must read"),
+        ('constraints = ["power_w >= 2"]', "constraints[0]", "bound it with <="),
+        ('constraints = "current_peak_a <= 1.8"', "constraints", "list of strings"),
+        (
+            "reference_point = [22.0, 105.6]\n" + f"objectives = {THREE!r}".replace("'", '"'),
+            "reference_point",
+            "3 positive numbers",
+        ),
+        (
+            "ideal_point = [1.0, 1.0]\nnadir_point = [2.0, 2.0]\n"
+            + f"objectives = {THREE!r}".replace("'", '"'),
+            "ideal_point",
+            "3 finite numbers",
+        ),
+    ],
+)
+def test_bad_objective_entries_name_the_file_and_the_entry(tmp_path, body, field, message):
+    p = tmp_path / "bad.toml"
+    p.write_text('strategy = "mobo"\n' + body + "\n")
+    with pytest.raises(StudyConfigError, match=message) as err:
+        StudyConfig.from_toml(p)
+    assert err.value.field == field and err.value.path == p
+    assert str(p) in str(err.value) and f"field '{field}'" in str(err.value)
+
+
+def test_grid_budget_over_the_simplex_is_a_lattice_size(tmp_path):
+    c = StudyConfig(strategy="grid", budget=66, objectives=tuple(THREE))
+    assert c.grid_points is None
+    StudyConfig(strategy="grid", budget=20, objectives=tuple(THREE), grid_points=11)  # a prefix
+    with pytest.raises(StudyConfigError, match="not the size of a lattice") as err:
+        StudyConfig(strategy="grid", budget=11, objectives=tuple(THREE))
+    assert err.value.field == "budget"
+    with pytest.raises(StudyConfigError, match="exceeds the 66 points"):
+        StudyConfig(strategy="grid", budget=67, objectives=tuple(THREE), grid_points=11)
+    with pytest.raises(StudyConfigError, match="grid_points"):
+        StudyConfig(strategy="grid", budget=3, grid_points=1)
