@@ -204,7 +204,20 @@ def front_figure(
             s=45,
             label=f"{s.label}: all trials ({len(pts)})",
         )
-        f = pareto_front(pts)
+        ok = getattr(s, "feasible_points", pts)  # infeasible trials are on no front
+        bad = getattr(s, "infeasible_points", np.zeros((0, 2)))
+        if len(bad):
+            ax.scatter(
+                bad[:, 0],
+                bad[:, 1],
+                color=st["color"],
+                marker="x",
+                s=50,
+                label=f"{s.label}: infeasible ({len(bad)})",
+            )
+        if not len(ok):
+            continue
+        f = pareto_front(ok)
         on_front = {tuple(p) for p in f}
         for (e, p), a in zip(pts, s.point_alphas, strict=True):
             (front_labels if (e, p) in on_front else other_labels).append(

@@ -10,9 +10,15 @@
     runs/report/spread_progression.png maximum spread after each trial
     runs/report/alpha_objectives.png   alpha against each objective
     runs/report/validation_<study>.png validation time series of each front's policies
+    runs/report/front_pairs.png        k > 2 objectives: the front projected on every pair of them
+    runs/report/front_3d.png           3 objectives: the sampled points and the fronts in 3-D
 
-Metrics are computed on completed trials in trial order; failed trials keep
-their place in the progression (the front does not change). The normalized
+(with ``k > 2`` objectives ``front_pairs.png`` and ``front_3d.png`` take the place of
+``front.png`` and ``alpha_objectives.png``). Every report lists each policy with its
+objectives and actuator metrics (:mod:`mobo.policies`) and marks infeasible trials.
+
+Metrics are computed on completed feasible trials in trial order; failed and
+infeasible trials keep their place in the progression (the front does not change). The normalized
 hypervolume and IGD+ use the studies' declared normalization and reference
 front (:mod:`mobo.normalization`); when none is declared, the pooled front of
 the two studies, and the report says so.
@@ -20,7 +26,6 @@ the two studies, and the report says so.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,12 +33,14 @@ from typing import Any
 
 import numpy as np
 
-from records import atomic_text_file
+from records import METRICS, OBJECTIVE_NAMES, atomic_text_file
 
 from .errors import StudyError
 from .metrics import FrontMetrics, front_metrics, pareto_mask, progression, trials_to_reach
 from .normalization import MetricBasis, metric_basis
+from .policies import policies_section, status_line, weights_label
 from .study import Study, TrialRecord
+from .summary import summary_rows, write_summary_csv
 from .text import number as _fmt
 from .traces import classical_reference, read_trace_csv, trace_of
 
@@ -58,20 +65,40 @@ class StudyData:
     label: str
     strategy: str
     path: Path
-    reference: tuple[float, float]
+    reference: tuple[float, ...]
     records: list[TrialRecord]
     progression: list[FrontMetrics]
     basis: MetricBasis | None = None
+    objectives: tuple[str, ...] = OBJECTIVE_NAMES
 
     @property
     def completed(self) -> list[TrialRecord]:
+        """Completed trials with every objective (feasible or not), in trial order."""
         return [r for r in self.records if r.objectives is not None]
 
     @property
+    def feasible(self) -> list[TrialRecord]:
+        """Completed trials that satisfy every constraint: those the front is made of."""
+        return [r for r in self.completed if r.feasible]
+
+    def _array(self, recs: list[TrialRecord]) -> np.ndarray:
+        k = len(self.objectives)
+        return np.array([r.objectives for r in recs], dtype=float).reshape(-1, k)
+
+    @property
     def points(self) -> np.ndarray:
-        """``k x 2`` objectives of the completed trials, in trial order."""
-        c = self.completed
-        return np.array([r.objectives for r in c], dtype=float) if c else np.zeros((0, 2))
+        """``n x k`` objectives of the completed trials, in trial order."""
+        return self._array(self.completed)
+
+    @property
+    def feasible_points(self) -> np.ndarray:
+        """``n x k`` objectives of the feasible trials, in trial order."""
+        return self._array(self.feasible)
+
+    @property
+    def infeasible_points(self) -> np.ndarray:
+        """``n x k`` objectives of the completed trials that violate a constraint."""
+        return self._array([r for r in self.completed if not r.feasible])
 
     @property
     def point_alphas(self) -> list[float]:
@@ -79,11 +106,11 @@ class StudyData:
 
     @property
     def front_records(self) -> list[TrialRecord]:
-        """Completed trials on the Pareto front (duplicates once), by tracking error."""
-        c = self.completed
+        """Feasible trials on the Pareto front (duplicates once), by the first objective."""
+        c = self.feasible
         if not c:
             return []
-        mask = pareto_mask(self.points)
+        mask = pareto_mask(self.feasible_points)
         return sorted((r for r, m in zip(c, mask, strict=True) if m), key=lambda r: r.objectives)
 
     @property
@@ -96,14 +123,15 @@ def strategy_label(strategy: str) -> str:
     return {"grid": "Grid", "mobo": "MOBO"}.get(strategy, strategy)
 
 
-def _final_objectives(study: Study) -> list[tuple[float, float]]:
-    return [r.objectives for r in study.records() if r.objectives is not None]
+def _final_objectives(study: Study) -> list[tuple[float, ...]]:
+    """The objectives of the study's feasible trials."""
+    return [r.objectives for r in study.records() if r.objectives is not None and r.feasible]
 
 
 def load_study_data(
     path: str | Path,
     label: str | None = None,
-    reference: tuple[float, float] | None = None,
+    reference: tuple[float, ...] | None = None,
     basis: MetricBasis | None = None,
 ) -> StudyData:
     """Read a study folder (read-only) and compute its metric progression.
@@ -120,7 +148,7 @@ def load_study_data(
             study.config, _final_objectives(study), what=f"study {study.path.name}'s own trials"
         )
     norm, front = (basis.normalization, basis.front) if basis is not None else (None, None)
-    prog = progression([r.objectives for r in records], ref, norm, front)
+    prog = progression([r.objectives if r.feasible else None for r in records], ref, norm, front)
     strategy = str(study.meta.get("strategy", "?"))
     return StudyData(
         label or f"{strategy_label(strategy)} ({study.path.name})",
@@ -130,57 +158,8 @@ def load_study_data(
         records,
         prog,
         basis,
+        study.objective_names,
     )
-
-
-def summary_rows(data: StudyData) -> list[dict[str, Any]]:
-    """One row per final trial: alpha, objectives, status, front membership, metrics after it."""
-    on_front = {r.trial_id for r in data.front_records}
-    rows = []
-    for rec, m in zip(data.records, data.progression, strict=True):
-        res = rec.result
-        obj = rec.objectives
-        rows.append(
-            {
-                "study": data.path.name,
-                "strategy": data.strategy,
-                "trial_id": rec.trial_id,
-                "trial": rec.number + 1,
-                "alpha": rec.alpha,
-                "seed": rec.request.seed,
-                "generator": rec.generator,
-                "status": res.status if res else "pending",
-                "tracking_error_deg": obj[0] if obj else "",
-                "power_w": obj[1] if obj else "",
-                "on_front": rec.trial_id in on_front,
-                "hv_after": m.hypervolume,
-                "hv_normalized_after": m.hypervolume_normalized,
-                "igd_plus_after": "" if math.isnan(m.igd_plus) else m.igd_plus,
-                "best_point_share_after": ""
-                if math.isnan(m.best_point_share)
-                else m.best_point_share,
-                "spacing_after": "" if math.isnan(m.spacing) else m.spacing,
-                "max_spread_after": m.maximum_spread,
-                "training_steps": res.training_steps if res else "",
-                "wall_seconds": res.wall_seconds if res else "",
-                "error": (
-                    res.error.message.splitlines()[0]
-                    if res and res.error and res.error.message
-                    else ""
-                ),
-            }
-        )
-    return rows
-
-
-def write_summary_csv(rows: list[dict[str, Any]], path: str | Path) -> Path:
-    path = Path(path)
-    with atomic_text_file(path, newline="") as f:
-        if rows:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-    return path
 
 
 #: Table 1 rows: (label, FrontMetrics field, higher is better (None: not a quality), decimals).
@@ -194,11 +173,22 @@ TABLE_ROWS = (
 )
 
 
+def _point_text(r: TrialRecord, names: tuple[str, ...], nd: int = 3, sep: str = " -> ") -> str:
+    """``alpha=0.250 -> (3.000 deg, 36.750 W)``; with other objectives ``w=(...) -> (values with units)``."""
+    values = ", ".join(
+        f"{v:.{nd}f} {METRICS[n].unit}" for n, v in zip(names, r.objectives, strict=True)
+    )
+    weights = f"alpha={r.alpha:.3f}" if names == OBJECTIVE_NAMES else f"w={weights_label(r)}"
+    return f"{weights}{sep}({values})"
+
+
 def _table(grid: StudyData, other: StudyData) -> str:
     g, m = grid.final, other.final
+    units = " ".join(METRICS[n].unit for n in grid.objectives)
     name = "MOBO" if other.strategy == "mobo" else strategy_label(other.strategy)
     out = [f"| Metric | Grid Search | {name} | Difference |", "|---|---:|---:|---:|"]
     for label, attr, higher, nd in TABLE_ROWS:
+        label = label.replace("[deg W]", f"[{units}]")
         a, b = getattr(g, attr), getattr(m, attr)
         if math.isnan(a) or math.isnan(b):
             out.append(f"| {label} | {_fmt(a, nd)} | {_fmt(b, nd)} | n/a |")
@@ -237,7 +227,7 @@ def compare(
     grid_dir: str | Path,
     mobo_dir: str | Path,
     out: str | Path,
-    reference: tuple[float, float] | None = None,
+    reference: tuple[float, ...] | None = None,
 ) -> str:
     """Build the report of a grid study against another study (MOBO or any strategy); returns the Markdown.
 
@@ -263,21 +253,39 @@ def compare(
         load_study_data(grid_dir, reference=reference, basis=basis),
         load_study_data(mobo_dir, reference=reference, basis=basis),
     )
+    if sm.objective_names != sg.objective_names:
+        raise StudyError(
+            mobo_dir,
+            f"objectives {list(sm.objective_names)} differ from the grid study's "
+            f"{list(sg.objective_names)}: fronts would not be comparable",
+        )
+    names = sg.objective_names
+    units = [METRICS[n].unit for n in names]
     other = "MOBO" if mobo.strategy == "mobo" else strategy_label(mobo.strategy)
     studies = [grid, mobo]
     dt = float(sg.config.env.get("dt", 0.1))
-    pid = classical_reference(dt)
+    pid = classical_reference(dt) if names == OBJECTIVE_NAMES else None
     norm = basis.normalization if basis is not None else None
-    plots.plot_front(studies, reference, out / "front.png", pid, norm)
+    if len(names) == 2:
+        plots.plot_front(studies, reference, out / "front.png", pid, norm)
+        plots.plot_alpha_objectives(studies, out / "alpha_objectives.png")
+        front_figs = [("front", "front.png"), ("alpha", "alpha_objectives.png")]
+    else:
+        from . import projections
+
+        projections.plot_front_pairs(studies, names, out / "front_pairs.png", norm)
+        front_figs = [("pairwise projections of the front", "front_pairs.png")]
+        if len(names) == 3:
+            projections.plot_front_3d(studies, names, out / "front_3d.png")
+            front_figs.append(("the front in 3-D", "front_3d.png"))
     plots.plot_hv_progression(studies, out / "hv_progression.png")
     plots.plot_progression(
         studies, "maximum_spread", "maximum spread", out / "spread_progression.png"
     )
-    plots.plot_alpha_objectives(studies, out / "alpha_objectives.png")
     trace_figs = []
     for s in studies:
         traces = [
-            (f"alpha={r.alpha:.3f} ({r.objectives[0]:.1f} deg, {r.objectives[1]:.1f} W)", tr)
+            (_point_text(r, names, 1, " "), tr)
             for r in s.front_records
             if (tr := trace_of(r)) is not None
         ]
@@ -311,20 +319,42 @@ def compare(
     lines = [
         f"# Grid search vs {other} over alpha: {grid.path.name} vs {mobo.path.name}",
         "",
-        f"Reference point of the paper's hypervolume r = ({reference[0]:.3f} deg, {reference[1]:.3f} W) "
+        "Reference point of the paper's hypervolume r = ("
+        + ", ".join(f"{v:.3f} {u}" for v, u in zip(reference, units, strict=True))
+        + ") "
         f"({sg.meta['reference_point'].get('derivation', sg.meta['reference_point'].get('source', ''))}).",
         "",
         *(basis.describe() if basis is not None else ["No completed trial: no normalization."]),
         "",
-        "Objectives, both minimized: f1 = mean |theta - theta_ref| [deg], f2 = mean electrical power [W], "
-        "on the validation profile with the deterministic policy.",
+        "Objectives, all minimized, on the validation profile with the deterministic policy: "
+        + "; ".join(
+            f"f{i} = {n} [{METRICS[n].unit}], {METRICS[n].definition}"
+            for i, n in enumerate(names, start=1)
+        )
+        + ".",
+        "",
+        *(
+            [
+                "Constraints (a trial violating one, or lacking its metric, is infeasible and on no front): "
+                + ", ".join(f"`{c.text}`" for c in sg.constraints)
+                + "."
+            ]
+            if sg.constraints
+            else []
+        ),
         "",
         f"## Table 1: Pareto-front quality after {ng} (grid) and {n} ({other}) trials",
         "",
         _table(grid, mobo),
         "",
         f"Trials: grid {len(grid.completed)} completed of {ng}, "
-        f"{other} {len(mobo.completed)} completed of {n}; front sizes {grid.final.n_front} and {mobo.final.n_front}. "
+        f"{other} {len(mobo.completed)} completed of {n}"
+        + (
+            f" ({len(grid.completed) - len(grid.feasible)} and {len(mobo.completed) - len(mobo.feasible)} infeasible)"
+            if sg.constraints or sm.constraints
+            else ""
+        )
+        + f"; front sizes {grid.final.n_front} and {mobo.final.n_front}. "
         "The share is the part of the paper's hypervolume in the box that the lowest-error front point "
         "dominates alone (up to r): with a far reference point it is most of the figure.",
         "",
@@ -339,28 +369,21 @@ def compare(
         "",
         "## Figures",
         "",
-        "![front](front.png)",
-        "",
+        *(f"![{what}]({name})\n" for what, name in front_figs[:1]),
         "![hypervolume](hv_progression.png)",
         "",
         "![maximum spread](spread_progression.png)",
         "",
-        "![alpha](alpha_objectives.png)",
-        "",
+        *(f"![{what}]({name})\n" for what, name in front_figs[1:]),
     ]
     lines += [
         f"Validation time series, {label}:\n\n![{label}]({name})\n" for label, name in trace_figs
     ]
     lines += ["## Pareto fronts", ""]
     for s in studies:
-        lines.append(
-            f"**{s.label}**: "
-            + ", ".join(
-                f"alpha={r.alpha:.3f} -> ({r.objectives[0]:.3f} deg, {r.objectives[1]:.3f} W)"
-                for r in s.front_records
-            )
-        )
+        lines.append(f"**{s.label}**: " + ", ".join(_point_text(r, names) for r in s.front_records))
         lines.append("")
+    lines += policies_section(studies, names)
     lines += ["Per-trial data: [summary.csv](summary.csv).", ""]
     md = "\n".join(lines)
     with atomic_text_file(out / "report.md") as f:
@@ -377,11 +400,14 @@ def status_text(study_dir: str | Path) -> str:
         f"{study.path}: strategy {study.meta.get('strategy')}, budget {study.meta.get('budget')}, "
         f"reference {study.reference_point}"
     ]
-    for r in recs:
-        obj = r.objectives
-        st = r.result.status if r.result else "pending"
-        o = f"{obj[0]:8.3f} deg {obj[1]:8.3f} W" if obj else ""
-        lines.append(f"  {r.trial_id} alpha={r.alpha:.4f} {r.generator:8s} {st:10s} {o}")
+    if study.objective_names != OBJECTIVE_NAMES:
+        lines.append(f"objectives: {', '.join(study.objective_names)}")
+    if study.constraints:
+        lines.append(f"constraints: {', '.join(c.text for c in study.constraints)}")
+    lines += [status_line(r) for r in recs]
+    n_bad = sum(1 for r in recs if r.feasible is False)
+    if study.constraints or n_bad:
+        lines.append(f"infeasible: {n_bad} of {sum(1 for r in recs if r.completed)} completed")
     f = data.final
     lines.append(
         f"HV {f.hypervolume:.3f} (lowest-error point alone: {_fmt(100 * f.best_point_share, 1)} %), "
