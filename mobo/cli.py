@@ -142,9 +142,17 @@ def _add_repeat_and_dense(sub: Any) -> None:
     _common(r)
     add_executor_args(r)
     d = sub.add_parser(
-        "dense", help="train the dense replay table: ALPHAS grid values x SEEDS seeds (real trials)"
+        "dense",
+        help="train the dense replay table: ALPHAS grid values (a simplex lattice with k > 2 "
+        "objectives) x SEEDS seeds (real trials)",
     )
-    d.add_argument("--alphas", type=int, default=21, help="grid values in [0, 1] (default 21)")
+    d.add_argument(
+        "--alphas",
+        type=int,
+        default=21,
+        help="grid values in [0, 1] (default 21); with k > 2 objectives, lattice points per edge "
+        "of the weight simplex (21 and 3 objectives: 231 points)",
+    )
     d.add_argument("--seeds", type=int, default=3, help="training seeds 0..SEEDS-1 (default 3)")
     d.add_argument(
         "--study",
@@ -208,9 +216,7 @@ def _dense(args: argparse.Namespace) -> int:
             fresh=args.fresh,
             out=None if args.quiet else sys.stderr,
         )
-    print(
-        f"{args.study}/{TABLE_FILE}: {len(table.rows)} records at {len(table.alphas)} alpha values"
-    )
+    print(f"{args.study}/{TABLE_FILE}: {len(table.rows)} records at {table.describe_points()}")
     return 0
 
 

@@ -48,6 +48,7 @@ from records import utc_now, write_json_atomic
 
 from .config import StudyConfig
 from .executors import Executor
+from .feasibility import mark_guided
 from .metrics import FrontMetrics, progression, trials_to_reach
 from .normalization import MetricBasis, metric_basis
 from .paired import mean_interval, paired_comparison
@@ -104,6 +105,9 @@ class ProgressRow:
     maximum_spread: float
     env_steps: int  # training env steps of trials 1..trials
     trial_seconds: float  # their wall time [s] (in replay: of the replayed trainings)
+    weights: str = ""  # of trial ``trials``: its reward weights in objective order, "/"-separated
+    feasible: bool | None = None  # of trial ``trials``; None: it did not complete
+    guided: bool = False  # chosen from the data once a feasible trial was known (mobo.feasibility)
 
 
 @dataclass(frozen=True)
@@ -138,15 +142,16 @@ def progress_rows(
     seed: int,
     basis: MetricBasis | None,
 ) -> list[ProgressRow]:
-    """The metrics of a finished sweep after each of its trials."""
+    """The metrics of a finished sweep after each of its trials (feasible trials only)."""
     study = Study.load(study_dir)
     recs = [r for r in study.records() if r.final]
     norm, front = (basis.normalization, basis.front) if basis is not None else (None, None)
     prog: list[FrontMetrics] = progression(
-        [r.objectives for r in recs], study.reference_point, norm, front
+        [r.objectives if r.feasible else None for r in recs], study.reference_point, norm, front
     )
+    guided = mark_guided([r.generator for r in recs], [r.feasible for r in recs])
     rows, steps, secs = [], 0, 0.0
-    for k, (rec, m) in enumerate(zip(recs, prog, strict=True), start=1):
+    for k, (rec, m, g) in enumerate(zip(recs, prog, guided, strict=True), start=1):
         steps += int(rec.result.training_steps or 0)
         secs += float(rec.result.wall_seconds or 0.0)
         rows.append(
@@ -171,6 +176,9 @@ def progress_rows(
                 m.maximum_spread,
                 steps,
                 secs,
+                "/".join(f"{w:.6g}" for w in rec.weights),
+                rec.feasible,
+                g,
             )
         )
     return rows
@@ -326,13 +334,18 @@ def run_repeat(
     if replay is not None:
         from .replay import ReplayExecutor
 
+        if tuple(replay.objectives) != tuple(config.objectives):
+            raise ValueError(
+                f"{replay.path or 'the replay table'}: its objectives {list(replay.objectives)} "
+                f"are not the study's {list(config.objectives)}"
+            )
         config = config.replace(reference_point=replay.reference_point)
         if config.reference_front is None and replay.path is not None and replay.path.is_file():
             config = config.replace(reference_front=str(replay.path))
         mode_text = (
             f"Every trial result was replayed from the table `{replay.path}` (sha256 {replay.sha256[:12]}, "
-            f"{len(replay.rows)} records at {len(replay.alphas)} alpha values, built {replay.created_at}): "
-            "nearest table alpha, with shared draws (the k-th visit of a table alpha in a sweep gets "
+            f"{len(replay.rows)} records at {replay.describe_points()}, built {replay.created_at}): "
+            "nearest table point, with shared draws (the k-th visit of a table point in a sweep gets "
             "the same training seed in every strategy's sweep of that seed). No policy was trained "
             "for these figures."
         )

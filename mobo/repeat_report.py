@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from records import atomic_text_file, utc_now, write_json_atomic
+from records import METRICS, atomic_text_file, utc_now, write_json_atomic
 
 from .config import StudyConfig
 from .normalization import MetricBasis
@@ -134,6 +134,7 @@ def write_report(
         )
     seeds = sorted({r.seed for r in rows})
     ref = config.reference_point
+    units = " ".join(METRICS[n].unit for n in config.objectives)
     lines = [
         f"# Strategy benchmark ({mode} mode): {', '.join(strategies)} x {len(seeds)} paired seeds",
         "",
@@ -145,6 +146,7 @@ def write_report(
         "",
         "## What the metrics are measured against",
         "",
+        f"- Objectives, all minimized: {', '.join(config.objectives)} [{units}].",
         f"- The paper's hypervolume: fixed reference point r = {tuple(ref) if ref else 'derived from the plant (see each study.json)'}.",
     ]
     lines += [
@@ -208,6 +210,10 @@ def write_report(
                 cells += [f"{len(hit)} of {len(ks)}", _f(mean, 1)]
             lines.append(f"| {strategy} | " + " | ".join(cells) + " |")
         lines.append("")
+    if config.constraints:
+        from .feasibility import feasibility_lines, feasibility_rows
+
+        lines += feasibility_lines(feasibility_rows(rows, strategies), config.constraints)
     if figure is not None:
         lines += [
             "## Metrics against trials",

@@ -162,6 +162,12 @@ class ReplayTable:
         """The distinct points of the table, ascending by energy, then wear weight."""
         return sorted(set(self.points), key=lambda q: (q[1], q[2]))
 
+    def describe_points(self) -> str:
+        """``"21 alpha values"`` for a table on the paper's edge, else ``"66 points of the weight simplex"``."""
+        if all(p[2] == 0.0 for p in self.distinct_points):
+            return f"{len(self.alphas)} alpha values"
+        return f"{len(self.distinct_points)} points of the weight simplex"
+
     @property
     def alphas(self) -> list[float]:
         """The distinct alpha values of the table, ascending."""
