@@ -26,6 +26,7 @@ __all__ = [
     "feasibility_text",
     "infeasible_lines",
     "policies_section",
+    "point_text",
     "policy_table",
     "status_line",
     "summary_columns",
@@ -48,6 +49,15 @@ def weights_label(rec: TrialRecord) -> str:
     if tuple(rec.objective_names) == OBJECTIVE_NAMES:
         return f"{rec.alpha:.3f}"
     return "(" + ", ".join(f"{w:.3f}" for w in rec.weights) + ")"
+
+
+def point_text(r: TrialRecord, names: Sequence[str], nd: int = 3, sep: str = " -> ") -> str:
+    """``alpha=0.250 -> (3.000 deg, 36.750 W)``; with other objectives ``w=(...) -> (values with units)``."""
+    values = ", ".join(
+        f"{v:.{nd}f} {METRICS[n].unit}" for n, v in zip(names, r.objectives, strict=True)
+    )
+    weights = f"alpha={r.alpha:.3f}" if tuple(names) == OBJECTIVE_NAMES else f"w={weights_label(r)}"
+    return f"{weights}{sep}({values})"
 
 
 def actuator_values(rec: TrialRecord) -> dict[str, float | None]:

@@ -38,7 +38,7 @@ from records import METRICS, OBJECTIVE_NAMES, atomic_text_file
 from .errors import StudyError
 from .metrics import FrontMetrics, front_metrics, pareto_mask, progression, trials_to_reach
 from .normalization import MetricBasis, metric_basis
-from .policies import policies_section, status_line, weights_label
+from .policies import point_text, policies_section, status_line
 from .study import Study, TrialRecord
 from .summary import summary_rows, write_summary_csv
 from .text import number as _fmt
@@ -173,15 +173,6 @@ TABLE_ROWS = (
 )
 
 
-def _point_text(r: TrialRecord, names: tuple[str, ...], nd: int = 3, sep: str = " -> ") -> str:
-    """``alpha=0.250 -> (3.000 deg, 36.750 W)``; with other objectives ``w=(...) -> (values with units)``."""
-    values = ", ".join(
-        f"{v:.{nd}f} {METRICS[n].unit}" for n, v in zip(names, r.objectives, strict=True)
-    )
-    weights = f"alpha={r.alpha:.3f}" if names == OBJECTIVE_NAMES else f"w={weights_label(r)}"
-    return f"{weights}{sep}({values})"
-
-
 def _table(grid: StudyData, other: StudyData) -> str:
     g, m = grid.final, other.final
     units = " ".join(METRICS[n].unit for n in grid.objectives)
@@ -285,7 +276,7 @@ def compare(
     trace_figs = []
     for s in studies:
         traces = [
-            (_point_text(r, names, 1, " "), tr)
+            (point_text(r, names, 1, " "), tr)
             for r in s.front_records
             if (tr := trace_of(r)) is not None
         ]
@@ -381,7 +372,7 @@ def compare(
     ]
     lines += ["## Pareto fronts", ""]
     for s in studies:
-        lines.append(f"**{s.label}**: " + ", ".join(_point_text(r, names) for r in s.front_records))
+        lines.append(f"**{s.label}**: " + ", ".join(point_text(r, names) for r in s.front_records))
         lines.append("")
     lines += policies_section(studies, names)
     lines += ["Per-trial data: [summary.csv](summary.csv).", ""]
