@@ -61,10 +61,14 @@ class StudyPoint:
     timesteps: int = 0
 
 
-def trial_points(rec: TrialRecord) -> list[StudyPoint]:
-    """The points a trial adds to its study's front (empty unless completed with objectives)."""
+def trial_points(rec: TrialRecord, feasible_only: bool = True) -> list[StudyPoint]:
+    """The points a trial adds to its study's front.
+
+    Empty unless completed with objectives and, with ``feasible_only``, feasible (a trial that
+    violates a constraint is on no front; reports still plot its points).
+    """
     res = rec.result
-    if rec.objectives is None or res is None:
+    if rec.objectives is None or res is None or (feasible_only and not rec.feasible):
         return []
     if res.union_front and len(rec.objective_names) == 2:
         return [
