@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 
 from records import TrialRequest, read_result, write_request  # noqa: E402
 
-RESULTS = ROOT / "benchmarks" / "results"
+RESULTS = ROOT / "docs" / "results" / "conditioned"
 STUDY = Path(os.environ.get("CONDITIONED_STUDY", ROOT / "runs" / "conditioned_study"))
 REPLAY = ROOT / "docs" / "results" / "dense" / "replay_table.json"
 GRID = [round(0.1 * k, 10) for k in range(11)]
@@ -243,10 +243,10 @@ def cmd_warm_report(args: argparse.Namespace) -> None:
             + " | ".join(at)
             + f" | {ref['e']:.2f} / {ref['p']:.2f} |"
         )
-    RESULTS.mkdir(exist_ok=True)
+    RESULTS.mkdir(parents=True, exist_ok=True)
     tag = f"_{args.tag}" if args.tag else ""
-    (RESULTS / f"warm_start{tag}.md").write_text("\n".join(lines) + "\n")
-    (RESULTS / f"warm_start{tag}.json").write_text(json.dumps(data, indent=1) + "\n")
+    (RESULTS / f"warm-start{tag}.md").write_text("\n".join(lines) + "\n")
+    (RESULTS / f"warm-start{tag}.json").write_text(json.dumps(data, indent=1) + "\n")
     print("\n".join(lines))
 
 
@@ -308,7 +308,7 @@ def cmd_scales(args: argparse.Namespace) -> None:
             f"{x['return_std']:.3f} | {x['return_std'] / mid:.2f} |"
         )
     tag = f"_{args.tag}" if args.tag else ""
-    (RESULTS / f"reward_scale{tag}.md").write_text("\n".join(lines) + "\n")
+    (RESULTS / f"reward-scale{tag}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
@@ -435,9 +435,9 @@ def cmd_report(args: argparse.Namespace) -> None:
             )
         lines.append("")
     tag = f"_{args.tag}" if args.tag else ""
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / f"conditioned_study{tag}.md").write_text("\n".join(lines) + "\n")
-    (RESULTS / f"conditioned_study{tag}.json").write_text(json.dumps(data, indent=1) + "\n")
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f"study{tag}.md").write_text("\n".join(lines) + "\n")
+    (RESULTS / f"study{tag}.json").write_text(json.dumps(data, indent=1) + "\n")
     print("\n".join(lines))
 
 
