@@ -4,8 +4,8 @@
 
 For each alpha, runs ``python -m rl train`` as separate processes, one after
 the other: the default ``TrainConfig()``, the default's settings at the
-authors' budget (150k), the previous default (the same settings on the
-``sb3`` backend, 141k), the ``TrainConfig.fast()`` candidate and
+authors' budget (150k), the same settings on the
+``sb3`` backend at 141k, the ``TrainConfig.fast()`` candidate and
 ``TrainConfig.authors()`` (SB3 PPO defaults, 150k steps), and
 reports the wall time of each whole process (imports, FMU load, training,
 evaluation, record), the ratios to the authors' setup (wall and CPU time),
