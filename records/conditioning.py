@@ -6,8 +6,8 @@ alpha: the episode's alpha is appended to the observation and drawn afresh at
 every reset from :attr:`ConditioningConfig.distribution`. The resolved config
 goes verbatim into the result record (``result.conditioning``). It lives
 here, beside the record schema, so that the sweep can validate it without
-importing torch; ``docs/records.md`` documents every field and ``docs/rl.md``
-the measurements the defaults come from.
+importing torch; ``docs/records.md`` documents every field and
+``docs/results/README.md`` the measurements the defaults come from.
 
 Alpha sets are given as a list of numbers or as a ``"start:stop:step"``
 string (both ends included, :func:`parse_alphas`).
@@ -38,13 +38,14 @@ DISTRIBUTIONS: tuple[str, ...] = ("uniform", "bins", "discrete")
 #: How rewards of different alphas are put on one scale (``ConditioningConfig.reward_scale``).
 REWARD_SCALES: tuple[str, ...] = ("none", "per_alpha")
 
-#: ``train.total_timesteps`` of a conditioned request that does not give it (``docs/rl.md``).
+#: ``train.total_timesteps`` of a conditioned request that does not give it
+#: (``docs/results/README.md``, section 4).
 CONDITIONED_TOTAL_TIMESTEPS = 1_500_000
 #: The bin weights of ``distribution = "bins"`` when none are given: ten equal alpha bins,
 #: the lowest drawn four times and the next twice as often as the middle ones, the highest
 #: half as often. The low-error end of the front (alpha near 0) is the hardest to learn
-#: from a policy shared with the other alphas; ``docs/results/conditioned.md`` compares it
-#: with uniform draws.
+#: from a policy shared with the other alphas; ``docs/results/README.md`` (section 4) compares
+#: it with uniform draws.
 DEFAULT_BIN_WEIGHTS: tuple[float, ...] = (4.0, 2.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.5)
 #: ``checkpoint_every`` when not given: checkpoint fronts widen the reported union front.
 DEFAULT_CHECKPOINT_EVERY = 125_000
