@@ -357,14 +357,13 @@ def _fmt(xs: list[float]) -> str:
 
 
 def _ci95(xs: list[float]) -> str:
-    """Mean and 95 % Student-t interval."""
-    from scipy import stats
+    """Mean and 95 % Student-t interval (:func:`mobo.paired.mean_interval`)."""
+    from mobo.paired import mean_interval
 
-    m = statistics.mean(xs)
-    if len(xs) < 2:
-        return f"{m:+.4f}"
-    h = stats.t.ppf(0.975, len(xs) - 1) * statistics.stdev(xs) / len(xs) ** 0.5
-    return f"{m:+.4f} [{m - h:+.4f}, {m + h:+.4f}]"
+    m = mean_interval(xs)
+    if m["n"] < 2:
+        return f"{m['mean']:+.4f}"
+    return f"{m['mean']:+.4f} [{m['low']:+.4f}, {m['high']:+.4f}]"
 
 
 def cmd_report(args: argparse.Namespace) -> None:

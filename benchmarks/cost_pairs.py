@@ -32,17 +32,16 @@ sys.path.insert(0, str(ROOT))
 from mobo.config import StudyConfig  # noqa: E402
 from mobo.cost import cost_progression  # noqa: E402
 from mobo.normalization import metric_basis  # noqa: E402
+from mobo.paired import mean_interval  # noqa: E402
 from mobo.study import Study  # noqa: E402
 
 
 def _ci(xs: list[float], nd: int = 4) -> str:
-    from scipy import stats
-
-    m = statistics.mean(xs)
-    if len(xs) < 2:
-        return f"{m:+.{nd}f}"
-    h = stats.t.ppf(0.975, len(xs) - 1) * statistics.stdev(xs) / len(xs) ** 0.5
-    return f"{m:+.{nd}f} [{m - h:+.{nd}f}, {m + h:+.{nd}f}]"
+    """Mean and 95 % Student-t interval (:func:`mobo.paired.mean_interval`)."""
+    m = mean_interval(xs)
+    if m["n"] < 2:
+        return f"{m['mean']:+.{nd}f}"
+    return f"{m['mean']:+.{nd}f} [{m['low']:+.{nd}f}, {m['high']:+.{nd}f}]"
 
 
 def _study(prefix: str, seed: int) -> Path:
