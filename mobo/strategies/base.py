@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 from ..study import TrialRecord
 
-__all__ = ["EPS", "Observed", "Strategy", "Suggestion", "free_points"]
+__all__ = ["EPS", "Observed", "Strategy", "Suggestion", "free_points", "one_at_a_time"]
 
 #: Two alphas closer than this are the same alpha.
 EPS = 1e-9
@@ -155,4 +155,23 @@ def free_points(taken: Sequence[float], lo: float, hi: float) -> list[tuple[floa
         if not (left or right) and not taken:
             x = a
         out.append((x, min((abs(x - t) for t in taken), default=math.inf)))
+    return out
+
+
+def one_at_a_time(
+    obs: Any, n: int, step: Callable[[Any], Suggestion | None], pending: Callable[[Suggestion], Any]
+) -> list[Suggestion]:
+    """Up to ``n`` suggestions from ``step(obs)``, each then treated as pending for the next.
+
+    ``obs`` is an observation set with ``plus_pending`` (:class:`Observed` over alpha, or
+    :class:`mobo.strategies.simplex.Points` over the simplex); ``pending(s)`` is what a
+    suggestion adds to it (its alpha or its point).
+    """
+    out: list[Suggestion] = []
+    for _ in range(max(0, n)):
+        s = step(obs)
+        if s is None:
+            break
+        out.append(s)
+        obs = obs.plus_pending(pending(s))
     return out

@@ -27,7 +27,7 @@ import numpy as np
 from ..metrics import pareto_mask
 from ..study import TrialRecord
 from . import simplex
-from .base import EPS, Observed, Strategy, Suggestion, free_points
+from .base import EPS, Observed, Strategy, Suggestion, free_points, one_at_a_time
 
 __all__ = [
     "ExtremesStrategy",
@@ -126,14 +126,7 @@ def select_fill(obs: Observed, min_spacing: float) -> Suggestion | None:
 
 def suggest_sequentially(obs: Observed, n: int, step) -> list[Suggestion]:
     """Up to ``n`` suggestions from ``step(obs)``, each then treated as pending for the next."""
-    out: list[Suggestion] = []
-    for _ in range(max(0, n)):
-        s = step(obs)
-        if s is None:
-            break
-        out.append(s)
-        obs = obs.plus_pending(s.alpha)
-    return out
+    return one_at_a_time(obs, n, step, lambda s: s.alpha)
 
 
 class ExtremesStrategy(Strategy):

@@ -40,7 +40,7 @@ import numpy as np
 from ..metrics import pareto_mask
 from ..objectives import lattice, simplex_distance
 from ..study import TrialRecord
-from .base import EPS, Suggestion
+from .base import EPS, Suggestion, one_at_a_time
 
 __all__ = [
     "Points",
@@ -264,11 +264,4 @@ def suggest_points(
     obs: Points, n: int, step: Callable[[Points], Suggestion | None]
 ) -> list[Suggestion]:
     """Up to ``n`` suggestions from ``step(obs)``, each then treated as pending for the next."""
-    out: list[Suggestion] = []
-    for _ in range(max(0, n)):
-        s = step(obs)
-        if s is None:
-            break
-        out.append(s)
-        obs = obs.plus_pending(s.point)
-    return out
+    return one_at_a_time(obs, n, step, lambda s: s.point)
