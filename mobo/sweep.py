@@ -421,7 +421,23 @@ def run_sweep(
             "source": "config",
         }
     else:
-        reference = derive_reference_point(config.reference_margin, config.env, config.objectives)
+        from twin.errors import TwinError
+
+        try:
+            reference = derive_reference_point(
+                config.reference_margin,
+                config.env,
+                config.objectives,
+                fmu=fmu,
+                variable_map=config.variable_map,
+            )
+        except TwinError as exc:
+            raise StudyConfigError(
+                "fmu",
+                f"the reference point is derived from the zero-action validation episode of the "
+                f"plant, which does not run: {exc} (or give reference_point)",
+                config.source,
+            ) from exc
     meta = study_meta(config, study_dir.name, reference, fmu, sha, vmap, vmap_sha)
     study = Study.create_or_resume(study_dir, meta, fresh=fresh)
     if executor is None:

@@ -40,23 +40,10 @@ __all__ = [
 ]
 
 
-#: The validation episode (plant.md): 80 s from rest on the fixed profile.
-_VALIDATION = {
-    "reference": "validation",
-    "init_theta_deg": 0.0,
-    "episode_seconds": 80.0,
-    "actuator_info": True,
-}
-
-
 def validation_env_config(train_env_config: Any) -> Any:
-    """The validation twin of a training :class:`twin.env.EnvConfig` (same alpha, FMU, plant)."""
-    from twin.env import EnvConfig
-
-    d = train_env_config.to_dict()
-    d.update(_VALIDATION)
-    d["param_ranges"] = None  # the nominal plant: objectives are comparable across trials
-    return EnvConfig.from_dict(d)
+    """The validation twin of a training :class:`twin.env.EnvConfig` (same alpha, FMU, plant):
+    :meth:`twin.env_config.EnvConfig.validation_twin`."""
+    return train_env_config.validation_twin()
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 from .errors import TwinError
@@ -28,6 +28,7 @@ __all__ = [
     "P_MAX_W",
     "THETA_SCALE_RAD",
     "U_MAX_V",
+    "VALIDATION_SETTINGS",
     "WEIGHT_TOLERANCE",
 ]
 
@@ -45,6 +46,15 @@ OMEGA_MAX_RAD_S: float = 2.0 * math.pi
 
 #: How far ``alpha + wear_weight`` may exceed 1 (rounding of a point of the weight simplex).
 WEIGHT_TOLERANCE: float = 1e-9
+
+#: The validation episode (docs/plant.md): the fixed 80 s profile from rest at 0, with the
+#: actuator signals in ``info`` (what every trial's objectives are measured on).
+VALIDATION_SETTINGS: dict[str, Any] = {
+    "reference": "validation",
+    "init_theta_deg": 0.0,
+    "episode_seconds": 80.0,
+    "actuator_info": True,
+}
 
 #: How the env's power ``P`` is obtained (``EnvConfig.power_model``).
 POWER_MODELS: tuple[str, ...] = ("measured", "step_mean", "sampled", "stall")
@@ -282,14 +292,13 @@ class EnvConfig:
     @classmethod
     def validation(cls, alpha: float, **overrides: Any) -> EnvConfig:
         """The evaluation setting: the 80 s validation profile, from rest at 0."""
-        values: dict[str, Any] = {
-            "reference": "validation",
-            "init_theta_deg": 0.0,
-            "episode_seconds": 80.0,
-            "actuator_info": True,
-        }
-        values.update(overrides)
-        return cls.from_dict({"alpha": alpha, **values})
+        return cls.from_dict({"alpha": alpha, **VALIDATION_SETTINGS, **overrides})
+
+    def validation_twin(self) -> EnvConfig:
+        """This config's validation episode: the same FMU, map, plant, power model, safety layer
+        and observation, with :data:`VALIDATION_SETTINGS` and the nominal plant
+        (``param_ranges=None``), so that objectives compare across trials."""
+        return replace(self, **VALIDATION_SETTINGS, param_ranges=None)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able ``{field: value}`` (ranges as ``[low, high]`` lists)."""

@@ -67,6 +67,7 @@ def test_cli_grid_sweep_and_status(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text(
         f'budget = 3\nfmu = "{fmu}"\ntrial_command = ["{{python}}", "{FAKE_TRIAL}", "{{trial_dir}}"]\n'
+        "reference_point = [22.0, 105.6]\n"  # the dummy FMU cannot run the zero-action episode
     )
     out = subprocess.run(
         [
@@ -135,7 +136,7 @@ def test_a_sweep_whose_trials_all_failed_exits_1(tmp_path):
     fmu.write_bytes(b"x")
     out = _sweep_cli(
         tmp_path,
-        f'strategy = "grid"\nbudget = 2\nfmu = "{fmu}"\n'
+        f'strategy = "grid"\nbudget = 2\nfmu = "{fmu}"\nreference_point = [22.0, 105.6]\n'
         f'trial_command = ["{{python}}", "{FAKE_TRIAL}", "{{trial_dir}}"]\n'
         '[train.fake]\nfail_ids = ["0000", "0001"]\n',
     )
@@ -157,3 +158,17 @@ def test_an_fmu_that_does_not_open_fails_before_any_trial(tmp_path):
     assert out.returncode == 1
     assert "field 'fmu': the plant does not open" in out.stderr and "not a zip" in out.stderr
     assert not (tmp_path / "s").exists()
+
+
+def test_a_derived_reference_point_needs_a_plant_that_runs(tmp_path):
+    # A custom trial command is not checked against the plant, but the reference point is derived
+    # from the plant's zero-action episode: a dummy FMU fails, naming the field, before any trial.
+    fmu = tmp_path / "x.fmu"
+    fmu.write_bytes(b"x")
+    out = _sweep_cli(
+        tmp_path,
+        f'fmu = "{fmu}"\ntrial_command = ["{{python}}", "{FAKE_TRIAL}", "{{trial_dir}}"]\n',
+    )
+    assert out.returncode == 1
+    assert "field 'fmu': the reference point is derived" in out.stderr
+    assert "give reference_point" in out.stderr and not (tmp_path / "s" / "trials").exists()

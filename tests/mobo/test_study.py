@@ -92,7 +92,7 @@ def test_study_dot_and_study_dot_fresh(tmp_path):
 
     def sweep(budget: int, *extra: str) -> subprocess.CompletedProcess:
         cfg.write_text(
-            f'strategy = "grid"\nbudget = {budget}\nfmu = "{fmu}"\n'
+            f'strategy = "grid"\nbudget = {budget}\nfmu = "{fmu}"\nreference_point = [22.0, 105.6]\n'
             f'trial_command = ["{{python}}", "{FAKE_TRIAL}", "{{trial_dir}}"]\n'
         )
         return subprocess.run(
