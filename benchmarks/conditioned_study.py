@@ -185,6 +185,67 @@ def cost(alpha: float, e_deg: float, p_w: float) -> float:
     return (1 - alpha) * e_deg / 90.0 + alpha * p_w / 96.0
 
 
+def _low_end_section() -> list[str]:
+    """The alpha = 0 fine-tuning of each seed's conditioned training (``warm/lowend_s<k>``)
+    against the same seed's cold alpha = 0 trial of the dense table: the lowest-error target."""
+    import csv
+
+    table, _ = _basis()
+    cold0 = {
+        r.seed: r.objectives.tracking_error_deg
+        for r in table.rows
+        if r.status == "completed" and r.alpha == 0.0
+    }
+    rows = []
+    for d in sorted((STUDY / "warm").glob("lowend_s*/a0-s*")):
+        curve = d / "validation_curve.csv"
+        if not (d / "result.json").exists() or not curve.exists():
+            continue
+        r = read_result(d)
+        parent = read_result(Path(r.parent.trial))
+        union = [p.objectives.tracking_error_deg for p in parent.union_front]
+        pts = [
+            (int(float(x["timesteps"])), float(x["tracking_error_deg"]), float(x["power_w"]))
+            for x in csv.DictReader(open(curve))
+        ]
+        rows.append((r.seed, min(union), pts, cold0.get(r.seed)))
+    if not rows:
+        return []
+    budgets = (0, 51_200, 102_400, 204_800, 307_200)
+    out = [
+        "",
+        "## The low-error end: fine-tuning each seed's conditioned training at alpha = 0",
+        "",
+        "Parent: the final policy of the conditioned trial of `runs/cond-sweeps/s<k>` (1.5M steps); child: one",
+        "alpha = 0 trial warm-started from it, seed k. Tracking error [deg] of the child after",
+        "each budget (the first curve evaluation at or past it), against the same seed's cold",
+        "alpha = 0 trial of the dense table (471,040 steps); `within 0.2` counts the budgets'",
+        "seeds whose error is at most the cold trial's + 0.2 deg.",
+        "",
+        "| seed | cold alpha 0 | parent's lowest | "
+        + " | ".join(f"{b // 1000}k" for b in budgets[1:])
+        + " |",
+        "|---|---|---|" + "---|" * (len(budgets) - 1),
+    ]
+    ok = dict.fromkeys(budgets[1:], 0)
+    for seed, parent_min, pts, cold in rows:
+        cells = []
+        for b in budgets[1:]:
+            row = next((x for x in pts if x[0] >= b), pts[-1])
+            cells.append(f"{row[1]:.2f}")
+            if cold is not None and row[1] <= cold + 0.2:
+                ok[b] += 1
+        out.append(
+            f"| {seed} | {'-' if cold is None else f'{cold:.2f}'} | {parent_min:.2f} | "
+            + " | ".join(cells)
+            + " |"
+        )
+    out.append(
+        "| within 0.2 | | | " + " | ".join(f"{ok[b]} of {len(rows)}" for b in budgets[1:]) + " |"
+    )
+    return out
+
+
 def cmd_warm_report(args: argparse.Namespace) -> None:
     import csv
 
@@ -224,7 +285,7 @@ def cmd_warm_report(args: argparse.Namespace) -> None:
         label = f"{d.parent.name} ({'conditioned' if lin.conditioned else 'alpha ' + format(lin.alpha, 'g')}, {lin.training_steps:,} steps)"
         data.append(
             {
-                "dir": str(d.relative_to(ROOT)),
+                "dir": str(d.relative_to(STUDY)),
                 "alpha": r.alpha,
                 "seed": r.seed,
                 "curve": rows,
@@ -243,6 +304,7 @@ def cmd_warm_report(args: argparse.Namespace) -> None:
             + " | ".join(at)
             + f" | {ref['e']:.2f} / {ref['p']:.2f} |"
         )
+    lines += _low_end_section()
     RESULTS.mkdir(parents=True, exist_ok=True)
     tag = f"_{args.tag}" if args.tag else ""
     (RESULTS / f"warm-start{tag}.md").write_text("\n".join(lines) + "\n")

@@ -89,11 +89,17 @@ def test_every_strategy_runs_a_three_objective_sweep(tmp_path, config3, strategy
     ):  # the lattice of resolution 3, ascending in the last weight, then the second
         t = 1 / 3
         expected = [
-            (1, 0, 0), (2 * t, t, 0), (t, 2 * t, 0), (0, 1, 0),
-            (2 * t, 0, t), (t, t, t), (0, 2 * t, t),
-            (t, 0, 2 * t), (0, t, 2 * t),
+            (1, 0, 0),
+            (2 * t, t, 0),
+            (t, 2 * t, 0),
+            (0, 1, 0),
+            (2 * t, 0, t),
+            (t, t, t),
+            (0, 2 * t, t),
+            (t, 0, 2 * t),
+            (0, t, 2 * t),
             (0, 0, 1),
-        ]  # fmt: skip
+        ]
         assert ws == [tuple(map(float, p)) for p in expected]
     if strategy == "grid-coarse":  # the vertices first, then the rest of the same lattice
         assert ws[:3] == [E1, E2, E3]

@@ -120,8 +120,14 @@ def test_summary_csv_has_weights_actuator_metrics_and_feasibility(two):
     assert rows[0]["violations"] == "current_peak_a = 2 (needs <= 1.6)"
     assert rows[1]["current_peak_a"] == "" and rows[1]["violations"] == "current_peak_a missing"
     m = fake_metrics(0.25, 0.75, 0.0)
-    for name in ("voltage_tv_v_per_s", "saturation_share", "current_rms_a", "current_peak_a",
-                 "current_limit_s", "max_abs_pitch_deg"):  # fmt: skip
+    for name in (
+        "voltage_tv_v_per_s",
+        "saturation_share",
+        "current_rms_a",
+        "current_peak_a",
+        "current_limit_s",
+        "max_abs_pitch_deg",
+    ):
         assert float(rows[3][name]) == pytest.approx(m[name]), name
     assert (float(rows[3]["w_tracking"]), float(rows[3]["w_energy"]), float(rows[3]["w_wear"])) == (
         0.25,

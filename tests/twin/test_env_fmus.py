@@ -18,7 +18,7 @@ from twin.env import Aero2PitchEnv, EnvConfigError
 R_M = 8.4  # armature resistance [Ohm], plant.md
 
 
-# -- vendor-style FMUs with other variable maps (fixture vendor_fmu: tests/twin/conftest.py) ------
+# -- vendor-style FMUs with other variable maps (fixture vendor_fmu: tests/conftest.py) -----------
 def test_vendor_fmu_with_another_variable_map_drives_the_same_env(make, vendor_fmu):
     """Currents only: the power is sampled at the end of each step (``|u i0| + |u i1|``), the
     built-in plant's ``power_model="sampled"``, and the env says so."""
