@@ -24,7 +24,7 @@ from records import METRICS
 from .metrics import pareto_front
 from .plots import _limits, _plt, _save, _style
 
-__all__ = ["front_pairs_figure", "plot_front_3d", "plot_front_pairs"]
+__all__ = ["front_pairs_figure", "plot_front_3d", "plot_front_pairs", "zoom_box"]
 
 
 def _axis_label(name: str) -> str:
@@ -75,7 +75,8 @@ def front_pairs_figure(
                     s=50,
                     label=f"{s.label}: infeasible ({len(bad)})",
                 )
-    shown = [s.points for s in studies if len(s.points)]
+    box = zoom_box(studies, norm_ref)
+    everything = [s.points for s in studies if len(s.points)]
     for ax, (i, j) in zip(axes, pairs, strict=True):
         if norm_ref is not None:
             ax.scatter(
@@ -86,16 +87,53 @@ def front_pairs_figure(
                 s=50,
                 label="normalized HV reference",
             )
-        if shown:
-            allp = np.vstack(shown + ([np.array([norm_ref])] if norm_ref is not None else []))
-            ax.set_xlim(*_limits(allp[:, i]))
-            ax.set_ylim(*_limits(allp[:, j]))
+        if box is not None:
+            (x0, x1), (y0, y1) = box[i], box[j]
+            ax.set_xlim(x0, x1)
+            ax.set_ylim(y0, y1)
+            allp = np.vstack(everything) if everything else np.empty((0, len(objectives)))
+            out = int(
+                np.sum(
+                    (allp[:, i] < x0) | (allp[:, i] > x1) | (allp[:, j] < y0) | (allp[:, j] > y1)
+                )
+            )
+            if out:
+                ax.text(
+                    0.98,
+                    0.98,
+                    f"{out} trial(s) beyond the axes",
+                    transform=ax.transAxes,
+                    ha="right",
+                    va="top",
+                    fontsize=7,
+                    color="0.35",
+                )
         ax.set_xlabel(_axis_label(objectives[i]))
         ax.set_ylabel(_axis_label(objectives[j]))
         ax.grid(alpha=0.3)
     axes[-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.suptitle("Sampled policies and Pareto fronts, projected on each pair of objectives")
     return fig, axes
+
+
+def zoom_box(
+    studies: Sequence[Any], norm_ref: Sequence[float] | None = None
+) -> list[tuple[float, float]] | None:
+    """Axis limits per objective that show every study's Pareto front (feasible trials) and
+    the normalized HV reference point; ``None`` when there is nothing to show.
+
+    A policy far from the front (a beam that spins, thousands of degrees of error) would
+    otherwise squeeze the front into a corner; such trials fall beyond the axes, and the
+    panels say how many. Without any front the limits span all sampled points.
+    """
+    fronts = [pareto_front(s.feasible_points) for s in studies if len(s.feasible_points)]
+    shown = fronts or [s.points for s in studies if len(s.points)]
+    if not shown:
+        return None
+    if norm_ref is not None:
+        shown = [*shown, np.array([norm_ref], dtype=float)]
+    allp = np.vstack(shown)
+    return [_limits(allp[:, k]) for k in range(allp.shape[1])]
 
 
 def plot_front_pairs(
@@ -110,7 +148,9 @@ def plot_front_pairs(
 
 
 def plot_front_3d(studies: Sequence[Any], objectives: Sequence[str], path: Path) -> Path:
-    """The sampled points (hollow) and each study's front (filled) of a 3-objective study in 3-D.
+    """The sampled points (hollow) and each study's front (filled) of a 3-objective study in 3-D,
+    zoomed to the fronts (:func:`zoom_box`; 3-D axes do not clip, so trials beyond them are left
+    out and the title says how many).
 
     Raises:
         ValueError: not three objectives.
@@ -120,9 +160,19 @@ def plot_front_3d(studies: Sequence[Any], objectives: Sequence[str], path: Path)
     plt = _plt()
     fig = plt.figure(figsize=(8.5, 7.0))
     ax = fig.add_subplot(projection="3d")
+    box = zoom_box(studies)
+
+    def inside(p: np.ndarray) -> np.ndarray:
+        if box is None or not len(p):
+            return p
+        keep = np.all([(p[:, k] >= lo) & (p[:, k] <= hi) for k, (lo, hi) in enumerate(box)], 0)
+        return p[keep]
+
+    beyond = 0
     for s in studies:
         st = _style(s.strategy)
-        pts, front = s.points, s.feasible_points
+        pts = inside(s.points)
+        beyond += len(s.points) - len(pts)
         if len(pts):
             ax.scatter(
                 pts[:, 0],
@@ -132,10 +182,10 @@ def plot_front_3d(studies: Sequence[Any], objectives: Sequence[str], path: Path)
                 edgecolors=st["color"],
                 marker=st["marker"],
                 s=30,
-                label=f"{s.label}: all trials ({len(pts)})",
+                label=f"{s.label}: all trials ({len(s.points)})",
             )
-        if len(front):
-            f = pareto_front(front)
+        if len(s.feasible_points):
+            f = pareto_front(s.feasible_points)
             ax.scatter(
                 f[:, 0],
                 f[:, 1],
@@ -146,9 +196,16 @@ def plot_front_3d(studies: Sequence[Any], objectives: Sequence[str], path: Path)
                 depthshade=False,
                 label=f"{s.label}: Pareto front ({len(f)})",
             )
+    if box is not None:
+        ax.set_xlim(*box[0])
+        ax.set_ylim(*box[1])
+        ax.set_zlim(*box[2])
     ax.set_xlabel(_axis_label(objectives[0]))
     ax.set_ylabel(_axis_label(objectives[1]))
     ax.set_zlabel(_axis_label(objectives[2]))
-    ax.set_title("Sampled policies and Pareto fronts in 3 objectives")
+    ax.set_title(
+        "Sampled policies and Pareto fronts in 3 objectives"
+        + (f" ({beyond} trial(s) beyond the axes)" if beyond else "")
+    )
     ax.legend(fontsize=7, loc="upper left")
     return _save(fig, path)

@@ -211,3 +211,37 @@ def test_a_3d_scatter_needs_three_objectives(tmp_path, three):
         projections.plot_front_3d([data], THREE[:2], tmp_path / "x.png")
     p = projections.plot_front_3d([data], THREE, tmp_path / "f.png")
     assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_projections_zoom_to_the_fronts_and_count_the_trials_beyond(tmp_path):
+    from types import SimpleNamespace
+
+    front = np.array([[3.0, 6.0, 9.0], [5.0, 3.0, 4.5], [20.0, 0.0, 0.0]])
+    spinning = np.array([[150000.0, 38.0, 0.3]])  # a beam that spins: infeasible, far away
+    data = SimpleNamespace(
+        strategy="grid",
+        label="Grid",
+        points=np.vstack([front, spinning]),
+        feasible_points=front,
+        infeasible_points=spinning,
+    )
+    # the limits span the front with 6 % of its range on each side (mobo.plots._limits)
+    box = projections.zoom_box([data])
+    assert box == [
+        pytest.approx((3.0 - 0.06 * 17, 20.0 + 0.06 * 17)),
+        pytest.approx((-0.06 * 6, 6.0 + 0.06 * 6)),
+        pytest.approx((-0.06 * 9, 9.0 + 0.06 * 9)),
+    ]
+    fig, axes = projections.front_pairs_figure([data], THREE)
+    assert axes[0].get_xlim() == pytest.approx(box[0]) and axes[0].get_ylim() == pytest.approx(
+        box[1]
+    )
+    notes = [t.get_text() for ax in axes for t in ax.texts]
+    assert notes == ["1 trial(s) beyond the axes"] * 3
+    # without any feasible front the axes span every sampled point
+    none = SimpleNamespace(**{**vars(data), "feasible_points": np.empty((0, 3))})
+    assert projections.zoom_box([none])[0] == pytest.approx(
+        (3.0 - 0.06 * 149997.0, 150000.0 + 0.06 * 149997.0)
+    )
+    p = projections.plot_front_3d([data], THREE, tmp_path / "f.png")
+    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
