@@ -72,7 +72,10 @@ def main() -> int:
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     base_dirs = {s: _study(args.baseline, s) for s in seeds}
-    basis = metric_basis(StudyConfig(reference_front=str(args.reference_front)), [])
+    names = Study.load(base_dirs[seeds[0]]).objective_names  # the studies' objectives, 2 or 3
+    basis = metric_basis(
+        StudyConfig(reference_front=str(args.reference_front), objectives=names), []
+    )
     base = {s: _progress(d, basis) for s, d in base_dirs.items()}
     cmd = " ".join(["python benchmarks/cost_pairs.py", *sys.argv[1:]])
     lines = [
@@ -137,7 +140,7 @@ def main() -> int:
             "",
             f"- normalized HV {_ci(d_nhv)} (higher in {sum(d > 0 for d in d_nhv)} of {len(done)})",
             f"- IGD+ {_ci(d_igd)} (lower in {sum(d < 0 for d in d_igd)} of {len(done)})",
-            f"- paper HV {_ci(d_hv, 2)} deg W",
+            f"- paper HV {_ci(d_hv, 2)} (the product of the objectives' units)",
             f"- env steps {statistics.mean(final[s].env_steps for s in done):,.0f} against "
             f"{base_steps:,.0f} "
             f"({100 * statistics.mean(final[s].env_steps for s in done) / base_steps:.0f} %)",
