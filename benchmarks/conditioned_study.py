@@ -34,6 +34,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -185,10 +186,31 @@ def cost(alpha: float, e_deg: float, p_w: float) -> float:
     return (1 - alpha) * e_deg / 90.0 + alpha * p_w / 96.0
 
 
+def _warm_children(pattern: str) -> list[tuple[Path, Any, list[tuple[int, float, float]]]]:
+    """The completed warm-started children under ``warm/<pattern>`` that have a validation
+    curve: ``(folder, result, [(steps, deg, W), ...])``."""
+    import csv
+
+    out = []
+    for d in sorted((STUDY / "warm").glob(pattern)):
+        curve = d / "validation_curve.csv"
+        if not (d / "result.json").exists() or not curve.exists():
+            continue
+        r = read_result(d)
+        if r.status != "completed":
+            continue
+        with open(curve, newline="") as f:
+            pts = [
+                (int(float(x["timesteps"])), float(x["tracking_error_deg"]), float(x["power_w"]))
+                for x in csv.DictReader(f)
+            ]
+        out.append((d, r, pts))
+    return out
+
+
 def _low_end_section() -> list[str]:
     """The alpha = 0 fine-tuning of each seed's conditioned training (``warm/lowend_s<k>``)
     against the same seed's cold alpha = 0 trial of the dense table: the lowest-error target."""
-    import csv
 
     table, _ = _basis()
     cold0 = {
@@ -197,17 +219,9 @@ def _low_end_section() -> list[str]:
         if r.status == "completed" and r.alpha == 0.0
     }
     rows = []
-    for d in sorted((STUDY / "warm").glob("lowend_s*/a0-s*")):
-        curve = d / "validation_curve.csv"
-        if not (d / "result.json").exists() or not curve.exists():
-            continue
-        r = read_result(d)
+    for _, r, pts in _warm_children("lowend_s*/a0-s*"):
         parent = read_result(Path(r.parent.trial))
         union = [p.objectives.tracking_error_deg for p in parent.union_front]
-        pts = [
-            (int(float(x["timesteps"])), float(x["tracking_error_deg"]), float(x["power_w"]))
-            for x in csv.DictReader(open(curve))
-        ]
         rows.append((r.seed, min(union), pts, cold0.get(r.seed)))
     if not rows:
         return []
@@ -247,7 +261,6 @@ def _low_end_section() -> list[str]:
 
 
 def cmd_warm_report(args: argparse.Namespace) -> None:
-    import csv
 
     cold = cold_reference()
     lines = [
@@ -266,17 +279,7 @@ def cmd_warm_report(args: argparse.Namespace) -> None:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     data = []
-    for d in sorted((STUDY / "warm").glob("*/a*-s*")):
-        curve = d / "validation_curve.csv"
-        if not (d / "result.json").exists() or not curve.exists():
-            continue
-        r = read_result(d)
-        if r.status != "completed":
-            continue
-        rows = [
-            (int(float(x["timesteps"])), float(x["tracking_error_deg"]), float(x["power_w"]))
-            for x in csv.DictReader(open(curve))
-        ]
+    for d, r, rows in _warm_children("*/a*-s*"):
         ref = cold[min(cold, key=lambda a: abs(a - r.alpha))]
         ok = [cost(r.alpha, e, p) <= 1.05 * ref["J"] for _, e, p in rows]
         first = next((n for (n, _, _), k in zip(rows, ok, strict=True) if k), None)

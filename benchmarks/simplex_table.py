@@ -79,11 +79,15 @@ def main() -> int:
         raise SystemExit(f"the config's objectives {config.objectives} are not the table's {names}")
     constraints = [parse_constraint(c) for c in config.constraints]
     weights = table.weights or (None,) * len(table.rows)
-    at = {id(r): weights_point(w, r.alpha) for r, w in zip(table.rows, weights, strict=True)}
-    rows = [r for r in table.rows if r.status == "completed"]
+    done = [
+        (r, weights_point(w, r.alpha))
+        for r, w in zip(table.rows, weights, strict=True)
+        if r.status == "completed"
+    ]
+    rows = [r for r, _ in done]
     norm = Normalization.from_front(table.front(), "reference front", str(args.table))
     seeds = sorted({r.seed for r in rows})
-    points = sorted({at[id(r)] for r in rows}, key=lambda p: p[::-1])
+    points = sorted({p for _, p in done}, key=lambda p: p[::-1])
 
     def feasible(r) -> bool:
         return all(c.violation(r) is None for c in constraints)
@@ -140,7 +144,7 @@ def main() -> int:
         "|---|" + "---|" * (len(names) + 3),
     ]
     for p in points:
-        sel = [r for r in rows if at[id(r)] == p]
+        sel = [r for r, q in done if q == p]
         cells = []
         for n in (*names, "saturation_share"):
             v = [float(metric_value(r, n)) for r in sel]

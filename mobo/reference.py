@@ -54,11 +54,15 @@ def zero_action_error_deg(
         fmu: the study's FMU (``None``: the built-in twin).
         variable_map: its variable map (``None``: the TOML beside the FMU, else the built-in names).
     """
+    return _zero_action_error(_study_env(env, fmu, variable_map))
+
+
+def _zero_action_error(cfg: Any) -> float:
+    """Mean ``|theta - theta_ref|`` [deg] of ``u = 0`` over the validation env ``cfg``."""
     import numpy as np
 
     from twin.env import Aero2PitchEnv
 
-    cfg = _study_env(env, fmu, variable_map)
     sim = Aero2PitchEnv(cfg)
     try:
         sim.reset(seed=0)
@@ -97,7 +101,7 @@ def derive_reference_point(
     out: dict[str, Any] = {}
     parts = []
     if "tracking_error_deg" in objectives:
-        e0 = zero_action_error_deg(env, fmu, variable_map)
+        e0 = _zero_action_error(cfg)
         out["tracking_error_deg"] = round((1.0 + margin) * e0, 6)
         parts.append(f"zero-action tracking error on the validation episode = {e0:.4f} deg")
     if "power_w" in objectives:
