@@ -30,11 +30,13 @@ __all__ = [
     "DISTRIBUTIONS",
     "REWARD_SCALES",
     "ConditioningConfig",
+    "DEFAULT_EVAL_GRID_POINTS",
     "parse_alphas",
+    "simplex_eval_points",
 ]
 
 #: How the episode's alpha is drawn (``ConditioningConfig.distribution``).
-DISTRIBUTIONS: tuple[str, ...] = ("uniform", "bins", "discrete")
+DISTRIBUTIONS: tuple[str, ...] = ("uniform", "bins", "discrete", "simplex")
 #: How rewards of different alphas are put on one scale (``ConditioningConfig.reward_scale``).
 REWARD_SCALES: tuple[str, ...] = ("none", "per_alpha")
 
@@ -52,6 +54,24 @@ DEFAULT_CHECKPOINT_EVERY = 125_000
 
 #: Alphas are rounded to this many decimals (they name trace files).
 ALPHA_DECIMALS = 6
+#: ``eval_grid_points`` of ``distribution = "simplex"`` when not given: 11 points per edge,
+#: the 66 weight points of the three-objective grid.
+DEFAULT_EVAL_GRID_POINTS = 11
+
+
+def simplex_eval_points(points_per_edge: int) -> tuple[tuple[float, float], ...]:
+    """The uniform lattice of the three-term weight simplex as ``(alpha, wear_weight)`` pairs.
+
+    ``points_per_edge = n`` gives every ``(j, l) / (n - 1)`` with ``j + l <= n - 1``
+    (``n (n + 1) / 2`` points; the tracking weight is the rest), sorted by alpha, then
+    wear weight, each rounded to :data:`ALPHA_DECIMALS` decimals.
+    """
+    r = points_per_edge - 1
+    return tuple(
+        (round(j / r, ALPHA_DECIMALS) + 0.0, round(w / r, ALPHA_DECIMALS) + 0.0)
+        for j in range(r + 1)
+        for w in range(r + 1 - j)
+    )
 
 
 def parse_alphas(spec: Any, field: str = "alphas") -> tuple[float, ...]:
@@ -122,20 +142,33 @@ class ConditioningConfig:
     """How the episode's alpha is drawn at each reset: ``"uniform"`` on [low, high];
     ``"bins"``: [low, high] cut into ``len(weights)`` equal bins, a bin drawn with
     probability proportional to its weight, then uniform within it; ``"discrete"``: one of
-    ``alphas``, each equally likely."""
+    ``alphas``, each equally likely; ``"simplex"``: the three reward weights (tracking,
+    energy = alpha, wear) drawn from a Dirichlet distribution with ``concentration`` (uniform
+    on the simplex by default), the policy observing alpha and the wear weight (three
+    objectives; needs the default [low, high] = [0, 1])."""
     weights: tuple[float, ...] | None = None
     """With ``"bins"``: the relative weight of each equal-width bin (non-negative, not all 0);
     ``None`` = :data:`DEFAULT_BIN_WEIGHTS`."""
     alphas: tuple[float, ...] | None = None
     """With ``"discrete"``: the alphas drawn from (within [low, high])."""
+    concentration: tuple[float, float, float] | None = None
+    """With ``"simplex"``: the Dirichlet parameters of the (tracking, energy, wear) weights, each
+    > 0; ``None`` = (1, 1, 1), uniform on the simplex. A larger entry draws that term's weight
+    larger more often."""
     reward_scale: str = "none"
     """``"none"``: the env's reward. ``"per_alpha"``: each reward divided by a running
     standard deviation of the discounted return of episodes in its alpha bin (``scale_bins``
-    equal bins over [low, high]), so that every alpha contributes advantages of one scale."""
+    equal bins over [low, high]; with ``"simplex"``, the cells of ``scale_bins`` equal bins
+    of alpha by as many of the wear weight), so that every alpha contributes advantages of
+    one scale."""
     scale_bins: int = 10
-    """Alpha bins of ``reward_scale = "per_alpha"``."""
+    """Alpha bins of ``reward_scale = "per_alpha"`` (with ``"simplex"``: per weight axis)."""
     eval_alphas: tuple[float, ...] = tuple(round(0.05 * k, 6) for k in range(21))
-    """The alphas at which the final policy and every checkpoint are evaluated (the front)."""
+    """The alphas at which the final policy and every checkpoint are evaluated (the front);
+    with ``"simplex"``, ``eval_grid_points`` gives the points instead."""
+    eval_grid_points: int | None = None
+    """With ``"simplex"``: the front is evaluated at the simplex lattice with this many points
+    per edge (:func:`simplex_eval_points`); ``None`` = :data:`DEFAULT_EVAL_GRID_POINTS`."""
     checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY
     """Save the policy every this many env steps (at the first rollout boundary at or past each
     multiple) into ``checkpoints/`` and evaluate its front; 0 = the final policy only."""
@@ -195,6 +228,52 @@ class ConditioningConfig:
             if isinstance(v, bool) or not isinstance(v, int) or v < least:
                 raise ConditioningConfigError(name, f"must be an integer >= {least}, got {v!r}")
         set_(self, "eval_alphas", parse_alphas(self.eval_alphas, "eval_alphas"))
+        self._check_simplex()
+
+    def _check_simplex(self) -> None:
+        """The fields only ``distribution = "simplex"`` uses: given only with it, and valid."""
+        set_ = object.__setattr__
+        simplex = self.distribution == "simplex"
+        for name in ("concentration", "eval_grid_points"):
+            if not simplex and getattr(self, name) is not None:
+                raise ConditioningConfigError(name, "is only used with distribution 'simplex'")
+        if not simplex:
+            return
+        if (self.alpha_low, self.alpha_high) != (0.0, 1.0):
+            raise ConditioningConfigError(
+                "alpha_low" if self.alpha_low != 0.0 else "alpha_high",
+                "'simplex' draws the whole weight simplex; leave alpha_low 0 and alpha_high 1",
+            )
+        c = (1.0, 1.0, 1.0) if self.concentration is None else self.concentration
+        if not isinstance(c, Sequence) or isinstance(c, str) or len(c) != 3:
+            raise ConditioningConfigError(
+                "concentration", f"must be three numbers (tracking, energy, wear), got {c!r}"
+            )
+        for v in c:
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise ConditioningConfigError("concentration", f"must be finite numbers, got {v!r}")
+            if not v > 0:
+                raise ConditioningConfigError("concentration", f"must be > 0, got {v!r}")
+        set_(self, "concentration", tuple(float(v) for v in c))
+        n = DEFAULT_EVAL_GRID_POINTS if self.eval_grid_points is None else self.eval_grid_points
+        if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+            raise ConditioningConfigError(
+                "eval_grid_points", f"must be an integer >= 2 (points per edge), got {n!r}"
+            )
+        set_(self, "eval_grid_points", n)
+
+    @property
+    def observes_wear(self) -> bool:
+        """The policy observes (and is trained over) the wear weight too: ``"simplex"``."""
+        return self.distribution == "simplex"
+
+    def eval_points(self) -> tuple[tuple[float, float], ...]:
+        """The ``(alpha, wear_weight)`` points of the front: the simplex lattice with
+        ``"simplex"``, else each of ``eval_alphas`` with wear weight 0."""
+        if self.observes_wear:
+            assert self.eval_grid_points is not None
+            return simplex_eval_points(self.eval_grid_points)
+        return tuple((a, 0.0) for a in self.eval_alphas)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], prefix: str = "") -> ConditioningConfig:
@@ -213,7 +292,7 @@ class ConditioningConfig:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready mapping of every field (``from_dict`` inverts it)."""
         d = dataclasses.asdict(self)
-        for k in ("weights", "alphas", "eval_alphas"):
+        for k in ("weights", "alphas", "eval_alphas", "concentration"):
             if d[k] is not None:
                 d[k] = list(d[k])
         return d

@@ -23,7 +23,7 @@ from typing import Literal
 
 from pydantic import Field, ValidationError, field_validator
 
-from ._models import Objectives, _Record
+from ._models import ActuatorMetrics, Objectives, _Record
 from .errors import RecordError
 from .io import read_json, write_json_atomic
 
@@ -39,6 +39,7 @@ __all__ = [
     "read_front",
     "union_front",
     "write_front",
+    "WEAR_OBJECTIVE",
 ]
 
 FRONT_SCHEMA = "aero2-front/1"
@@ -49,10 +50,16 @@ _SHA256 = re.compile(r"^[0-9a-f]{64}$")
 
 
 class FrontPoint(_Record):
-    """One validation rollout of a saved policy at one alpha."""
+    """One validation rollout of a saved policy at one alpha (and wear weight)."""
 
     alpha: float = Field(ge=0.0, le=1.0, description="the alpha observed and rewarded")
+    wear_weight: float = Field(
+        0.0, ge=0.0, le=1.0, description="the wear weight observed and rewarded (0: two terms)"
+    )
     objectives: Objectives
+    actuator: ActuatorMetrics | None = Field(
+        None, description="the rollout's actuator metrics (null in records that predate them)"
+    )
     trace: str = Field(description="its validation trace, relative to the trial folder")
 
 
@@ -106,30 +113,54 @@ class FrontRecord(_Record):
         return v
 
 
-def non_dominated(objectives: Sequence[tuple[float, float]]) -> list[int]:
-    """Indices of the non-dominated pairs (both minimized), in ascending first objective.
+def non_dominated(objectives: Sequence[Sequence[float]]) -> list[int]:
+    """Indices of the non-dominated vectors (all minimized), in ascending lexicographic order.
 
-    Of exactly equal pairs the first is kept.
+    Of exactly equal vectors the first is kept. Written out rather than taken from
+    ``mobo.metrics`` (or pymoo) because the record package stays free of numerical
+    dependencies; a union front has at most a few thousand points.
     """
     order = sorted(range(len(objectives)), key=lambda i: (*objectives[i], i))
     keep: list[int] = []
-    best = float("inf")
     for i in order:
-        f2 = objectives[i][1]
-        if f2 < best:
+        f = objectives[i]
+        # In lexicographic order a vector can only be weakly dominated by one before it.
+        if not any(all(a <= b for a, b in zip(objectives[j], f, strict=True)) for j in keep):
             keep.append(i)
-            best = f2
     return keep
 
 
-def union_front(fronts: Sequence[PolicyFront]) -> list[UnionPoint]:
-    """The non-dominated union of the points of ``fronts``, ascending tracking error."""
+#: The third objective of a union front over the weight simplex (``union_front(..., wear=True)``).
+WEAR_OBJECTIVE = "voltage_tv_v_per_s"
+
+
+def union_front(fronts: Sequence[PolicyFront], wear: bool = False) -> list[UnionPoint]:
+    """The non-dominated union of the points of ``fronts``, ascending tracking error.
+
+    Args:
+        fronts: the policies' fronts.
+        wear: non-dominated in (tracking error, power, voltage total variation), the three
+            objectives of a policy conditioned on the weight simplex; every point then needs
+            its actuator metrics. Default: in (tracking error, power).
+
+    Raises:
+        ValueError: ``wear`` and a point without its voltage total variation.
+    """
     cand = [
         UnionPoint(**p.model_dump(), label=f.label, policy=f.policy, timesteps=f.timesteps)
         for f in fronts
         for p in f.points
     ]
-    return [cand[i] for i in non_dominated([c.objectives.as_tuple() for c in cand])]
+    keys: list[tuple[float, ...]] = []
+    for c in cand:
+        key: tuple[float, ...] = c.objectives.as_tuple()
+        if wear:
+            tv = getattr(c.actuator, WEAR_OBJECTIVE, None)
+            if tv is None:
+                raise ValueError(f"front point {c.trace} has no {WEAR_OBJECTIVE}")
+            key = (*key, tv)
+        keys.append(key)
+    return [cand[i] for i in non_dominated(keys)]
 
 
 def front_file(label: str) -> str:

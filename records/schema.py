@@ -26,7 +26,7 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field, ValidationError, field_validator
 
-from ._models import Objectives, _Record
+from ._models import ActuatorMetrics, Objectives, _Record
 from .errors import RecordError
 from .front import PolicyFront, UnionPoint
 from .io import read_json, write_json_atomic
@@ -62,31 +62,6 @@ RESULT_SCHEMA = "aero2-trial-result/2"
 #: (the validation energy over the profile's duration), see ``power_definition``.
 RESULT_SCHEMAS = ("aero2-trial-result/1", RESULT_SCHEMA)
 _TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
-
-
-def _finite_nonneg_or_none(v: float | None) -> float | None:
-    if v is not None and (not math.isfinite(v) or v < 0):
-        raise ValueError(f"must be a finite non-negative number or null, got {v!r}")
-    return v
-
-
-class ActuatorMetrics(_Record):
-    """What the validation rollout asked of the actuator (``records.METRICS`` defines each).
-
-    ``None`` where the plant does not report what a metric needs (e.g. no motor currents).
-    """
-
-    voltage_tv_v_per_s: float | None = None
-    saturation_share: float | None = None
-    current_rms_a: float | None = None
-    current_peak_a: float | None = None
-    current_limit_s: float | None = None
-    max_abs_pitch_deg: float | None = None
-
-    @field_validator("*")
-    @classmethod
-    def _check(cls, v: float | None) -> float | None:
-        return _finite_nonneg_or_none(v)
 
 
 class TrialRequest(_Record):
@@ -252,7 +227,8 @@ class TrialResult(_Record):
     )
     union_front: list[UnionPoint] = Field(
         default_factory=list,
-        description="conditioned: the non-dominated union of front and checkpoint_fronts",
+        description="conditioned: the non-dominated union of front and checkpoint_fronts (in "
+        "tracking error and power; on the simplex also in voltage total variation)",
     )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)

@@ -4,7 +4,7 @@
 
     python -m rl train <trial_dir> [--force] [--progress auto|bar|log|none] [--stop-grace S]
     python -m rl evaluate <trial_dir> [--fmu other.fmu] [--map other.toml] [--label NAME]
-    python -m rl evaluate-front <trial_dir> [--alphas 0:1:0.01] [--label NAME] [--policy FILE]
+    python -m rl evaluate-front <trial_dir> [--alphas 0:1:0.01 | simplex:11] [--label NAME] [--policy FILE]
     python -m rl defaults [--authors]        # the TrainConfig defaults as JSON
 
 Heavy imports (torch, stable-baselines3, fmpy) happen only inside the
@@ -84,7 +84,8 @@ def _add_evaluate_front(sub: Any) -> None:
     f.add_argument(
         "--alphas",
         default="0:1:0.01",
-        help="start:stop:step (both ends included) or a comma list (default 0:1:0.01)",
+        help="start:stop:step (both ends included) or a comma list (default 0:1:0.01); for a "
+        "policy conditioned on the weight simplex, simplex:N (the lattice, N points per edge)",
     )
     f.add_argument("--label", default="front", help="names the record (default: front)")
     f.add_argument(

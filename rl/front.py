@@ -3,9 +3,10 @@
 :func:`evaluate_policy_front` loads a saved policy (the trial's
 ``policy.zip`` or a checkpoint's) and runs the validation profile once per
 alpha, the alpha passed at reset (``reset(options={"alpha": a})``) and seen
-in the observation; each rollout's trace goes to
-``fronts/<label>/a<alpha>.csv`` and its objectives into a
-:class:`records.PolicyFront`. The rollout is :func:`rl.evaluate.rollout`,
+in the observation; for a policy conditioned on the weight simplex, once per
+``(alpha, wear_weight)`` point, both passed and seen. Each rollout's trace
+goes to ``fronts/<label>/a<alpha>.csv`` (``a<alpha>_w<wear>.csv``) and its
+objectives and actuator metrics into a :class:`records.PolicyFront`. The rollout is :func:`rl.evaluate.rollout`,
 the one a one-alpha trial is scored with, so each point is what that trial's
 evaluation would report for the policy at that alpha.
 
@@ -32,6 +33,7 @@ from records import (
     read_request,
     read_result,
     sha256_file,
+    simplex_eval_points,
     utc_now,
     write_front,
 )
@@ -44,10 +46,15 @@ log = logging.getLogger("rl")
 _LABEL = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
-def trace_file(label: str, alpha: float) -> str:
-    """``fronts/<label>/a<alpha>.csv`` (alpha without trailing zeros: ``a0.35``, ``a0``, ``a1``)."""
-    a = f"{alpha:.6f}".rstrip("0").rstrip(".")
-    return f"{FRONTS_DIR}/{label}/a{a}.csv"
+def _short(x: float) -> str:
+    return f"{x:.6f}".rstrip("0").rstrip(".")
+
+
+def trace_file(label: str, alpha: float, wear_weight: float | None = None) -> str:
+    """``fronts/<label>/a<alpha>.csv`` (alpha without trailing zeros: ``a0.35``, ``a0``, ``a1``);
+    with a wear weight, ``a<alpha>_w<wear>.csv`` (``a0.3_w0.2``)."""
+    w = "" if wear_weight is None else f"_w{_short(wear_weight)}"
+    return f"{FRONTS_DIR}/{label}/a{_short(alpha)}{w}.csv"
 
 
 def evaluate_policy_front(
@@ -55,7 +62,7 @@ def evaluate_policy_front(
     policy_dir: str | os.PathLike[str],
     label: str,
     val_env_cfg: Any,
-    alphas: Sequence[float],
+    alphas: Sequence[float] | Sequence[tuple[float, float]],
     timesteps: int,
     should_stop: Callable[[], str | None] | None = None,
 ) -> PolicyFront:
@@ -65,8 +72,10 @@ def evaluate_policy_front(
         trial_dir: the trial folder (trace and policy paths are relative to it).
         policy_dir: the folder holding ``policy.zip`` (and ``vecnormalize.pkl``).
         label: names the trace folder ``fronts/<label>/``.
-        val_env_cfg: the validation :class:`twin.env.EnvConfig`, with ``observe_alpha``.
-        alphas: the alphas, each in [0, 1].
+        val_env_cfg: the validation :class:`twin.env.EnvConfig`, with ``observe_alpha``
+            (and ``observe_wear`` for points of the simplex).
+        alphas: the alphas, each in [0, 1]; or ``(alpha, wear_weight)`` pairs (with
+            ``observe_wear``; an env that observes the wear weight takes pairs only).
         timesteps: training steps of this policy (recorded).
         should_stop: returns a signal name when the trial must stop.
 
@@ -77,6 +86,7 @@ def evaluate_policy_front(
     """
     from twin.env import Aero2PitchEnv
 
+    from .actuator import amplifier_limits
     from .evaluate import rollout
     from .train import POLICY_FILE, load_policy
 
@@ -86,17 +96,29 @@ def evaluate_policy_front(
             "its env does not observe alpha: the front of a one-alpha policy "
             "is one point (its objectives)",
         )
+    wear = bool(getattr(val_env_cfg, "observe_wear", False))
+    at = [_point(p, wear) for p in alphas]
     d, pdir = Path(trial_dir), Path(policy_dir)
     env = Aero2PitchEnv(val_env_cfg)
     points = []
     try:
         model, normalizer = load_policy(pdir, env)
-        for a in alphas:
-            trace = rollout(model, env, normalizer, should_stop, options={"alpha": float(a)})
-            name = trace_file(label, a)
+        for a, w in at:
+            options = {"alpha": a} if w is None else {"alpha": a, "wear_weight": w}
+            trace = rollout(model, env, normalizer, should_stop, options=options)
+            limits = amplifier_limits(env)  # the episode's plant, as a trial's evaluation
+            name = trace_file(label, a, w)
             (d / name).parent.mkdir(parents=True, exist_ok=True)
             trace.to_csv(d / name)
-            points.append(FrontPoint(alpha=float(a), objectives=trace.objectives(), trace=name))
+            points.append(
+                FrontPoint(
+                    alpha=a,
+                    wear_weight=w or 0.0,
+                    objectives=trace.objectives(),
+                    actuator=trace.actuator_metrics(**limits),
+                    trace=name,
+                )
+            )
     finally:
         env.close()
     policy = pdir / POLICY_FILE
@@ -107,6 +129,39 @@ def evaluate_policy_front(
         timesteps=timesteps,
         points=points,
     )
+
+
+def _point(p: Any, wear: bool) -> tuple[float, float | None]:
+    """``(alpha, wear_weight)`` of one evaluation point (``None``: the env has no wear input)."""
+    if isinstance(p, tuple | list):
+        if not wear:
+            raise TrialConfigError(
+                "alphas", f"{tuple(p)} is a point of the simplex; this policy observes alpha only"
+            )
+        a, w = p
+        return float(a), float(w)
+    if wear:
+        raise TrialConfigError(
+            "alphas",
+            f"{p!r} is one alpha; a policy conditioned on the simplex needs (alpha, wear_weight)",
+        )
+    return float(p), None
+
+
+def _eval_points(spec: Any) -> tuple[float, ...] | tuple[tuple[float, float], ...]:
+    """An alpha set (:func:`records.parse_alphas`), or ``"simplex:N"``: the simplex lattice
+    with ``N`` points per edge as ``(alpha, wear_weight)`` pairs."""
+    if isinstance(spec, str) and spec.startswith("simplex:"):
+        n = spec.partition(":")[2]
+        if not n.isdigit() or int(n) < 2:
+            raise TrialConfigError(
+                "alphas", f"'simplex:N' needs N >= 2 points per edge, got {spec!r}"
+            )
+        return simplex_eval_points(int(n))
+    try:
+        return parse_alphas(spec, "alphas")
+    except ValueError as exc:
+        raise TrialConfigError("alphas", getattr(exc, "reason", str(exc))) from None
 
 
 def evaluate_front(
@@ -121,7 +176,9 @@ def evaluate_front(
 
     Args:
         trial_dir: a trial folder with ``request.json``, ``result.json`` and the policy.
-        alphas: ``"start:stop:step"`` (ends included) or a list of alphas.
+        alphas: ``"start:stop:step"`` (ends included) or a list of alphas; for a policy
+            conditioned on the weight simplex, ``"simplex:N"`` (the lattice with ``N``
+            points per edge).
         label: names the record and its trace folder (file-name safe; not one of the
             trial's own front labels, whose traces the result record names).
         policy: the policy file relative to the trial folder (a checkpoint's, e.g.
@@ -133,7 +190,8 @@ def evaluate_front(
 
     Raises:
         RecordError: request or result missing or invalid.
-        TrialConfigError: a bad label, alpha set or policy path.
+        TrialConfigError: a bad label, alpha set or policy path, or alphas that do not
+            fit the policy (single alphas for a simplex policy, or the reverse).
         NotConditionedError: the trial's policy does not observe alpha.
         PolicyNotFoundError: no saved policy there.
     """
@@ -153,10 +211,7 @@ def evaluate_front(
         raise TrialConfigError(
             "label", f"{label!r} is one of the trial's own fronts ({', '.join(sorted(own))})"
         )
-    try:
-        alpha_set = parse_alphas(alphas, "alphas")
-    except ValueError as exc:
-        raise TrialConfigError("alphas", getattr(exc, "reason", str(exc))) from None
+    alpha_set = _eval_points(alphas)
     policy_rel = Path(policy) if policy is not None else Path("policy.zip")
     policy_path = (d / policy_rel).resolve()
     if policy_path.name != "policy.zip" or not policy_path.is_relative_to(d.resolve()):

@@ -34,10 +34,12 @@ __all__ = ["TrialPlan", "plan_trial", "training_env_config"]
 
 
 def training_env_config(request: TrialRequest, env_cfg: Any) -> Any:
-    """``env_cfg`` as a conditioned request trains on it: ``observe_alpha`` turned on.
+    """``env_cfg`` as a conditioned request trains on it: ``observe_alpha`` turned on (and
+    ``observe_wear`` for ``distribution = "simplex"``).
 
     Raises:
-        TrialConfigError: a conditioned request sets ``env.observe_alpha`` to false.
+        TrialConfigError: a conditioned request sets ``env.observe_alpha`` (or, on the
+            simplex, ``env.observe_wear``) to false.
     """
     if request.conditioning is None:
         return env_cfg
@@ -45,7 +47,13 @@ def training_env_config(request: TrialRequest, env_cfg: Any) -> Any:
         raise TrialConfigError(
             "env.observe_alpha", "a conditioned trial observes alpha; drop the field or set true"
         )
-    return dataclasses.replace(env_cfg, observe_alpha=True)
+    simplex = request.conditioning.get("distribution") == "simplex"
+    if simplex and request.env.get("observe_wear") is False:
+        raise TrialConfigError(
+            "env.observe_wear",
+            "a trial conditioned on the simplex observes the wear weight; drop the field or set true",
+        )
+    return dataclasses.replace(env_cfg, observe_alpha=True, observe_wear=simplex)
 
 
 @dataclass(frozen=True)
@@ -98,17 +106,18 @@ class TrialPlan:
 
         d = Path(trial_dir)
         val = validation_env_config(self.env_config)
-        alphas = self.conditioning.eval_alphas
+        c = self.conditioning
+        points = c.eval_points() if c.observes_wear else c.eval_alphas
         t0 = time.perf_counter()
         ckpts = [
-            evaluate_policy_front(d, checkpoint_dir(d, n), f"{n:010d}", val, alphas, n, should_stop)
+            evaluate_policy_front(d, checkpoint_dir(d, n), f"{n:010d}", val, points, n, should_stop)
             for n in outcome.checkpoints
         ]
-        final = evaluate_policy_front(d, d, "final", val, alphas, outcome.timesteps, should_stop)
+        final = evaluate_policy_front(d, d, "final", val, points, outcome.timesteps, should_stop)
         return {
             "front": final,
             "checkpoint_fronts": ckpts,
-            "union_front": union_front([*ckpts, final]),
+            "union_front": union_front([*ckpts, final], wear=self.conditioning.observes_wear),
             "front_eval_seconds": round(time.perf_counter() - t0, 3),
         }
 

@@ -56,7 +56,7 @@ class ParentPolicy:
                 self.policy_file,
                 "observation",
                 f"its observation has shape {theirs} (it {seen} alpha), this trial's {ours}; "
-                "a warm start needs the same layout (env.observe_alpha)",
+                "a warm start needs the same layout (env.observe_alpha, env.observe_wear)",
                 expected=ours,
                 actual=theirs,
             )

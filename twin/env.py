@@ -48,7 +48,7 @@ __all__ = [
 #: The gymnasium id: ``gymnasium.make(ENV_ID, alpha=...)``.
 ENV_ID = "twin/Aero2Pitch-v0"
 
-_RESET_OPTIONS = ("theta0_deg", "alpha")
+_RESET_OPTIONS = ("theta0_deg", "alpha", "wear_weight")
 _DEG = 180.0 / math.pi
 _NAN = math.nan
 #: The wear term's normalization: the largest voltage change, from -u_max to +u_max [V].
@@ -69,13 +69,14 @@ class ResetOptionError(TwinError, ValueError):
         super().__init__(f"{where}{message}")
 
 
-def _episode_alpha(value: Any) -> float:
+def _episode_weight(name: str, value: Any) -> float:
+    """A reset option's reward weight (``alpha`` or ``wear_weight``), checked to lie in [0, 1]."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ResetOptionError("alpha", f"must be a number, got {type(value).__name__} {value!r}")
-    alpha = float(value)
-    if not 0.0 <= alpha <= 1.0:  # (NaN fails this too)
-        raise ResetOptionError("alpha", f"must lie in [0, 1], got {alpha!r}")
-    return alpha
+        raise ResetOptionError(name, f"must be a number, got {type(value).__name__} {value!r}")
+    weight = float(value)
+    if not 0.0 <= weight <= 1.0:  # (NaN fails this too)
+        raise ResetOptionError(name, f"must lie in [0, 1], got {weight!r}")
+    return weight
 
 
 class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -95,7 +96,8 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     0    motor voltage ``u``           V       ``u = 24 a``; rotor 0 gets u, rotor 1 gets -u
     ===  ============================  ======  ============================
 
-    Observation (``Box(-1, 1, (3,), float32)``, or ``(4,)`` with ``observe_alpha``; each entry
+    Observation (``Box(-1, 1, (3,), float32)``, ``(4,)`` with ``observe_alpha``, ``(5,)`` with
+    ``observe_wear`` too; each entry
     clipped to [-1, 1]):
 
     ===  ============================  ======  ============================
@@ -105,6 +107,7 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     1    pitch rate ``omega``          rad/s   ``omega / omega_max`` (default 2 pi)
     2    reference ``theta_ref``       rad     ``theta_ref / (pi/2)``
     3    the episode's ``alpha``       1       ``2 alpha - 1`` (only with ``observe_alpha``)
+    4    the episode's wear weight     1       ``2 w - 1`` (only with ``observe_wear``)
     ===  ============================  ======  ============================
 
     Reward, in [-1, 0] for every alpha and wear weight ``w = config.wear_weight``:
@@ -173,7 +176,8 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     without it uses ``config.alpha``. Alpha never changes within an episode,
     draws nothing from ``np_random`` (the same seed gives the same reference,
     initial pitch and parameters whatever the alpha) and is readable as
-    :attr:`alpha`.
+    :attr:`alpha`. ``reset(options={"wear_weight": w})`` does the same for the
+    wear weight (:attr:`wear_weight`; ``alpha + w <= 1``).
     """
 
     metadata = {"render_modes": [], "render_fps": 10}
@@ -203,12 +207,13 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self.config: EnvConfig = config
         self.render_mode = None
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        n_obs = 4 if config.observe_alpha else 3
+        n_obs = 3 + config.observe_alpha + config.observe_wear
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(n_obs,), dtype=np.float32)
         self._alpha = config.alpha
         self._wear = config.wear_weight
         self._actuator_info = config.actuator_info
         self._observe_alpha = config.observe_alpha
+        self._observe_wear = config.observe_wear
         self._omega_max = config.omega_max
         self._n = config.n_steps
         self._dt = config.dt
@@ -301,16 +306,20 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ResetOptionError(
                 None, f"unknown reset option(s) {unknown}; known: {', '.join(_RESET_OPTIONS)}"
             )
-        alpha = _episode_alpha(options["alpha"]) if "alpha" in options else cfg.alpha
-        if alpha + self._wear > 1.0 + WEIGHT_TOLERANCE:
+        alpha = _episode_weight("alpha", options["alpha"]) if "alpha" in options else cfg.alpha
+        wear = cfg.wear_weight
+        if "wear_weight" in options:
+            wear = _episode_weight("wear_weight", options["wear_weight"])
+        if alpha + wear > 1.0 + WEIGHT_TOLERANCE:
             raise ResetOptionError(
-                "alpha",
-                f"alpha {alpha!r} + wear_weight {self._wear!r} exceeds 1 "
+                "wear_weight" if "wear_weight" in options else "alpha",
+                f"alpha {alpha!r} + wear_weight {wear!r} exceeds 1 "
                 "(the tracking weight is 1 - alpha - wear_weight)",
             )
         super().reset(seed=seed)
         rng = self.np_random
         self._alpha = alpha
+        self._wear = wear
         self._ref = make_reference(cfg.reference, rng, cfg.episode_seconds, cfg.dt)
         self._ref_list = self._ref.tolist()
         theta0 = (
@@ -412,6 +421,11 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._alpha
 
     @property
+    def wear_weight(self) -> float:
+        """The wear weight of the current episode (set at reset like :attr:`alpha`)."""
+        return self._wear
+
+    @property
     def elapsed_steps(self) -> int:
         """Steps taken in the current episode."""
         return self._k or 0
@@ -460,6 +474,8 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         ]
         if self._observe_alpha:
             obs.append(2.0 * self._alpha - 1.0)
+            if self._observe_wear:
+                obs.append(2.0 * self._wear - 1.0)
         return np.array(obs, dtype=np.float32)
 
 

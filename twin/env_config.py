@@ -162,6 +162,9 @@ class EnvConfig:
     observe_alpha: bool = False
     """Append the episode's alpha to the observation, scaled to [-1, 1] as ``2 alpha - 1``
     (for alpha-conditioned policies); the observation then has 4 entries instead of 3."""
+    observe_wear: bool = False
+    """Also append the episode's wear weight, as ``2 wear_weight - 1``, after alpha (for policies
+    conditioned on a point of the weight simplex; needs ``observe_alpha``): 5 entries."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -213,6 +216,15 @@ class EnvConfig:
         if not isinstance(self.observe_alpha, bool):
             raise EnvConfigError(
                 "observe_alpha", f"must be true or false, got {self.observe_alpha!r}"
+            )
+        if not isinstance(self.observe_wear, bool):
+            raise EnvConfigError(
+                "observe_wear", f"must be true or false, got {self.observe_wear!r}"
+            )
+        if self.observe_wear and not self.observe_alpha:
+            raise EnvConfigError(
+                "observe_wear",
+                "needs observe_alpha (the observed weights are alpha, then the wear weight)",
             )
 
     def _check_actuator_fields(self) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from records import ConditioningConfig, ConditioningConfigError, parse_alphas
+from records import ConditioningConfig, ConditioningConfigError, parse_alphas, simplex_eval_points
 
 
 def test_alpha_range_strings_include_both_ends():
@@ -81,9 +81,42 @@ def test_defaults_and_round_trip():
         ({"checkpoint_every": 1.5}, "conditioning.checkpoint_every"),
         ({"eval_alphas": "0:2:1"}, "conditioning.eval_alphas"),
         ({"typo": 1}, "conditioning.typo"),
+        ({"concentration": [1, 1, 1]}, "conditioning.concentration"),
+        ({"eval_grid_points": 11}, "conditioning.eval_grid_points"),
+        ({"distribution": "simplex", "alpha_low": 0.1}, "conditioning.alpha_low"),
+        ({"distribution": "simplex", "alpha_high": 0.9}, "conditioning.alpha_high"),
+        ({"distribution": "simplex", "concentration": [1, 1]}, "conditioning.concentration"),
+        ({"distribution": "simplex", "concentration": [1, 0, 1]}, "conditioning.concentration"),
+        ({"distribution": "simplex", "concentration": [1, "a", 1]}, "conditioning.concentration"),
+        ({"distribution": "simplex", "eval_grid_points": 1}, "conditioning.eval_grid_points"),
+        ({"distribution": "simplex", "eval_grid_points": 2.0}, "conditioning.eval_grid_points"),
     ],
 )
 def test_bad_fields_are_named(fields, field):
     with pytest.raises(ConditioningConfigError) as exc:
         ConditioningConfig.from_dict(fields, prefix="conditioning.")
     assert exc.value.field == field
+
+
+# -- the weight simplex ------------------------------------------------------------------------
+@pytest.mark.parametrize("n", [2, 3, 6, 11])
+def test_the_simplex_lattice_is_every_multiple_of_one_over_n_minus_1(n):
+    """n points per edge: all (j, l) / (n - 1) with j + l <= n - 1, n (n + 1) / 2 of them."""
+    pts = simplex_eval_points(n)
+    assert len(pts) == n * (n + 1) // 2 == len(set(pts))
+    r = n - 1
+    for a, w in pts:
+        j, m = round(a * r), round(w * r)
+        assert (a, w) == (round(j / r, 6), round(m / r, 6)) and j + m <= r
+    assert pts == tuple(sorted(pts))
+    assert {(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)} <= set(pts)  # the three vertices
+
+
+def test_simplex_defaults_evaluate_the_66_point_grid_and_round_trip():
+    c = ConditioningConfig.from_dict({"distribution": "simplex"})
+    assert c.concentration == (1.0, 1.0, 1.0) and c.eval_grid_points == 11 and c.observes_wear
+    pts = c.eval_points()
+    assert len(pts) == 66 and (0.3, 0.2) in pts and (0.1, 0.9) in pts
+    assert ConditioningConfig.from_dict(c.to_dict()) == c
+    two = ConditioningConfig(eval_alphas="0:1:0.5")
+    assert not two.observes_wear and two.eval_points() == ((0.0, 0.0), (0.5, 0.0), (1.0, 0.0))

@@ -133,12 +133,13 @@ def test_non_dominated_on_hand_made_fronts():
     assert non_dominated([]) == []
 
 
+@pytest.mark.parametrize("m", [2, 3])
 @pytest.mark.parametrize("seed", range(5))
-def test_non_dominated_matches_pymoo(seed):
+def test_non_dominated_matches_pymoo(seed, m):
     from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
     rng = np.random.default_rng(seed)
-    pts = rng.uniform(0, 1, (60, 2))
+    pts = rng.uniform(0, 1, (60, m))
     pts[::7] = np.round(pts[::7], 1)  # some ties in one objective
     ours = sorted(non_dominated([tuple(p) for p in pts]))
     theirs = sorted(NonDominatedSorting().do(pts, only_non_dominated_front=True).tolist())

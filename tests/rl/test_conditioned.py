@@ -167,3 +167,99 @@ def test_per_alpha_scale_divides_by_the_running_std_of_the_bins_returns(twin_fmu
         assert sum(len(v) > 0 for v in seen.values()) >= 2
     finally:
         vec.close()
+
+
+# -- the weight simplex (three reward terms) ---------------------------------------------------
+def _hand_reward3(alpha: float, wear: float, info: dict, u_prev: float) -> float:
+    e = min(abs(math.radians(info["theta_deg"] - info["theta_ref_deg"])) / (math.pi / 2), 1.0)
+    p = min(info["power_w"] / P_MAX, 1.0)
+    d = abs(info["u_v"] - u_prev) / 48.0
+    return -((1 - alpha - wear) * e + alpha * p + wear * d)
+
+
+@pytest.mark.parametrize("concentration", [None, (3.0, 1.0, 0.5)])
+def test_simplex_draws_follow_the_dirichlet_marginals(concentration):
+    """A Dirichlet(c) weight's marginal is Beta(c_i, sum(c) - c_i) (scipy's Beta)."""
+    cfg = ConditioningConfig(distribution="simplex", concentration=concentration)
+    c = np.asarray(cfg.concentration)
+    s, rng = AlphaSampler(cfg), np.random.default_rng(0)
+    draws = [s.draw_options(rng) for _ in range(20000)]
+    alpha = np.array([d["alpha"] for d in draws])
+    wear = np.array([d["wear_weight"] for d in draws])
+    assert (alpha >= 0).all() and (wear >= 0).all() and (alpha + wear <= 1 + 1e-12).all()
+    for x, i in ((alpha, 1), (wear, 2), (1 - alpha - wear, 0)):
+        assert stats.kstest(x, stats.beta(c[i], c.sum() - c[i]).cdf).pvalue > 1e-3
+
+
+def _simplex_vec(twin_fmu, cond: ConditioningConfig, seed: int):
+    cfg = EnvConfig(
+        alpha=0.5, fmu=str(twin_fmu), observe_alpha=True, observe_wear=True, episode_seconds=1.0
+    )
+    return make_conditioned_vec_env(
+        lambda: Aero2PitchEnv(cfg), cond, 2, seed, LeanDummyVecEnv, 0.99
+    )
+
+
+def test_simplex_episodes_draw_both_weights_at_every_reset_and_reward_three_terms(twin_fmu):
+    vec = _simplex_vec(twin_fmu, ConditioningConfig(distribution="simplex"), seed=4)
+    try:
+        obs = vec.reset()
+        rng = np.random.default_rng(1)
+        episode, u_prev = [0, 0], [0.0, 0.0]
+        for _ in range(25):
+            before = obs.copy()
+            obs, rewards, dones, infos = vec.step(rng.uniform(-1, 1, (2, 1)).astype(np.float32))
+            for i in range(2):
+                w = vec.envs[i].env
+                alpha, wear = w.episode_alphas[episode[i]], w.episode_wear_weights[episode[i]]
+                assert before[i, 3] == np.float32(2 * alpha - 1)
+                assert before[i, 4] == np.float32(2 * wear - 1)
+                expected = _hand_reward3(alpha, wear, infos[i], u_prev[i])
+                assert rewards[i] == pytest.approx(expected, abs=1e-6)
+                u_prev[i] = infos[i]["u_v"]
+                if dones[i]:
+                    episode[i] += 1
+                    u_prev[i] = 0.0
+        wears = vec.envs[0].env.episode_wear_weights
+        assert len(set(wears)) == len(wears) == 3  # a fresh draw each episode
+    finally:
+        vec.close()
+
+
+def test_simplex_conditioning_needs_the_wear_observation(twin_fmu):
+    env = Aero2PitchEnv(EnvConfig(alpha=0.5, fmu=str(twin_fmu), observe_alpha=True))
+    try:
+        with pytest.raises(ValueError, match="observe_wear"):
+            AlphaEpisodes(env, AlphaSampler(ConditioningConfig(distribution="simplex")))
+    finally:
+        env.close()
+
+
+def test_per_alpha_scale_on_the_simplex_keeps_one_statistic_per_weight_cell(twin_fmu):
+    cond = ConditioningConfig(distribution="simplex", reward_scale="per_alpha", scale_bins=3)
+    vec = _simplex_vec(twin_fmu, cond, seed=2)
+    gamma = 0.99
+    try:
+        vec.reset()
+        ret = np.zeros(2)
+        seen: dict[int, list[float]] = {}
+        rng = np.random.default_rng(3)
+        episode, u_prev = [0, 0], [0.0, 0.0]
+        for _ in range(40):
+            _, scaled, dones, infos = vec.step(rng.uniform(-1, 1, (2, 1)).astype(np.float32))
+            for i in range(2):
+                w = vec.venv.envs[i].env
+                alpha, wear = w.episode_alphas[episode[i]], w.episode_wear_weights[episode[i]]
+                raw = _hand_reward3(alpha, wear, infos[i], u_prev[i])
+                u_prev[i] = infos[i]["u_v"]
+                k = min(int(alpha * 3), 2) * 3 + min(int(wear * 3), 2)
+                ret[i] = ret[i] * gamma + raw
+                seen.setdefault(k, []).append(ret[i])
+                expected = raw / math.sqrt(_pooled_var(seen[k]) + 1e-8)
+                assert scaled[i] == pytest.approx(expected, rel=1e-5, abs=1e-8)
+                if dones[i]:
+                    ret[i], u_prev[i] = 0.0, 0.0
+                    episode[i] += 1
+        assert len(vec.stats) == 9 and len(seen) >= 2
+    finally:
+        vec.close()

@@ -257,3 +257,83 @@ def test_a_conditioned_request_without_a_budget_trains_the_conditioned_default(m
         ).train_config.total_timesteps
         == 4096
     )
+
+
+# -- a policy conditioned on the weight simplex ------------------------------------------------
+@pytest.fixture(scope="module")
+def simplex_trial(tmp_path_factory, twin_fmu, tiny_train_shared) -> Path:
+    """A tiny trial conditioned on the three-term weight simplex, evaluated at its 3-per-edge
+    lattice, with a checkpoint after the first iteration."""
+    d = tmp_path_factory.mktemp("simplex") / "s0"
+    cond = {"distribution": "simplex", "eval_grid_points": 3, "checkpoint_every": 128}
+    write_request(
+        d,
+        TrialRequest(
+            trial_id="s0",
+            alpha=0.5,
+            seed=1,
+            fmu=str(twin_fmu),
+            train=dict(tiny_train_shared),
+            conditioning=cond,
+        ),
+    )
+    res = run_trial(d)
+    assert res.status == "completed", res.error
+    return d
+
+
+def _three_of(trace_path: Path) -> tuple[float, float, float]:
+    """Tracking error, mean power and voltage total variation per second, from the trace."""
+    t = read_trace(trace_path)
+    du = np.abs(np.diff(np.concatenate([[0.0], t.u_v])))
+    duration = len(t.u_v) * 0.1
+    return (*_objectives_of(trace_path), float(du.sum() / duration))
+
+
+def test_a_simplex_trial_evaluates_every_lattice_point_from_its_own_trace(simplex_trial):
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    r = read_result(simplex_trial)
+    assert r.env_config["observe_alpha"] and r.env_config["observe_wear"]
+    lattice = [(0.0, 0.0), (0.0, 0.5), (0.0, 1.0), (0.5, 0.0), (0.5, 0.5), (1.0, 0.0)]
+    everything = []
+    for f in [*r.checkpoint_fronts, r.front]:
+        assert [(p.alpha, p.wear_weight) for p in f.points] == lattice
+        for p in f.points:
+            e, pw, tv = _three_of(simplex_trial / p.trace)
+            assert p.objectives.as_tuple() == (e, pw)
+            assert p.actuator.voltage_tv_v_per_s == pytest.approx(tv, rel=1e-9)
+            everything.append((e, pw, p.actuator.voltage_tv_v_per_s))
+    assert {p.trace for p in r.front.points} >= {"fronts/final/a0.5_w0.5.csv"}
+    # The union is non-dominated in all three objectives (pymoo's sorting of every point).
+    pts = np.array(everything)
+    keep = NonDominatedSorting().do(pts, only_non_dominated_front=True)
+    expected = sorted(map(tuple, pts[keep].tolist()))
+    got = sorted((*p.objectives.as_tuple(), p.actuator.voltage_tv_v_per_s) for p in r.union_front)
+    assert got == expected
+
+
+def test_evaluate_front_of_a_simplex_policy_takes_the_lattice_and_refuses_single_alphas(
+    simplex_trial,
+):
+    rec = evaluate_front(simplex_trial, "simplex:3", label="again")
+    own = {(p.alpha, p.wear_weight): p.objectives for p in read_result(simplex_trial).front.points}
+    assert {(p.alpha, p.wear_weight): p.objectives for p in rec.front.points} == own
+    with pytest.raises(TrialConfigError, match="wear_weight") as exc:
+        evaluate_front(simplex_trial, "0:1:0.5", label="bad")
+    assert exc.value.field == "alphas"
+    with pytest.raises(TrialConfigError, match="simplex:N") as exc:
+        evaluate_front(simplex_trial, "simplex:1", label="bad")
+    with pytest.raises(TrialConfigError, match="point of the simplex"):
+        from rl.front import evaluate_policy_front
+
+        evaluate_policy_front(
+            simplex_trial, simplex_trial, "x", _one_alpha_val(simplex_trial), [(0.1, 0.2)], 0
+        )
+
+
+def _one_alpha_val(trial: Path):
+    from twin.env import EnvConfig
+
+    env = read_result(trial).env_config
+    return EnvConfig.from_dict({**env, "observe_wear": False}).validation_twin()
