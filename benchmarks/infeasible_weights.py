@@ -1,0 +1,78 @@
+"""Where on the weight simplex trials are infeasible: the replay table's rows and the guided trials.
+
+Reads a three-objective replay table and a study config (its constraints),
+and the ``repeat_runs.csv`` files of replayed repeats, and prints per region
+of the simplex (energy weight below 0.05, below 0.15, at least 0.15;
+wear weight 0, up to 0.25, above) how many table rows, and how many guided trials per strategy, are
+infeasible.
+
+Usage::
+
+    python benchmarks/infeasible_weights.py docs/results/three/dense/replay_table.json \\
+        --config docs/results/three/study.toml \\
+        --runs docs/results/three/replay/three-replay,docs/results/three/replay/three-replay-bo-a,docs/results/three/replay/three-replay-bo-b
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mobo.config import StudyConfig  # noqa: E402
+from mobo.objectives import parse_constraint  # noqa: E402
+from mobo.replay import ReplayTable  # noqa: E402
+
+
+def _region(energy: float, wear: float) -> str:
+    e = "energy < 0.05" if energy < 0.05 else "energy [0.05, 0.15)"
+    e = "energy >= 0.15" if energy >= 0.15 else e
+    d = "wear 0" if wear < 1e-9 else ("wear > 0.25" if wear > 0.25 else "wear (0, 0.25]")
+    return f"{e}, {d}"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("table", type=Path)
+    ap.add_argument("--config", type=Path, required=True)
+    ap.add_argument("--runs", default="", help="comma list of folders holding repeat_runs.csv")
+    args = ap.parse_args()
+    cfg = StudyConfig.from_toml(args.config)
+    constraints = [parse_constraint(c) for c in cfg.constraints]
+    table = ReplayTable.load(args.table)
+    rows: Counter[tuple[str, bool]] = Counter()
+    for r, w in zip(table.rows, table.weights or (), strict=True):
+        ok = r.status == "completed" and not any(c.violation(r) for c in constraints)
+        rows[_region(w["energy"], w["wear"]), ok] += 1
+    print(
+        f"Table {args.table} ({len(table.rows)} rows), constraints: "
+        f"{', '.join(c.text for c in constraints)}"
+    )
+    for region in sorted({k for k, _ in rows}):
+        bad, good = rows[region, False], rows[region, True]
+        print(f"  {region:32s} infeasible {bad:3d} of {bad + good:3d}")
+    guided: Counter[tuple[str, str, bool]] = Counter()
+    for folder in filter(None, args.runs.split(",")):
+        with open(Path(folder) / "repeat_runs.csv", newline="", encoding="utf-8") as f:
+            for row in csv.DictReader(f):
+                if row["guided"] != "True" or row["feasible"] not in ("True", "False"):
+                    continue
+                t, e, d = (float(x) for x in row["weights"].split("/"))
+                guided[row["strategy"], _region(e, d), row["feasible"] == "True"] += 1
+    for strategy in sorted({s for s, _, _ in guided}):
+        total = sum(v for (s, _, _), v in guided.items() if s == strategy)
+        bad = sum(v for (s, _, ok), v in guided.items() if s == strategy and not ok)
+        print(f"Guided trials of {strategy}: {bad} of {total} infeasible")
+        for region in sorted({r for s, r, _ in guided if s == strategy}):
+            b, g = guided[strategy, region, False], guided[strategy, region, True]
+            print(f"  {region:32s} infeasible {b:3d} of {b + g:3d}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
