@@ -312,12 +312,19 @@ class StudyConfig:
         conditioned = self.strategy == "conditioned"
         if conditioned and self.warm_start != "none":
             bad("warm_start", "the conditioned strategy warm-starts its fine-tuning trials itself")
-        if conditioned and len(self.objectives) != 2:
-            bad("objectives", "the conditioned strategy works with two objectives only")
-        if conditioned and self.constraints:
+        if conditioned and len(self.objectives) == 2 and self.constraints:
             bad(
-                "constraints", "the conditioned strategy's union points carry no constraint metrics"
+                "constraints",
+                "the two-objective conditioned strategy's union front is not filtered by "
+                "constraints; use three objectives, or no constraints",
             )
+        if conditioned and len(self.objectives) > 2 and self.conditioning:
+            dist = self.conditioning.get("distribution", "simplex")
+            if dist != "simplex":  # (three objectives are the three reward terms' metrics)
+                bad(
+                    "conditioning.distribution",
+                    f"three objectives need distribution 'simplex', got {dist!r}",
+                )
         if self.finetune_strategy not in FINETUNE_STRATEGIES:
             bad(
                 "finetune_strategy",
@@ -328,6 +335,8 @@ class StudyConfig:
             return
         from records import ConditioningConfig, ConditioningConfigError
 
+        if conditioned and len(self.objectives) > 2:
+            c = {"distribution": "simplex", **c}  # what the strategy's trial 1 asks
         try:
             ConditioningConfig.from_dict(c, prefix="conditioning.")
         except ConditioningConfigError as exc:

@@ -3,7 +3,9 @@
 **Points.** A one-alpha trial adds one point, its ``objectives``. A
 conditioned trial (a result with a ``union_front``) adds every point of its
 union front: each is a real validation rollout of a saved policy (the final
-one or a checkpoint), so nothing is interpolated. A v1 record, or a
+one or a checkpoint), so nothing is interpolated. With ``k > 2`` objectives
+(a policy conditioned on the weight simplex) it adds every feasible point of
+its fronts, each checked against the constraints on its own rollout. A v1 record, or a
 conditioned result without a union front, adds its ``objectives`` alone. The
 study's front is the non-dominated set of all points of its completed trials
 (:func:`point_progression` gives the metrics after each trial).
@@ -51,6 +53,8 @@ class StudyPoint:
             ``label`` (``"final"`` or a checkpoint's step count).
         policy: the policy file, relative to the trial folder.
         timesteps: training steps of that policy in its trial.
+        wear_weight: the wear weight the policy was evaluated at (a union point of a
+            policy conditioned on the weight simplex; else 0).
     """
 
     trial_id: str
@@ -59,6 +63,7 @@ class StudyPoint:
     label: str = "trial"
     policy: str = "policy.zip"
     timesteps: int = 0
+    wear_weight: float = 0.0
 
 
 def trial_points(rec: TrialRecord, feasible_only: bool = True) -> list[StudyPoint]:
@@ -68,7 +73,11 @@ def trial_points(rec: TrialRecord, feasible_only: bool = True) -> list[StudyPoin
     violates a constraint is on no front; reports still plot its points).
     """
     res = rec.result
-    if rec.objectives is None or res is None or (feasible_only and not rec.feasible):
+    if rec.objectives is None or res is None:
+        return []
+    if res.union_front and len(rec.objective_names) > 2 and res.front is not None:
+        return _front_points(rec, feasible_only)
+    if feasible_only and not rec.feasible:
         return []
     if res.union_front and len(rec.objective_names) == 2:
         return [
@@ -92,6 +101,35 @@ def trial_points(rec: TrialRecord, feasible_only: bool = True) -> list[StudyPoin
             int(res.training_steps),
         )
     ]
+
+
+def _front_points(rec: TrialRecord, feasible_only: bool) -> list[StudyPoint]:
+    """A conditioned trial's points in ``k > 2`` objectives: every point of its final and
+    checkpoint fronts that has the objectives (and, with ``feasible_only``, meets every
+    constraint; each point is checked on its own rollout's metrics). Not only the union
+    front's: that is non-dominated in rl's objectives, before any constraint."""
+    from .objectives import objective_values
+
+    res = rec.result
+    assert res is not None and res.front is not None
+    out = []
+    for f in [*res.checkpoint_fronts, res.front]:
+        for p in f.points:
+            z = objective_values(p, rec.objective_names)
+            if z is None or (feasible_only and any(c.violation(p) for c in rec.constraints)):
+                continue
+            out.append(
+                StudyPoint(
+                    rec.trial_id,
+                    float(p.alpha),
+                    z,
+                    f.label,
+                    f.policy,
+                    int(f.timesteps),
+                    float(p.wear_weight),
+                )
+            )
+    return out
 
 
 def study_objectives(records: Sequence[TrialRecord]) -> list[tuple[float, ...]]:

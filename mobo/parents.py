@@ -10,7 +10,9 @@ all three before training. The parent is a completed trial of the same study:
   policy file (the final policy or a checkpoint) and that policy's sha256 from
   the matching ``front`` / ``checkpoint_fronts`` entry; the child sets
   ``env.observe_alpha = true`` (the parent's observation layout) and is
-  fine-tuned at its own alpha.
+  fine-tuned at its own alpha; a parent conditioned on the weight simplex
+  gives the union point nearest the child's weights, and the child also sets
+  ``env.observe_wear = true``.
 
 ``parent.trial`` is ``"../<parent id>"``, which rl resolves against the
 child's trial folder, so a study folder may be moved. Trials therefore need
@@ -41,6 +43,8 @@ class Parent:
         alpha: the parent's alpha (a union point's alpha for a conditioned parent).
         conditioned: the parent observes alpha (the child must too).
         label: ``"trial"``, or the union point's label (``"final"``, a checkpoint's).
+        wear_weight: the union point's wear weight (a parent conditioned on the simplex).
+        observes_wear: the parent observes the wear weight too (the child must too).
     """
 
     trial_id: str
@@ -49,6 +53,8 @@ class Parent:
     alpha: float
     conditioned: bool
     label: str = "trial"
+    wear_weight: float = 0.0
+    observes_wear: bool = False
 
     def request_fields(self, timesteps: int) -> dict[str, Any]:
         """The request fields of a child trial training ``timesteps`` steps from this parent."""
@@ -62,6 +68,8 @@ class Parent:
         }
         if self.conditioned:
             out["env"] = {"observe_alpha": True}
+            if self.observes_wear:
+                out["env"]["observe_wear"] = True
         return out
 
     def describe(self) -> dict[str, Any]:
@@ -71,6 +79,7 @@ class Parent:
             "parent_policy": self.policy,
             "parent_alpha": self.alpha,
             "parent_label": self.label,
+            **({"parent_wear_weight": self.wear_weight} if self.observes_wear else {}),
         }
 
 
@@ -86,8 +95,12 @@ def _policy_sha(rec: TrialRecord, policy: str, label: str) -> str:
     raise WarmStartError(rec.path, f"no sha256 recorded for its policy {policy!r} ({label})")
 
 
-def parent_at(rec: TrialRecord, alpha: float) -> Parent:
-    """The parent a child at ``alpha`` gets from the completed trial ``rec``.
+def parent_at(rec: TrialRecord, alpha: float, wear_weight: float = 0.0) -> Parent:
+    """The parent a child at ``alpha`` (and ``wear_weight``) gets from the completed trial ``rec``.
+
+    A parent conditioned on the weight simplex gives the union point nearest in
+    the weights (:func:`mobo.objectives.simplex_distance` over tracking, energy
+    and wear weight); one conditioned on alpha the nearest alpha.
 
     Raises:
         WarmStartError: ``rec`` is not completed, or its record names no policy sha256
@@ -99,10 +112,31 @@ def parent_at(rec: TrialRecord, alpha: float) -> Parent:
     if res.conditioning is not None:
         if not res.union_front:
             raise WarmStartError(rec.path, "its conditioned result has no union front")
-        # nearest alpha; of equally near points the lower alpha (the lower-error side)
-        p = min(res.union_front, key=lambda u: (abs(u.alpha - alpha), u.alpha))
+        wear = bool(res.env_config.get("observe_wear", False))
+        if wear:
+            from .objectives import simplex_distance
+
+            def key(u: Any) -> tuple[float, ...]:
+                here = (1.0 - u.alpha - u.wear_weight, u.alpha, u.wear_weight)
+                there = (1.0 - alpha - wear_weight, alpha, wear_weight)
+                return (round(simplex_distance(here, there), 12), u.alpha, u.wear_weight)
+
+        else:
+
+            def key(u: Any) -> tuple[float, ...]:
+                return (abs(u.alpha - alpha), u.alpha)
+
+        # nearest; of equally near points the lower alpha (the lower-error side)
+        p = min(res.union_front, key=key)
         return Parent(
-            rec.trial_id, p.policy, _policy_sha(rec, p.policy, p.label), p.alpha, True, p.label
+            rec.trial_id,
+            p.policy,
+            _policy_sha(rec, p.policy, p.label),
+            p.alpha,
+            True,
+            p.label,
+            wear_weight=p.wear_weight,
+            observes_wear=wear,
         )
     if not res.policy_sha256:
         raise WarmStartError(rec.path, "its result records no policy_sha256 (a v1 record?)")

@@ -126,6 +126,7 @@ STRATEGIES: dict[str, StrategyInfo] = {
             c.finetune_timesteps,
             c.min_spacing,
             dt=float(c.env.get("dt", 0.1)),
+            objectives=c.objectives,
         ),
         ("conditioning", "finetune_strategy", "finetune_timesteps", "min_spacing"),
         "one alpha-conditioned training (its union front), then warm-started fine-tuning trials",

@@ -17,6 +17,14 @@ of the front; ``ols``: corner weights), which sees the union points as the
 front and only the fine-tuning trials as tried alphas (:class:`Observed`
 ``seeded``), with the same ``min_spacing`` rules as on its own.
 
+With three objectives (tracking error, power and voltage total variation:
+the three reward terms) trial 1 is conditioned on the whole weight simplex
+(``distribution = "simplex"``, its fronts at the simplex lattice), every
+feasible point of its fronts seeds the study's front, and a fine-tuning
+trial's parent is the union point nearest its weights. The first fine-tunes
+the tracking vertex (the low-error end), the next weights come from the
+per-weight strategy over the simplex (:mod:`mobo.strategies.simplex`).
+
 The strategy waits while the conditioned trial runs, and raises
 :class:`~mobo.errors.ConditionedTrialError` when it failed: its front and
 policies are what every later trial builds on.
@@ -24,12 +32,17 @@ policies are what every later trial builds on.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
+from records import METRICS, OBJECTIVE_NAMES
+
 from ..errors import ConditionedTrialError
+from ..objectives import request_weights
 from ..parents import parent_at
 from ..study import TrialRecord
+from . import simplex
 from .base import EPS, Observed, Strategy, Suggestion
 from .extremes import ExtremesStrategy
 from .ols import OLSStrategy
@@ -47,6 +60,7 @@ class ConditionedStrategy(Strategy):
         finetune_timesteps: training steps of each fine-tuning trial.
         min_spacing: the per-alpha strategies' spacing rule, among fine-tuning trials.
         dt: the env's step [s] (``ols``'s reward scale).
+        objectives: the study's objectives: two, or the three the simplex conditioning trains.
     """
 
     name = "conditioned"
@@ -58,14 +72,41 @@ class ConditionedStrategy(Strategy):
         finetune_timesteps: int = 102_400,
         min_spacing: float = 0.05,
         dt: float = 0.1,
+        objectives: Sequence[str] = OBJECTIVE_NAMES,
     ):
         self.conditioning = dict(conditioning or {})
         self.finetune_timesteps = int(finetune_timesteps)
         self.min_spacing = float(min_spacing)
+        self.objectives = tuple(objectives)
+        self.k = len(self.objectives)
+        if self.k > 2:
+            self.conditioning = {"distribution": "simplex", **self.conditioning}
         if finetune_strategy == "ols":
-            self.inner: ExtremesStrategy | OLSStrategy = OLSStrategy(min_spacing, dt=dt)
+            self.inner: ExtremesStrategy | OLSStrategy = OLSStrategy(
+                min_spacing, objectives=self.objectives, dt=dt
+            )
         else:
-            self.inner = ExtremesStrategy(min_spacing)
+            self.inner = ExtremesStrategy(min_spacing, k=self.k)
+
+    @property
+    def _low_end(self) -> tuple[float, ...]:
+        """The tracking vertex of the simplex, in objective order."""
+        j = self.objectives.index("tracking_error_deg")
+        return tuple(1.0 if i == j else 0.0 for i in range(self.k))
+
+    def observed_points(self, records: Sequence[TrialRecord]) -> simplex.Points:
+        """``k > 2``: every feasible point of trial 1's fronts as seeded points (at its
+        weights, in objective order), the fine-tuning trials as tried weights."""
+        from ..cost import trial_points
+
+        terms = [METRICS[n].reward_term for n in self.objectives]
+        seeds = []
+        for sp in trial_points(records[0]):
+            w = {"tracking": 1.0 - sp.alpha - sp.wear_weight, "energy": sp.alpha}
+            w["wear"] = sp.wear_weight
+            seeds.append((tuple(max(0.0, w[t]) for t in terms), tuple(sp.objectives)))
+        own = simplex.Points.of(records[1:])
+        return simplex.Points(tuple(seeds) + own.done, own.failed, own.pending, seeded=len(seeds))
 
     def observed(self, records: Sequence[TrialRecord]) -> Observed:
         """The union front of trial 1 as seeded points, the fine-tuning trials as tried alphas."""
@@ -90,9 +131,11 @@ class ConditionedStrategy(Strategy):
             return []
         if not records:
             extra = {"conditioning": self.conditioning}
-            return [
-                Suggestion(0.0, "conditioned", extra, request={"conditioning": self.conditioning})
-            ]
+            request = {"conditioning": self.conditioning}
+            if self.k > 2:  # its own objectives: the tracking vertex, the low-error end
+                first = Suggestion.at(self._low_end, "conditioned", extra)
+                return [dataclasses.replace(first, request=request)]
+            return [Suggestion(0.0, "conditioned", extra, request=request)]
         first = records[0]
         if not first.final:
             return []  # the fine-tuning trials need its front and policies
@@ -104,6 +147,8 @@ class ConditionedStrategy(Strategy):
                 err.type if err else "no objectives",
                 (err.message.splitlines() or [""])[0] if err else "the result has no objectives",
             )
+        if self.k > 2:
+            return self._finetunes_simplex(first, self.observed_points(records), n)
         obs = self.observed(records)
         out: list[Suggestion] = []
         for _ in range(n):
@@ -121,4 +166,27 @@ class ConditionedStrategy(Strategy):
                 )
             )
             obs = obs.plus_pending(s.alpha)
+        return out
+
+    def _step_simplex(self, obs: simplex.Points) -> Suggestion | None:
+        v = self._low_end
+        if obs.clearance(v) > EPS and obs.clearance(v, pending_only=True) > EPS:
+            return Suggestion.at(v, "low-end")
+        return self.inner.step_simplex(obs)
+
+    def _finetunes_simplex(
+        self, first: TrialRecord, obs: simplex.Points, n: int
+    ) -> list[Suggestion]:
+        """Up to ``n`` fine-tuning trials over the simplex, each from the nearest union point."""
+        out: list[Suggestion] = []
+        for _ in range(n):
+            s = self._step_simplex(obs)
+            if s is None:
+                break
+            alpha, terms = request_weights(self.objectives, s.point)
+            parent = parent_at(first, alpha, terms["wear"])
+            extra = {**s.extra, "finetune": True, **parent.describe()}
+            request = parent.request_fields(self.finetune_timesteps)
+            out.append(dataclasses.replace(s, extra=extra, request=request))
+            obs = obs.plus_pending(s.point)
         return out

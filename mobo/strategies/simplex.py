@@ -71,6 +71,9 @@ class Points:
     done: tuple[tuple[Weights, tuple[float, ...]], ...] = ()
     failed: tuple[Weights, ...] = ()
     pending: tuple[Weights, ...] = ()
+    seeded: int = 0
+    """The first ``seeded`` of ``done`` are points of the front that no trial of this
+    strategy tried (a conditioned policy's): on the front, but not tried weights."""
 
     @classmethod
     def of(cls, records: Sequence[TrialRecord]) -> Points:
@@ -90,7 +93,7 @@ class Points:
 
     @property
     def tried(self) -> tuple[Weights, ...]:
-        return tuple(w for w, _ in self.done) + self.failed + self.pending
+        return tuple(w for w, _ in self.done[self.seeded :]) + self.failed + self.pending
 
     def clearance(self, w: Sequence[float], pending_only: bool = False) -> float:
         """Distance from ``w`` to the nearest tried (or pending) weight; ``inf`` if none."""

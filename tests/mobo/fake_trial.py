@@ -43,6 +43,12 @@ worse than the one-alpha trial's::
     checkpoint:    the final policy's point + (1, 1), except at the largest eval alpha,
                    where it is the final policy's point - (0.5, 0.5)
 
+Conditioned on the weight simplex (``distribution = "simplex"``) the points are
+at the lattice ``(a, w)`` of ``eval_grid_points`` instead, each with every
+metric of the one-weight trial there (:func:`point`), the three objectives of
+the final policy 0.5 above it and the checkpoint's 1.0 above it (0.5 below at
+``a = 1``); its union front is ``records.union_front(..., wear=True)``.
+
 The checkpoint (only with ``checkpoint_every > 0``) is at half the training
 steps, ``checkpoints/<steps, 10 digits>/policy.zip``. ``front``,
 ``checkpoint_fronts`` and ``union_front`` (``records.union_front``) are
@@ -112,7 +118,9 @@ def conditioned_fields(d: Path, req, steps: int) -> dict:
     for label, policy, ts, ckpt in specs:
         sha = _save_policy(d, policy, f"fake conditioned policy {req.trial_id} {label}\n")
         points = []
-        for a in alphas:
+        if cond.observes_wear:
+            points = [_simplex_point(d, label, a, w, ckpt) for a, w in cond.eval_points()]
+        for a in [] if cond.observes_wear else alphas:
             e, p = toy_front(a, ckpt, top)
             trace = f"fronts/{label}/a{a:.6f}.csv"
             (d / trace).parent.mkdir(parents=True, exist_ok=True)
@@ -128,13 +136,38 @@ def conditioned_fields(d: Path, req, steps: int) -> dict:
             PolicyFront(label=label, policy=policy, policy_sha256=sha, timesteps=ts, points=points)
         )
     e, p = toy_front(req.alpha, False, top)
+    actuator = None
+    if cond.observes_wear:
+        w = req.reward_weights
+        own = _simplex_point(d, "final", w["energy"], w["wear"], False)
+        (e, p), actuator = own.objectives.as_tuple(), own.actuator
     return dict(
         objectives=Objectives(tracking_error_deg=e, power_w=p),
+        actuator=actuator,
         conditioning=cond.to_dict(),
+        env_config={"observe_alpha": True, "observe_wear": cond.observes_wear},
         front=fronts[0],
         checkpoint_fronts=fronts[1:],
-        union_front=union_front(fronts),
+        union_front=union_front(fronts, wear=cond.observes_wear),
         policy_sha256=fronts[0].policy_sha256,
+    )
+
+
+def _simplex_point(d: Path, label: str, a: float, w: float, checkpoint: bool) -> FrontPoint:
+    """A simplex-conditioned policy's point at ``(a, w)`` (see the module docstring)."""
+    m = point(1.0 - a - w, a, w)
+    shift = (-0.5 if abs(a - 1.0) < 1e-12 else 1.0) if checkpoint else 0.5
+    for k in ("tracking_error_deg", "power_w", "voltage_tv_v_per_s"):
+        m[k] += shift
+    trace = f"fronts/{label}/a{a:g}_w{w:g}.csv"
+    (d / trace).parent.mkdir(parents=True, exist_ok=True)
+    (d / trace).write_text("time_s,theta_deg,theta_ref_deg,u_v,power_w\n0.0,0.0,10.0,0.0,1.0\n")
+    return FrontPoint(
+        alpha=a,
+        wear_weight=w,
+        objectives=Objectives(tracking_error_deg=m["tracking_error_deg"], power_w=m["power_w"]),
+        actuator=ActuatorMetrics(**{k: v for k, v in m.items() if k in ActuatorMetrics.model_fields}),
+        trace=trace,
     )
 
 
@@ -157,6 +190,8 @@ def check_parent(d: Path, req) -> tuple[Lineage | None, str | None]:
     conditioned = parent.conditioning is not None
     if conditioned and not req.env.get("observe_alpha", False):
         return None, f"{policy}: observation: the parent observes alpha, the child does not"
+    if parent.env_config.get("observe_wear") and not req.env.get("observe_wear", False):
+        return None, f"{policy}: observation: the parent observes the wear weight, the child not"
     steps = parent.training_steps
     for f in parent.checkpoint_fronts:
         if f.policy == ref.policy:

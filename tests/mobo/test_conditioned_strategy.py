@@ -243,11 +243,12 @@ def test_conditioning_table_is_checked_at_load_naming_file_and_field(tmp_path):
         StudyConfig.from_toml(cfg)
     bad = {
         "conditioning.alpha_low": dict(strategy="grid", conditioning={"alpha_low": 2}),
-        "objectives": dict(
+        "conditioning.distribution": dict(
             strategy="conditioned",
             objectives=("tracking_error_deg", "power_w", "voltage_tv_v_per_s"),
-            budget=10,
+            conditioning={"distribution": "bins"},
         ),
+        "constraints": dict(strategy="conditioned", constraints=["saturation_share <= 0.02"]),
         "finetune_strategy": dict(strategy="conditioned", finetune_strategy="mobo"),
         "warm_start": dict(strategy="grid", warm_start="parent"),
         "budget_steps": dict(budget_steps=0),
@@ -371,3 +372,76 @@ def test_compare_plots_the_union_points_and_reports_cost(fake_config, tmp_path):
     assert (tmp_path / "report" / "hv_cost.png").stat().st_size > 0
     # grid: 3 trials of 1000 steps; conditioned: 1000 + 100 + 100
     assert "| 3 | 3000 |" in md and "| 3 | 1200 |" in md
+
+
+# -- three objectives: one policy over the weight simplex --------------------------------------
+THREE = ("tracking_error_deg", "power_w", "voltage_tv_v_per_s")
+SIMPLEX_COND = {"eval_grid_points": 3, "checkpoint_every": 500}
+
+
+def _fake_point(w_t: float, w_e: float, w_w: float, shift: float) -> tuple[float, float, float]:
+    """The fake trial's three objectives at these weights (tests/mobo/fake_trial.py), + shift."""
+    return (
+        2.0 + 16.0 * (w_e + w_w) ** 2 + shift,
+        3.0 + 60.0 * (w_t + w_w) ** 2 + shift,
+        5.0 + 100.0 * (w_t + w_e) ** 2 + shift,
+    )
+
+
+def test_a_three_objective_conditioned_sweep_trains_on_the_simplex_and_fine_tunes_from_it(
+    fake_config, tmp_path
+):
+    """Trial 1 is conditioned on the simplex at the tracking vertex; the study's points are the
+    feasible points of both its fronts; the fine-tunes start at the tracking vertex, then the
+    next vertex (extremes over the simplex), each from the union point nearest its weights."""
+    cfg = conditioned(fake_config, budget=3).replace(
+        objectives=THREE,
+        conditioning=SIMPLEX_COND,
+        constraints=("saturation_share <= 0.3",),  # 0.6 w_t^2: infeasible at w_t = 1 only
+        reference_point=(40.0, 250.0, 500.0),
+    )
+    study = tmp_path / "cond3"
+    summary = run_sweep(study, cfg, out=None)
+    assert (summary.completed, summary.failed) == (3, 0)
+    reqs = _requests(study)
+    assert reqs[0]["conditioning"] == {"distribution": "simplex", **SIMPLEX_COND}
+    assert reqs[0]["alpha"] == 0.0 and reqs[0]["weights"] == {
+        "tracking": 1.0,
+        "energy": 0.0,
+        "wear": 0.0,
+    }
+    # The study's points: the lattice (3 per edge) of the final policy (+0.5) and the
+    # checkpoint (+1.0; -0.5 at alpha 1), less the infeasible tracking vertex of each.
+    lattice = [(0.0, 0.0), (0.0, 0.5), (0.0, 1.0), (0.5, 0.0), (0.5, 0.5), (1.0, 0.0)]
+    expected = []
+    for shift_of in (lambda a: 1.0 if a < 1 else -0.5, lambda a: 0.5):  # checkpoint, final
+        for a, w in lattice:
+            if (a, w) != (0.0, 0.0):
+                expected.append(_fake_point(1 - a - w, a, w, shift_of(a)))
+    recs = Study.load(study).records()
+    pts = study_objectives(recs)
+    assert sorted(pts[: len(expected)]) == sorted(expected)  # halves: exact in binary
+    # Fine-tune 1: the tracking vertex, from the union point there (the final policy's: the
+    # union is not filtered by the constraint), observing alpha and the wear weight.
+    t0 = study / "trials" / "0000"
+    assert reqs[1]["weights"] == {"tracking": 1.0, "energy": 0.0, "wear": 0.0}
+    assert reqs[1]["parent"]["policy"] == "policy.zip"
+    assert reqs[1]["parent"]["policy_sha256"] == _sha(t0 / "policy.zip")
+    assert reqs[1]["env"] == {"observe_alpha": True, "observe_wear": True}
+    assert reqs[1]["train"]["total_timesteps"] == 100 and reqs[1].get("conditioning") is None
+    # Fine-tune 2: the next vertex, the energy weight alone (alpha 1), from the union point
+    # there: the checkpoint's (0.5 below the final policy's).
+    assert reqs[2]["weights"] == {"tracking": 0.0, "energy": 1.0, "wear": 0.0}
+    assert reqs[2]["parent"]["policy"] == "checkpoints/0000000500/policy.zip"
+    # The report runs on the three-objective study.
+    assert "conditioned" in status_text(study)
+
+
+def test_three_objective_conditioning_must_be_the_simplex(fake_config):
+    with pytest.raises(StudyConfigError) as err:
+        conditioned(fake_config).replace(
+            objectives=THREE,
+            conditioning={"distribution": "uniform"},
+            reference_point=(40.0, 250.0, 500.0),
+        )
+    assert err.value.field == "conditioning.distribution"
