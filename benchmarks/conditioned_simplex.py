@@ -42,16 +42,9 @@ from mobo.cost import cost_progression  # noqa: E402
 from mobo.metrics import front_metrics  # noqa: E402
 from mobo.normalization import metric_basis  # noqa: E402
 from mobo.objectives import parse_constraint  # noqa: E402
-from mobo.paired import mean_interval  # noqa: E402
+from mobo.paired import format_interval  # noqa: E402
 from mobo.study import Study  # noqa: E402
 from records import metric_value, read_result  # noqa: E402
-
-
-def _ci(xs: list[float], nd: int = 4) -> str:
-    m = mean_interval(xs)
-    if m["n"] < 2:
-        return f"{m['mean']:+.{nd}f}"
-    return f"{m['mean']:+.{nd}f} [{m['low']:+.{nd}f}, {m['high']:+.{nd}f}]"
 
 
 def budget_curve(trial: Path, names, constraints) -> list[tuple[int, np.ndarray, int, int]]:
@@ -137,7 +130,7 @@ def main() -> int:
         steps = statistics.mean(at[s][0] for s in seeds)
         lines.append(
             f"| {steps:,.0f} | {100 * steps / grid_steps:.0f} % | "
-            f"{statistics.mean(nhv.values()):.4f} | {_ci(diff)} | "
+            f"{statistics.mean(nhv.values()):.4f} | {format_interval(diff)} | "
             f"{statistics.mean(igd):.4f} | {sum(d >= 0 for d in diff)} of {len(seeds)} | "
             f"{statistics.mean(len(at[s][1]) for s in seeds):.0f} | "
             f"{statistics.mean(at[s][3] for s in seeds):.0f} of "

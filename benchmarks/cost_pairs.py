@@ -32,16 +32,8 @@ sys.path.insert(0, str(ROOT))
 from mobo.config import StudyConfig  # noqa: E402
 from mobo.cost import cost_progression  # noqa: E402
 from mobo.normalization import metric_basis  # noqa: E402
-from mobo.paired import mean_interval  # noqa: E402
+from mobo.paired import format_interval  # noqa: E402
 from mobo.study import Study  # noqa: E402
-
-
-def _ci(xs: list[float], nd: int = 4) -> str:
-    """Mean and 95 % Student-t interval (:func:`mobo.paired.mean_interval`)."""
-    m = mean_interval(xs)
-    if m["n"] < 2:
-        return f"{m['mean']:+.{nd}f}"
-    return f"{m['mean']:+.{nd}f} [{m['low']:+.{nd}f}, {m['high']:+.{nd}f}]"
 
 
 def _study(prefix: str, seed: int) -> Path:
@@ -138,9 +130,9 @@ def main() -> int:
             "",
             "Final front minus the baseline's final front, paired by seed (mean [95 % CI]):",
             "",
-            f"- normalized HV {_ci(d_nhv)} (higher in {sum(d > 0 for d in d_nhv)} of {len(done)})",
-            f"- IGD+ {_ci(d_igd)} (lower in {sum(d < 0 for d in d_igd)} of {len(done)})",
-            f"- paper HV {_ci(d_hv, 2)} (the product of the objectives' units)",
+            f"- normalized HV {format_interval(d_nhv)} (higher in {sum(d > 0 for d in d_nhv)} of {len(done)})",
+            f"- IGD+ {format_interval(d_igd)} (lower in {sum(d < 0 for d in d_igd)} of {len(done)})",
+            f"- paper HV {format_interval(d_hv, 2)} (the product of the objectives' units)",
             f"- env steps {statistics.mean(final[s].env_steps for s in done):,.0f} against "
             f"{base_steps:,.0f} "
             f"({100 * statistics.mean(final[s].env_steps for s in done) / base_steps:.0f} %)",

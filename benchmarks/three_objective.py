@@ -39,7 +39,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mobo.paired import mean_interval  # noqa: E402
+from mobo.paired import format_interval  # noqa: E402
 
 
 def _rows(roots: list[Path]) -> dict[str, dict[int, list[dict]]]:
@@ -94,20 +94,6 @@ def _median_interval(values: list[float]) -> tuple[float, float, float]:
 def _trials(x: float, budget: int) -> str:
     """A trial count, or ``>budget`` for a sweep that never reached the goal."""
     return f">{budget}" if x > budget else f"{x:g}"
-
-
-def _ci(xs: list[float], nd: int = 4) -> str:
-    m = mean_interval(xs)
-    if m["n"] < 2:
-        return f"{m['mean']:+.{nd}f}" if m["n"] else "-"
-    return f"{m['mean']:+.{nd}f} [{m['low']:+.{nd}f}, {m['high']:+.{nd}f}]"
-
-
-def _mean_ci(xs: list[float], nd: int = 4) -> str:
-    m = mean_interval(xs)
-    if m["n"] < 2:
-        return f"{m['mean']:.{nd}f}" if m["n"] else "-"
-    return f"{m['mean']:.{nd}f} [{m['low']:.{nd}f}, {m['high']:.{nd}f}]"
 
 
 def _plot(data, goal, grid_trials: int, out: Path) -> None:
@@ -190,7 +176,11 @@ def main() -> int:
         cells = []
         for k in at:
             vals = [_nhv(seeds[s], k) for s in paired]
-            cells.append(_mean_ci([v for v in vals if v is not None]) if k <= budget else "-")
+            cells.append(
+                format_interval([v for v in vals if v is not None], sign=False)
+                if k <= budget
+                else "-"
+            )
         diff = [
             (_nhv(seeds[s], args.target) or 0.0) - goal[s] for s in paired if args.target <= budget
         ]
@@ -205,7 +195,7 @@ def main() -> int:
         lines.append(
             f"| {strategy} | {len(paired)} | {budget} | "
             + " | ".join(cells)
-            + f" | {_ci(diff) if diff else '-'} | {_trials(med, budget)} [{_trials(lo, budget)}, {_trials(hi, budget)}] | "
+            + f" | {format_interval(diff) if diff else '-'} | {_trials(med, budget)} [{_trials(lo, budget)}, {_trials(hi, budget)}] | "
             f"{100 * hits / len(paired):.0f} % [{100 * ci.low:.0f}, {100 * ci.high:.0f}] | "
             f"{_trials(near_med, budget)} |"
         )

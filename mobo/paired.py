@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CONFIDENCE", "mean_interval", "paired_comparison"]
+__all__ = ["CONFIDENCE", "format_interval", "mean_interval", "paired_comparison"]
 
 #: Level of every interval.
 CONFIDENCE = 0.95
@@ -53,6 +53,16 @@ def mean_interval(values: Sequence[float]) -> dict[str, Any]:
         "min": float(v.min()) if n else math.nan,
         "max": float(v.max()) if n else math.nan,
     }
+
+
+def format_interval(values: Sequence[float], digits: int = 4, sign: bool = True) -> str:
+    """``"mean [low, high]"`` of :func:`mean_interval` (``"mean"`` alone for one value, ``"-"``
+    for none), each with ``digits`` decimals and, with ``sign``, an explicit sign."""
+    m = mean_interval(values)
+    f = f"{'+' if sign else ''}.{digits}f"
+    if m["n"] < 2:
+        return format(m["mean"], f) if m["n"] else "-"
+    return f"{m['mean']:{f}} [{m['low']:{f}}, {m['high']:{f}}]"
 
 
 def paired_comparison(
