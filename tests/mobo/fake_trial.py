@@ -166,7 +166,9 @@ def _simplex_point(d: Path, label: str, a: float, w: float, checkpoint: bool) ->
         alpha=a,
         wear_weight=w,
         objectives=Objectives(tracking_error_deg=m["tracking_error_deg"], power_w=m["power_w"]),
-        actuator=ActuatorMetrics(**{k: v for k, v in m.items() if k in ActuatorMetrics.model_fields}),
+        actuator=ActuatorMetrics(
+            **{k: v for k, v in m.items() if k in ActuatorMetrics.model_fields}
+        ),
         trace=trace,
     )
 
