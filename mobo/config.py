@@ -141,6 +141,9 @@ class StudyConfig:
     alpha 0 (one of :data:`FINETUNE_STRATEGIES`)."""
     finetune_timesteps: int = WARM_START_TIMESTEPS
     """Strategy ``conditioned``: training steps of each fine-tuning trial."""
+    lowend_timesteps: int | None = None
+    """Strategy ``conditioned``: training steps of the first fine-tuning trial, at the
+    low-error end (alpha 0, or the tracking vertex); ``None`` = ``finetune_timesteps``."""
     source: str | None = field(default=None, compare=False)
     """The file the config was read from (for error messages); not part of the config."""
 
@@ -206,6 +209,8 @@ class StudyConfig:
         if self.warm_start != "none":
             out["warm_start"] = self.warm_start
             out["warm_start_timesteps"] = self.warm_start_timesteps
+        if self.lowend_timesteps is not None:  # added later: left out unset, as above
+            out["lowend_timesteps"] = self.lowend_timesteps
         from .strategies import STRATEGIES
 
         used = STRATEGIES[
@@ -300,8 +305,10 @@ class StudyConfig:
 
     def _validate_warm_starts(self, bad: Any) -> None:
         """``budget_steps``, ``warm_start``, and the ``conditioned`` strategy's fields."""
-        for name in ("warm_start_timesteps", "finetune_timesteps"):
+        for name in ("warm_start_timesteps", "finetune_timesteps", "lowend_timesteps"):
             v = getattr(self, name)
+            if name == "lowend_timesteps" and v is None:
+                continue
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 bad(name, f"must be an integer >= 1 (training env steps), got {v!r}")
         b = self.budget_steps

@@ -127,8 +127,15 @@ STRATEGIES: dict[str, StrategyInfo] = {
             c.min_spacing,
             dt=float(c.env.get("dt", 0.1)),
             objectives=c.objectives,
+            lowend_timesteps=c.lowend_timesteps,
         ),
-        ("conditioning", "finetune_strategy", "finetune_timesteps", "min_spacing"),
+        (
+            "conditioning",
+            "finetune_strategy",
+            "finetune_timesteps",
+            "lowend_timesteps",
+            "min_spacing",
+        ),
         "one alpha-conditioned training (its union front), then warm-started fine-tuning trials",
     ),
 }

@@ -9,7 +9,8 @@ front (:mod:`mobo.cost`): every point is a real rollout of a saved policy.
 The remaining trials of the budget are **fine-tuning trials**: one-alpha
 trials, each warm-started from the union point nearest its alpha
 (:func:`mobo.parents.parent_at`: that point's policy file and sha256,
-``env.observe_alpha = true``) and trained ``finetune_timesteps`` steps. The
+``env.observe_alpha = true``) and trained ``finetune_timesteps`` steps
+(the first, at the low-error end, ``lowend_timesteps`` when given). The
 first fine-tunes alpha 0, the low-error end, where a conditioned policy falls
 short of a one-alpha trial; the next alphas come from the per-alpha strategy
 ``finetune_strategy`` (``extremes``: alpha 1, then the largest normalized gap
@@ -61,6 +62,7 @@ class ConditionedStrategy(Strategy):
         min_spacing: the per-alpha strategies' spacing rule, among fine-tuning trials.
         dt: the env's step [s] (``ols``'s reward scale).
         objectives: the study's objectives: two, or the three the simplex conditioning trains.
+        lowend_timesteps: training steps of the low-end fine-tune (``None``: as the others).
     """
 
     name = "conditioned"
@@ -73,9 +75,11 @@ class ConditionedStrategy(Strategy):
         min_spacing: float = 0.05,
         dt: float = 0.1,
         objectives: Sequence[str] = OBJECTIVE_NAMES,
+        lowend_timesteps: int | None = None,
     ):
         self.conditioning = dict(conditioning or {})
         self.finetune_timesteps = int(finetune_timesteps)
+        self.lowend_timesteps = int(lowend_timesteps or finetune_timesteps)
         self.min_spacing = float(min_spacing)
         self.objectives = tuple(objectives)
         self.k = len(self.objectives)
@@ -162,11 +166,15 @@ class ConditionedStrategy(Strategy):
                     s.alpha,
                     s.generator,
                     extra,
-                    request=parent.request_fields(self.finetune_timesteps),
+                    request=parent.request_fields(self._steps(s)),
                 )
             )
             obs = obs.plus_pending(s.alpha)
         return out
+
+    def _steps(self, s: Suggestion) -> int:
+        """The training steps of a fine-tuning trial: ``lowend_timesteps`` at the low end."""
+        return self.lowend_timesteps if s.generator == "low-end" else self.finetune_timesteps
 
     def _step_simplex(self, obs: simplex.Points) -> Suggestion | None:
         v = self._low_end
@@ -186,7 +194,7 @@ class ConditionedStrategy(Strategy):
             alpha, terms = request_weights(self.objectives, s.point)
             parent = parent_at(first, alpha, terms["wear"])
             extra = {**s.extra, "finetune": True, **parent.describe()}
-            request = parent.request_fields(self.finetune_timesteps)
+            request = parent.request_fields(self._steps(s))
             out.append(dataclasses.replace(s, extra=extra, request=request))
             obs = obs.plus_pending(s.point)
         return out

@@ -445,3 +445,17 @@ def test_three_objective_conditioning_must_be_the_simplex(fake_config):
             reference_point=(40.0, 250.0, 500.0),
         )
     assert err.value.field == "conditioning.distribution"
+
+
+def test_the_low_end_fine_tune_can_train_longer_than_the_others(fake_config, tmp_path):
+    study = tmp_path / "lowend"
+    cfg = conditioned(fake_config, lowend_timesteps=300)
+    assert run_sweep(study, cfg, out=None).completed == 3
+    reqs = _requests(study)
+    assert [r["train"]["total_timesteps"] for r in reqs] == [1000, 300, 100]
+    assert cfg.identity()["lowend_timesteps"] == 300
+    assert "lowend_timesteps" not in conditioned(fake_config).identity()  # older studies resume
+    assert "lowend_timesteps" not in fake_config("grid").replace(lowend_timesteps=5).identity()
+    with pytest.raises(StudyConfigError) as err:
+        conditioned(fake_config, lowend_timesteps=0)
+    assert err.value.field == "lowend_timesteps"
