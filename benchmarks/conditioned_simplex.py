@@ -1,7 +1,8 @@
 """One policy for the whole three-objective front: a simplex-conditioned training against the grid.
 
-Each seed ``s`` has one real conditioned trial (``<trials>s<s>``, e.g. run by
-``benchmarks/conditioned_study.py run --cond distribution='"simplex"'``): one
+Each seed ``s`` has one real conditioned trial (``<trials><s>``: a trial folder,
+e.g. run by ``benchmarks/conditioned_study.py run --cond distribution='"simplex"'``,
+or a ``conditioned`` sweep's study folder, whose first trial it is): one
 PPO policy trained with the three reward weights drawn per episode on the
 simplex, its final policy and every checkpoint evaluated at the lattice of
 the weight simplex. It is paired with the seed's grid study (``<baseline><s>``,
@@ -38,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mobo.config import StudyConfig  # noqa: E402
-from mobo.cost import cost_progression  # noqa: E402
+from mobo.cost import cost_progression, study_objectives  # noqa: E402
 from mobo.metrics import front_metrics  # noqa: E402
 from mobo.normalization import metric_basis  # noqa: E402
 from mobo.objectives import parse_constraint  # noqa: E402
@@ -47,12 +48,17 @@ from mobo.study import Study  # noqa: E402
 from records import metric_value, read_result  # noqa: E402
 
 
+def trial_dir(path: Path) -> Path:
+    """The conditioned trial: ``path`` itself, or a conditioned sweep's first trial."""
+    return path / "trials" / "0000" if (path / "study.json").is_file() else path
+
+
 def budget_curve(trial: Path, names, constraints) -> list[tuple[int, np.ndarray, int, int]]:
     """Per saved policy, ascending steps: ``(steps, feasible union points, points, infeasible)``.
 
     The union at ``steps`` pools the points of every policy saved up to it.
     """
-    r = read_result(trial)
+    r = read_result(trial_dir(trial))
     fronts = sorted([*r.checkpoint_fronts, r.front], key=lambda f: f.timesteps)
     pooled: list[list[float]] = []
     out = []
@@ -90,12 +96,13 @@ def main() -> int:
     constraints = [parse_constraint(c) for c in cfg.constraints]
     basis = metric_basis(cfg, [])
     norm, ref_front = basis.normalization, basis.front
-    grid = {}
+    grid, grid_low = {}, {}
     for s in seeds:
         study = Study.load(Path(f"{args.baseline}{s}"))
         grid[s] = cost_progression(study.records(), study.reference_point, norm, ref_front)[-1]
+        grid_low[s] = min(z[0] for z in study_objectives(study.records()))
     curves = {s: budget_curve(Path(f"{args.trials}{s}"), names, constraints) for s in seeds}
-    first = read_result(Path(f"{args.trials}{seeds[0]}"))
+    first = read_result(trial_dir(Path(f"{args.trials}{seeds[0]}")))
     cond = first.conditioning or {}
     cmd = " ".join(["python benchmarks/conditioned_simplex.py", *sys.argv[1:]])
     grid_steps = statistics.mean(g.env_steps for g in grid.values())
@@ -138,15 +145,18 @@ def main() -> int:
         )
     lines += [
         "",
-        "Per seed, at the final budget: normalized HV of the conditioned union and of the grid.",
+        "Per seed, at the final budget: normalized HV of the conditioned union and of the grid, "
+        f"and the lowest {names[0]} of their feasible points.",
         "",
-        "| seed | conditioned | grid | difference |",
-        "|---:|---:|---:|---:|",
+        f"| seed | conditioned | grid | difference | lowest {names[0]}: conditioned | grid |",
+        "|---:|---:|---:|---:|---:|---:|",
     ]
     for s in seeds:
-        v = _metrics(curves[s][n_budgets - 1][1], norm, ref_front)[0]
+        pts = curves[s][n_budgets - 1][1]
+        v = _metrics(pts, norm, ref_front)[0]
         g = grid[s].metrics.hypervolume_normalized
-        lines.append(f"| {s} | {v:.4f} | {g:.4f} | {v - g:+.4f} |")
+        low = f"{pts[:, 0].min():.3f}" if len(pts) else "-"
+        lines.append(f"| {s} | {v:.4f} | {g:.4f} | {v - g:+.4f} | {low} | {grid_low[s]:.3f} |")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))
