@@ -243,6 +243,11 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("grid", help="grid study folder")
     c.add_argument("mobo", help="MOBO study folder")
     c.add_argument("--out", default="runs/report", help="report folder (default runs/report)")
+    c.add_argument(
+        "--reference-front",
+        default=None,
+        help="replay table or CSV normalizing both studies, whatever they declare",
+    )
     st = sub.add_parser("status", help="print a study's trials and metrics")
     st.add_argument("study")
     _add_repeat_and_dense(sub)
@@ -274,7 +279,7 @@ def _sweep(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from .report import compare
 
-    md = compare(args.grid, args.mobo, args.out)
+    md = compare(args.grid, args.mobo, args.out, reference_front=args.reference_front)
     print(md)
     return 0
 

@@ -205,13 +205,22 @@ def _declared(config: Any) -> tuple[Any, Any, Any]:
     return config.ideal_point, config.nadir_point, config.reference_front
 
 
-def compare_basis(studies: list[Study], points: list[Any]) -> MetricBasis | None:
-    """The one basis of a comparison: the studies' declared one, or their pooled front.
+def compare_basis(
+    studies: list[Study], points: list[Any], reference_front: str | Path | None = None
+) -> MetricBasis | None:
+    """The one basis of a comparison: ``reference_front`` when given (for every study,
+    whatever they declare), else the studies' declared one, or their pooled front.
 
     Raises:
-        StudyError: the studies declare different normalizations or reference fronts.
+        StudyError: no ``reference_front``, and the studies declare different
+            normalizations or reference fronts.
     """
     first = studies[0]
+    if reference_front is not None:
+        config = first.config.replace(
+            ideal_point=None, nadir_point=None, reference_front=str(reference_front)
+        )
+        return metric_basis(config, points)
     for other in studies[1:]:
         if _declared(other.config) != _declared(first.config):
             raise StudyError(
@@ -228,8 +237,12 @@ def compare(
     mobo_dir: str | Path,
     out: str | Path,
     reference: tuple[float, ...] | None = None,
+    reference_front: str | Path | None = None,
 ) -> str:
     """Build the report of a grid study against another study (MOBO or any strategy); returns the Markdown.
+
+    ``reference_front`` (a replay table or CSV, :func:`mobo.normalization.load_front`)
+    normalizes both studies, whatever they declare.
 
     Raises:
         StudyError: the studies' reference points (or declared normalizations) differ
@@ -248,7 +261,7 @@ def compare(
                 f"{sg.reference_point}: hypervolumes would not be comparable",
             )
         reference = sg.reference_point
-    basis = compare_basis([sg, sm], _final_objectives(sg) + _final_objectives(sm))
+    basis = compare_basis([sg, sm], _final_objectives(sg) + _final_objectives(sm), reference_front)
     grid, mobo = (
         load_study_data(grid_dir, reference=reference, basis=basis),
         load_study_data(mobo_dir, reference=reference, basis=basis),

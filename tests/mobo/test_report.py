@@ -157,6 +157,12 @@ def test_declared_normalization_is_used_and_must_agree(tmp_path):
     )
     with pytest.raises(StudyError, match="normalized metrics would not be comparable"):
         compare(tmp_path / "grid", tmp_path / "other", tmp_path / "r2")
+    # A front given for the comparison normalizes both: its ideal (1, 3) and nadir (18, 70).
+    front = tmp_path / "front.csv"
+    front.write_text("tracking_error_deg,power_w\n1,70\n18,3\n5,30\n")
+    md = compare(tmp_path / "grid", tmp_path / "other", tmp_path / "r3", reference_front=front)
+    assert f"{_norm_hv(g, np.array([1.0, 3.0]), [18.0, 70.0]):.4f}" in md
+    assert f"CSV {front}" in md
 
 
 def test_compare_any_strategy_with_the_grid(tmp_path):
