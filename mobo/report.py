@@ -331,7 +331,8 @@ def compare(
         return text + f"**{k}** trials ({100 * (1 - k / ng):.0f}% fewer than the grid's {ng})."
 
     lines = [
-        f"# Grid search vs {other} over alpha: {grid.path.name} vs {mobo.path.name}",
+        f"# Grid search vs {other} over {'alpha' if len(names) == 2 else 'the weight simplex'}: "
+        f"{grid.path.name} vs {mobo.path.name}",
         "",
         "Reference point of the paper's hypervolume r = ("
         + ", ".join(f"{v:.3f} {u}" for v, u in zip(reference, units, strict=True))
