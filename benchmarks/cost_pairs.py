@@ -136,6 +136,12 @@ def main() -> int:
             f"- env steps {statistics.mean(final[s].env_steps for s in done):,.0f} against "
             f"{base_steps:,.0f} "
             f"({100 * statistics.mean(final[s].env_steps for s in done) / base_steps:.0f} %)",
+            "- final normalized HV per seed (this strategy / the baseline): "
+            + ", ".join(
+                f"{s}: {final[s].metrics.hypervolume_normalized:.4f} / "
+                f"{base[s][-1].metrics.hypervolume_normalized:.4f}"
+                for s in done
+            ),
             f"- reaches the baseline's final normalized HV in {len(hits)} of {len(done)} seeds"
             + (
                 f", after {statistics.mean(c.env_steps for c in hits):,.0f} env steps on average"
