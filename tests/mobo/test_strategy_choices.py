@@ -198,8 +198,9 @@ def test_registry_builds_every_strategy_and_the_config_names_them():
     for name, info in STRATEGIES.items():
         s = make_strategy(StudyConfig(strategy=name), REF)
         assert s.name == name, name
-        # grid_points is in the identity once set (at its default it is left out: old studies resume)
-        own = {"grid_points": 11} if "grid_points" in info.fields else {}
+        # grid_points and lowend_timesteps are in the identity once set (at their defaults they
+        # are left out: old studies resume)
+        own = {k: v for k, v in (("grid_points", 11), ("lowend_timesteps", 5)) if k in info.fields}
         assert set(info.fields) <= set(StudyConfig(strategy=name, **own).identity())
     with pytest.raises(StudyConfigError, match="must be one of grid, grid-coarse, mobo, extremes"):
         StudyConfig(strategy="bisect")
