@@ -114,11 +114,14 @@ def parent_at(rec: TrialRecord, alpha: float, wear_weight: float = 0.0) -> Paren
             raise WarmStartError(rec.path, "its conditioned result has no union front")
         wear = bool(res.env_config.get("observe_wear", False))
         if wear:
+            from records import term_weights
+
             from .objectives import simplex_distance
 
+            there = tuple(term_weights(alpha, wear_weight).values())
+
             def key(u: Any) -> tuple[float, ...]:
-                here = (1.0 - u.alpha - u.wear_weight, u.alpha, u.wear_weight)
-                there = (1.0 - alpha - wear_weight, alpha, wear_weight)
+                here = tuple(term_weights(u.alpha, u.wear_weight).values())
                 return (round(simplex_distance(here, there), 12), u.alpha, u.wear_weight)
 
         else:

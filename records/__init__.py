@@ -55,6 +55,7 @@ from .objectives import (
     TRACE_FILE,
     TRACE_OPTIONAL_COLUMNS,
     Metric,
+    term_weights,
 )
 from .schema import (
     REQUEST_FILE,
@@ -125,6 +126,7 @@ __all__ = [
     "non_dominated",
     "parse_alphas",
     "simplex_eval_points",
+    "term_weights",
     "read_front",
     "read_json",
     "read_request",

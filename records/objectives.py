@@ -27,6 +27,7 @@ __all__ = [
     "TRACE_FILE",
     "TRACE_OPTIONAL_COLUMNS",
     "Metric",
+    "term_weights",
 ]
 
 #: The two minimized objectives, in the order of every objective vector.
@@ -73,6 +74,12 @@ TRACE_OPTIONAL_COLUMNS: tuple[str, ...] = (
 #: The reward terms a trial's weights act on, in this order: the normalized tracking error,
 #: the normalized electrical power, and the normalized voltage change (actuator wear).
 REWARD_TERMS: tuple[str, ...] = ("tracking", "energy", "wear")
+
+
+def term_weights(alpha: float, wear_weight: float = 0.0) -> dict[str, float]:
+    """The weight of every reward term at energy weight ``alpha`` and ``wear_weight``: the
+    tracking weight is the rest, ``1 - alpha - wear_weight``."""
+    return {"tracking": 1.0 - alpha - wear_weight, "energy": alpha, "wear": wear_weight}
 
 
 @dataclass(frozen=True)

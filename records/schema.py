@@ -31,7 +31,7 @@ from .errors import RecordError
 from .front import PolicyFront, UnionPoint
 from .io import read_json, write_json_atomic
 from .lineage import Lineage, ParentRef
-from .objectives import METRICS, REWARD_TERMS
+from .objectives import METRICS, REWARD_TERMS, term_weights
 
 __all__ = [
     "REQUEST_FILE",
@@ -112,7 +112,7 @@ class TrialRequest(_Record):
     def reward_weights(self) -> dict[str, float]:
         """The weight of every reward term (``weights``, or the two-term ``alpha`` case)."""
         if self.weights is None:
-            return {"tracking": 1.0 - self.alpha, "energy": self.alpha, "wear": 0.0}
+            return term_weights(self.alpha)
         return {t: float(self.weights.get(t, 0.0)) for t in REWARD_TERMS}
 
     @field_validator("weights")

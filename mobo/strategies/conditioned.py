@@ -37,7 +37,7 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
-from records import METRICS, OBJECTIVE_NAMES
+from records import METRICS, OBJECTIVE_NAMES, term_weights
 
 from ..errors import ConditionedTrialError
 from ..objectives import request_weights
@@ -106,8 +106,7 @@ class ConditionedStrategy(Strategy):
         terms = [METRICS[n].reward_term for n in self.objectives]
         seeds = []
         for sp in trial_points(records[0]):
-            w = {"tracking": 1.0 - sp.alpha - sp.wear_weight, "energy": sp.alpha}
-            w["wear"] = sp.wear_weight
+            w = term_weights(sp.alpha, sp.wear_weight)
             seeds.append((tuple(max(0.0, w[t]) for t in terms), tuple(sp.objectives)))
         own = simplex.Points.of(records[1:])
         return simplex.Points(tuple(seeds) + own.done, own.failed, own.pending, seeded=len(seeds))

@@ -32,18 +32,20 @@ COND = {"eval_alphas": "0:1:0.5", "checkpoint_every": 128}
 @pytest.fixture(scope="module")
 def cond_trial(tmp_path_factory, twin_fmu, tiny_train_shared) -> Path:
     """A tiny conditioned trial: 2 PPO iterations of 2 x 64 steps, a checkpoint after the first."""
-    d = tmp_path_factory.mktemp("cond") / "c0"
-    write_request(
-        d,
-        TrialRequest(
-            trial_id="c0",
-            alpha=0.5,
-            seed=0,
-            fmu=str(twin_fmu),
-            train=dict(tiny_train_shared),
-            conditioning=COND,
-        ),
+    return _trained(tmp_path_factory.mktemp("cond") / "c0", 0, twin_fmu, tiny_train_shared, COND)
+
+
+def _trained(d: Path, seed: int, twin_fmu, train, conditioning: dict) -> Path:
+    """``d`` holding a completed conditioned trial of ``train`` (its folder name is its id)."""
+    req = TrialRequest(
+        trial_id=d.name,
+        alpha=0.5,
+        seed=seed,
+        fmu=str(twin_fmu),
+        train=dict(train),
+        conditioning=conditioning,
     )
+    write_request(d, req)
     res = run_trial(d)
     assert res.status == "completed", res.error
     return d
@@ -264,22 +266,9 @@ def test_a_conditioned_request_without_a_budget_trains_the_conditioned_default(m
 def simplex_trial(tmp_path_factory, twin_fmu, tiny_train_shared) -> Path:
     """A tiny trial conditioned on the three-term weight simplex, evaluated at its 3-per-edge
     lattice, with a checkpoint after the first iteration."""
-    d = tmp_path_factory.mktemp("simplex") / "s0"
     cond = {"distribution": "simplex", "eval_grid_points": 3, "checkpoint_every": 128}
-    write_request(
-        d,
-        TrialRequest(
-            trial_id="s0",
-            alpha=0.5,
-            seed=1,
-            fmu=str(twin_fmu),
-            train=dict(tiny_train_shared),
-            conditioning=cond,
-        ),
-    )
-    res = run_trial(d)
-    assert res.status == "completed", res.error
-    return d
+    d = tmp_path_factory.mktemp("simplex") / "s0"
+    return _trained(d, 1, twin_fmu, tiny_train_shared, cond)
 
 
 def _three_of(trace_path: Path) -> tuple[float, float, float]:
