@@ -4,7 +4,11 @@ Reads a three-objective replay table and a study config (its constraints),
 and the ``repeat_runs.csv`` files of replayed repeats, and prints per region
 of the simplex (energy weight below 0.05, below 0.15, at least 0.15;
 wear weight 0, up to 0.25, above) how many table rows, and how many guided trials per strategy, are
-infeasible.
+infeasible. It also splits each strategy's guided trials by whether an earlier
+feasible trial of the sweep *certifies* them (had at most their energy and wear
+weights: the assumption of ``feasibility_guard = "monotone"``), and counts the
+infeasible ones in each part. A ``--runs`` entry ``folder=label`` names that
+folder's strategies ``<strategy>+<label>``.
 
 Usage::
 
@@ -57,17 +61,33 @@ def main() -> int:
         bad, good = rows[region, False], rows[region, True]
         print(f"  {region:32s} infeasible {bad:3d} of {bad + good:3d}")
     guided: Counter[tuple[str, str, bool]] = Counter()
-    for folder in filter(None, args.runs.split(",")):
+    certified: Counter[tuple[str, bool, bool]] = Counter()
+    for entry in filter(None, args.runs.split(",")):
+        folder, _, label = entry.partition("=")
+        sweeps: dict[tuple[str, str], list[dict]] = {}
         with open(Path(folder) / "repeat_runs.csv", newline="", encoding="utf-8") as f:
             for row in csv.DictReader(f):
-                if row["guided"] != "True" or row["feasible"] not in ("True", "False"):
-                    continue
+                name = f"{row['strategy']}+{label}" if label else row["strategy"]
+                sweeps.setdefault((name, row["seed"]), []).append(row)
+        for (name, _), rows in sweeps.items():
+            known: list[tuple[float, float]] = []
+            for row in sorted(rows, key=lambda r: int(r["trials"])):
                 t, e, d = (float(x) for x in row["weights"].split("/"))
-                guided[row["strategy"], _region(e, d), row["feasible"] == "True"] += 1
+                ok = row["feasible"] == "True"
+                if row["guided"] == "True" and row["feasible"] in ("True", "False"):
+                    guided[name, _region(e, d), ok] += 1
+                    cert = any(e >= fe - 1e-9 and d >= fd - 1e-9 for fe, fd in known)
+                    certified[name, cert, ok] += 1
+                if ok:
+                    known.append((e, d))
     for strategy in sorted({s for s, _, _ in guided}):
         total = sum(v for (s, _, _), v in guided.items() if s == strategy)
         bad = sum(v for (s, _, ok), v in guided.items() if s == strategy and not ok)
         print(f"Guided trials of {strategy}: {bad} of {total} infeasible")
+        for cert in (True, False):
+            b, g = certified[strategy, cert, False], certified[strategy, cert, True]
+            what = "certified by an earlier feasible trial" if cert else "not certified"
+            print(f"  {what:38s} {b + g:4d}, infeasible {b:3d}")
         for region in sorted({r for s, r, _ in guided if s == strategy}):
             b, g = guided[strategy, region, False], guided[strategy, region, True]
             print(f"  {region:32s} infeasible {b:3d} of {b + g:3d}")

@@ -35,6 +35,7 @@ from .objectives import DEFAULT_OBJECTIVES, check_objectives, lattice_size, pars
 
 __all__ = [
     "DEFAULT_TRIAL_COMMAND",
+    "FEASIBILITY_GUARDS",
     "FINETUNE_STRATEGIES",
     "IDENTITY_FIELDS",
     "WARM_STARTS",
@@ -69,6 +70,9 @@ IDENTITY_FIELDS = (
 )
 #: Per-alpha strategies that can choose the fine-tuning alphas of the ``conditioned`` strategy.
 FINETUNE_STRATEGIES = ("extremes", "ols")
+#: ``feasibility_guard`` values: ``"none"`` (suggestions as the strategy makes them) or
+#: ``"monotone"`` (:mod:`mobo.strategies.guard`).
+FEASIBILITY_GUARDS = ("none", "monotone")
 #: ``warm_start`` values: ``"none"`` (every trial from scratch) or ``"nearest"``.
 WARM_STARTS = ("none", "nearest")
 #: Training steps of a warm-started trial (fine-tuning, ``warm_start = "nearest"``) by default:
@@ -144,6 +148,11 @@ class StudyConfig:
     lowend_timesteps: int | None = None
     """Strategy ``conditioned``: training steps of the first fine-tuning trial, at the
     low-error end (alpha 0, or the tracking vertex); ``None`` = ``finetune_timesteps``."""
+    feasibility_guard: str = "none"
+    """``"monotone"``: a guided suggestion that no feasible trial certifies is moved to the
+    nearest weights one does (:mod:`mobo.strategies.guard`); needs ``constraints``. Read by
+    the strategies that make guided suggestions (``mobo``, ``mobo-extremes``, ``extremes``,
+    ``ols``); the others ignore it."""
     source: str | None = field(default=None, compare=False)
     """The file the config was read from (for error messages); not part of the config."""
 
@@ -211,6 +220,8 @@ class StudyConfig:
             out["warm_start_timesteps"] = self.warm_start_timesteps
         if self.lowend_timesteps is not None:  # added later: left out unset, as above
             out["lowend_timesteps"] = self.lowend_timesteps
+        if self.feasibility_guard != "none":  # added later: left out at its default, as above
+            out["feasibility_guard"] = self.feasibility_guard
         from .strategies import STRATEGIES
 
         used = STRATEGIES[
@@ -388,6 +399,22 @@ class StudyConfig:
         if f is not None and (not isinstance(f, str) or not f):
             bad("reference_front", f"must be a path string, got {f!r}")
 
+    def _validate_guard(self, bad: Any) -> None:
+        """``feasibility_guard``: a known value, with constraints and the tracking objective."""
+        g = self.feasibility_guard
+        if g not in FEASIBILITY_GUARDS:
+            bad("feasibility_guard", f"must be one of {', '.join(FEASIBILITY_GUARDS)}, got {g!r}")
+        if g == "none":
+            return
+        if not self.constraints:
+            bad("feasibility_guard", f"{g!r} keeps trials feasible under constraints: set some")
+        if "tracking_error_deg" not in self.objectives:
+            bad(
+                "feasibility_guard",
+                "needs tracking_error_deg among the objectives: the guard raises the "
+                "weights of the others",
+            )
+
     def _validate_objectives(self, bad: Any) -> None:
         """``objectives``, ``constraints`` (each parsed: ``constraints[i]`` names a bad entry), ``grid_points``."""
         try:
@@ -403,6 +430,7 @@ class StudyConfig:
                 bad(f"constraints[{i}]", str(exc))
             if c.op == ">=" and c.metric in self.objectives:
                 bad(f"constraints[{i}]", f"{c.metric} is a minimized objective: bound it with <=")
+        self._validate_guard(bad)
         g, k = self.grid_points, len(self.objectives)
         if g is not None and (isinstance(g, bool) or not isinstance(g, int) or g < 2):
             bad("grid_points", f"must be an integer >= 2 (points per edge), got {g!r}")

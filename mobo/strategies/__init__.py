@@ -32,6 +32,7 @@ from .base import Observed, Strategy, Suggestion, free_points
 from .conditioned import ConditionedStrategy
 from .extremes import ExtremesStrategy, front_gaps
 from .grid import GridStrategy, coarse_to_fine, farthest_first
+from .guard import GuardedStrategy
 from .ols import OLSStrategy, corner_weights, reward_scale
 from .simplex import Points, corner_weights_simplex
 
@@ -42,6 +43,7 @@ __all__ = [
     "ConditionedStrategy",
     "ExtremesStrategy",
     "GridStrategy",
+    "GuardedStrategy",
     "MoboExtremesStrategy",
     "MoboStrategy",
     "OLSStrategy",
@@ -59,6 +61,9 @@ __all__ = [
     "make_strategy",
     "reward_scale",
 ]
+
+#: Suggestions beyond those needed that a guarded per-weight strategy is asked for.
+GUARD_LOOKAHEAD = 8
 
 Factory = Callable[[StudyConfig, tuple[float, ...], Path | None], Strategy]
 
@@ -99,24 +104,24 @@ STRATEGIES: dict[str, StrategyInfo] = {
     ),
     "mobo": StrategyInfo(
         lambda c, r, d: MoboStrategy(c, r, _snapshot(d)),
-        ("n_sobol",),
+        ("n_sobol", "feasibility_guard"),
         "the paper's MOBO: Ax, n_sobol Sobol then qLogNEHVI, the fixed reference point",
     ),
     "extremes": StrategyInfo(
         lambda c, r, d: ExtremesStrategy(c.min_spacing, k=len(c.objectives)),
-        ("min_spacing",),
+        ("min_spacing", "feasibility_guard"),
         "alpha 0 and 1, then bisect the largest normalized gap between front points",
     ),
     "ols": StrategyInfo(
         lambda c, r, d: OLSStrategy(
             c.min_spacing, objectives=c.objectives, dt=float(c.env.get("dt", 0.1))
         ),
-        ("min_spacing",),
+        ("min_spacing", "feasibility_guard"),
         "alpha 0 and 1, then optimistic linear support corner weights (then gaps)",
     ),
     "mobo-extremes": StrategyInfo(
         lambda c, r, d: MoboExtremesStrategy(c, r, _snapshot(d)),
-        ("min_spacing",),
+        ("min_spacing", "feasibility_guard"),
         "alpha 0 and 1, then qLogNEHVI on normalized objectives (reference from the data)",
     ),
     "conditioned": StrategyInfo(
@@ -144,5 +149,14 @@ STRATEGIES: dict[str, StrategyInfo] = {
 def make_strategy(
     config: StudyConfig, reference: tuple[float, ...], study_dir: Path | None = None
 ) -> Strategy:
-    """The strategy a config asks for (``config.strategy``, an entry of :data:`STRATEGIES`)."""
-    return STRATEGIES[config.strategy].build(config, reference, study_dir)
+    """The strategy a config asks for (``config.strategy``, an entry of :data:`STRATEGIES`),
+    behind the feasibility guard when ``config.feasibility_guard`` asks for one."""
+    strategy = STRATEGIES[config.strategy].build(config, reference, study_dir)
+    if (
+        config.feasibility_guard != "none"
+        and "feasibility_guard" in STRATEGIES[config.strategy].fields
+    ):
+        # Ax asks for a joint batch, whose cost grows with its size: no lookahead there
+        ahead = 0 if isinstance(strategy, MoboStrategy) else GUARD_LOOKAHEAD
+        strategy = GuardedStrategy(strategy, config.objectives, config.min_spacing, ahead)
+    return strategy

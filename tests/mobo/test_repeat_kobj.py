@@ -231,3 +231,59 @@ def test_guided_trials_count_once_a_feasible_trial_is_known():
     assert (s["completed"], s["infeasible"], s["guided"], s["guided_infeasible"]) == (7, 3, 3, 1)
     assert s["guided_infeasible_share"] == pytest.approx(1 / 3)
     assert (s["sweeps"], s["sweeps_all_guided_feasible"]) == (2, 1)
+
+
+def _guided_infeasible(root, strategy, seeds, table, limit):
+    """By hand from the records: guided trials, the infeasible ones among them (the fake's
+    peak current at the replayed table point above ``limit``), and the uncertified ones (no
+    earlier feasible trial had at most their energy and wear weights)."""
+    guided = bad = uncertified = 0
+    for seed in seeds:
+        feasible = []
+        for r in Study.load(root / f"{strategy}-s{seed}").records():
+            infeasible = replayed(table, r.weights)[1] > limit
+            assert r.feasible == (not infeasible)
+            if r.generator in ("gap", "corner", "BoTorch") and feasible:
+                guided += 1
+                bad += infeasible
+                uncertified += not any(
+                    r.weights[1] >= f[1] - 1e-9 and r.weights[2] >= f[2] - 1e-9 for f in feasible
+                )
+            if not infeasible:
+                feasible.append(r.weights)
+    return guided, bad, uncertified
+
+
+@pytest.mark.parametrize(
+    "strategies", [("extremes", "ols"), pytest.param(("mobo",), marks=pytest.mark.slow)]
+)
+def test_the_feasibility_guard_keeps_every_guided_trial_feasible(tmp_path, table, strategies):
+    """The fake's peak current 0.5 + 1.5 w_tracking falls as the effort weights grow: the
+    guard's assumption holds. Under a 1.2 A bound (tracking weight at most 7/15: 6 of the
+    table's 15 points are infeasible) every guided trial of a guarded sweep is certified by an
+    earlier feasible one, hence feasible; the same sweeps unguarded make uncertified choices."""
+    common = {
+        "budget": 12,
+        "n_sobol": 3,
+        "constraints": ("current_peak_a <= 1.2",),
+        "min_spacing": 0.1,
+        "grid_points": 5,
+    }
+    seeds = (0, 1) if "mobo" not in strategies else (0,)
+    runs = {}
+    for name, extra in (("plain", {}), ("guard", {"feasibility_guard": "monotone"})):
+        runs[name] = run_repeat(
+            tmp_path / name,
+            _config(tmp_path, **common, **extra),
+            len(seeds),
+            strategies=("grid", *strategies),
+            replay=table,
+            early=4,
+        )
+    uncertified_plain = 0
+    for strategy in strategies:
+        g, bad, uncertified = _guided_infeasible(tmp_path / "guard", strategy, seeds, table, 1.2)
+        assert g > 0 and bad == 0 and uncertified == 0
+        uncertified_plain += _guided_infeasible(tmp_path / "plain", strategy, seeds, table, 1.2)[2]
+    assert uncertified_plain > 0
+    assert "| grid |" in runs["guard"].report.read_text()
