@@ -62,6 +62,7 @@ def main() -> int:
         print(f"  {region:32s} infeasible {bad:3d} of {bad + good:3d}")
     guided: Counter[tuple[str, str, bool]] = Counter()
     certified: Counter[tuple[str, bool, bool]] = Counter()
+    generators: Counter[tuple[str, str]] = Counter()
     for entry in filter(None, args.runs.split(",")):
         folder, _, label = entry.partition("=")
         sweeps: dict[tuple[str, str], list[dict]] = {}
@@ -72,6 +73,7 @@ def main() -> int:
         for (name, _), rows in sweeps.items():
             known: list[tuple[float, float]] = []
             for row in sorted(rows, key=lambda r: int(r["trials"])):
+                generators[name, row["generator"]] += 1
                 t, e, d = (float(x) for x in row["weights"].split("/"))
                 ok = row["feasible"] == "True"
                 if row["guided"] == "True" and row["feasible"] in ("True", "False"):
@@ -84,6 +86,8 @@ def main() -> int:
         total = sum(v for (s, _, _), v in guided.items() if s == strategy)
         bad = sum(v for (s, _, ok), v in guided.items() if s == strategy and not ok)
         print(f"Guided trials of {strategy}: {bad} of {total} infeasible")
+        gens = sorted((g, v) for (s, g), v in generators.items() if s == strategy)
+        print("  trials by generator: " + ", ".join(f"{g} {v}" for g, v in gens))
         for cert in (True, False):
             b, g = certified[strategy, cert, False], certified[strategy, cert, True]
             what = "certified by an earlier feasible trial" if cert else "not certified"

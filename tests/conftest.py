@@ -127,7 +127,8 @@ def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
 # message ("corrupted double-linked list", SIGABRT) after every test has passed; rare, of unknown
 # cause (not the FMU logger's freed-callback crash, fixed in twin/fmu_log.py), and not reproduced
 # under gdb, PYTHONMALLOC=debug or glibc's malloc checks. A crash while the tests run still fails
-# the run: only finalization is skipped.
+# the run: only finalization is skipped. AERO2_FINALIZE=1 in the environment lets the process
+# finalize as usual, to look for the cause.
 _EXIT_STATUS: list[int] = []
 
 
@@ -138,7 +139,7 @@ def pytest_sessionfinish(session, exitstatus):
 def pytest_unconfigure(config):
     import os
 
-    if _EXIT_STATUS and not hasattr(config, "workerinput"):
+    if _EXIT_STATUS and not hasattr(config, "workerinput") and not os.environ.get("AERO2_FINALIZE"):
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(_EXIT_STATUS[-1])
