@@ -14,7 +14,8 @@ Usage::
 
     python benchmarks/infeasible_weights.py docs/results/three/dense/replay_table.json \\
         --config docs/results/three/study.toml \\
-        --runs docs/results/three/replay/three-replay,docs/results/three/replay/three-replay-bo-a,docs/results/three/replay/three-replay-bo-b
+        --runs docs/results/three/replay/three-replay,docs/results/three/replay/three-replay-bo-a,docs/results/three/replay/three-replay-bo-b \\
+        --study real-extremes+guard=runs/three-real/guard-extremes-s0
 """
 
 from __future__ import annotations
@@ -40,11 +41,53 @@ def _region(energy: float, wear: float) -> str:
     return f"{e}, {d}"
 
 
+def _study_rows(folder: Path) -> list[dict]:
+    """A real study's trials as rows of ``repeat_runs.csv`` (the columns read here)."""
+    from mobo.feasibility import mark_guided
+    from mobo.study import Study
+
+    recs = Study.load(folder).records()
+    guided = mark_guided([r.generator for r in recs], [r.feasible for r in recs])
+    return [
+        {
+            "trials": str(i + 1),
+            "generator": r.generator,
+            "weights": "/".join(f"{w:g}" for w in r.weights),
+            "feasible": str(r.feasible),
+            "guided": str(g),
+        }
+        for i, (r, g) in enumerate(zip(recs, guided, strict=True))
+    ]
+
+
+def _count(sweeps, guided, certified, generators) -> None:
+    """Add each sweep's guided trials by region, by certification, and its trials by generator."""
+    for (name, _), rows in sweeps.items():
+        known: list[tuple[float, float]] = []
+        for row in sorted(rows, key=lambda r: int(r["trials"])):
+            generators[name, row["generator"]] += 1
+            t, e, d = (float(x) for x in row["weights"].split("/"))
+            ok = row["feasible"] == "True"
+            if row["guided"] == "True" and row["feasible"] in ("True", "False"):
+                guided[name, _region(e, d), ok] += 1
+                cert = any(e >= fe - 1e-9 and d >= fd - 1e-9 for fe, fd in known)
+                certified[name, cert, ok] += 1
+            if ok:
+                known.append((e, d))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("table", type=Path)
     ap.add_argument("--config", type=Path, required=True)
     ap.add_argument("--runs", default="", help="comma list of folders holding repeat_runs.csv")
+    ap.add_argument(
+        "--study",
+        action="append",
+        default=[],
+        metavar="NAME=FOLDER",
+        help="a real study folder counted as one sweep of strategy NAME (repeatable)",
+    )
     args = ap.parse_args()
     cfg = StudyConfig.from_toml(args.config)
     constraints = [parse_constraint(c) for c in cfg.constraints]
@@ -70,18 +113,10 @@ def main() -> int:
             for row in csv.DictReader(f):
                 name = f"{row['strategy']}+{label}" if label else row["strategy"]
                 sweeps.setdefault((name, row["seed"]), []).append(row)
-        for (name, _), rows in sweeps.items():
-            known: list[tuple[float, float]] = []
-            for row in sorted(rows, key=lambda r: int(r["trials"])):
-                generators[name, row["generator"]] += 1
-                t, e, d = (float(x) for x in row["weights"].split("/"))
-                ok = row["feasible"] == "True"
-                if row["guided"] == "True" and row["feasible"] in ("True", "False"):
-                    guided[name, _region(e, d), ok] += 1
-                    cert = any(e >= fe - 1e-9 and d >= fd - 1e-9 for fe, fd in known)
-                    certified[name, cert, ok] += 1
-                if ok:
-                    known.append((e, d))
+        _count(sweeps, guided, certified, generators)
+    for entry in args.study:
+        name, _, folder = entry.partition("=")
+        _count({(name, folder): _study_rows(Path(folder))}, guided, certified, generators)
     for strategy in sorted({s for s, _, _ in guided}):
         total = sum(v for (s, _, _), v in guided.items() if s == strategy)
         bad = sum(v for (s, _, ok), v in guided.items() if s == strategy and not ok)
