@@ -32,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 from mobo.config import StudyConfig  # noqa: E402
 from mobo.objectives import parse_constraint  # noqa: E402
 from mobo.replay import ReplayTable  # noqa: E402
+from mobo.strategies.guard import certifies  # noqa: E402
 
 
 def _region(energy: float, wear: float) -> str:
@@ -63,17 +64,17 @@ def _study_rows(folder: Path) -> list[dict]:
 def _count(sweeps, guided, certified, generators) -> None:
     """Add each sweep's guided trials by region, by certification, and its trials by generator."""
     for (name, _), rows in sweeps.items():
-        known: list[tuple[float, float]] = []
+        known: list[tuple[float, ...]] = []
         for row in sorted(rows, key=lambda r: int(r["trials"])):
             generators[name, row["generator"]] += 1
-            t, e, d = (float(x) for x in row["weights"].split("/"))
+            w = tuple(float(x) for x in row["weights"].split("/"))  # (tracking, energy, wear)
             ok = row["feasible"] == "True"
             if row["guided"] == "True" and row["feasible"] in ("True", "False"):
-                guided[name, _region(e, d), ok] += 1
-                cert = any(e >= fe - 1e-9 and d >= fd - 1e-9 for fe, fd in known)
+                guided[name, _region(w[1], w[2]), ok] += 1
+                cert = any(certifies(f, w, (1, 2)) for f in known)
                 certified[name, cert, ok] += 1
             if ok:
-                known.append((e, d))
+                known.append(w)
 
 
 def main() -> int:

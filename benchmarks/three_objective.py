@@ -119,6 +119,11 @@ def _labelled_pairs(data, summary, target: int) -> list[str]:
     pairs = [(s.partition("+")[0], s) for s in data if "+" in s and s.partition("+")[0] in data]
     if not pairs:
         return []
+
+    def guided(name: str) -> str:
+        s = summary["strategies"][name]
+        return f"{s['guided_infeasible']} of {s['guided']}"
+
     lines = [
         "",
         f"Labelled runs against the same strategy unlabelled, paired by seed (nHV after {target}: "
@@ -135,11 +140,6 @@ def _labelled_pairs(data, summary, target: int) -> list[str]:
         ok = [(x, y) for x, y in zip(a, b, strict=True) if x is not None and y is not None]
         if not ok:
             continue
-
-        def guided(name):
-            s = summary["strategies"][name]
-            return f"{s['guided_infeasible']} of {s['guided']}"
-
         lines.append(
             f"| {base} | {len(ok)} | {statistics.mean(x for x, _ in ok):.4f} | "
             f"{statistics.mean(y for _, y in ok):.4f} | {format_interval([y - x for x, y in ok])} | "

@@ -62,9 +62,6 @@ __all__ = [
     "reward_scale",
 ]
 
-#: Suggestions beyond those needed that a guarded per-weight strategy is asked for.
-GUARD_LOOKAHEAD = 8
-
 Factory = Callable[[StudyConfig, tuple[float, ...], Path | None], Strategy]
 
 
@@ -156,7 +153,5 @@ def make_strategy(
         config.feasibility_guard != "none"
         and "feasibility_guard" in STRATEGIES[config.strategy].fields
     ):
-        # Ax asks for a joint batch, whose cost grows with its size: no lookahead there
-        ahead = 0 if isinstance(strategy, MoboStrategy) else GUARD_LOOKAHEAD
-        strategy = GuardedStrategy(strategy, config.objectives, config.min_spacing, ahead)
+        strategy = GuardedStrategy(strategy, config.objectives, config.min_spacing)
     return strategy

@@ -94,6 +94,8 @@ class MoboStrategy(Strategy):
         snapshot: where to save the Ax JSON snapshot after each suggestion (a cache), or ``None``.
     """
 
+    joint_batches = True  # a qLogNEHVI batch is optimized jointly
+
     name = "mobo"
 
     def __init__(

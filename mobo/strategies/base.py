@@ -70,6 +70,9 @@ class Strategy(ABC):
     """Chooses alpha values from the records so far."""
 
     name: str = ""
+    joint_batches: bool = False
+    """Whether ``suggest(records, n)`` optimizes its ``n`` suggestions jointly, at a cost that
+    grows with ``n`` (Ax), rather than one at a time, each pending for the next."""
 
     @abstractmethod
     def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:

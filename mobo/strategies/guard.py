@@ -41,13 +41,15 @@ from collections.abc import Sequence
 
 from records import METRICS
 
-from ..config import FEASIBILITY_GUARDS
 from ..feasibility import GUIDED_GENERATORS
 from ..objectives import lattice, simplex_distance
 from ..study import TrialRecord
 from .base import EPS, Strategy, Suggestion
 
-__all__ = ["FEASIBILITY_GUARDS", "GuardedStrategy", "effort_axes", "raise_onto"]
+__all__ = ["LOOKAHEAD", "GuardedStrategy", "certifies", "effort_axes", "raise_onto"]
+
+#: Suggestions beyond those needed that a guarded strategy with cheap suggestions is asked for.
+LOOKAHEAD = 8
 
 Weights = tuple[float, ...]
 
@@ -68,10 +70,9 @@ def raise_onto(w: Sequence[float], f: Sequence[float], axes: Sequence[int]) -> W
     Each effort weight becomes ``max(w_j, f_j)``. Where that takes their sum
     past 1, the weights that were not raised give back the excess in
     proportion to what they hold above ``f`` (``f``'s own effort weights sum
-    to at most 1, so this is always possible). The other weights share what
-    is left in the proportions ``w`` gave them (equally if ``w`` gave none).
+    to at most 1, so this is always possible). The tracking weight, the one
+    weight off ``axes``, is what is left.
     """
-    k = len(w)
     x = {j: max(float(w[j]), float(f[j])) for j in axes}
     excess = sum(x.values()) - 1.0
     if excess > 0:
@@ -79,14 +80,9 @@ def raise_onto(w: Sequence[float], f: Sequence[float], axes: Sequence[int]) -> W
         total = sum(slack.values())
         for j in axes:
             x[j] -= excess * slack[j] / total if total > 0 else 0.0
-    rest = [i for i in range(k) if i not in x]
-    left = max(0.0, 1.0 - sum(x.values()))
-    held = sum(float(w[i]) for i in rest)
-    out = [0.0] * k
-    for j, v in x.items():
-        out[j] = max(0.0, v)
-    for i in rest:
-        out[i] = left * (float(w[i]) / held if held > 0 else 1.0 / len(rest))
+    out = [max(0.0, x[i]) if i in x else 0.0 for i in range(len(w))]
+    (tracking,) = (i for i in range(len(w)) if i not in x)
+    out[tracking] = max(0.0, 1.0 - sum(out))
     return tuple(out)
 
 
@@ -100,13 +96,21 @@ class GuardedStrategy(Strategy):
             far from every tried or pending trial.
         lookahead: how many more suggestions than asked for the strategy is asked
             for, so that a certified later choice of its own can replace a refused
-            one before any is moved (0: move at once; Ax's batches cost more).
+            one before any is moved; ``None``: :data:`LOOKAHEAD` for a strategy
+            whose extra suggestions are cheap (:attr:`Strategy.joint_batches`
+            false), 0 (move at once) for one that optimizes a batch jointly (Ax).
     """
 
     def __init__(
-        self, inner: Strategy, objectives: Sequence[str], min_spacing: float, lookahead: int = 0
+        self,
+        inner: Strategy,
+        objectives: Sequence[str],
+        min_spacing: float,
+        lookahead: int | None = None,
     ):
         self.inner = inner
+        if lookahead is None:
+            lookahead = 0 if inner.joint_batches else LOOKAHEAD
         self.lookahead = int(lookahead)
         self.name = inner.name
         self.k = len(objectives)
