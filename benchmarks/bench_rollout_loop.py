@@ -48,7 +48,7 @@ def run(variant: str, cfg: TrainConfig, steps: int) -> dict[str, float]:
     """Train one variant for ``steps`` steps; wall time of ``learn()`` and of its rollouts [s]."""
     import torch
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.logger import Logger
 
     from rl.backends import ppo_kwargs
     from rl.numpy_backend import LeanDummyVecEnv, NumpyForwardPolicy, NumpyPPO
@@ -62,7 +62,7 @@ def run(variant: str, cfg: TrainConfig, steps: int) -> dict[str, float]:
     )
     policy = "MlpPolicy" if variant == "numpy loop" else NumpyForwardPolicy
     model = NumpyPPO(policy, vec, **ppo_kwargs(cfg, 0))
-    model.set_logger(configure(None, []))
+    model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-<time> temp folder
     collect = model.collect_rollouts  # the bound method; the timer wraps this model's only
     wall, cpu = [0.0], [0.0]
 

@@ -3,6 +3,7 @@ map, and the smallest real training config."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 from collections.abc import Mapping
@@ -25,6 +26,19 @@ TINY_TRAIN: dict[str, Any] = {
     "n_epochs": 1,
     "progress": "none",
 }
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _sb3_log_dir(tmp_path_factory):
+    """SB3 logs of models that a test trains without a logger go to one session temp folder:
+    without ``SB3_LOGDIR`` every ``learn`` makes a new ``SB3-<time>`` folder in the system temp."""
+    old = os.environ.get("SB3_LOGDIR")
+    os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3"))
+    yield
+    if old is None:
+        os.environ.pop("SB3_LOGDIR", None)
+    else:
+        os.environ["SB3_LOGDIR"] = old
 
 
 @pytest.fixture
@@ -137,8 +151,6 @@ def pytest_sessionfinish(session, exitstatus):
 
 
 def pytest_unconfigure(config):
-    import os
-
     if _EXIT_STATUS and not hasattr(config, "workerinput") and not os.environ.get("AERO2_FINALIZE"):
         sys.stdout.flush()
         sys.stderr.flush()
