@@ -20,7 +20,9 @@ band over seeds, with the full grid's median as a line.
 
 A ``--runs`` entry ``root=label`` names that root's strategies
 ``<strategy>+<label>`` (not the grid), e.g. the same strategies behind the
-feasibility guard; each ``X+label`` is then also paired with ``X``.
+feasibility guard; each ``X+label`` is then also paired with ``X``. A label
+may hold ``+`` itself (``guard+reseed3``): ``X+guard+reseed3`` is then
+paired with ``X+guard``.
 
 Usage::
 
@@ -114,9 +116,9 @@ def _trials(x: float, budget: int) -> str:
 
 
 def _labelled_pairs(data, summary, target: int) -> list[str]:
-    """Each labelled strategy ``X+label`` against ``X``: nHV after ``target`` paired by seed,
-    and the infeasible guided trials of each."""
-    pairs = [(s.partition("+")[0], s) for s in data if "+" in s and s.partition("+")[0] in data]
+    """Each labelled strategy ``X+label`` against ``X`` (``X`` may carry labels of its own):
+    nHV after ``target`` paired by seed, and the infeasible guided trials of each."""
+    pairs = [(s.rpartition("+")[0], s) for s in data if "+" in s and s.rpartition("+")[0] in data]
     if not pairs:
         return []
 
@@ -126,12 +128,12 @@ def _labelled_pairs(data, summary, target: int) -> list[str]:
 
     lines = [
         "",
-        f"Labelled runs against the same strategy unlabelled, paired by seed (nHV after {target}: "
-        "mean difference [95 % Student-t interval]):",
+        f"Labelled runs against the same strategy without their last label, paired by seed (nHV "
+        f"after {target}: mean difference [95 % Student-t interval]):",
         "",
-        f"| strategy | seeds | nHV after {target} | labelled | labelled - unlabelled | "
+        f"| strategy | label | seeds | nHV after {target} | labelled | labelled - strategy | "
         "infeasible guided (all its seeds) | labelled |",
-        "|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for base, lab in pairs:
         seeds = sorted(set(data[base]) & set(data[lab]))
@@ -141,7 +143,7 @@ def _labelled_pairs(data, summary, target: int) -> list[str]:
         if not ok:
             continue
         lines.append(
-            f"| {base} | {len(ok)} | {statistics.mean(x for x, _ in ok):.4f} | "
+            f"| {base} | {lab[len(base) + 1 :]} | {len(ok)} | {statistics.mean(x for x, _ in ok):.4f} | "
             f"{statistics.mean(y for _, y in ok):.4f} | {format_interval([y - x for x, y in ok])} | "
             f"{guided(base)} | {guided(lab)} |"
         )

@@ -153,6 +153,12 @@ class StudyConfig:
     nearest weights one does (:mod:`mobo.strategies.guard`); needs ``constraints``. Read by
     the strategies that make guided suggestions (``mobo``, ``mobo-extremes``, ``extremes``,
     ``ols``); the others ignore it."""
+    reseed: int = 0
+    """The last ``reseed`` trials of ``budget`` train again, each with a training seed new to
+    those weights, the weights of the feasible trial that adds the most normalized
+    hypervolume on its own (:mod:`mobo.strategies.reseed`). Read by the strategies that
+    choose weights from the data (``mobo``, ``mobo-extremes``, ``extremes``, ``ols``); the
+    others ignore it. Not with ``budget_steps``."""
     source: str | None = field(default=None, compare=False)
     """The file the config was read from (for error messages); not part of the config."""
 
@@ -222,6 +228,8 @@ class StudyConfig:
             out["lowend_timesteps"] = self.lowend_timesteps
         if self.feasibility_guard != "none":  # added later: left out at its default, as above
             out["feasibility_guard"] = self.feasibility_guard
+        if self.reseed:  # added later: left out at its default, as above
+            out["reseed"] = self.reseed
         from .strategies import STRATEGIES
 
         used = STRATEGIES[
@@ -415,6 +423,27 @@ class StudyConfig:
                 "weights of the others",
             )
 
+    def _validate_reseed(self, bad: Any) -> None:
+        """``reseed``: an integer in [0, budget), not with a budget in env steps."""
+        r = self.reseed
+        if isinstance(r, bool) or not isinstance(r, int) or r < 0:
+            bad("reseed", f"must be an integer >= 0 (trials), got {r!r}")
+        if r and r >= self.budget:
+            bad(
+                "reseed",
+                f"{r} re-seeded trials leave none of the budget of {self.budget} to choose",
+            )
+        if r and self.budget_steps is not None:
+            bad(
+                "reseed",
+                "counts the last trials of budget; it cannot be combined with budget_steps",
+            )
+        if r and self.warm_start != "none":
+            bad(
+                "reseed",
+                "re-seeded trials train from scratch; it cannot be combined with warm_start",
+            )
+
     def _validate_objectives(self, bad: Any) -> None:
         """``objectives``, ``constraints`` (each parsed: ``constraints[i]`` names a bad entry), ``grid_points``."""
         try:
@@ -431,6 +460,7 @@ class StudyConfig:
             if c.op == ">=" and c.metric in self.objectives:
                 bad(f"constraints[{i}]", f"{c.metric} is a minimized objective: bound it with <=")
         self._validate_guard(bad)
+        self._validate_reseed(bad)
         g, k = self.grid_points, len(self.objectives)
         if g is not None and (isinstance(g, bool) or not isinstance(g, int) or g < 2):
             bad("grid_points", f"must be an integer >= 2 (points per edge), got {g!r}")

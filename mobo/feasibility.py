@@ -6,7 +6,7 @@ benchmark counts, per strategy over all its sweeps:
 
 * the completed trials and the infeasible ones among them;
 * the **guided** trials: those a strategy chose from the data so far
-  (generator ``BoTorch``, ``gap`` or ``corner``; not the initial design of
+  (generator ``BoTorch``, ``gap``, ``corner`` or ``reseed``; not the initial design of
   ``grid``, ``Sobol``, ``extremes``, nor ``fill``), counted once a feasible
   trial is known in their sweep (an earlier trial, in trial order, is
   feasible), and the infeasible ones among them: the share the issue's target
@@ -26,7 +26,7 @@ from typing import Any
 __all__ = ["GUIDED_GENERATORS", "feasibility_lines", "feasibility_rows", "mark_guided"]
 
 #: Generators that choose from the data so far (the rest are initial designs or filling).
-GUIDED_GENERATORS = frozenset({"BoTorch", "gap", "corner"})
+GUIDED_GENERATORS = frozenset({"BoTorch", "gap", "corner", "reseed"})
 
 
 def mark_guided(generators: Sequence[str], feasible: Sequence[bool | None]) -> list[bool]:

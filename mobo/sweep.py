@@ -298,7 +298,7 @@ class _Driver:
             trial_id=f"{number:04d}",
             alpha=alpha,
             weights=weights,
-            seed=self.config.trial_seed(number),
+            seed=fields.pop("seed", self.config.trial_seed(number)),  # a re-seeded trial's own
             fmu=self.fmu,
             fmu_sha256=self.study.meta["fmu_sha256"],
             variable_map=self.config.variable_map,

@@ -34,6 +34,7 @@ from .extremes import ExtremesStrategy, front_gaps
 from .grid import GridStrategy, coarse_to_fine, farthest_first
 from .guard import GuardedStrategy
 from .ols import OLSStrategy, corner_weights, reward_scale
+from .reseed import ReseedStrategy
 from .simplex import Points, corner_weights_simplex
 
 __all__ = [
@@ -49,6 +50,7 @@ __all__ = [
     "OLSStrategy",
     "Observed",
     "Points",
+    "ReseedStrategy",
     "Strategy",
     "StrategyInfo",
     "Suggestion",
@@ -101,24 +103,24 @@ STRATEGIES: dict[str, StrategyInfo] = {
     ),
     "mobo": StrategyInfo(
         lambda c, r, d: MoboStrategy(c, r, _snapshot(d)),
-        ("n_sobol", "feasibility_guard"),
+        ("n_sobol", "feasibility_guard", "reseed"),
         "the paper's MOBO: Ax, n_sobol Sobol then qLogNEHVI, the fixed reference point",
     ),
     "extremes": StrategyInfo(
         lambda c, r, d: ExtremesStrategy(c.min_spacing, k=len(c.objectives)),
-        ("min_spacing", "feasibility_guard"),
+        ("min_spacing", "feasibility_guard", "reseed"),
         "alpha 0 and 1, then bisect the largest normalized gap between front points",
     ),
     "ols": StrategyInfo(
         lambda c, r, d: OLSStrategy(
             c.min_spacing, objectives=c.objectives, dt=float(c.env.get("dt", 0.1))
         ),
-        ("min_spacing", "feasibility_guard"),
+        ("min_spacing", "feasibility_guard", "reseed"),
         "alpha 0 and 1, then optimistic linear support corner weights (then gaps)",
     ),
     "mobo-extremes": StrategyInfo(
         lambda c, r, d: MoboExtremesStrategy(c, r, _snapshot(d)),
-        ("min_spacing", "feasibility_guard"),
+        ("min_spacing", "feasibility_guard", "reseed"),
         "alpha 0 and 1, then qLogNEHVI on normalized objectives (reference from the data)",
     ),
     "conditioned": StrategyInfo(
@@ -147,11 +149,14 @@ def make_strategy(
     config: StudyConfig, reference: tuple[float, ...], study_dir: Path | None = None
 ) -> Strategy:
     """The strategy a config asks for (``config.strategy``, an entry of :data:`STRATEGIES`),
-    behind the feasibility guard when ``config.feasibility_guard`` asks for one."""
+    behind the feasibility guard when ``config.feasibility_guard`` asks for one, and with its
+    last trials re-seeded when ``config.reseed`` asks for that."""
     strategy = STRATEGIES[config.strategy].build(config, reference, study_dir)
     if (
         config.feasibility_guard != "none"
         and "feasibility_guard" in STRATEGIES[config.strategy].fields
     ):
         strategy = GuardedStrategy(strategy, config.objectives, config.min_spacing)
+    if config.reseed and "reseed" in STRATEGIES[config.strategy].fields:
+        strategy = ReseedStrategy(strategy, config)
     return strategy
