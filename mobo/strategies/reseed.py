@@ -73,7 +73,7 @@ class ReseedStrategy(Strategy):
         number = len(records)
         own = max(0, min(n, self.first - number))
         out = self.inner.suggest(records, own) if own else []
-        taken: list[tuple[tuple[float, ...], int]] = []  # weights re-seeded in this batch
+        taken: list[tuple[float, ...]] = []  # weights re-seeded in this batch
         for i in range(len(out), n):
             s = self._reseed(records, number + i, taken)
             if s is None:  # no front point left to re-seed: the strategy chooses
@@ -98,7 +98,7 @@ class ReseedStrategy(Strategy):
         self,
         records: Sequence[TrialRecord],
         number: int,
-        taken: list[tuple[tuple[float, ...], int]],
+        taken: list[tuple[float, ...]],
     ) -> Suggestion | None:
         done = [r for r in records if r.feasible and r.objectives is not None]
         if not done:
@@ -113,13 +113,13 @@ class ReseedStrategy(Strategy):
                 return None
             w = tuple(float(x) for x in done[j].weights)
             same = [r for r in records if _same(r.weights, w)]
-            if len(same) >= RESEED_VISITS or any(_same(t, w) for t, _ in taken):
+            if len(same) >= RESEED_VISITS or any(_same(t, w) for t in taken):
                 continue  # trained enough, or re-seeded in this batch already
             used = {int(r.request.seed) for r in same}
             seed = self.config.trial_seed(number)
             while seed in used:
                 seed += 1
-            taken.append((w, seed))
+            taken.append(w)
             extra = {"reseed": {"of": done[j].trial_id, "contribution": float(gain[j])}}
             weights = None if self.k == 2 else w
             return Suggestion(w[1], "reseed", extra, weights, {"seed": seed})
