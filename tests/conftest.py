@@ -133,25 +133,3 @@ def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
     vmap = Path(fmu).with_suffix(".toml")
     vmap.write_text(VENDOR_MAP)
     return str(fmu), str(vmap)
-
-
-# -- process exit ------------------------------------------------------------------------------
-# The test process ends without interpreter finalization once pytest is done, so that its exit
-# status is the tests'. Finalization of this process can abort with a glibc heap-corruption
-# message ("corrupted double-linked list", SIGABRT) after every test has passed; rare, of unknown
-# cause (not the FMU logger's freed-callback crash, fixed in twin/fmu_log.py), and not reproduced
-# under gdb, PYTHONMALLOC=debug or glibc's malloc checks. A crash while the tests run still fails
-# the run: only finalization is skipped. AERO2_FINALIZE=1 in the environment lets the process
-# finalize as usual, to look for the cause.
-_EXIT_STATUS: list[int] = []
-
-
-def pytest_sessionfinish(session, exitstatus):
-    _EXIT_STATUS.append(int(exitstatus))
-
-
-def pytest_unconfigure(config):
-    if _EXIT_STATUS and not hasattr(config, "workerinput") and not os.environ.get("AERO2_FINALIZE"):
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_EXIT_STATUS[-1])

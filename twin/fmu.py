@@ -18,6 +18,7 @@ never a bare traceback from inside fmpy.
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 import tempfile
 import weakref
@@ -138,6 +139,39 @@ def _declared_fmi_version(path: Path, xml: bytes) -> str:
     return version
 
 
+def _release_pythonfmu_state(slave: Any, unzip_dir: str) -> None:
+    """Reset the process-wide state of a pythonfmu binary while the process runs.
+
+    The binary that pythonfmu (FMI 2.0) and pythonfmu3 (FMI 3.0) put in their
+    FMUs keeps one ``PyState`` in a global ``std::shared_ptr`` and releases it
+    twice at process exit: first the global's C++ destructor runs (an exit
+    handler), then the library's ELF destructor assigns ``nullptr`` to the
+    destroyed global, which decrements a reference count in freed heap memory.
+    Depending on what that memory holds by then, glibc aborts the exiting
+    process ("corrupted double-linked list", SIGABRT; valgrind: an invalid
+    read in ``finalizePythonInterpreter`` of a block freed by
+    ``__run_exit_handlers``). Unloading the library does not avoid it: the
+    first copy of a binary stays loaded (its ``STB_GNU_UNIQUE`` symbols), and
+    a fatal instance's copy is kept (see :func:`_cleanup`).
+
+    The binary exports that ELF destructor's body, ``finalizePythonInterpreter``;
+    called here it resets the global while it is alive, so both releases at
+    exit find an empty pointer. An instance still alive keeps its own
+    reference, and a later instantiation makes a new state. The same library
+    is called from one thread at a time here (the adapter is not thread-safe
+    anyway). Only FMUs that pythonfmu exported (``resources/slavemodule.txt``)
+    are touched, and only when the library exports the function.
+    """
+    if slave is None or not os.path.isfile(os.path.join(unzip_dir, "resources", "slavemodule.txt")):
+        return
+    try:
+        reset = slave.dll.finalizePythonInterpreter
+    except AttributeError:  # another pythonfmu version: nothing to reset
+        return
+    reset.argtypes, reset.restype = [], None
+    reset()
+
+
 def _cleanup(slave: Any, life: _Lifecycle, unzip_dir: str) -> None:
     """Free the instance and delete the extraction (also run by the finalizer).
 
@@ -149,6 +183,8 @@ def _cleanup(slave: Any, life: _Lifecycle, unzip_dir: str) -> None:
     is rare and ends an experiment anyway.
     """
     try:
+        if slave is not None and life.phase not in ("freed", "none"):
+            _release_pythonfmu_state(slave, unzip_dir)  # before freeInstance unloads the library
         if slave is not None and life.phase == "fatal":
             _LEAKED.append(slave)
             life.phase = "freed"
@@ -276,6 +312,10 @@ class FMU:
                 self._slave, not self.fmi_version.startswith("2."), self._sink
             )
         except Exception as exc:
+            try:  # a failed instantiation can have made the binary's state already
+                _release_pythonfmu_state(self._slave, self._unzip_dir)
+            except Exception:
+                pass
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
             said = self._sink.drain()
             detail = f"{exc}; the FMU said: {said}" if said else str(exc)
