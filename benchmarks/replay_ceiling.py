@@ -53,6 +53,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mobo.config import StudyConfig  # noqa: E402
+from mobo.metrics import exclusive_contributions, hypervolume_normalized  # noqa: E402
 from mobo.normalization import metric_basis  # noqa: E402
 from mobo.objectives import parse_constraint  # noqa: E402
 from mobo.paired import format_interval  # noqa: E402
@@ -139,8 +140,6 @@ def main() -> int:
         return None if any(x is None for x in v) else tuple(float(x) for x in v)
 
     def hv(vs: Sequence[Vector | None]) -> float:
-        from mobo.metrics import hypervolume_normalized
-
         vs = [v for v in vs if v is not None]
         return hypervolume_normalized(np.array(vs, dtype=float), norm) if vs else 0.0
 
@@ -166,7 +165,8 @@ def main() -> int:
             )
         feas = [v for v in first if v is not None]
         # the tolerance of mobo.metrics.trials_to_reach: a smaller contribution is not missed
-        m = sum(hv(feas[:i] + feas[i + 1 :]) < goal * (1 - 1e-9) for i in range(len(feas)))
+        gains = exclusive_contributions(norm.scale(feas), norm.reference)
+        m = int((gains > 1e-9 * goal).sum())
         greedy = lazy_greedy(first, args.budget, hv)
         visits: list[Vector | None] = []
         nxt: dict[int, list[int]] = {}

@@ -49,6 +49,7 @@ __all__ = [
     "FrontMetrics",
     "Normalization",
     "best_point_share",
+    "exclusive_contributions",
     "front_metrics",
     "hypervolume",
     "hypervolume_normalized",
@@ -159,6 +160,16 @@ def hypervolume(points: object, reference: Sequence[float]) -> float:
     if not len(inside):
         return 0.0
     return _hv_sorted(pareto_front(inside), r)
+
+
+def exclusive_contributions(points: object, reference: Sequence[float]) -> np.ndarray:
+    """Per point: the :func:`hypervolume` lost without it (0 for a dominated point or one
+    outside the reference box)."""
+    F = _points(points)
+    total = hypervolume(F, reference)
+    return np.array(
+        [total - hypervolume(np.delete(F, i, axis=0), reference) for i in range(len(F))]
+    )
 
 
 @dataclass(frozen=True)

@@ -185,19 +185,18 @@ def _cleanup(slave: Any, life: _Lifecycle, unzip_dir: str) -> None:
     try:
         if slave is not None and life.phase not in ("freed", "none"):
             _release_pythonfmu_state(slave, unzip_dir)  # before freeInstance unloads the library
-        if slave is not None and life.phase == "fatal":
-            _LEAKED.append(slave)
-            life.phase = "freed"
-        elif slave is not None and life.phase not in ("freed", "none"):
-            if life.phase == "initialized":
+            if life.phase == "fatal":
+                _LEAKED.append(slave)
+            else:
+                if life.phase == "initialized":
+                    try:
+                        slave.terminate()
+                    except Exception:
+                        pass
                 try:
-                    slave.terminate()
+                    slave.freeInstance()
                 except Exception:
                     pass
-            try:
-                slave.freeInstance()
-            except Exception:
-                pass
             life.phase = "freed"
     finally:
         release(life.log_key)
@@ -312,10 +311,8 @@ class FMU:
                 self._slave, not self.fmi_version.startswith("2."), self._sink
             )
         except Exception as exc:
-            try:  # a failed instantiation can have made the binary's state already
-                _release_pythonfmu_state(self._slave, self._unzip_dir)
-            except Exception:
-                pass
+            # a failed instantiation can have made the binary's state already
+            _release_pythonfmu_state(self._slave, self._unzip_dir)
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
             said = self._sink.drain()
             detail = f"{exc}; the FMU said: {said}" if said else str(exc)

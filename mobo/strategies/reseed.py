@@ -29,23 +29,16 @@ from typing import Any
 
 import numpy as np
 
-from ..metrics import hypervolume, pareto_front
+from ..metrics import exclusive_contributions
+from ..normalization import metric_basis
+from ..objectives import simplex_distance
 from ..study import TrialRecord
 from .base import EPS, Strategy, Suggestion
 
-__all__ = ["RESEED_VISITS", "ReseedStrategy", "exclusive_contributions"]
+__all__ = ["RESEED_VISITS", "ReseedStrategy"]
 
 #: Trainings of one weight point at most, the first included.
 RESEED_VISITS = 3
-
-
-def exclusive_contributions(points: np.ndarray, reference: Sequence[float]) -> np.ndarray:
-    """Per point: the hypervolume lost without it (0 for a dominated point or one outside
-    the reference box)."""
-    total = hypervolume(points, reference)
-    return np.array(
-        [total - hypervolume(np.delete(points, i, axis=0), reference) for i in range(len(points))]
-    )
 
 
 class ReseedStrategy(Strategy):
@@ -64,8 +57,6 @@ class ReseedStrategy(Strategy):
         self.joint_batches = inner.joint_batches
         self.config = config
         self.first = int(config.budget) - int(config.reseed)  # trial numbers from here re-seed
-        self.k = len(config.objectives)
-        self._declared: Any = False  # the declared basis, read once (False: not read yet)
 
     def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:
         if n < 1:
@@ -83,17 +74,6 @@ class ReseedStrategy(Strategy):
         return out[:n]
 
     # -- choosing ----------------------------------------------------------------------
-    def _normalization(self, observed: np.ndarray) -> Any:
-        from ..normalization import metric_basis
-
-        if self._declared is False:
-            basis = metric_basis(self.config, np.empty((0, self.k)))
-            self._declared = basis.normalization if basis is not None and basis.declared else None
-        if self._declared is not None:
-            return self._declared
-        basis = metric_basis(self.config, observed)
-        return basis.normalization if basis is not None else None
-
     def _reseed(
         self,
         records: Sequence[TrialRecord],
@@ -104,16 +84,14 @@ class ReseedStrategy(Strategy):
         if not done:
             return None
         F = np.array([r.objectives for r in done], dtype=float)
-        norm = self._normalization(pareto_front(F))
-        if norm is None:
-            return None
+        norm = metric_basis(self.config, F).normalization  # declared, else from these trials
         gain = exclusive_contributions(norm.scale(F), norm.reference)
         for j in sorted(range(len(done)), key=lambda j: (-gain[j], j)):
             if gain[j] <= 0:
                 return None
             w = tuple(float(x) for x in done[j].weights)
-            same = [r for r in records if _same(r.weights, w)]
-            if len(same) >= RESEED_VISITS or any(_same(t, w) for t in taken):
+            same = [r for r in records if simplex_distance(r.weights, w) <= EPS]
+            if len(same) >= RESEED_VISITS or any(simplex_distance(t, w) <= EPS for t in taken):
                 continue  # trained enough, or re-seeded in this batch already
             used = {int(r.request.seed) for r in same}
             seed = self.config.trial_seed(number)
@@ -121,10 +99,6 @@ class ReseedStrategy(Strategy):
                 seed += 1
             taken.append(w)
             extra = {"reseed": {"of": done[j].trial_id, "contribution": float(gain[j])}}
-            weights = None if self.k == 2 else w
+            weights = None if len(w) == 2 else w
             return Suggestion(w[1], "reseed", extra, weights, {"seed": seed})
         return None
-
-
-def _same(u: Sequence[float], v: Sequence[float]) -> bool:
-    return all(abs(float(a) - float(b)) <= EPS for a, b in zip(u, v, strict=True))

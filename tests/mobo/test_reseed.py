@@ -13,6 +13,7 @@ from mobo_helpers import FAKE_TRIAL
 
 from mobo.cli import main
 from mobo.config import StudyConfig, StudyConfigError
+from mobo.metrics import exclusive_contributions
 from mobo.repeat import run_repeat
 from mobo.replay import ReplayTable
 from mobo.strategies import (
@@ -23,7 +24,7 @@ from mobo.strategies import (
     Suggestion,
     make_strategy,
 )
-from mobo.strategies.reseed import RESEED_VISITS, exclusive_contributions
+from mobo.strategies.reseed import RESEED_VISITS
 from mobo.study import Study
 
 TWO = ("tracking_error_deg", "power_w")

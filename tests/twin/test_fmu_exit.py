@@ -26,29 +26,15 @@ from twin.fmu import _release_pythonfmu_state
 ROOT = Path(__file__).resolve().parents[2]
 
 
-class _Dll:
-    def __init__(self):
-        self.calls = 0
-        outer = self
-
-        class _Fn:
-            argtypes = restype = None
-
-            def __call__(self):
-                outer.calls += 1
-
-        self.finalizePythonInterpreter = _Fn()
-
-
 def test_the_reset_is_called_for_pythonfmu_binaries_only(tmp_path):
-    dll = _Dll()
-    slave = SimpleNamespace(dll=dll)
+    calls = []
+    slave = SimpleNamespace(dll=SimpleNamespace(finalizePythonInterpreter=lambda: calls.append(1)))
     _release_pythonfmu_state(slave, str(tmp_path))  # no resources/slavemodule.txt: not pythonfmu
-    assert dll.calls == 0
+    assert calls == []
     (tmp_path / "resources").mkdir()
     (tmp_path / "resources" / "slavemodule.txt").write_text("aero2pitch_fmu_slave")
     _release_pythonfmu_state(slave, str(tmp_path))
-    assert dll.calls == 1
+    assert calls == [1]
     _release_pythonfmu_state(SimpleNamespace(dll=object()), str(tmp_path))  # no such export
     _release_pythonfmu_state(None, str(tmp_path))
 
