@@ -145,6 +145,9 @@ def status_line(rec: TrialRecord) -> str:
             )
         )
     mark = f"  INFEASIBLE ({'; '.join(rec.violations)})" if rec.violations else ""
+    again = rec.suggestion.get("reseed")
+    if again:  # a re-seeded trial: whose weights it trains again, with which seed
+        mark = f"  re-seeds {again['of']} (seed {rec.request.seed}){mark}"
     w = (
         f"alpha={rec.alpha:.4f}"
         if rec.objective_names == OBJECTIVE_NAMES

@@ -14,6 +14,7 @@ from mobo_helpers import FAKE_TRIAL
 from mobo.cli import main
 from mobo.config import StudyConfig, StudyConfigError
 from mobo.metrics import exclusive_contributions
+from mobo.policies import status_line
 from mobo.repeat import run_repeat
 from mobo.replay import ReplayTable
 from mobo.strategies import (
@@ -248,6 +249,7 @@ def test_replayed_reseeds_draw_another_training_of_the_same_weights(tmp_path, ta
             visits = [x for x in earlier if table2.nearest(x.weights) == point]
             replay = r.result.extra["replay"]
             assert replay["visit"] == len(visits) >= 1
+            assert f"re-seeds {of.trial_id} (seed {r.request.seed})" in status_line(r)
             if len(visits) == 1:
                 assert replay["seed"] != visits[0].result.extra["replay"]["seed"]
                 second += 1
