@@ -155,7 +155,12 @@ def _add_repeat_and_dense(sub: Any) -> None:
         help="grid values in [0, 1] (default 21); with k > 2 objectives, lattice points per edge "
         "of the weight simplex (21 and 3 objectives: 231 points)",
     )
-    d.add_argument("--seeds", type=int, default=3, help="training seeds 0..SEEDS-1 (default 3)")
+    d.add_argument(
+        "--seeds",
+        type=int,
+        default=3,
+        help="number of training seeds, from --seed (default 3: seeds 0, 1, 2)",
+    )
     d.add_argument(
         "--study",
         default="runs/dense",

@@ -478,8 +478,9 @@ def build_dense(
     """Train the dense table: ``seeds`` grid sweeps of ``alphas`` values (``root/seed<k>``), then
     write ``root/replay_table.json``. Resumable like any sweep (run it again after a kill).
 
-    ``config`` gives the training and env settings and the objectives (``strategy``, ``budget``,
-    ``seed`` are set here). With ``k > 2`` objectives each sweep is the simplex lattice with
+    ``config`` gives the training and env settings and the objectives; its ``seed`` is the
+    first training seed (seeds ``config.seed`` .. ``config.seed + seeds - 1``, one sweep each;
+    ``strategy`` and ``budget`` are set here). With ``k > 2`` objectives each sweep is the simplex lattice with
     ``alphas`` points per edge (21 and 3 objectives: 231 trials).
     """
     from .sweep import run_sweep
@@ -494,7 +495,7 @@ def build_dense(
     grid = (
         {"budget": alphas} if k == 2 else {"budget": lattice_size(k, alphas), "grid_points": alphas}
     )
-    for s in range(seeds):
+    for s in range(config.seed, config.seed + seeds):
         cfg = config.replace(strategy="grid", seed=s, seed_per_trial=False, **grid)
         run_sweep(root / f"seed{s}", cfg, fresh=fresh, executor=executor_factory(cfg), out=out)
         dirs.append(root / f"seed{s}")

@@ -176,6 +176,17 @@ def test_build_dense_trains_a_grid_per_seed_and_writes_the_table(tmp_path):
         build_dense(tmp_path / "x", _config(tmp_path), alphas=1)
 
 
+def test_build_dense_starts_at_the_configs_seed(tmp_path):
+    """``--seed 5 --seeds 2`` trains seeds 5 and 6, each in its own seed<k> folder."""
+    t = build_dense(tmp_path / "dense", _config(tmp_path).replace(seed=5), alphas=2, seeds=2)
+    assert sorted({r.seed for r in t.rows}) == [5, 6]
+    assert sorted(set(t.studies)) == ["seed5", "seed6"]
+    assert sorted(p.name for p in (tmp_path / "dense").iterdir() if p.is_dir()) == [
+        "seed5",
+        "seed6",
+    ]
+
+
 def test_shared_draws_run_through_an_alphas_seeds_by_visit(small):
     """Visits 0, 1, 2 of alpha 0.5 (three rows) are a permutation of its rows, seeded by the sweep
     seed and the table alpha only (any alpha mapping to 0.5 shares it); visit 3 starts over."""
