@@ -1,0 +1,69 @@
+"""benchmarks/pool_pairs.py: per-seed finals of cost_pairs reports pooled into one comparison."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "pool_pairs.py"
+NORM = "- Normalization (normalized HV, IGD+): ideal (1, 2), nadir (3, 4)"
+
+
+def _report(path: Path, pairs: str, norm: str = NORM) -> Path:
+    path.write_text(
+        "# Front quality against training cost, paired by seed\n\n"
+        f"{norm}\n- Baseline: `x` seeds\n\n## `cond` (2 seeds)\n\n"
+        "- normalized HV +0.1 [-1, +1] (higher in 1 of 2)\n"
+        f"- final normalized HV per seed (this strategy / the baseline): {pairs}\n"
+        "- reaches the baseline's final normalized HV in 1 of 2 seeds\n\n"
+        "## `other` (1 seeds)\n\n"
+        "- final normalized HV per seed (this strategy / the baseline): 0: 9.0000 / 1.0000\n",
+        encoding="utf-8",
+    )
+    return path
+
+
+def _run(*args: object) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True
+    )
+
+
+def test_pools_the_seeds_of_two_reports_with_a_t_interval(tmp_path):
+    a = _report(tmp_path / "a.md", "0: 1.1000 / 1.0000, 1: 1.0000 / 1.0500")
+    b = _report(tmp_path / "b.md", "3: 1.2000 / 1.1000")
+    out = tmp_path / "pooled.md"
+    res = _run(a, b, "--strategy", "cond", "--out", out)
+    assert res.returncode == 0, res.stderr
+    text = out.read_text()
+    d = np.array([0.1, -0.05, 0.1])
+    lo, hi = stats.t.interval(0.95, len(d) - 1, loc=d.mean(), scale=stats.sem(d))
+    assert f"+{d.mean():.4f} [{lo:+.4f}, {hi:+.4f}]" in text
+    assert "median +0.1000" in text
+    assert "higher than the baseline in 2 of 3 seeds" in text
+    assert "| 1 | 1.0000 | 1.0500 | -0.0500 |" in text
+    assert "9.0000" not in text  # only the strategies asked for
+
+
+def test_refuses_a_seed_twice_and_other_normalizations(tmp_path):
+    a = _report(tmp_path / "a.md", "0: 1.1000 / 1.0000")
+    b = _report(tmp_path / "b.md", "0: 1.2000 / 1.1000")
+    res = _run(a, b, "--strategy", "cond")
+    assert res.returncode != 0 and "seed 0 of 'cond' is in an earlier report" in res.stderr
+    c = _report(tmp_path / "c.md", "1: 1.2000 / 1.1000", norm=NORM.replace("(3, 4)", "(3, 5)"))
+    res = _run(a, c, "--strategy", "cond")
+    assert res.returncode != 0 and "different normalizations" in res.stderr
+    res = _run(a, "--strategy", "missing")
+    assert res.returncode != 0 and "no report has a per-seed line for 'missing'" in res.stderr
+
+
+@pytest.mark.parametrize("bad", ["0: 1.1 | 1.0", "zero: 1.1 / 1.0"])
+def test_an_unreadable_pair_names_the_file_and_line(tmp_path, bad):
+    a = _report(tmp_path / "a.md", bad)
+    res = _run(a, "--strategy", "cond")
+    assert res.returncode != 0 and f"{a}:" in res.stderr and "cannot read" in res.stderr
