@@ -72,7 +72,7 @@ IDENTITY_FIELDS = (
 FINETUNE_STRATEGIES = ("extremes", "ols")
 #: ``feasibility_guard`` values: ``"none"`` (suggestions as the strategy makes them) or
 #: ``"monotone"`` (:mod:`mobo.strategies.guard`).
-FEASIBILITY_GUARDS = ("none", "monotone")
+FEASIBILITY_GUARDS = ("none", "monotone", "unrefuted")
 #: ``warm_start`` values: ``"none"`` (every trial from scratch) or ``"nearest"``.
 WARM_STARTS = ("none", "nearest")
 #: Training steps of a warm-started trial (fine-tuning, ``warm_start = "nearest"``) by default:
@@ -150,7 +150,8 @@ class StudyConfig:
     low-error end (alpha 0, or the tracking vertex); ``None`` = ``finetune_timesteps``."""
     feasibility_guard: str = "none"
     """``"monotone"``: a guided suggestion that no feasible trial certifies is moved to the
-    nearest weights one does (:mod:`mobo.strategies.guard`); needs ``constraints``. Read by
+    nearest weights one does (:mod:`mobo.strategies.guard`); ``"unrefuted"``: the same, and
+    no infeasible trial may refute them; needs ``constraints``. Read by
     the strategies that make guided suggestions (``mobo``, ``mobo-extremes``, ``extremes``,
     ``ols``); the others ignore it."""
     reseed: int = 0

@@ -156,7 +156,12 @@ def make_strategy(
         config.feasibility_guard != "none"
         and "feasibility_guard" in STRATEGIES[config.strategy].fields
     ):
-        strategy = GuardedStrategy(strategy, config.objectives, config.min_spacing)
+        strategy = GuardedStrategy(
+            strategy,
+            config.objectives,
+            config.min_spacing,
+            refute=config.feasibility_guard == "unrefuted",
+        )
     if config.reseed and "reseed" in STRATEGIES[config.strategy].fields:
         strategy = ReseedStrategy(strategy, config)
     return strategy

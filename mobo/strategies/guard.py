@@ -25,6 +25,17 @@ infeasible policy. A moved suggestion keeps its generator and records
 ``extra["guard"] = {"from": <its weights>, "certified_by": <trial id>,
 "free": <whether it keeps the spacing>}``.
 
+``feasibility_guard = "unrefuted"`` also reads the infeasible trials. Under
+the same assumption an infeasible trial at ``g`` *refutes* every ``w`` with
+``w_j <= g_j`` on each effort axis (such a ``w`` asks for at least as much
+effort as ``g``). Where the training noise makes the assumption fail, a
+point can be both certified and refuted; ``"unrefuted"`` then refuses it as
+well, and moves suggestions only to points that are certified and not
+refuted (to the nearest certified one when every certified point is
+refuted). It gives up part of the certified set, mostly next to the
+constraint's boundary, for fewer infeasible trials
+(``benchmarks/certification_rules.py`` measures both on a replay table).
+
 Initial designs, vertices and fills are never moved: they are how a study
 finds its first feasible trials. The guard is a wrapper, so every strategy
 keeps its own rule for choosing, and it is a function of the records like
@@ -99,6 +110,8 @@ class GuardedStrategy(Strategy):
             one before any is moved; ``None``: :data:`LOOKAHEAD` for a strategy
             whose extra suggestions are cheap (:attr:`Strategy.joint_batches`
             false), 0 (move at once) for one that optimizes a batch jointly (Ax).
+        refute: infeasible trials refute the points they would certify as
+            infeasible (``feasibility_guard = "unrefuted"``).
     """
 
     def __init__(
@@ -107,8 +120,10 @@ class GuardedStrategy(Strategy):
         objectives: Sequence[str],
         min_spacing: float,
         lookahead: int | None = None,
+        refute: bool = False,
     ):
         self.inner = inner
+        self.refute = bool(refute)
         if lookahead is None:
             lookahead = 0 if inner.joint_batches else LOOKAHEAD
         self.lookahead = int(lookahead)
@@ -125,30 +140,33 @@ class GuardedStrategy(Strategy):
         feasible = [(tuple(map(float, r.weights)), r.trial_id) for r in records if r.feasible]
         if not feasible:
             return self.inner.suggest(records, n)
+        refuting = (
+            [tuple(map(float, r.weights)) for r in records if r.feasible is False]
+            if self.refute
+            else []
+        )
+        known = _Known(feasible, refuting, self.axes)
         out = self.inner.suggest(records, n + self.lookahead)
-        keep = [s for s in out if not self._refused(s, feasible)][:n]
+        keep = [s for s in out if not self._refused(s, known)][:n]
         taken = [tuple(map(float, r.weights)) for r in records] + [s.point for s in keep]
         for s in out:  # too few certified: the strategy's first refused choices, moved
             if len(keep) >= n:
                 break
-            if self._refused(s, feasible):
-                keep.append(m := self._move(s, feasible, taken))
+            if self._refused(s, known):
+                keep.append(m := self._move(s, known, taken))
                 taken.append(m.point)
         return keep
 
-    def _refused(self, s: Suggestion, feasible: Sequence[tuple[Weights, str]]) -> bool:
-        return s.generator in GUIDED_GENERATORS and not self._certified(s.point, feasible)
+    def _refused(self, s: Suggestion, known: _Known) -> bool:
+        return s.generator in GUIDED_GENERATORS and not known.allows(s.point)
 
-    def _certified(self, w: Sequence[float], feasible: Sequence[tuple[Weights, str]]) -> bool:
-        return any(certifies(f, w, self.axes) for f, _ in feasible)
-
-    def _move(
-        self, s: Suggestion, feasible: Sequence[tuple[Weights, str]], taken: Sequence[Weights]
-    ) -> Suggestion:
-        """``s`` at the nearest free certified point (the nearest certified one if none is free)."""
+    def _move(self, s: Suggestion, known: _Known, taken: Sequence[Weights]) -> Suggestion:
+        """``s`` at the nearest free allowed point (the nearest allowed one if none is free;
+        with every certified point refuted, the nearest certified one)."""
         w = s.point
-        candidates = [raise_onto(w, f, self.axes) for f, _ in feasible]
-        candidates += [p for p in self._lattice if self._certified(p, feasible)]
+        candidates = [raise_onto(w, f, self.axes) for f, _ in known.feasible]
+        candidates += [p for p in self._lattice if known.certified(p)]
+        candidates = [c for c in candidates if not known.refuted(c)] or candidates
         free = [
             c
             for c in candidates
@@ -156,8 +174,30 @@ class GuardedStrategy(Strategy):
             >= self.min_spacing - EPS
         ]
         best = min(free or candidates, key=lambda c: (simplex_distance(c, w), c[::-1]))
-        by = next(tid for f, tid in feasible if certifies(f, best, self.axes))
+        by = next(tid for f, tid in known.feasible if certifies(f, best, self.axes))
         extra = {**s.extra, "guard": {"from": list(w), "certified_by": by, "free": bool(free)}}
         if self.k == 2:
             return Suggestion(best[1], s.generator, extra, request=dict(s.request))
         return Suggestion(best[1], s.generator, extra, best, dict(s.request))
+
+
+class _Known:
+    """The certifying feasible trials (weights, id) and the refuting infeasible trials' weights."""
+
+    def __init__(
+        self,
+        feasible: Sequence[tuple[Weights, str]],
+        refuting: Sequence[Weights],
+        axes: Sequence[int],
+    ):
+        self.feasible, self.refuting, self.axes = feasible, refuting, axes
+
+    def certified(self, w: Sequence[float]) -> bool:
+        return any(certifies(f, w, self.axes) for f, _ in self.feasible)
+
+    def refuted(self, w: Sequence[float]) -> bool:
+        """An infeasible trial at ``g`` with ``g_j >= w_j`` on every effort axis."""
+        return any(certifies(w, g, self.axes) for g in self.refuting)
+
+    def allows(self, w: Sequence[float]) -> bool:
+        return self.certified(w) and not self.refuted(w)

@@ -39,8 +39,8 @@ class Scripted(Strategy):
         return self.script[:n]
 
 
-def guarded(script, objectives=THREE, lookahead=0):
-    return GuardedStrategy(Scripted(script), objectives, 0.05, lookahead)
+def guarded(script, objectives=THREE, lookahead=0, refute=False):
+    return GuardedStrategy(Scripted(script), objectives, 0.05, lookahead, refute)
 
 
 def test_effort_axes_are_every_objective_but_the_tracking_error():
@@ -147,6 +147,65 @@ def test_under_a_monotone_constraint_every_guided_suggestion_is_feasible():
     assert moved > 50 and repeats > 0  # the check above saw both kinds of move
 
 
+def test_unrefuted_also_refuses_what_an_infeasible_trial_refutes():
+    """By hand: f = (0.8, 0.1, 0.1) is feasible, g = (0.5, 0.1, 0.4) infeasible.
+    c = (0.6, 0.1, 0.3) is certified by f (energy 0.1 >= 0.1, wear 0.3 >= 0.1) and refuted by
+    g (energy 0.1 <= 0.1, wear 0.3 <= 0.4). On the 0.05 lattice the certified, unrefuted points
+    0.05 from c are (0.55, 0.15, 0.3) and (0.6, 0.15, 0.25) (energy above g's); (0.55, 0.1,
+    0.35) and (0.65, 0.1, 0.25) are refuted, those with energy 0.05 uncertified. The tie goes
+    to the smaller wear weight."""
+    recs = [Rec("0000", (0.8, 0.1, 0.1), True), Rec("0001", (0.5, 0.1, 0.4), False)]
+    c = Suggestion.at((0.6, 0.1, 0.3), "BoTorch")
+    assert guarded([c]).suggest(recs, 1) == [c]  # monotone: certified, so kept
+    (m,) = guarded([c], refute=True).suggest(recs, 1)
+    assert m.point == pytest.approx((0.6, 0.15, 0.25))
+    assert m.extra["guard"] == {"from": [0.6, 0.1, 0.3], "certified_by": "0000", "free": True}
+    # a certified point that no infeasible trial refutes passes (energy above g's)
+    ok = Suggestion.at((0.5, 0.2, 0.3), "gap")
+    assert guarded([ok], refute=True).suggest(recs, 1) == [ok]
+
+
+def test_unrefuted_falls_back_to_the_certified_set_when_all_of_it_is_refuted():
+    """f = (0.5, 0.5, 0.0) certifies energy >= 0.5; g = (0.0, 1.0, 0.0), infeasible, refutes
+    every w with wear 0: all of f's certified set on that edge, but not the points with wear.
+    The move goes off the edge. Infeasible trials at (0, e, 1 - e) for e = 0.5, 0.55, ..., 1
+    refute every certified point of the 0.05 lattice and f itself; the move is then the
+    monotone guard's."""
+    c = Suggestion.at((0.9, 0.1, 0.0), "corner")
+    recs = [Rec("0000", (0.5, 0.5, 0.0), True), Rec("0001", (0.0, 1.0, 0.0), False)]
+    (m,) = guarded([c], refute=True).suggest(recs, 1)
+    assert m.point[2] > 0 and m.point[1] >= 0.5 - 1e-12
+    edge = [Rec(f"{10 + i:04d}", (0.0, 0.5 + i / 20, 0.5 - i / 20), False) for i in range(11)]
+    (a,) = guarded([c], refute=True).suggest([*recs, *edge], 1)
+    (b,) = guarded([c]).suggest([*recs, *edge], 1)
+    assert a.point == b.point and a.extra["guard"] == b.extra["guard"]
+
+
+def test_under_a_monotone_constraint_unrefuted_moves_stay_feasible_and_unrefuted():
+    """With a truly monotone rule nothing feasible is ever refuted, so ``unrefuted`` keeps the
+    monotone guard's promise; every point it lets through is unrefuted."""
+    rng = np.random.default_rng(11)
+
+    def truly_feasible(w):
+        return 2 * w[1] + w[2] >= 0.6 - 1e-12
+
+    for _ in range(100):
+        pts = rng.dirichlet((1, 1, 1), size=int(rng.integers(2, 7)))
+        recs = [Rec(f"{i:04d}", tuple(p), truly_feasible(p)) for i, p in enumerate(pts)]
+        asks = [Suggestion.at(tuple(p), "BoTorch") for p in rng.dirichlet((1, 1, 1), size=2)]
+        out = guarded(asks, refute=True).suggest(recs, 2)
+        if not any(r.feasible for r in recs):
+            continue
+        for s in out:
+            assert truly_feasible(s.point)
+            assert not any(
+                r.feasible is False
+                and s.point[1] <= r.weights[1] + 1e-12
+                and s.point[2] <= r.weights[2] + 1e-12
+                for r in recs
+            )
+
+
 def _cfg(**fields):
     base = {"objectives": THREE, "reference_point": REF3, "fmu": "x.fmu"}
     return StudyConfig(**{**base, **fields})
@@ -155,7 +214,9 @@ def _cfg(**fields):
 def test_the_guard_needs_constraints_and_the_tracking_objective():
     with pytest.raises(StudyConfigError, match="feasibility_guard.*constraints"):
         _cfg(strategy="ols", feasibility_guard="monotone")
-    with pytest.raises(StudyConfigError, match="feasibility_guard.*one of none, monotone"):
+    with pytest.raises(
+        StudyConfigError, match="feasibility_guard.*one of none, monotone, unrefuted"
+    ):
         _cfg(
             strategy="ols", feasibility_guard="lipschitz", constraints=("saturation_share <= 0.1",)
         )
@@ -178,8 +239,10 @@ def test_guided_strategies_are_wrapped_and_identify_the_guard(strategy):
     assert isinstance(s, GuardedStrategy) and s.name == strategy
     # Ax's batches are joint: no lookahead there
     assert s.lookahead == (0 if strategy.startswith("mobo") else 8)
-    assert c.identity()["feasibility_guard"] == "monotone"
+    assert c.identity()["feasibility_guard"] == "monotone" and not s.refute
     assert "feasibility_guard" not in _cfg(strategy=strategy).identity()
+    u = c.replace(feasibility_guard="unrefuted")
+    assert make_strategy(u, REF3).refute and u.identity()["feasibility_guard"] == "unrefuted"
 
 
 @pytest.mark.parametrize("strategy", ["grid", "grid-coarse"])
