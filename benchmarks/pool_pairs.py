@@ -12,6 +12,14 @@ baseline. The reports must measure with the same normalization (their
 ``Normalization`` lines are compared), and a seed may appear in one report
 only.
 
+With ``--replayed-goals`` (a ``repeat_runs.csv`` of replayed grid sweeps under
+the same normalization) each strategy's seeds are also held against the
+grid's final normalized HV in every replayed seed there: how many of those
+goals the strategy's median seed reaches, and the share of (seed, replayed
+goal) pairs in which the strategy is at or above the goal. The replayed grids
+are other draws of the same kind of front (each point one real training of
+the table), so this is an unpaired comparison.
+
 Usage::
 
     python benchmarks/pool_pairs.py docs/results/three/real/sweeps.md \\
@@ -22,6 +30,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import csv
 import datetime as dt
 import re
 import statistics
@@ -60,12 +69,27 @@ def read_report(path: Path) -> tuple[str, dict[str, dict[int, tuple[float, float
     return norm, out
 
 
+def replayed_goals(path: Path) -> dict[int, float]:
+    """Replay seed -> the grid's final normalized HV, from a ``repeat_runs.csv``."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        goals = {
+            int(r["seed"]): float(r["hypervolume_normalized"])
+            for r in csv.DictReader(fh)
+            if r["strategy"] == "grid" and r["final"] == "True"
+        }
+    if not goals:
+        raise SystemExit(f"{path}: no final grid rows")
+    return goals
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("reports", type=Path, nargs="+", help="cost_pairs.py reports (Markdown)")
     ap.add_argument("--strategy", action="append", required=True, help="a strategy's name")
+    ap.add_argument("--replayed-goals", type=Path, help="repeat_runs.csv of replayed grids")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
+    goals = replayed_goals(args.replayed_goals) if args.replayed_goals else {}
 
     norms, pooled = {}, {}
     for path in args.reports:
@@ -111,8 +135,20 @@ def main() -> int:
             f"median {statistics.median(diffs):+.4f}",
             f"- higher than the baseline in {sum(d > 0 for d in diffs)} of {len(diffs)} seeds, "
             f"at or above it in {sum(d >= 0 for d in diffs)}",
-            "",
         ]
+        if goals:
+            xs = [pooled[name][s][0][0] for s in seeds]
+            mid = statistics.median(xs)
+            pairs = sum(x >= g for x in xs for g in goals.values())
+            lines.append(
+                f"- against the grid's final normalized HV in {len(goals)} replayed seeds "
+                f"(`{args.replayed_goals}`, median {statistics.median(goals.values()):.4f}, "
+                f"{min(goals.values()):.4f}-{max(goals.values()):.4f}): the median seed "
+                f"({mid:.4f}) reaches {sum(mid >= g for g in goals.values())} of {len(goals)}; "
+                f"{pairs} of {len(xs) * len(goals)} (seed, replayed goal) pairs at or above "
+                "the goal"
+            )
+        lines.append("")
     text = "\n".join(lines)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -67,3 +67,22 @@ def test_an_unreadable_pair_names_the_file_and_line(tmp_path, bad):
     a = _report(tmp_path / "a.md", bad)
     res = _run(a, "--strategy", "cond")
     assert res.returncode != 0 and f"{a}:" in res.stderr and "cannot read" in res.stderr
+
+
+def test_replayed_goals_count_the_median_seed_and_every_pair(tmp_path):
+    """Seeds 1.1, 1.0, 1.2 (median 1.1) against replayed goals 1.05, 1.15 and a non-final grid
+    row (ignored): the median reaches 1 of 2 goals; pairs at or above: 1.1 >= 1.05,
+    1.2 >= 1.05, 1.2 >= 1.15, so 3 of 6."""
+    a = _report(tmp_path / "a.md", "0: 1.1000 / 1.0000, 1: 1.0000 / 1.0500, 2: 1.2000 / 1.0")
+    runs = tmp_path / "repeat_runs.csv"
+    runs.write_text(
+        "strategy,seed,final,hypervolume_normalized\n"
+        "grid,0,True,1.05\ngrid,1,True,1.15\ngrid,2,False,0.5\nmobo,3,True,2.0\n",
+        encoding="utf-8",
+    )
+    res = _run(a, "--strategy", "cond", "--replayed-goals", runs)
+    assert res.returncode == 0, res.stderr
+    assert "in 2 replayed seeds" in res.stdout and "median 1.1000, 1.0500-1.1500" in res.stdout
+    assert (
+        "the median seed (1.1000) reaches 1 of 2; 3 of 6 (seed, replayed goal) pairs" in res.stdout
+    )
