@@ -115,16 +115,18 @@ def _trials(x: float, budget: int) -> str:
     return f">{budget}" if x > budget else f"{x:g}"
 
 
-def _labelled_pairs(data, summary, target: int) -> list[str]:
+def _labelled_pairs(data, target: int) -> list[str]:
     """Each labelled strategy ``X+label`` against ``X`` (``X`` may carry labels of its own):
-    nHV after ``target`` paired by seed, and the infeasible guided trials of each."""
+    nHV after ``target`` paired by seed, and the infeasible guided trials of each over the
+    seeds they share."""
     pairs = [(s.rpartition("+")[0], s) for s in data if "+" in s and s.rpartition("+")[0] in data]
     if not pairs:
         return []
 
-    def guided(name: str) -> str:
-        s = summary["strategies"][name]
-        return f"{s['guided_infeasible']} of {s['guided']}"
+    def guided(name: str, seeds: list[int]) -> str:
+        rows = [r for s in seeds for r in data[name][s] if r.get("guided") == "True"]
+        rows = [r for r in rows if r.get("feasible") in ("True", "False")]
+        return f"{sum(r['feasible'] == 'False' for r in rows)} of {len(rows)}"
 
     lines = [
         "",
@@ -132,7 +134,7 @@ def _labelled_pairs(data, summary, target: int) -> list[str]:
         f"after {target}: mean difference [95 % Student-t interval]):",
         "",
         f"| strategy | label | seeds | nHV after {target} | labelled | labelled - strategy | "
-        "infeasible guided (all its seeds) | labelled |",
+        "infeasible guided (the paired seeds) | labelled |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for base, lab in pairs:
@@ -145,7 +147,7 @@ def _labelled_pairs(data, summary, target: int) -> list[str]:
         lines.append(
             f"| {base} | {lab[len(base) + 1 :]} | {len(ok)} | {statistics.mean(x for x, _ in ok):.4f} | "
             f"{statistics.mean(y for _, y in ok):.4f} | {format_interval([y - x for x, y in ok])} | "
-            f"{guided(base)} | {guided(lab)} |"
+            f"{guided(base, seeds)} | {guided(lab, seeds)} |"
         )
     return lines
 
@@ -288,7 +290,7 @@ def main() -> int:
             f"| {strategy} | {s['completed']} | {s['infeasible']} | {s['guided']} | "
             f"{s['guided_infeasible']} | {'-' if math.isnan(share) else f'{100 * share:.1f} %'} |"
         )
-    lines += _labelled_pairs(data, summary, args.target)
+    lines += _labelled_pairs(data, args.target)
     args.out.mkdir(parents=True, exist_ok=True)
     _plot(data, goal, args.grid_trials, args.out / "study.png")
     lines += ["", "![normalized HV against trials](study.png)", ""]
