@@ -75,6 +75,11 @@ BEFORE = {
     ],
 }
 SLOW = {"mobo", "mobo-extremes"}  # real Ax at every suggestion
+#: How far a BoTorch alpha may be from its literal. Ax's GP fit and acquisition optimization
+#: round differently where torch's CPU kernels differ (seen: 5e-13 at the first BoTorch trial
+#: on another x86 CPU, grown to 1.2e-3 by the eighth, as each suggestion feeds the next fit);
+#: a fifth of the default min_spacing (0.05), far below what a changed acquisition moves.
+BOTORCH_ABS = 0.01
 
 
 def _config(tmp_path, strategy: str, budget: int, fail_ids=()) -> StudyConfig:
@@ -105,7 +110,12 @@ def test_two_objective_sweeps_suggest_what_they_did_before(tmp_path, case):
     strategy, budget, fail_ids = case
     run_sweep(tmp_path / "s", _config(tmp_path, strategy, budget, fail_ids), out=None)
     recs = Study.load(tmp_path / "s").records()
-    assert [(r.alpha, r.generator) for r in recs] == BEFORE[case]  # exactly: the same floats
+    assert [r.generator for r in recs] == [g for _, g in BEFORE[case]]
+    for r, (alpha, generator) in zip(recs, BEFORE[case], strict=True):
+        if generator == "BoTorch":
+            assert r.alpha == pytest.approx(alpha, abs=BOTORCH_ABS), r.trial_id
+        else:  # arithmetic only: exactly the same floats
+            assert r.alpha == alpha, r.trial_id
     # the request's weights are the two-term case of alpha
     assert all(r.request.reward_weights["wear"] == 0.0 for r in recs)
     assert all(r.weights == (1.0 - r.alpha, r.alpha) for r in recs)
