@@ -115,6 +115,14 @@ def _trials(x: float, budget: int) -> str:
     return f">{budget}" if x > budget else f"{x:g}"
 
 
+def _guided_infeasible(rows: list[dict]) -> tuple[int, int]:
+    """(infeasible, all) among the guided final trials of ``rows``."""
+    guided = [
+        r for r in rows if r.get("guided") == "True" and r.get("feasible") in ("True", "False")
+    ]
+    return sum(r["feasible"] == "False" for r in guided), len(guided)
+
+
 def _labelled_pairs(data, target: int) -> list[str]:
     """Each labelled strategy ``X+label`` against ``X`` (``X`` may carry labels of its own):
     nHV after ``target`` paired by seed, and the infeasible guided trials of each over the
@@ -124,9 +132,8 @@ def _labelled_pairs(data, target: int) -> list[str]:
         return []
 
     def guided(name: str, seeds: list[int]) -> str:
-        rows = [r for s in seeds for r in data[name][s] if r.get("guided") == "True"]
-        rows = [r for r in rows if r.get("feasible") in ("True", "False")]
-        return f"{sum(r['feasible'] == 'False' for r in rows)} of {len(rows)}"
+        bad, n = _guided_infeasible([r for s in seeds for r in data[name][s]])
+        return f"{bad} of {n}"
 
     lines = [
         "",
@@ -261,7 +268,7 @@ def main() -> int:
         )
         rows = [r for s in paired for r in seeds[s]]
         feas = [r for r in rows if r.get("feasible") in ("True", "False")]
-        guided = [r for r in feas if r.get("guided") == "True"]
+        guided_bad, guided = _guided_infeasible(rows)
         summary["strategies"][strategy] = {
             "seeds": paired,
             "budget": budget,
@@ -270,8 +277,8 @@ def main() -> int:
             "reach_within_tolerance": near,
             "infeasible": sum(r["feasible"] == "False" for r in feas),
             "completed": len(feas),
-            "guided": len(guided),
-            "guided_infeasible": sum(r["feasible"] == "False" for r in guided),
+            "guided": guided,
+            "guided_infeasible": guided_bad,
         }
     lines += [
         "",

@@ -70,8 +70,8 @@ IDENTITY_FIELDS = (
 )
 #: Per-alpha strategies that can choose the fine-tuning alphas of the ``conditioned`` strategy.
 FINETUNE_STRATEGIES = ("extremes", "ols")
-#: ``feasibility_guard`` values: ``"none"`` (suggestions as the strategy makes them) or
-#: ``"monotone"`` (:mod:`mobo.strategies.guard`).
+#: ``feasibility_guard`` values: ``"none"`` (suggestions as the strategy makes them),
+#: ``"monotone"`` or ``"unrefuted"`` (:mod:`mobo.strategies.guard`).
 FEASIBILITY_GUARDS = ("none", "monotone", "unrefuted")
 #: ``warm_start`` values: ``"none"`` (every trial from scratch) or ``"nearest"``.
 WARM_STARTS = ("none", "nearest")

@@ -480,8 +480,8 @@ def build_dense(
 
     ``config`` gives the training and env settings and the objectives; its ``seed`` is the
     first training seed (seeds ``config.seed`` .. ``config.seed + seeds - 1``, one sweep each;
-    ``strategy`` and ``budget`` are set here). With ``k > 2`` objectives each sweep is the simplex lattice with
-    ``alphas`` points per edge (21 and 3 objectives: 231 trials).
+    ``strategy`` and ``budget`` are set here). With ``k > 2`` objectives each sweep is the
+    simplex lattice with ``alphas`` points per edge (21 and 3 objectives: 231 trials).
     """
     from .sweep import run_sweep
 
