@@ -8,7 +8,10 @@ report given, for the strategies asked for, and prints the pooled comparison:
 per seed the strategy's and the baseline's final normalized HV (4 decimals, as
 the reports give them), the paired difference's mean with its 95 % Student-t
 interval, its median, the wins, and in how many seeds the strategy reaches the
-baseline. The reports must measure with the same normalization (their
+baseline. A report written without a baseline (``cost_pairs.py`` with no
+``--baseline``) gives its seeds' finals alone (``final normalized HV per seed
+(this strategy): <seed>: <x>, ...``); they count wherever no pairing is
+needed. The reports must measure with the same normalization (their
 ``Normalization`` lines are compared), and a seed may appear in one report
 only.
 
@@ -16,9 +19,11 @@ With ``--replayed-goals`` (a ``repeat_runs.csv`` of replayed grid sweeps under
 the same normalization) each strategy's seeds are also held against the
 grid's final normalized HV in every replayed seed there: how many of those
 goals the strategy's median seed reaches, and the share of (seed, replayed
-goal) pairs in which the strategy is at or above the goal. The replayed grids
-are other draws of the same kind of front (each point one real training of
-the table), so this is an unpaired comparison.
+goal) pairs in which the strategy is at or above the goal, in how many of its
+seeds it reaches the replayed grids' median, and the difference of the means
+with its 95 % Welch interval. The replayed grids are other draws of the same
+kind of front (each point one real training of the table), so this is an
+unpaired comparison.
 
 Usage::
 
@@ -44,26 +49,33 @@ from mobo.paired import format_interval  # noqa: E402
 
 SECTION = re.compile(r"^## `(?P<name>[^`]+)`")
 FINALS = "- final normalized HV per seed (this strategy / the baseline): "
-PAIR = re.compile(r"^(?P<seed>\d+): (?P<x>[-+0-9.eE]+|nan) / (?P<g>[-+0-9.eE]+|nan)$")
+ALONE = "- final normalized HV per seed (this strategy): "
+NUMBER = r"[-+0-9.eE]+|nan"
+PAIR = re.compile(rf"^(?P<seed>\d+): (?P<x>{NUMBER}) / (?P<g>{NUMBER})$")
+SINGLE = re.compile(rf"^(?P<seed>\d+): (?P<x>{NUMBER})$")
 NORMALIZATION = "- Normalization"
 
 
-def read_report(path: Path) -> tuple[str, dict[str, dict[int, tuple[float, float]]]]:
-    """A report's normalization line and, per strategy, seed -> (its final nHV, the baseline's)."""
+def read_report(path: Path) -> tuple[str, dict[str, dict[int, tuple[float, float | None]]]]:
+    """A report's normalization line and, per strategy, seed -> (its final nHV, the baseline's,
+    None in a report without a baseline)."""
     norm, name, out = "", None, {}
     for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
         if line.startswith(NORMALIZATION):
             norm = line
         elif m := SECTION.match(line):
             name = m["name"]
-        elif line.startswith(FINALS):
+        elif line.startswith((FINALS, ALONE)):
             if name is None:
                 raise SystemExit(f"{path}:{n}: a per-seed line outside a strategy's section")
-            for item in line[len(FINALS) :].split(", "):
-                p = PAIR.match(item.strip())
+            paired = line.startswith(FINALS)
+            form = "'<seed>: <x> / <g>'" if paired else "'<seed>: <x>'"
+            for item in line[len(FINALS if paired else ALONE) :].split(", "):
+                p = (PAIR if paired else SINGLE).match(item.strip())
                 if p is None:
-                    raise SystemExit(f"{path}:{n}: cannot read {item!r} as '<seed>: <x> / <g>'")
-                out.setdefault(name, {})[int(p["seed"])] = (float(p["x"]), float(p["g"]))
+                    raise SystemExit(f"{path}:{n}: cannot read {item!r} as {form}")
+                g = float(p["g"]) if paired else None
+                out.setdefault(name, {})[int(p["seed"])] = (float(p["x"]), g)
     if not norm:
         raise SystemExit(f"{path}: no '{NORMALIZATION}' line: not a cost_pairs.py report")
     return norm, out
@@ -80,6 +92,31 @@ def replayed_goals(path: Path) -> dict[int, float]:
     if not goals:
         raise SystemExit(f"{path}: no final grid rows")
     return goals
+
+
+def _against_goals(xs: list[float], goals: dict[int, float], source: Path) -> list[str]:
+    """Seeds' finals against the replayed grids' finals (unpaired)."""
+    from scipy import stats
+
+    g = list(goals.values())
+    mid, goal_mid = statistics.median(xs), statistics.median(g)
+    pairs = sum(x >= y for x in xs for y in g)
+    lines = [
+        f"- against the grid's final normalized HV in {len(g)} replayed seeds "
+        f"(`{source}`, median {goal_mid:.4f}, {min(g):.4f}-{max(g):.4f}): the median seed "
+        f"({mid:.4f}) reaches {sum(mid >= y for y in g)} of {len(g)}; "
+        f"{pairs} of {len(xs) * len(g)} (seed, replayed goal) pairs at or above the goal",
+        f"- at or above the replayed grids' median in {sum(x >= goal_mid for x in xs)} of "
+        f"{len(xs)} seeds",
+    ]
+    if len(xs) >= 2 and len(g) >= 2:
+        ci = stats.ttest_ind(xs, g, equal_var=False).confidence_interval(0.95)
+        diff = statistics.mean(xs) - statistics.mean(g)
+        lines.append(
+            f"- minus the replayed grids, unpaired: mean {diff:+.4f} "
+            f"[{ci.low:+.4f}, {ci.high:+.4f}] (95 % Welch interval)"
+        )
+    return lines
 
 
 def main() -> int:
@@ -127,27 +164,22 @@ def main() -> int:
         diffs = []
         for s in seeds:
             (x, g), path = pooled[name][s]
+            if g is None:
+                lines.append(f"| {s} | {x:.4f} | - | - | {path} |")
+                continue
             diffs.append(x - g)
             lines.append(f"| {s} | {x:.4f} | {g:.4f} | {x - g:+.4f} | {path} |")
-        lines += [
-            "",
-            f"- minus the baseline, paired: mean [95 % CI] {format_interval(diffs)}, "
-            f"median {statistics.median(diffs):+.4f}",
-            f"- higher than the baseline in {sum(d > 0 for d in diffs)} of {len(diffs)} seeds, "
-            f"at or above it in {sum(d >= 0 for d in diffs)}",
-        ]
+        lines.append("")
+        if diffs:
+            lines += [
+                f"- minus the baseline, paired ({len(diffs)} seeds): mean [95 % CI] "
+                f"{format_interval(diffs)}, median {statistics.median(diffs):+.4f}",
+                f"- higher than the baseline in {sum(d > 0 for d in diffs)} of {len(diffs)} "
+                f"seeds, at or above it in {sum(d >= 0 for d in diffs)}",
+            ]
         if goals:
             xs = [pooled[name][s][0][0] for s in seeds]
-            mid = statistics.median(xs)
-            pairs = sum(x >= g for x in xs for g in goals.values())
-            lines.append(
-                f"- against the grid's final normalized HV in {len(goals)} replayed seeds "
-                f"(`{args.replayed_goals}`, median {statistics.median(goals.values()):.4f}, "
-                f"{min(goals.values()):.4f}-{max(goals.values()):.4f}): the median seed "
-                f"({mid:.4f}) reaches {sum(mid >= g for g in goals.values())} of {len(goals)}; "
-                f"{pairs} of {len(xs) * len(goals)} (seed, replayed goal) pairs at or above "
-                "the goal"
-            )
+            lines += _against_goals(xs, goals, args.replayed_goals)
         lines.append("")
     text = "\n".join(lines)
     if args.out:

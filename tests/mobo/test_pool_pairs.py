@@ -86,3 +86,67 @@ def test_replayed_goals_count_the_median_seed_and_every_pair(tmp_path):
     assert (
         "the median seed (1.1000) reaches 1 of 2; 3 of 6 (seed, replayed goal) pairs" in res.stdout
     )
+
+
+def test_seeds_without_a_baseline_count_against_replayed_goals_only(tmp_path):
+    """A paired report (seeds 0, 1) and one without a baseline (seeds 5, 6). The paired
+    statistics use seeds 0 and 1 only; the replayed goals use all four. Finals 1.10, 1.00,
+    1.20, 1.30 (median 1.15) against goals 1.05, 1.10, 1.15: the median reaches 3 of 3; pairs
+    at or above: 2 + 0 + 3 + 3 = 8 of 12; at or above the goals' median (1.10) in 3 of 4. Welch
+    interval by hand: the Welch-Satterthwaite degrees of freedom and the t quantile."""
+    a = _report(tmp_path / "a.md", "0: 1.1000 / 1.0000, 1: 1.0000 / 1.0500")
+    b = tmp_path / "b.md"
+    b.write_text(
+        f"# Front quality against training cost\n\n{NORM}\n- Baseline: none\n\n"
+        "## `cond` (2 seeds: 5, 6)\n\n"
+        "- final normalized HV per seed (this strategy): 5: 1.2000, 6: 1.3000\n",
+        encoding="utf-8",
+    )
+    runs = tmp_path / "repeat_runs.csv"
+    runs.write_text(
+        "strategy,seed,final,hypervolume_normalized\n"
+        "grid,0,True,1.05\ngrid,1,True,1.10\ngrid,2,True,1.15\n",
+        encoding="utf-8",
+    )
+    res = _run(a, b, "--strategy", "cond", "--replayed-goals", runs)
+    assert res.returncode == 0, res.stderr
+    out = res.stdout
+    assert "| 5 | 1.2000 | - | - |" in out and "## `cond` (4 seeds)" in out
+    assert "minus the baseline, paired (2 seeds)" in out and "in 1 of 2 seeds" in out
+    assert "the median seed (1.1500) reaches 3 of 3; 8 of 12 (seed, replayed goal)" in out
+    assert "at or above the replayed grids' median in 3 of 4 seeds" in out
+    x, g = np.array([1.1, 1.0, 1.2, 1.3]), np.array([1.05, 1.10, 1.15])
+    vx, vg = x.var(ddof=1) / len(x), g.var(ddof=1) / len(g)
+    dof = (vx + vg) ** 2 / (vx**2 / (len(x) - 1) + vg**2 / (len(g) - 1))
+    half = stats.t.ppf(0.975, dof) * np.sqrt(vx + vg)
+    d = x.mean() - g.mean()
+    assert f"mean {d:+.4f} [{d - half:+.4f}, {d + half:+.4f}] (95 % Welch interval)" in out
+
+
+def test_cost_pairs_without_a_baseline_writes_the_finals_pool_pairs_reads(tmp_path):
+    """Two hand-made studies measured against the front (1, 10), (3, 2): ideal (1, 2), nadir
+    (3, 10), reference 1.1 normalized. Seed 0's one point (2, 6) is (0.5, 0.5) normalized: HV
+    0.6^2 = 0.36. Seed 1's points are the front's corners (0, 1) and (1, 0): HV 2 x 1.1 x 0.1 -
+    0.1^2 = 0.21."""
+    from mobo_helpers import make_study
+
+    front = tmp_path / "front.csv"
+    front.write_text("tracking_error_deg,power_w\n1,10\n3,2\n", encoding="utf-8")
+    make_study(tmp_path / "cond" / "s0", "grid", [(0.2, "grid", (2.0, 6.0))])
+    make_study(
+        tmp_path / "cond" / "s1", "grid", [(0.3, "grid", (1.0, 10.0)), (0.7, "grid", (3.0, 2.0))]
+    )
+    report = tmp_path / "r.md"
+    script = SCRIPT.with_name("cost_pairs.py")
+    res = subprocess.run(
+        [sys.executable, str(script), "--seeds", "0,1", "--strategy",
+         f"cond={tmp_path / 'cond' / 's'}", "--reference-front", str(front), "--out", str(report)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    text = report.read_text()
+    assert "- Baseline: none" in text
+    assert "- final normalized HV per seed (this strategy): 0: 0.3600, 1: 0.2100" in text
+    res = _run(report, "--strategy", "cond")
+    assert res.returncode == 0, res.stderr
+    assert "| 0 | 0.3600 | - | - |" in res.stdout and "paired" not in res.stdout.split("##")[-1]
