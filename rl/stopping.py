@@ -77,6 +77,8 @@ class StopFlag:
         raise TrialInterrupted(name) if first else KeyboardInterrupt(name)
 
     def _watch(self, reader: socket.socket) -> None:
+        # The reader stays open until the block ends: a later signal's wakeup byte must find
+        # its peer, or Python reports a BrokenPipeError from the signal handler.
         with reader:
             while True:
                 try:
@@ -87,7 +89,8 @@ class StopFlag:
                     return
                 if any(b in _SIGNALS for b in data):
                     break
-        if not self._done.wait(self.grace_s):
+            if self._done.wait(self.grace_s):
+                return
             os.write(
                 2,
                 f"rl: still running {self.grace_s:g} s after {self.signal_name or 'a signal'}: "
@@ -120,9 +123,10 @@ class StopFlag:
             yield self
         finally:
             self.active = False
+            if writer is not None:
+                signal.set_wakeup_fd(old_fd)  # before the watchdog may close its reader
             self._done.set()
             if writer is not None:
-                signal.set_wakeup_fd(old_fd)
                 with contextlib.suppress(OSError):
                     writer.send(b"\0")  # wakes the watchdog, which then returns
                 writer.close()

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import time
 
 import pytest
@@ -20,7 +21,9 @@ def _deliver(sig: int) -> None:
     time.sleep(0.2)  # the handler runs at the next bytecode
 
 
-def test_the_first_signal_raises_at_once_and_is_remembered():
+def test_the_first_signal_raises_at_once_and_is_remembered(monkeypatch):
+    unraisable = []  # what the signal handler could not report (e.g. a closed wakeup fd)
+    monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
     before = signal.getsignal(signal.SIGTERM)
     flag = StopFlag(grace_s=60.0)
     with flag.installed():
@@ -29,10 +32,12 @@ def test_the_first_signal_raises_at_once_and_is_remembered():
             _deliver(signal.SIGTERM)
         assert err.value.signal_name == "SIGTERM" and err.value.signum == signal.SIGTERM
         assert flag() == "SIGTERM"
+        time.sleep(0.2)  # the raise cut _deliver's sleep short: let the watchdog wake
         with pytest.raises(KeyboardInterrupt):  # a second signal
             _deliver(signal.SIGINT)
     assert signal.getsignal(signal.SIGTERM) is before and not flag.active
     assert signal.set_wakeup_fd(-1) == -1  # the wakeup fd was given back
+    assert not unraisable, [u.exc_type for u in unraisable]  # the second signal's wakeup too
 
 
 def test_a_deferred_signal_is_only_noted_and_the_watchdog_stands_down():
