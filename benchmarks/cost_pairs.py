@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mobo.config import StudyConfig  # noqa: E402
-from mobo.cost import cost_progression  # noqa: E402
+from mobo.cost import cost_progression, trial_points  # noqa: E402
 from mobo.normalization import metric_basis  # noqa: E402
 from mobo.paired import format_interval  # noqa: E402
 from mobo.study import Study  # noqa: E402
@@ -54,6 +54,25 @@ def _progress(path: Path, basis) -> list:
     return cost_progression(study.records(), study.reference_point, n, basis.front)
 
 
+def _infeasible(paths: list[Path]) -> str:
+    """How many of the studies' completed trials, and of the points they evaluated (a
+    conditioned trial's every rollout), break a constraint."""
+    trials = bad_trials = points = bad_points = 0
+    for path in paths:
+        for rec in Study.load(path).records():
+            if rec.feasible is None:
+                continue
+            trials += 1
+            bad_trials += not rec.feasible
+            every = len(trial_points(rec, feasible_only=False))
+            points += every
+            bad_points += every - len(trial_points(rec))
+    return (
+        f"- infeasible: {bad_trials} of {trials} completed trials, "
+        f"{bad_points} of {points} evaluated points"
+    )
+
+
 def _first_study(specs: list[str], seeds: list[int]) -> Path:
     """The first strategy study that exists (its objectives name the comparison's)."""
     for spec in specs:
@@ -64,7 +83,7 @@ def _first_study(specs: list[str], seeds: list[int]) -> Path:
     raise SystemExit(f"no study of {', '.join(specs)} for seeds {seeds}")
 
 
-def _unpaired(runs: dict) -> list[str]:
+def _unpaired(runs: dict, infeasible: str) -> list[str]:
     """A strategy's progression and per-seed finals, with no baseline to pair them with."""
     lines = [
         "Mean over seeds after each trial:",
@@ -88,6 +107,7 @@ def _unpaired(runs: dict) -> list[str]:
         f"- final normalized HV: mean [95 % CI] {format_interval(nhv, sign=False)}, "
         f"median {statistics.median(nhv):.4f}, {min(nhv):.4f}-{max(nhv):.4f}",
         f"- env steps {statistics.mean(c.env_steps for c in final.values()):,.0f} (mean)",
+        infeasible,
         "- final normalized HV per seed (this strategy): "
         + ", ".join(f"{s}: {c.metrics.hypervolume_normalized:.4f}" for s, c in final.items()),
         "",
@@ -136,17 +156,18 @@ def main() -> int:
     ]
     for spec in args.strategy:
         name, _, prefix = spec.partition("=")
-        runs = {}
+        runs, dirs = {}, []
         for s in seeds:
             d = _study(prefix, s)
             if (d / "study.json").is_file():
                 runs[s] = _progress(d, basis)
+                dirs.append(d)
         if not runs:
             continue
         done = sorted(runs)
         lines += [f"## `{name}` ({len(done)} seeds: {', '.join(map(str, done))})", ""]
         if not base:
-            lines += _unpaired(runs)
+            lines += _unpaired(runs, _infeasible(dirs))
             continue
         lines += [
             "Mean over seeds after each trial:",
@@ -190,6 +211,7 @@ def main() -> int:
             f"- env steps {statistics.mean(final[s].env_steps for s in done):,.0f} against "
             f"{base_steps:,.0f} "
             f"({100 * statistics.mean(final[s].env_steps for s in done) / base_steps:.0f} %)",
+            _infeasible(dirs),
             "- final normalized HV per seed (this strategy / the baseline): "
             + ", ".join(
                 f"{s}: {final[s].metrics.hypervolume_normalized:.4f} / "

@@ -127,12 +127,18 @@ def test_cost_pairs_without_a_baseline_writes_the_finals_pool_pairs_reads(tmp_pa
     """Two hand-made studies measured against the front (1, 10), (3, 2): ideal (1, 2), nadir
     (3, 10), reference 1.1 normalized. Seed 0's one point (2, 6) is (0.5, 0.5) normalized: HV
     0.6^2 = 0.36. Seed 1's points are the front's corners (0, 1) and (1, 0): HV 2 x 1.1 x 0.1 -
-    0.1^2 = 0.21."""
+    0.1^2 = 0.21. Seed 0's second trial (2.5, 9) breaks its study's constraint power_w <= 8:
+    1 of the 4 trials (and points) is infeasible."""
     from mobo_helpers import make_study
 
     front = tmp_path / "front.csv"
     front.write_text("tracking_error_deg,power_w\n1,10\n3,2\n", encoding="utf-8")
-    make_study(tmp_path / "cond" / "s0", "grid", [(0.2, "grid", (2.0, 6.0))])
+    make_study(
+        tmp_path / "cond" / "s0",
+        "grid",
+        [(0.2, "grid", (2.0, 6.0)), (0.9, "grid", (2.5, 9.0))],
+        constraints=("power_w <= 8",),
+    )
     make_study(
         tmp_path / "cond" / "s1", "grid", [(0.3, "grid", (1.0, 10.0)), (0.7, "grid", (3.0, 2.0))]
     )
@@ -147,6 +153,7 @@ def test_cost_pairs_without_a_baseline_writes_the_finals_pool_pairs_reads(tmp_pa
     text = report.read_text()
     assert "- Baseline: none" in text
     assert "- final normalized HV per seed (this strategy): 0: 0.3600, 1: 0.2100" in text
+    assert "- infeasible: 1 of 4 completed trials, 1 of 4 evaluated points" in text
     res = _run(report, "--strategy", "cond")
     assert res.returncode == 0, res.stderr
     assert "| 0 | 0.3600 | - | - |" in res.stdout and "paired" not in res.stdout.split("##")[-1]
