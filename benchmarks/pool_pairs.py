@@ -20,7 +20,8 @@ the same normalization) each strategy's seeds are also held against the
 grid's final normalized HV in every replayed seed there: how many of those
 goals the strategy's median seed reaches, and the share of (seed, replayed
 goal) pairs in which the strategy is at or above the goal, in how many of its
-seeds it reaches the replayed grids' median, and the difference of the means
+seeds it reaches the replayed grids' median (with the share's 95 %
+Clopper-Pearson interval), and the difference of the means
 with its 95 % Welch interval. The replayed grids are other draws of the same
 kind of front (each point one real training of the table), so this is an
 unpaired comparison.
@@ -106,9 +107,13 @@ def _against_goals(xs: list[float], goals: dict[int, float], source: Path) -> li
         f"(`{source}`, median {goal_mid:.4f}, {min(g):.4f}-{max(g):.4f}): the median seed "
         f"({mid:.4f}) reaches {sum(mid >= y for y in g)} of {len(g)}; "
         f"{pairs} of {len(xs) * len(g)} (seed, replayed goal) pairs at or above the goal",
-        f"- at or above the replayed grids' median in {sum(x >= goal_mid for x in xs)} of "
-        f"{len(xs)} seeds",
     ]
+    k = sum(x >= goal_mid for x in xs)
+    ci = stats.binomtest(k, len(xs)).proportion_ci(0.95)  # Clopper-Pearson
+    lines.append(
+        f"- at or above the replayed grids' median in {k} of {len(xs)} seeds "
+        f"({k / len(xs):.0%} [{ci.low:.0%}, {ci.high:.0%}], 95 % Clopper-Pearson)"
+    )
     if len(xs) >= 2 and len(g) >= 2:
         ci = stats.ttest_ind(xs, g, equal_var=False).confidence_interval(0.95)
         diff = statistics.mean(xs) - statistics.mean(g)

@@ -93,7 +93,8 @@ def test_seeds_without_a_baseline_count_against_replayed_goals_only(tmp_path):
     statistics use seeds 0 and 1 only; the replayed goals use all four. Finals 1.10, 1.00,
     1.20, 1.30 (median 1.15) against goals 1.05, 1.10, 1.15: the median reaches 3 of 3; pairs
     at or above: 2 + 0 + 3 + 3 = 8 of 12; at or above the goals' median (1.10) in 3 of 4. Welch
-    interval by hand: the Welch-Satterthwaite degrees of freedom and the t quantile."""
+    interval by hand (the Welch-Satterthwaite degrees of freedom and the t quantile), and the
+    share's Clopper-Pearson interval from the beta quantiles."""
     a = _report(tmp_path / "a.md", "0: 1.1000 / 1.0000, 1: 1.0000 / 1.0500")
     b = tmp_path / "b.md"
     b.write_text(
@@ -114,7 +115,10 @@ def test_seeds_without_a_baseline_count_against_replayed_goals_only(tmp_path):
     assert "| 5 | 1.2000 | - | - |" in out and "## `cond` (4 seeds)" in out
     assert "minus the baseline, paired (2 seeds)" in out and "in 1 of 2 seeds" in out
     assert "the median seed (1.1500) reaches 3 of 3; 8 of 12 (seed, replayed goal)" in out
-    assert "at or above the replayed grids' median in 3 of 4 seeds" in out
+    lo, hi = stats.beta.ppf(0.025, 3, 4 - 3 + 1), stats.beta.ppf(0.975, 3 + 1, 4 - 3)
+    assert (
+        f"at or above the replayed grids' median in 3 of 4 seeds (75% [{lo:.0%}, {hi:.0%}]" in out
+    )
     x, g = np.array([1.1, 1.0, 1.2, 1.3]), np.array([1.05, 1.10, 1.15])
     vx, vg = x.var(ddof=1) / len(x), g.var(ddof=1) / len(g)
     dof = (vx + vg) ** 2 / (vx**2 / (len(x) - 1) + vg**2 / (len(g) - 1))
