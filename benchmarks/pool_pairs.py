@@ -18,13 +18,14 @@ only.
 With ``--replayed-goals`` (a ``repeat_runs.csv`` of replayed grid sweeps under
 the same normalization) each strategy's seeds are also held against the
 grid's final normalized HV in every replayed seed there: how many of those
-goals the strategy's median seed reaches, and the share of (seed, replayed
-goal) pairs in which the strategy is at or above the goal, in how many of its
+goals the strategy's median seed reaches, the share of (seed, replayed goal)
+pairs in which the strategy is at or above the goal, in how many of its
 seeds it reaches the replayed grids' median (with the share's 95 %
-Clopper-Pearson interval), and the difference of the means
-with its 95 % Welch interval. The replayed grids are other draws of the same
-kind of front (each point one real training of the table), so this is an
-unpaired comparison.
+Clopper-Pearson interval), the difference of the means with its 95 % Welch
+interval, and the difference of the medians with its 95 % percentile
+bootstrap interval (each sample resampled on its own). The replayed grids
+are other draws of the same kind of front (each point one real training of
+the table), so this is an unpaired comparison.
 
 Usage::
 
@@ -42,6 +43,8 @@ import re
 import statistics
 import sys
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -120,6 +123,17 @@ def _against_goals(xs: list[float], goals: dict[int, float], source: Path) -> li
         lines.append(
             f"- minus the replayed grids, unpaired: mean {diff:+.4f} "
             f"[{ci.low:+.4f}, {ci.high:+.4f}] (95 % Welch interval)"
+        )
+        med = stats.bootstrap(
+            (xs, g),
+            lambda a, b, axis: np.median(a, axis=axis) - np.median(b, axis=axis),
+            method="percentile",
+            n_resamples=9999,
+            random_state=0,
+        ).confidence_interval
+        lines.append(
+            f"- minus the replayed grids, unpaired: median {mid - goal_mid:+.4f} "
+            f"[{med.low:+.4f}, {med.high:+.4f}] (95 % percentile bootstrap, 9,999 resamples)"
         )
     return lines
 

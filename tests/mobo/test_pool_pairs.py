@@ -125,6 +125,20 @@ def test_seeds_without_a_baseline_count_against_replayed_goals_only(tmp_path):
     half = stats.t.ppf(0.975, dof) * np.sqrt(vx + vg)
     d = x.mean() - g.mean()
     assert f"mean {d:+.4f} [{d - half:+.4f}, {d + half:+.4f}] (95 % Welch interval)" in out
+    assert "median +0.0500 [" in out  # 1.15 - 1.10
+
+
+def test_the_median_difference_interval_of_constant_samples_is_a_point(tmp_path):
+    """Every seed 1.2000, every goal 1.0500: each resample's median difference is 0.15."""
+    a = _report(tmp_path / "a.md", "0: 1.2000 / 1.0000, 1: 1.2000 / 1.0500, 2: 1.2000 / 1.0")
+    runs = tmp_path / "repeat_runs.csv"
+    runs.write_text(
+        "strategy,seed,final,hypervolume_normalized\ngrid,0,True,1.05\ngrid,1,True,1.05\n",
+        encoding="utf-8",
+    )
+    res = _run(a, "--strategy", "cond", "--replayed-goals", runs)
+    assert res.returncode == 0, res.stderr
+    assert "unpaired: median +0.1500 [+0.1500, +0.1500] (95 % percentile bootstrap" in res.stdout
 
 
 def test_cost_pairs_without_a_baseline_writes_the_finals_pool_pairs_reads(tmp_path):
