@@ -32,6 +32,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.conditioned_simplex import trial_dir  # noqa: E402
 from records import read_result  # noqa: E402
 from twin.env_config import THETA_SCALE_RAD  # noqa: E402
 
@@ -82,7 +83,7 @@ def main() -> int:
     for s in seeds:
         path = Path(f"{args.trials}{s}")
         study = (path / "study.json").is_file()
-        cond = read_result(path / "trials" / "0000" if study else path)
+        cond = read_result(trial_dir(path))
         health = policy_health([*cond.checkpoint_fronts, cond.front])
         steps, spin, n, low = health[-1]
         worst = max(health, key=lambda h: h[1])

@@ -83,23 +83,35 @@ def _first_study(specs: list[str], seeds: list[int]) -> Path:
     raise SystemExit(f"no study of {', '.join(specs)} for seeds {seeds}")
 
 
-def _unpaired(runs: dict, infeasible: str) -> list[str]:
-    """A strategy's progression and per-seed finals, with no baseline to pair them with."""
+def _progression(runs: dict, base_steps: float | None = None) -> list[str]:
+    """The mean over seeds after each trial (as long as every seed has it), with the env
+    steps as a share of the baseline's when there is one."""
+    share = base_steps is not None
     lines = [
         "Mean over seeds after each trial:",
         "",
-        "| trials | env steps | trial wall time [s] | normalized HV | IGD+ | paper HV |",
-        "|---:|---:|---:|---:|---:|---:|",
+        "| trials | env steps | "
+        + ("% of baseline steps | " if share else "")
+        + "trial wall time [s] | normalized HV | IGD+ | paper HV |",
+        "|---:|---:|---:|---:|---:|---:|" + ("---:|" if share else ""),
     ]
     for k in range(min(len(r) for r in runs.values())):
         at = [r[k] for r in runs.values()]
+        steps = statistics.mean(c.env_steps for c in at)
         lines.append(
-            f"| {k + 1} | {statistics.mean(c.env_steps for c in at):,.0f} | "
-            f"{statistics.mean(c.wall_seconds for c in at):.0f} | "
+            f"| {k + 1} | {steps:,.0f} | "
+            + (f"{100 * steps / base_steps:.0f} % | " if share else "")
+            + f"{statistics.mean(c.wall_seconds for c in at):.0f} | "
             f"{statistics.mean(c.metrics.hypervolume_normalized for c in at):.4f} | "
             f"{statistics.mean(c.metrics.igd_plus for c in at):.4f} | "
             f"{statistics.mean(c.metrics.hypervolume for c in at):.2f} |"
         )
+    return lines
+
+
+def _unpaired(runs: dict, infeasible: str) -> list[str]:
+    """A strategy's progression and per-seed finals, with no baseline to pair them with."""
+    lines = _progression(runs)
     final = {s: r[-1] for s, r in sorted(runs.items())}
     nhv = [c.metrics.hypervolume_normalized for c in final.values()]
     return lines + [
@@ -169,25 +181,8 @@ def main() -> int:
         if not base:
             lines += _unpaired(runs, _infeasible(dirs))
             continue
-        lines += [
-            "Mean over seeds after each trial:",
-            "",
-            "| trials | env steps | % of baseline steps | trial wall time [s] | normalized HV | IGD+ | paper HV |",
-            "|---:|---:|---:|---:|---:|---:|---:|",
-        ]
         base_steps = statistics.mean(base[s][-1].env_steps for s in done)
-        for k in range(max(len(r) for r in runs.values())):
-            at = [r[k] for r in runs.values() if len(r) > k]
-            if len(at) < len(runs):
-                continue
-            steps = statistics.mean(c.env_steps for c in at)
-            lines.append(
-                f"| {k + 1} | {steps:,.0f} | {100 * steps / base_steps:.0f} % | "
-                f"{statistics.mean(c.wall_seconds for c in at):.0f} | "
-                f"{statistics.mean(c.metrics.hypervolume_normalized for c in at):.4f} | "
-                f"{statistics.mean(c.metrics.igd_plus for c in at):.4f} | "
-                f"{statistics.mean(c.metrics.hypervolume for c in at):.2f} |"
-            )
+        lines += _progression(runs, base_steps)
         final = {s: runs[s][-1] for s in done}
         d_nhv = [
             final[s].metrics.hypervolume_normalized - base[s][-1].metrics.hypervolume_normalized
