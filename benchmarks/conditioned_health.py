@@ -5,8 +5,10 @@ at +-1 and its tracking term clipped at its maximum (``twin.env``), so nothing
 in the reward points the way back: a conditioned training that falls into
 spinning at most weights can stay there. For each seed ``s`` this reads the
 conditioned trial (``<trials><s>``: a trial folder or a ``conditioned``
-sweep's study folder, whose first trial it is) and, when the sweep has one,
-its fine-tune trial (the study's second), and reports per saved policy
+sweep's study folder, whose leading trials are its conditioned trials: the
+first and any restarts) and, when the sweep has one, its fine-tune trial
+(the first trial after them, on the row of the conditioned trial it started
+from), and reports per conditioned trial and saved policy
 (every checkpoint and the final one) how many of its lattice rollouts spin
 (largest |pitch| above 90 deg, the observation's and the tracking term's
 limit) and its lowest tracking error; per seed the first policy whose lowest
@@ -32,8 +34,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.conditioned_simplex import trial_dir  # noqa: E402
-from records import read_result  # noqa: E402
+from records import read_request, read_result  # noqa: E402
 from twin.env_config import THETA_SCALE_RAD  # noqa: E402
 
 #: |pitch| [deg] beyond which the pitch observation saturates and the tracking term is clipped.
@@ -57,6 +58,20 @@ def first_tracking(health: Sequence[tuple[int, int, int, float]], tracks: float)
     return next((steps for steps, _, _, low in health if low < tracks), None)
 
 
+def conditioned_trials(path: Path) -> tuple[list[Path], Path | None]:
+    """A trial folder alone, or a study's leading conditioned trials (requests with
+    ``conditioning``) and the first trial after them (the fine-tune; ``None`` without one)."""
+    if not (path / "study.json").is_file():
+        return [path], None
+    trials = sorted(d for d in (path / "trials").iterdir() if d.is_dir())
+    cond = []
+    for d in trials:
+        if read_request(d).conditioning is None:
+            return cond, d
+        cond.append(d)
+    return cond, None
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--trials", required=True, help="conditioned trial or study folder prefix")
@@ -74,42 +89,52 @@ def main() -> int:
         f"A rollout spins when its largest |pitch| exceeds {SPIN_DEG:g} deg. A policy tracks "
         f"when its lowest tracking error over the lattice is below {args.tracks:g} deg.",
         "",
-        "| seed | final: spinning rollouts | final: lowest error [deg] | "
+        "| seed | trial | final: spinning rollouts | final: lowest error [deg] | "
         "most spinning (at steps) | tracks from [steps] | fine-tune error [deg] | "
         "fine-tune max pitch [deg] |",
-        "|---:|---:|---:|---:|---:|---:|---:|",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    failed, late = [], []
+    failed, late, restarted = [], [], []
     for s in seeds:
         path = Path(f"{args.trials}{s}")
-        study = (path / "study.json").is_file()
-        cond = read_result(trial_dir(path))
-        health = policy_health([*cond.checkpoint_fronts, cond.front])
-        steps, spin, n, low = health[-1]
-        worst = max(health, key=lambda h: h[1])
-        start = first_tracking(health, args.tracks)
-        ft = path / "trials" / "0001"
-        if study and (ft / "result.json").is_file():
+        trials, ft = conditioned_trials(path)
+        parent = None
+        if ft is not None and (ft / "result.json").is_file():
             r = read_result(ft)
-            ft_err = f"{r.objectives.tracking_error_deg:.2f}"
-            ft_pitch = f"{r.actuator.max_abs_pitch_deg:.0f}"
-        else:
-            ft_err = ft_pitch = "-"
-        if start is None:
+            parent = read_request(ft).parent
+            ft_cells = (
+                f"{r.objectives.tracking_error_deg:.2f}",
+                f"{r.actuator.max_abs_pitch_deg:.0f}",
+            )
+        starts = []
+        for d in trials:
+            cond = read_result(d)
+            health = policy_health([*cond.checkpoint_fronts, cond.front])
+            steps, spin, n, low = health[-1]
+            worst = max(health, key=lambda h: h[1])
+            start = first_tracking(health, args.tracks)
+            starts.append(start)
+            if start is not None and start > steps / 2:
+                late.append(f"{s}/{d.name}" if len(trials) > 1 else str(s))
+            own = parent is not None and Path(parent.trial).name == d.name
+            ft_err, ft_pitch = ft_cells if own else ("-", "-")
+            lines.append(
+                f"| {s} | {d.name} | {spin} of {n} | {low:.2f} | "
+                f"{f'{worst[1]} at {worst[0]:,}' if worst[1] else '0'} | "
+                f"{'never' if start is None else f'{start:,}'} | {ft_err} | {ft_pitch} |"
+            )
+        if starts[0] is None and len(trials) > 1:
+            restarted.append(s)
+        if all(start is None for start in starts):
             failed.append(s)
-        elif start > steps / 2:
-            late.append(s)
-        lines.append(
-            f"| {s} | {spin} of {n} | {low:.2f} | "
-            f"{f'{worst[1]} at {worst[0]:,}' if worst[1] else '0'} | "
-            f"{'never' if start is None else f'{start:,}'} | {ft_err} | {ft_pitch} |"
-        )
     lines += [
         "",
-        f"- never tracks: {len(failed)} of {len(seeds)} seeds"
+        f"- never tracks (no conditioned trial): {len(failed)} of {len(seeds)} seeds"
         + (f" ({', '.join(map(str, failed))})" if failed else ""),
+        f"- restarted (the first never tracks): {len(restarted)} of {len(seeds)}"
+        + (f" ({', '.join(map(str, restarted))})" if restarted else ""),
         f"- tracks only in the second half of the training: {len(late)} of {len(seeds)}"
-        + (f" ({', '.join(map(str, late))})" if late else ""),
+        + (f" ({', '.join(late)})" if late else ""),
         "",
     ]
     args.out.parent.mkdir(parents=True, exist_ok=True)

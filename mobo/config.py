@@ -148,6 +148,15 @@ class StudyConfig:
     lowend_timesteps: int | None = None
     """Strategy ``conditioned``: training steps of the first fine-tuning trial, at the
     low-error end (alpha 0, or the tracking vertex); ``None`` = ``finetune_timesteps``."""
+    restarts: int = 0
+    """Strategy ``conditioned``: how many times a conditioned trial none of whose rollouts
+    tracks (tracking error below ``restart_error_deg``) is trained again with a new seed."""
+    restart_error_deg: float = 10.0
+    """Strategy ``conditioned``: the tracking error [deg] below which a conditioned trial's
+    rollout tracks (``restarts``)."""
+    finetunes: int | None = None
+    """Strategy ``conditioned``: at most this many fine-tuning trials; ``None`` = the rest of
+    the budget. With room for ``restarts``, the sweep may end before the budget."""
     feasibility_guard: str = "none"
     """``"monotone"``: a guided suggestion that no feasible trial certifies is moved to the
     nearest weights one does (:mod:`mobo.strategies.guard`); ``"unrefuted"``: the same, and
@@ -227,6 +236,11 @@ class StudyConfig:
             out["warm_start_timesteps"] = self.warm_start_timesteps
         if self.lowend_timesteps is not None:  # added later: left out unset, as above
             out["lowend_timesteps"] = self.lowend_timesteps
+        if self.restarts:  # added later: left out at their defaults, as above
+            out["restarts"] = self.restarts
+            out["restart_error_deg"] = self.restart_error_deg
+        if self.finetunes is not None:
+            out["finetunes"] = self.finetunes
         if self.feasibility_guard != "none":  # added later: left out at its default, as above
             out["feasibility_guard"] = self.feasibility_guard
         if self.reseed:  # added later: left out at its default, as above
@@ -352,6 +366,23 @@ class StudyConfig:
                     "conditioning.distribution",
                     f"three objectives need distribution 'simplex', got {dist!r}",
                 )
+        r = self.restarts
+        if isinstance(r, bool) or not isinstance(r, int) or r < 0:
+            bad("restarts", f"must be an integer >= 0 (conditioned trainings), got {r!r}")
+        e = self.restart_error_deg
+        if isinstance(e, bool) or not isinstance(e, (int, float)) or not (0 < e < math.inf):
+            bad("restart_error_deg", f"must be a number > 0 (deg), got {e!r}")
+        f = self.finetunes
+        if f is not None and (isinstance(f, bool) or not isinstance(f, int) or f < 0):
+            bad("finetunes", f"must be an integer >= 0 (fine-tuning trials), got {f!r}")
+        if conditioned and r and "tracking_error_deg" not in self.objectives:
+            bad("restarts", "needs tracking_error_deg among the objectives (what tracks)")
+        if conditioned and f is not None and 1 + r + f > self.budget:
+            bad(
+                "budget",
+                f"{self.budget} has no room for the conditioned trial, its {r} restart(s) "
+                f"and {f} fine-tuning trial(s): {1 + r + f} trials",
+            )
         if self.finetune_strategy not in FINETUNE_STRATEGIES:
             bad(
                 "finetune_strategy",

@@ -259,7 +259,9 @@ class _Driver:
             return True  # Ax may give fewer candidates than asked (e.g. at the Sobol -> BO switch): ask again
         if not self.executor.running():
             if all(r.final for r in records) and (
-                len(records) >= self.config.budget or self.steps_spent
+                len(records) >= self.config.budget
+                or self.steps_spent
+                or self.strategy.finished(records)
             ):
                 return False
             raise SweepError(

@@ -78,6 +78,11 @@ class Strategy(ABC):
     def suggest(self, records: Sequence[TrialRecord], n: int) -> list[Suggestion]:
         """Up to ``n`` new alpha values (fewer, even none, if the strategy must wait for data)."""
 
+    def finished(self, records: Sequence[TrialRecord]) -> bool:
+        """Whether the strategy has no more trials to suggest (before the budget is spent):
+        the sweep then ends once every trial is final. ``False`` unless a strategy says so."""
+        return False
+
 
 @dataclass(frozen=True)
 class Observed:

@@ -26,6 +26,20 @@ trial's parent is the union point nearest its weights. The first fine-tunes
 the tracking vertex (the low-error end), the next weights come from the
 per-weight strategy over the simplex (:mod:`mobo.strategies.simplex`).
 
+**Restarts** (``restarts > 0``): a conditioned training can fall into a policy
+that never tracks (with three objectives: one that spins the beam past the
+pitch observation's range at most weights, where nothing in the reward points
+back). When no saved policy of any conditioned trial so far (a checkpoint or
+the final one) has a rollout with a tracking error below
+``restart_error_deg``, the next trial is the first conditioned request again
+with a training seed one above theirs (generator ``restart``), at most
+``restarts`` times (a failed restart counts). The fine-tuning trials then
+start from the completed conditioned trial whose best rollout tracks best,
+and every conditioned trial's points shape the front. ``finetunes`` caps the
+fine-tuning trials, so that a budget with room for a restart is not spent on
+more fine-tuning when none is needed: the sweep then ends before the budget
+(:meth:`Strategy.finished`).
+
 The strategy waits while the conditioned trial runs, and raises
 :class:`~mobo.errors.ConditionedTrialError` when it failed: its front and
 policies are what every later trial builds on.
@@ -34,6 +48,7 @@ policies are what every later trial builds on.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -63,6 +78,10 @@ class ConditionedStrategy(Strategy):
         dt: the env's step [s] (``ols``'s reward scale).
         objectives: the study's objectives: two, or the three the simplex conditioning trains.
         lowend_timesteps: training steps of the low-end fine-tune (``None``: as the others).
+        restarts: how many times a conditioned trial that never tracks is trained again.
+        restart_error_deg: a conditioned trial tracks when one of its rollouts has a
+            tracking error [deg] below this.
+        finetunes: at most this many fine-tuning trials (``None``: the rest of the budget).
     """
 
     name = "conditioned"
@@ -76,8 +95,14 @@ class ConditionedStrategy(Strategy):
         dt: float = 0.1,
         objectives: Sequence[str] = OBJECTIVE_NAMES,
         lowend_timesteps: int | None = None,
+        restarts: int = 0,
+        restart_error_deg: float = 10.0,
+        finetunes: int | None = None,
     ):
         self.conditioning = dict(conditioning or {})
+        self.restarts = int(restarts)
+        self.restart_error_deg = float(restart_error_deg)
+        self.finetunes = None if finetunes is None else int(finetunes)
         self.finetune_timesteps = int(finetune_timesteps)
         self.lowend_timesteps = int(lowend_timesteps or finetune_timesteps)
         self.min_spacing = float(min_spacing)
@@ -98,31 +123,67 @@ class ConditionedStrategy(Strategy):
         j = self.objectives.index("tracking_error_deg")
         return tuple(1.0 if i == j else 0.0 for i in range(self.k))
 
+    @staticmethod
+    def conditioned_trials(records: Sequence[TrialRecord]) -> list[TrialRecord]:
+        """The leading conditioned trials: the first and its restarts (requests with
+        ``conditioning``); the fine-tuning trials follow them."""
+        out = []
+        for r in records:
+            if r.request.conditioning is None:
+                break
+            out.append(r)
+        return out
+
+    def best_error(self, rec: TrialRecord) -> float:
+        """The lowest tracking error [deg] of any rollout of a completed conditioned trial
+        (every saved policy's, feasible or not); ``inf`` without one."""
+        from ..cost import trial_points
+
+        j = self.objectives.index("tracking_error_deg")
+        errors = [float(sp.objectives[j]) for sp in trial_points(rec, feasible_only=False)]
+        return min(errors, default=math.inf)
+
+    def _base(self, conditioned: Sequence[TrialRecord]) -> TrialRecord:
+        """The conditioned trial the fine-tuning trials start from: the one that tracks best."""
+        return min(conditioned, key=self.best_error)
+
     def observed_points(self, records: Sequence[TrialRecord]) -> simplex.Points:
-        """``k > 2``: every feasible point of trial 1's fronts as seeded points (at its
-        weights, in objective order), the fine-tuning trials as tried weights."""
+        """``k > 2``: every feasible point of the conditioned trials' fronts as seeded points
+        (at its weights, in objective order), the fine-tuning trials as tried weights."""
         from ..cost import trial_points
 
         terms = [METRICS[n].reward_term for n in self.objectives]
+        conditioned = self.conditioned_trials(records)
         seeds = []
-        for sp in trial_points(records[0]):
-            w = term_weights(sp.alpha, sp.wear_weight)
-            seeds.append((tuple(max(0.0, w[t]) for t in terms), tuple(sp.objectives)))
-        own = simplex.Points.of(records[1:])
+        for rec in conditioned:
+            for sp in trial_points(rec):
+                w = term_weights(sp.alpha, sp.wear_weight)
+                seeds.append((tuple(max(0.0, w[t]) for t in terms), tuple(sp.objectives)))
+        own = simplex.Points.of(records[len(conditioned) :])
         return simplex.Points(tuple(seeds) + own.done, own.failed, own.pending, seeded=len(seeds))
 
     def observed(self, records: Sequence[TrialRecord]) -> Observed:
-        """The union front of trial 1 as seeded points, the fine-tuning trials as tried alphas."""
-        first = records[0]
-        res = first.result
-        assert res is not None and first.objectives is not None
-        seeds = (
-            [(float(p.alpha), p.objectives.as_tuple()) for p in res.union_front]
-            if res.union_front
-            else [(float(first.alpha), tuple(first.objectives))]
-        )
-        own = Observed.of(records[1:])
+        """The union fronts of the conditioned trials as seeded points, the fine-tuning trials
+        as tried alphas."""
+        conditioned = self.conditioned_trials(records)
+        seeds: list[tuple[float, tuple[float, ...]]] = []
+        for rec in conditioned:
+            res = rec.result
+            if res is None or rec.objectives is None:
+                continue  # a failed restart: nothing to seed
+            seeds += (
+                [(float(p.alpha), p.objectives.as_tuple()) for p in res.union_front]
+                if res.union_front
+                else [(float(rec.alpha), tuple(rec.objectives))]
+            )
+        own = Observed.of(records[len(conditioned) :])
         return Observed(tuple(seeds) + own.done, own.failed, own.pending, seeded=len(seeds))
+
+    def finished(self, records: Sequence[TrialRecord]) -> bool:
+        """With ``finetunes``: once that many fine-tuning trials exist."""
+        if self.finetunes is None:
+            return False
+        return len(records) - len(self.conditioned_trials(records)) >= self.finetunes
 
     def _step(self, obs: Observed) -> Suggestion | None:
         if not obs.is_tried(0.0) and obs.clearance(0.0, pending_only=True) > EPS:
@@ -139,17 +200,27 @@ class ConditionedStrategy(Strategy):
                 first = Suggestion.at(self._low_end, "conditioned", extra)
                 return [dataclasses.replace(first, request=request)]
             return [Suggestion(0.0, "conditioned", extra, request=request)]
-        first = records[0]
-        if not first.final:
+        conditioned = self.conditioned_trials(records)
+        last = conditioned[-1]
+        if not last.final:
             return []  # the fine-tuning trials need its front and policies
-        if not first.completed or first.objectives is None:
-            err = first.result.error if first.result is not None else None
+        done = [r for r in conditioned if r.completed and r.objectives is not None]
+        if not done:
+            err = last.result.error if last.result is not None else None
             raise ConditionedTrialError(
-                first.path,
-                first.trial_id,
+                last.path,
+                last.trial_id,
                 err.type if err else "no objectives",
                 (err.message.splitlines() or [""])[0] if err else "the result has no objectives",
             )
+        if self.finished(records):
+            return []
+        first = self._base(done)
+        if len(conditioned) == len(records) and len(conditioned) <= self.restarts:
+            if self.best_error(first) >= self.restart_error_deg:  # none tracks: train again
+                return [self._restart(conditioned, first)]
+        if self.finetunes is not None:
+            n = min(n, self.finetunes - (len(records) - len(conditioned)))
         if self.k > 2:
             return self._finetunes_simplex(first, self.observed_points(records), n)
         obs = self.observed(records)
@@ -170,6 +241,18 @@ class ConditionedStrategy(Strategy):
             )
             obs = obs.plus_pending(s.alpha)
         return out
+
+    def _restart(self, conditioned: Sequence[TrialRecord], best: TrialRecord) -> Suggestion:
+        """The first conditioned trial's request again, with a training seed one above any
+        conditioned trial's so far, because none tracks (``best``: the one nearest to)."""
+        seed = max(int(r.request.seed) for r in conditioned) + 1
+        why = {"restart_of": best.trial_id, "restart_best_error_deg": self.best_error(best)}
+        request = {"conditioning": self.conditioning, "seed": seed}
+        extra = {"conditioning": self.conditioning, **why}
+        if self.k > 2:
+            s = Suggestion.at(self._low_end, "restart", extra)
+            return dataclasses.replace(s, request=request)
+        return Suggestion(float(conditioned[0].alpha), "restart", extra, request=request)
 
     def _steps(self, s: Suggestion) -> int:
         """The training steps of a fine-tuning trial: ``lowend_timesteps`` at the low end."""

@@ -28,6 +28,8 @@ Behaviour is set by ``request.train["fake"]`` (a dict, default ``{}``):
   themselves (a crash at interpreter exit),
 * ``deaf_ids``: trial ids that ignore SIGTERM (a trial stuck where no handler runs),
 * ``no_actuator_ids``: trial ids whose completed result has no actuator metrics,
+* ``spin_ids``: conditioned trial ids whose every rollout is 30 deg worse in tracking error
+  (a conditioned training that never tracks),
 * ``calls_log``: file to which ``start <id>`` and ``done <id>`` lines are appended.
 
 Every completed trial saves a stand-in ``policy.zip`` (bytes naming the trial)
@@ -106,8 +108,9 @@ def toy_front(a: float, checkpoint: bool, top: float) -> tuple[float, float]:
     return (e - 0.5, p - 0.5) if abs(a - top) < 1e-12 else (e + 1.0, p + 1.0)
 
 
-def conditioned_fields(d: Path, req, steps: int) -> dict:
-    """The v2 fields of a conditioned fake result (front, checkpoint fronts, union, sha256)."""
+def conditioned_fields(d: Path, req, steps: int, spin: float = 0.0) -> dict:
+    """The v2 fields of a conditioned fake result (front, checkpoint fronts, union, sha256);
+    every tracking error ``spin`` deg worse."""
     cond = ConditioningConfig.from_dict(req.conditioning or {})
     alphas, top = cond.eval_alphas, max(cond.eval_alphas)
     fronts = []
@@ -119,9 +122,10 @@ def conditioned_fields(d: Path, req, steps: int) -> dict:
         sha = _save_policy(d, policy, f"fake conditioned policy {req.trial_id} {label}\n")
         points = []
         if cond.observes_wear:
-            points = [_simplex_point(d, label, a, w, ckpt) for a, w in cond.eval_points()]
+            points = [_simplex_point(d, label, a, w, ckpt, spin) for a, w in cond.eval_points()]
         for a in [] if cond.observes_wear else alphas:
             e, p = toy_front(a, ckpt, top)
+            e += spin
             trace = f"fronts/{label}/a{a:.6f}.csv"
             (d / trace).parent.mkdir(parents=True, exist_ok=True)
             (d / trace).write_text(
@@ -136,10 +140,11 @@ def conditioned_fields(d: Path, req, steps: int) -> dict:
             PolicyFront(label=label, policy=policy, policy_sha256=sha, timesteps=ts, points=points)
         )
     e, p = toy_front(req.alpha, False, top)
+    e += spin
     actuator = None
     if cond.observes_wear:
         w = req.reward_weights
-        own = _simplex_point(d, "final", w["energy"], w["wear"], False)
+        own = _simplex_point(d, "final", w["energy"], w["wear"], False, spin)
         (e, p), actuator = own.objectives.as_tuple(), own.actuator
     return dict(
         objectives=Objectives(tracking_error_deg=e, power_w=p),
@@ -153,12 +158,15 @@ def conditioned_fields(d: Path, req, steps: int) -> dict:
     )
 
 
-def _simplex_point(d: Path, label: str, a: float, w: float, checkpoint: bool) -> FrontPoint:
+def _simplex_point(
+    d: Path, label: str, a: float, w: float, checkpoint: bool, spin: float = 0.0
+) -> FrontPoint:
     """A simplex-conditioned policy's point at ``(a, w)`` (see the module docstring)."""
     m = point(1.0 - a - w, a, w)
     shift = (-0.5 if abs(a - 1.0) < 1e-12 else 1.0) if checkpoint else 0.5
     for k in ("tracking_error_deg", "power_w", "voltage_tv_v_per_s"):
         m[k] += shift
+    m["tracking_error_deg"] += spin
     trace = f"fronts/{label}/a{a:g}_w{w:g}.csv"
     (d / trace).parent.mkdir(parents=True, exist_ok=True)
     (d / trace).write_text("time_s,theta_deg,theta_ref_deg,u_v,power_w\n0.0,0.0,10.0,0.0,1.0\n")
@@ -285,7 +293,7 @@ def main(trial_dir: str) -> int:
             training_steps=steps,
             total_training_steps=steps,
             **common,
-            **conditioned_fields(d, req, steps),
+            **conditioned_fields(d, req, steps, 30.0 if tid in fake.get("spin_ids", []) else 0.0),
         )
     else:
         w = req.reward_weights

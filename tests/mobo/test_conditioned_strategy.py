@@ -459,3 +459,117 @@ def test_the_low_end_fine_tune_can_train_longer_than_the_others(fake_config, tmp
     with pytest.raises(StudyConfigError) as err:
         conditioned(fake_config, lowend_timesteps=0)
     assert err.value.field == "lowend_timesteps"
+
+
+def _with_fake(cfg, **fake):
+    return cfg.replace(train={**cfg.train, "fake": {**cfg.train["fake"], **fake}})
+
+
+def test_a_conditioned_trial_that_never_tracks_is_trained_again_with_a_new_seed(
+    fake_config, tmp_path
+):
+    """Trial 0000 tracks no better than 2.5 + 30 deg (> 10): the next trial is the same
+    conditioned request with seed + 1; the fine-tune starts from the restart, which tracks
+    (its best rollout 2.5 deg), and the sweep ends after one fine-tune though the budget has
+    room for more."""
+    cfg = _with_fake(conditioned(fake_config, budget=4, restarts=2, finetunes=1), spin_ids=["0000"])
+    study = tmp_path / "restart"
+    summary = run_sweep(study, cfg, out=None)
+    assert (summary.completed, summary.failed) == (3, 0)
+    reqs = _requests(study)
+    assert [r.get("conditioning") for r in reqs] == [COND, COND, None]
+    assert reqs[1]["seed"] == reqs[0]["seed"] + 1
+    assert reqs[1]["alpha"] == 0.0 and reqs[1].get("parent") is None
+    assert reqs[2]["parent"]["trial"] == "../0001"  # the restart tracks: its policies
+    assert reqs[2]["alpha"] == 0.0 and reqs[2]["seed"] == reqs[0]["seed"]
+    sug = json.loads((study / "trials" / "0001" / "suggestion.json").read_text())
+    assert sug["generator"] == "restart" and sug["restart_of"] == "0000"
+    assert sug["restart_best_error_deg"] == pytest.approx(2.5 + 30.0)
+    # every conditioned trial's points are on the study's points, the spinning ones first
+    recs = Study.load(study).records()
+    pts = study_objectives(recs)
+    assert pts[:3] == [(e + 30.0, p) for e, p in UNION] and pts[3:6] == UNION
+    # the cost counts the restart's steps too: 1000 + 1000 + 100
+    assert [c.env_steps for c in cost_progression(recs, (60.0, 105.6))] == [1000, 2000, 2100]
+
+
+def test_restarts_stop_at_their_cap_and_the_fine_tune_starts_from_the_best(fake_config, tmp_path):
+    """No conditioned trial tracks below 1 deg (the fake's best is 2.5): two restarts, then
+    the fine-tune from the one nearest to tracking (0001, which does not spin)."""
+    cfg = _with_fake(
+        conditioned(fake_config, budget=5, restarts=2, finetunes=1, restart_error_deg=1.0),
+        spin_ids=["0000", "0002"],
+    )
+    study = tmp_path / "cap"
+    assert run_sweep(study, cfg, out=None).completed == 4
+    reqs = _requests(study)
+    assert [r.get("conditioning") is not None for r in reqs] == [True, True, True, False]
+    assert [r["seed"] for r in reqs[:3]] == [reqs[0]["seed"] + i for i in range(3)]
+    assert reqs[3]["parent"]["trial"] == "../0001"
+
+
+def test_a_tracking_conditioned_trial_is_not_restarted_and_the_requests_are_unchanged(
+    fake_config, tmp_path
+):
+    plain = tmp_path / "plain"
+    run_sweep(plain, conditioned(fake_config, budget=2), out=None)
+    again = tmp_path / "again"
+    cfg = conditioned(fake_config, budget=3, restarts=1, finetunes=1)
+    assert run_sweep(again, cfg, out=None).completed == 2  # ends before its budget
+
+    def same(study):  # every field but the study's name
+        return [{k: v for k, v in r.items() if k != "study"} for r in _requests(study)]
+
+    assert same(again) == same(plain)
+    # resuming the finished study suggests nothing more
+    assert run_sweep(again, cfg, out=None).completed == 2 and len(_requests(again)) == 2
+
+
+def test_a_failed_restart_counts_and_the_fine_tune_starts_from_the_completed_trial(
+    fake_config, tmp_path
+):
+    cfg = _with_fake(
+        conditioned(fake_config, budget=3, restarts=1, finetunes=1),
+        spin_ids=["0000"],
+        fail_ids=["0001"],
+    )
+    study = tmp_path / "failed"
+    summary = run_sweep(study, cfg, out=None)
+    assert (summary.completed, summary.failed) == (2, 1)
+    assert _requests(study)[2]["parent"]["trial"] == "../0000"
+
+
+def test_restart_fields_are_checked_and_in_the_identity_only_when_set(fake_config):
+    cfg = conditioned(fake_config, budget=3, restarts=1, finetunes=1)
+    ident = cfg.identity()
+    assert (ident["restarts"], ident["restart_error_deg"], ident["finetunes"]) == (1, 10.0, 1)
+    plain = conditioned(fake_config).identity()
+    assert not {"restarts", "restart_error_deg", "finetunes"} & set(plain)  # older studies resume
+    for field, value in (("restarts", -1), ("restart_error_deg", 0.0), ("finetunes", 1.5)):
+        with pytest.raises(StudyConfigError) as err:
+            conditioned(fake_config, **{field: value})
+        assert err.value.field == field
+    with pytest.raises(StudyConfigError) as err:  # 1 + 2 + 1 trials do not fit in 3
+        conditioned(fake_config, budget=3, restarts=2, finetunes=1)
+    assert err.value.field == "budget" and "4 trials" in str(err.value)
+
+
+def test_a_three_objective_restart_asks_the_simplex_again_at_the_tracking_vertex(
+    fake_config, tmp_path
+):
+    cfg = _with_fake(
+        conditioned(fake_config, budget=3, restarts=1, finetunes=1).replace(
+            objectives=THREE,
+            conditioning=SIMPLEX_COND,
+            reference_point=(60.0, 250.0, 500.0),
+        ),
+        spin_ids=["0000"],
+    )
+    study = tmp_path / "cond3"
+    assert run_sweep(study, cfg, out=None).completed == 3
+    reqs = _requests(study)
+    assert reqs[1]["conditioning"] == {"distribution": "simplex", **SIMPLEX_COND}
+    assert reqs[1]["weights"] == {"tracking": 1.0, "energy": 0.0, "wear": 0.0}
+    assert reqs[1]["seed"] == reqs[0]["seed"] + 1
+    assert reqs[2]["parent"]["trial"] == "../0001"
+    assert reqs[2]["env"] == {"observe_alpha": True, "observe_wear": True}

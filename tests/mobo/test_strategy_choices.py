@@ -198,9 +198,10 @@ def test_registry_builds_every_strategy_and_the_config_names_them():
     for name, info in STRATEGIES.items():
         s = make_strategy(StudyConfig(strategy=name), REF)
         assert s.name == name, name
-        # grid_points, lowend_timesteps, feasibility_guard and reseed are in the identity once set (at
-        # their defaults they are left out: old studies resume)
-        own = {k: v for k, v in (("grid_points", 11), ("lowend_timesteps", 5)) if k in info.fields}
+        # grid_points, lowend_timesteps, restarts, finetunes, feasibility_guard and reseed are in
+        # the identity once set (at their defaults they are left out: old studies resume)
+        set_ = (("grid_points", 11), ("lowend_timesteps", 5), ("restarts", 1), ("finetunes", 0))
+        own = {k: v for k, v in set_ if k in info.fields}
         if "feasibility_guard" in info.fields:
             own.update(feasibility_guard="monotone", constraints=("current_peak_a <= 1.8",))
         if "reseed" in info.fields:
