@@ -4,8 +4,8 @@ Two checks, each printing how many pairs agree exactly (objectives and actuator
 metrics, every digit):
 
 * ``trials A B``: the completed trials of study ``A`` paired with those of
-  study ``B`` by reward weights and seed (e.g. a grid-coarse sweep against the
-  grid sweep of the same seed);
+  study ``B`` (or the rows of replay table ``B``) by reward weights and seed
+  (e.g. a grid-coarse sweep against the grid sweep of the same seed);
 * ``front TRIAL_A LABEL_A TRIAL_B LABEL_B``: the points of one policy front of
   conditioned trial ``TRIAL_A`` (``final`` or a checkpoint's step count)
   against one of ``TRIAL_B``, paired by their weights (e.g. a checkpoint of a
@@ -14,6 +14,7 @@ metrics, every digit):
 Usage::
 
     python benchmarks/reproduced.py trials runs/three-real/coarse-s0 runs/dense3/seed0
+    python benchmarks/reproduced.py trials runs/repro/s0 docs/results/three/dense/replay_table.json
     python benchmarks/reproduced.py front runs/three-cond/s0/trials/0000 0003000320 runs/cond3/c553/s0 final
 """
 
@@ -26,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from records import read_request, read_result  # noqa: E402
+from records import REWARD_TERMS, read_request, read_result  # noqa: E402
 
 
 def _metrics(x) -> tuple:
@@ -34,7 +35,21 @@ def _metrics(x) -> tuple:
     return (x.objectives, x.actuator)
 
 
+def _key(weights: dict[str, float], seed: int) -> tuple:
+    return (tuple(round(v, 9) for v in weights.values()), seed)
+
+
 def _trials(study: Path) -> dict[tuple, tuple]:
+    """Completed trials by weights and seed: a study folder's, or a replay table's rows."""
+    if study.is_file():
+        from mobo.replay import ReplayTable
+
+        table = ReplayTable.load(study)
+        return {
+            _key(dict(zip(REWARD_TERMS, point, strict=True)), r.seed): _metrics(r)
+            for point, r in zip(table.points, table.rows, strict=True)
+            if r.status == "completed"
+        }
     out = {}
     for d in sorted((study / "trials").iterdir()):
         try:
@@ -42,8 +57,7 @@ def _trials(study: Path) -> dict[tuple, tuple]:
         except Exception:  # noqa: BLE001 - a trial without records is not compared
             continue
         if res.status == "completed":
-            key = (tuple(round(v, 9) for v in req.reward_weights.values()), req.seed)
-            out[key] = _metrics(res)
+            out[_key(req.reward_weights, req.seed)] = _metrics(res)
     return out
 
 

@@ -70,8 +70,39 @@ _ENV_OWNED = ("alpha", "fmu", "variable_map", "wear_weight")
 
 
 def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages a trial's numbers depend on."""
-    return _package_versions(_PACKAGES)
+    """Versions of Python and of the packages a trial's numbers depend on, and the CPU
+    kernels they run (:func:`numeric_kernels`)."""
+    return {**_package_versions(_PACKAGES), **numeric_kernels()}
+
+
+def numeric_kernels() -> dict[str, str]:
+    """The CPU kernels a training's arithmetic runs, which its numbers depend on bit for bit.
+
+    OpenBLAS chooses its kernels for the CPU model when it loads (``OPENBLAS_CORETYPE``
+    overrides that), and torch's CPU operators dispatch on the CPU's vector extensions;
+    other kernels sum in another order, and a training diverges from the first differing
+    bit. ``blas``: numpy's BLAS, its version and kernels (threadpoolctl, a dependency of
+    botorch); ``torch_cpu``: torch's CPU capability, when torch is loaded. Entries that
+    cannot be read are left out.
+    """
+    out: dict[str, str] = {}
+    try:
+        import numpy as np
+        from threadpoolctl import threadpool_info
+    except ImportError:  # pragma: no cover - both are dependencies
+        return out
+    libs = [lib for lib in threadpool_info() if lib.get("user_api") == "blas"]
+    home = str(Path(np.__file__).resolve().parent)  # numpy's own, not scipy's or torch's
+    own = [lib for lib in libs if str(lib.get("filepath", "")).startswith(home)] or libs
+    if own:
+        lib = own[0]
+        parts = (lib.get("internal_api"), lib.get("version"), lib.get("architecture"))
+        out["blas"] = " ".join(str(x) for x in parts if x)
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        with contextlib.suppress(Exception):
+            out["torch_cpu"] = str(torch.backends.cpu.get_cpu_capability())
+    return out
 
 
 def _peak_rss_mb() -> float:

@@ -46,6 +46,7 @@ def test_tiny_trial_completes_and_objectives_match_its_trace(make_trial):
     assert (d / "policy.zip").is_file() and (d / "logs" / "progress.csv").is_file()
     assert r.fmu_sha256 == sha256_file(r.env_config["fmu"])
     assert r.versions["stable-baselines3"] and r.wall_seconds >= r.train_seconds + r.eval_seconds
+    assert r.versions["blas"].startswith("openblas ")  # the kernels its numbers depend on
     # the actuator metrics are those of the trace written (its currents included)
     assert r.actuator == ActuatorMetrics(
         **read_trace(d / TRACE_FILE).actuator_metrics(u_max_v=24.0, i_max_a=2.0)
@@ -342,3 +343,24 @@ def test_exit_code_takes_the_signal_from_the_record():
     assert exit_code(interrupted("SIGTERM")) == 143  # whatever the message says
     assert exit_code(interrupted("SIGINT", "interrupted by SIGTERM")) == 130
     assert exit_code(interrupted(None)) == 130
+
+
+def test_the_record_names_the_blas_kernels_the_cpu_model_chose_or_the_override():
+    """threadpoolctl reads which kernels numpy's OpenBLAS loaded; OPENBLAS_CORETYPE picks
+    others (Sandybridge: AVX without AVX2 runs on every x86-64 CPU this project meets)."""
+    from threadpoolctl import threadpool_info
+
+    from rl.trial import numeric_kernels
+
+    blas = [lib for lib in threadpool_info() if lib["user_api"] == "blas"]
+    home = str(Path(np.__file__).resolve().parent)
+    (lib,) = [lib for lib in blas if lib["filepath"].startswith(home)]
+    assert numeric_kernels()["blas"] == f"openblas {lib['version']} {lib['architecture']}"
+    if os.uname().machine != "x86_64":
+        pytest.skip("OpenBLAS core types are named for x86-64")
+    code = "import numpy; from rl.trial import numeric_kernels; print(numeric_kernels()['blas'])"
+    env = {**os.environ, "OPENBLAS_CORETYPE": "Sandybridge"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    assert out.stdout.split()[-1] == "Sandybridge"
