@@ -32,13 +32,13 @@ pitch observation's range at most weights, where nothing in the reward points
 back). When no saved policy of any conditioned trial so far (a checkpoint or
 the final one) has a rollout with a tracking error below
 ``restart_error_deg``, the next trial is the first conditioned request again
-with a training seed one above theirs (generator ``restart``), at most
-``restarts`` times (a failed restart counts). The fine-tuning trials then
-start from the completed conditioned trial whose best rollout tracks best,
-and every conditioned trial's points shape the front. ``finetunes`` caps the
-fine-tuning trials, so that a budget with room for a restart is not spent on
-more fine-tuning when none is needed: the sweep then ends before the budget
-(:meth:`Strategy.finished`).
+with a training seed of its own (:func:`restart_seed`; generator
+``restart``), at most ``restarts`` times (a failed restart counts). The
+fine-tuning trials then start from the completed conditioned trial whose
+best rollout tracks best, and every conditioned trial's points shape the
+front. ``finetunes`` caps the fine-tuning trials, so that a budget with room
+for a restart is not spent on more fine-tuning when none is needed: the
+sweep then ends before the budget (:meth:`Strategy.finished`).
 
 The strategy waits while the conditioned trial runs, and raises
 :class:`~mobo.errors.ConditionedTrialError` when it failed: its front and
@@ -52,6 +52,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from records import METRICS, OBJECTIVE_NAMES, term_weights
 
 from ..errors import ConditionedTrialError
@@ -63,7 +65,21 @@ from .base import EPS, Observed, Strategy, Suggestion
 from .extremes import ExtremesStrategy
 from .ols import OLSStrategy
 
-__all__ = ["ConditionedStrategy"]
+__all__ = ["RESTART_SEEDS", "ConditionedStrategy", "restart_seed"]
+
+
+#: Restart seeds lie in [RESTART_SEEDS, 2**31): above any study seed in use, so no study trains
+#: another's restart.
+RESTART_SEEDS = 2**20
+
+
+def restart_seed(seed: int, k: int) -> int:
+    """The training seed of restart ``k`` (1, 2, ...) of a study whose first conditioned
+    trial trained with ``seed``: drawn from both by numpy's ``SeedSequence`` into
+    [:data:`RESTART_SEEDS`, 2**31). ``seed + k`` would be the first training of the study
+    of seed ``seed + k``, and two studies would share a training."""
+    state = int(np.random.SeedSequence([int(seed), int(k)]).generate_state(1)[0])
+    return RESTART_SEEDS + state % (2**31 - RESTART_SEEDS)
 
 
 class ConditionedStrategy(Strategy):
@@ -243,9 +259,9 @@ class ConditionedStrategy(Strategy):
         return out
 
     def _restart(self, conditioned: Sequence[TrialRecord], best: TrialRecord) -> Suggestion:
-        """The first conditioned trial's request again, with a training seed one above any
-        conditioned trial's so far, because none tracks (``best``: the one nearest to)."""
-        seed = max(int(r.request.seed) for r in conditioned) + 1
+        """The first conditioned trial's request again, with a training seed of its own
+        (:func:`restart_seed`), because none tracks (``best``: the one nearest to)."""
+        seed = restart_seed(int(conditioned[0].request.seed), len(conditioned))
         why = {"restart_of": best.trial_id, "restart_best_error_deg": self.best_error(best)}
         request = {"conditioning": self.conditioning, "seed": seed}
         extra = {"conditioning": self.conditioning, **why}

@@ -461,6 +461,21 @@ def test_the_low_end_fine_tune_can_train_longer_than_the_others(fake_config, tmp
     assert err.value.field == "lowend_timesteps"
 
 
+def _restart_seed(seed, k):
+    """By hand: numpy's SeedSequence of (seed, k), its first 32-bit word, into [2^20, 2^31)."""
+    import numpy as np
+
+    word = int(np.random.SeedSequence([seed, k]).generate_state(1, dtype=np.uint32)[0])
+    return 2**20 + word % (2**31 - 2**20)
+
+
+def test_restart_seeds_are_no_study_seed_and_differ_per_study_and_restart():
+    from mobo.strategies.conditioned import restart_seed
+
+    seeds = {restart_seed(s, k) for s in range(100) for k in (1, 2, 3)}
+    assert len(seeds) == 300 and min(seeds) >= 2**20 and max(seeds) < 2**31
+
+
 def _with_fake(cfg, **fake):
     return cfg.replace(train={**cfg.train, "fake": {**cfg.train["fake"], **fake}})
 
@@ -478,7 +493,7 @@ def test_a_conditioned_trial_that_never_tracks_is_trained_again_with_a_new_seed(
     assert (summary.completed, summary.failed) == (3, 0)
     reqs = _requests(study)
     assert [r.get("conditioning") for r in reqs] == [COND, COND, None]
-    assert reqs[1]["seed"] == reqs[0]["seed"] + 1
+    assert reqs[1]["seed"] == _restart_seed(reqs[0]["seed"], 1)
     assert reqs[1]["alpha"] == 0.0 and reqs[1].get("parent") is None
     assert reqs[2]["parent"]["trial"] == "../0001"  # the restart tracks: its policies
     assert reqs[2]["alpha"] == 0.0 and reqs[2]["seed"] == reqs[0]["seed"]
@@ -504,7 +519,8 @@ def test_restarts_stop_at_their_cap_and_the_fine_tune_starts_from_the_best(fake_
     assert run_sweep(study, cfg, out=None).completed == 4
     reqs = _requests(study)
     assert [r.get("conditioning") is not None for r in reqs] == [True, True, True, False]
-    assert [r["seed"] for r in reqs[:3]] == [reqs[0]["seed"] + i for i in range(3)]
+    s0 = reqs[0]["seed"]
+    assert [r["seed"] for r in reqs[:3]] == [s0, _restart_seed(s0, 1), _restart_seed(s0, 2)]
     assert reqs[3]["parent"]["trial"] == "../0001"
 
 
@@ -570,6 +586,6 @@ def test_a_three_objective_restart_asks_the_simplex_again_at_the_tracking_vertex
     reqs = _requests(study)
     assert reqs[1]["conditioning"] == {"distribution": "simplex", **SIMPLEX_COND}
     assert reqs[1]["weights"] == {"tracking": 1.0, "energy": 0.0, "wear": 0.0}
-    assert reqs[1]["seed"] == reqs[0]["seed"] + 1
+    assert reqs[1]["seed"] == _restart_seed(reqs[0]["seed"], 1)
     assert reqs[2]["parent"]["trial"] == "../0001"
     assert reqs[2]["env"] == {"observe_alpha": True, "observe_wear": True}
