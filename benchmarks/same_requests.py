@@ -9,8 +9,9 @@ i-1`` as recorded, and compares what the request would be (weights, training
 seed, the ``train`` and ``env`` tables, ``conditioning``, the parent policy)
 with the recorded request; after the last trial it asks whether the strategy
 would have gone on (below the budget and not :meth:`finished`). A study that
-passes is what that config would have produced, trial for trial (rl trains
-deterministically from a request: ``benchmarks/reproduced.py``).
+passes is what that config would have produced, trial for trial, on the same
+CPU kernels (rl trains a request bit for bit there: docs/rl.md,
+``benchmarks/reproduced.py``).
 
 The comparison rebuilds the request fields as ``mobo.sweep`` does (the study's
 tables updated by the suggestion's own, the seed from the suggestion or

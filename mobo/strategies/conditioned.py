@@ -210,12 +210,7 @@ class ConditionedStrategy(Strategy):
         if n <= 0:
             return []
         if not records:
-            extra = {"conditioning": self.conditioning}
-            request = {"conditioning": self.conditioning}
-            if self.k > 2:  # its own objectives: the tracking vertex, the low-error end
-                first = Suggestion.at(self._low_end, "conditioned", extra)
-                return [dataclasses.replace(first, request=request)]
-            return [Suggestion(0.0, "conditioned", extra, request=request)]
+            return [self._conditioned("conditioned")]
         conditioned = self.conditioned_trials(records)
         last = conditioned[-1]
         if not last.final:
@@ -258,17 +253,28 @@ class ConditionedStrategy(Strategy):
             obs = obs.plus_pending(s.alpha)
         return out
 
+    def _conditioned(self, generator: str, **fields: Any) -> Suggestion:
+        """A conditioned trial at the low-error end (alpha 0; on the simplex the tracking
+        vertex), with the request's ``conditioning`` and ``fields``."""
+        extra = {"conditioning": self.conditioning}
+        request = {"conditioning": self.conditioning, **fields}
+        if self.k > 2:
+            s = Suggestion.at(self._low_end, generator, extra)
+            return dataclasses.replace(s, request=request)
+        return Suggestion(0.0, generator, extra, request=request)
+
     def _restart(self, conditioned: Sequence[TrialRecord], best: TrialRecord) -> Suggestion:
         """The first conditioned trial's request again, with a training seed of its own
         (:func:`restart_seed`), because none tracks (``best``: the one nearest to)."""
-        seed = restart_seed(int(conditioned[0].request.seed), len(conditioned))
-        why = {"restart_of": best.trial_id, "restart_best_error_deg": self.best_error(best)}
-        request = {"conditioning": self.conditioning, "seed": seed}
-        extra = {"conditioning": self.conditioning, **why}
-        if self.k > 2:
-            s = Suggestion.at(self._low_end, "restart", extra)
-            return dataclasses.replace(s, request=request)
-        return Suggestion(float(conditioned[0].alpha), "restart", extra, request=request)
+        s = self._conditioned(
+            "restart", seed=restart_seed(int(conditioned[0].request.seed), len(conditioned))
+        )
+        error = self.best_error(best)
+        why = {
+            "restart_of": best.trial_id,
+            "restart_best_error_deg": error if math.isfinite(error) else None,
+        }
+        return dataclasses.replace(s, extra={**s.extra, **why})
 
     def _steps(self, s: Suggestion) -> int:
         """The training steps of a fine-tuning trial: ``lowend_timesteps`` at the low end."""
