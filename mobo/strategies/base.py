@@ -22,12 +22,35 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
 from ..study import TrialRecord
 
-__all__ = ["EPS", "Observed", "Strategy", "Suggestion", "free_points", "one_at_a_time"]
+__all__ = [
+    "EPS",
+    "FRESH_SEEDS",
+    "Observed",
+    "Strategy",
+    "Suggestion",
+    "fresh_seed",
+    "free_points",
+    "one_at_a_time",
+]
 
 #: Two alphas closer than this are the same alpha.
 EPS = 1e-9
+
+#: Training seeds a strategy draws lie in [FRESH_SEEDS, 2**31): above any study seed in use.
+FRESH_SEEDS = 2**20
+
+
+def fresh_seed(seed: int, k: int) -> int:
+    """A training seed of its own for draw ``k`` of a study of seed ``seed`` (a restart, a
+    re-seeded trial): numpy's ``SeedSequence`` of both into [:data:`FRESH_SEEDS`, 2**31).
+    ``seed + k`` would be a training of the study of seed ``seed + k``, and two studies
+    would share it."""
+    state = int(np.random.SeedSequence([int(seed), int(k)]).generate_state(1)[0])
+    return FRESH_SEEDS + state % (2**31 - FRESH_SEEDS)
 
 
 @dataclass(frozen=True)

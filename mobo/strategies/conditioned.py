@@ -52,8 +52,6 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-import numpy as np
-
 from records import METRICS, OBJECTIVE_NAMES, term_weights
 
 from ..errors import ConditionedTrialError
@@ -61,25 +59,17 @@ from ..objectives import request_weights
 from ..parents import parent_at
 from ..study import TrialRecord
 from . import simplex
-from .base import EPS, Observed, Strategy, Suggestion
+from .base import EPS, Observed, Strategy, Suggestion, fresh_seed
 from .extremes import ExtremesStrategy
 from .ols import OLSStrategy
 
-__all__ = ["RESTART_SEEDS", "ConditionedStrategy", "restart_seed"]
-
-
-#: Restart seeds lie in [RESTART_SEEDS, 2**31): above any study seed in use, so no study trains
-#: another's restart.
-RESTART_SEEDS = 2**20
+__all__ = ["ConditionedStrategy", "restart_seed"]
 
 
 def restart_seed(seed: int, k: int) -> int:
     """The training seed of restart ``k`` (1, 2, ...) of a study whose first conditioned
-    trial trained with ``seed``: drawn from both by numpy's ``SeedSequence`` into
-    [:data:`RESTART_SEEDS`, 2**31). ``seed + k`` would be the first training of the study
-    of seed ``seed + k``, and two studies would share a training."""
-    state = int(np.random.SeedSequence([int(seed), int(k)]).generate_state(1)[0])
-    return RESTART_SEEDS + state % (2**31 - RESTART_SEEDS)
+    trial trained with ``seed``: :func:`~mobo.strategies.base.fresh_seed` of both."""
+    return fresh_seed(seed, k)
 
 
 class ConditionedStrategy(Strategy):

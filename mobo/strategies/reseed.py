@@ -4,7 +4,8 @@ One PPO training per weight point is one draw from a wide distribution:
 trainings at the same weights with other seeds end with other policies,
 some of them better. With ``reseed = N`` in the study config the last ``N``
 trials of the budget each train, with a training seed that weight point has
-not had, the weights of the completed feasible trial whose point adds the
+not had (:func:`~mobo.strategies.base.fresh_seed` of the study's seed and the
+trial's number, so that no study of another seed trains it), the weights of the completed feasible trial whose point adds the
 most hypervolume on its own (its exclusive contribution to the front of the
 normalized objectives). A weight point is trained at most
 :data:`RESEED_VISITS` times in all, and re-seeded once per batch of
@@ -33,7 +34,7 @@ from ..metrics import exclusive_contributions
 from ..normalization import metric_basis
 from ..objectives import simplex_distance
 from ..study import TrialRecord
-from .base import EPS, Strategy, Suggestion
+from .base import EPS, Strategy, Suggestion, fresh_seed
 
 __all__ = ["RESEED_VISITS", "ReseedStrategy"]
 
@@ -94,9 +95,9 @@ class ReseedStrategy(Strategy):
             if len(same) >= RESEED_VISITS or any(simplex_distance(t, w) <= EPS for t in taken):
                 continue  # trained enough, or re-seeded in this batch already
             used = {int(r.request.seed) for r in same}
-            seed = self.config.trial_seed(number)
-            while seed in used:
-                seed += 1
+            k = number
+            while (seed := fresh_seed(self.config.seed, k)) in used:
+                k += 1
             taken.append(w)
             extra = {"reseed": {"of": done[j].trial_id, "contribution": float(gain[j])}}
             weights = None if len(w) == 2 else w

@@ -93,6 +93,12 @@ def test_exclusive_contributions_by_hand():
     assert exclusive_contributions(three, (2.0, 2.0, 2.0)) == pytest.approx([1.0, 1.0])
 
 
+def _fresh(seed, k):
+    """By hand: numpy's SeedSequence of (seed, k), its first 32-bit word, into [2^20, 2^31)."""
+    word = int(np.random.SeedSequence([seed, k]).generate_state(1, dtype=np.uint32)[0])
+    return 2**20 + word % (2**31 - 2**20)
+
+
 def test_the_last_trials_retrain_the_largest_contributions_with_new_seeds():
     inner = Scripted()
     s = ReseedStrategy(inner, _config())
@@ -100,8 +106,8 @@ def test_the_last_trials_retrain_the_largest_contributions_with_new_seeds():
     # a weight is re-seeded once per batch
     out = s.suggest(RECS, 2)
     assert [(x.alpha, x.generator, x.request) for x in out] == [
-        (0.5, "reseed", {"seed": 1}),
-        (0.0, "reseed", {"seed": 1}),
+        (0.5, "reseed", {"seed": _fresh(0, 4)}),
+        (0.0, "reseed", {"seed": _fresh(0, 5)}),
     ]
     assert out[0].extra["reseed"] == {"of": "0001", "contribution": pytest.approx(0.16)}
     assert inner.asked == []
@@ -117,17 +123,18 @@ def test_trials_before_the_last_ones_are_the_strategy_own():
 
 def test_seeds_are_new_to_the_weights_and_visits_are_bounded():
     cfg = _config(budget=9, reseed=5)
-    recs = RECS + [Rec("0004", 0.5, None, None, seed=1)]  # B re-seeded, still running
+    # B re-seeded, still running, with the seed trial 5 would draw: trial 5 draws trial 6's
+    recs = RECS + [Rec("0004", 0.5, None, None, seed=_fresh(0, 5))]
     (first,) = ReseedStrategy(Scripted(), cfg).suggest(recs, 1)
-    assert (first.alpha, first.request) == (0.5, {"seed": 2})  # seeds 0 and 1 are taken at B
-    recs.append(Rec("0005", 0.5, None, None, seed=2))
+    assert (first.alpha, first.request) == (0.5, {"seed": _fresh(0, 6)})
+    recs.append(Rec("0005", 0.5, None, None, seed=_fresh(0, 6)))
     # B has had RESEED_VISITS trainings: the next largest, A, is re-seeded
     assert RESEED_VISITS == 3
     (nxt,) = ReseedStrategy(Scripted(), cfg).suggest(recs, 1)
-    assert (nxt.alpha, nxt.request) == (0.0, {"seed": 1})
-    # with a seed per trial the trial's own seed is new
+    assert (nxt.alpha, nxt.request) == (0.0, {"seed": _fresh(0, 6)})
+    # from the study's seed, with a seed per trial too: no study of another seed trains it
     (own,) = ReseedStrategy(Scripted(), _config(seed_per_trial=True, seed=10)).suggest(RECS, 1)
-    assert own.request == {"seed": 14}
+    assert own.request == {"seed": _fresh(10, 4)} and own.request["seed"] >= 2**20
 
 
 def test_infeasible_and_dominated_trials_are_not_reseeded():
@@ -163,7 +170,7 @@ def test_three_objective_suggestions_carry_the_weights():
         (0.2, 0.5, 0.3),
         0.5,
         "reseed",
-        {"seed": 1},
+        {"seed": _fresh(0, 2)},
     )
 
 

@@ -1,0 +1,320 @@
+"""``python -m mobo``: run sweeps, repeated studies and reports.
+
+    python -m mobo sweep --strategy grid|mobo|extremes|ols|... --study runs/grid [--config study.toml] [--workers N] [--fresh]
+    python -m mobo compare runs/grid runs/mobo --out runs/report
+    python -m mobo status runs/mobo
+    python -m mobo repeat --root runs/repeat --repeats 5 [--executor ray --address auto]
+    python -m mobo repeat --replay runs/dense/replay_table.json --repeats 20 --root runs/repeat-replay
+    python -m mobo repeat --strategies grid,mobo,extremes,ols,mobo-extremes --repeats 30 --replay TABLE
+    python -m mobo dense --alphas 21 --seeds 3 --study runs/dense [--executor ray --address auto]
+
+Every command that runs sweeps takes ``--executor local|ray``, ``--address``,
+``--num-cpus`` (:func:`add_executor_args`). Only argparse is imported here;
+everything else when a command runs, so ``--help`` loads neither torch nor Ax.
+
+Exit codes: 0 done, 1 error (message on stderr; also a sweep whose trials all failed), 2 usage,
+128 + signal when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any
+
+from .strategies import STRATEGIES
+
+__all__ = ["add_executor_args", "executor_from_args", "executor_label", "main"]
+
+
+def add_executor_args(p: argparse.ArgumentParser) -> None:
+    """``--executor``, ``--address``, ``--num-cpus``, ``--max-retries``."""
+    g = p.add_argument_group("where trials run")
+    g.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="local process pool (default) or a Ray cluster (pip install '.[ray]')",
+    )
+    g.add_argument(
+        "--address",
+        default="auto",
+        help="Ray cluster address: 'auto' (started with 'ray start'), 'host:6379', 'ray://host:10001', "
+        "or 'local' to start a private Ray instance on this machine",
+    )
+    g.add_argument(
+        "--num-cpus",
+        type=float,
+        default=1.0,
+        help="CPUs one trial reserves on the cluster (default 1)",
+    )
+    g.add_argument(
+        "--max-retries",
+        type=int,
+        default=3,
+        help="Ray's re-runs of a trial whose worker died (default 3), before the sweep's own",
+    )
+
+
+def executor_from_args(args: argparse.Namespace, config: Any) -> Any:
+    """The executor the options ask for, or ``None`` for the sweep's default local pool."""
+    if getattr(args, "executor", "local") != "ray":
+        return None
+    from .ray_executor import RayExecutor
+    from .sweep import check_executor
+
+    check_executor(config, RayExecutor)  # warm starts need the local executor
+    address = None if args.address == "local" else args.address
+    ex = RayExecutor(
+        address=address,
+        workers=config.workers,
+        num_cpus=args.num_cpus,
+        max_retries=args.max_retries,
+    )
+    ex.connect()  # fail before any study folder is written
+    return ex
+
+
+def executor_label(args: argparse.Namespace) -> str:
+    """Where trials run, in words (for reports)."""
+    if getattr(args, "executor", "local") != "ray":
+        return "the local process pool"
+    return f"a Ray cluster (address {args.address}, {args.num_cpus:g} CPU per trial)"
+
+
+def _config(args: argparse.Namespace, **overrides: Any) -> Any:
+    """The study config of a command: ``--config`` (or the defaults) with the options that
+    override it (``--workers``, ``--budget``, ``--seed``, and ``overrides``; ``None`` = not given)."""
+    from .config import StudyConfig
+
+    overrides = {
+        "workers": getattr(args, "workers", None),
+        "budget": getattr(args, "budget", None),
+        "seed": getattr(args, "seed", None),
+        **overrides,
+    }
+    if args.config:
+        return StudyConfig.from_toml(args.config, **overrides)
+    return StudyConfig.from_dict(
+        {k: v for k, v in overrides.items() if v is not None}, source="command line"
+    )
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", help="study config TOML (default: the paper's settings)")
+    p.add_argument("--workers", type=int, help="trials at once per sweep (overrides the config)")
+    p.add_argument("--seed", type=int, help="first seed (overrides the config)")
+    p.add_argument(
+        "--fresh", action="store_true", help="start every sweep over (old folders are moved aside)"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def _add_repeat_and_dense(sub: Any) -> None:
+    """Register ``repeat`` and ``dense`` on the CLI's subparsers."""
+    r = sub.add_parser(
+        "repeat",
+        help="R paired sweeps of each strategy (seeds seed..seed+R-1): metrics with intervals, "
+        "paired comparison with the grid",
+    )
+    r.add_argument(
+        "--strategies",
+        default="grid,mobo",
+        help="comma-separated strategy names (default grid,mobo; the grid is the paired baseline)",
+    )
+    r.add_argument(
+        "--early",
+        type=int,
+        default=6,
+        help="the earlier checkpoint [trials] reported beside the full budget (default 6)",
+    )
+    r.add_argument("--repeats", "-R", type=int, default=5, help="sweeps per strategy (default 5)")
+    r.add_argument(
+        "--root",
+        help="folder of the sweeps and the report (default runs/repeat or runs/repeat-replay)",
+    )
+    r.add_argument(
+        "--replay",
+        metavar="TABLE",
+        help="replay trials from a dense table (see 'dense') instead of training",
+    )
+    r.add_argument("--budget", type=int, help="trials per sweep (overrides the config)")
+    _common(r)
+    add_executor_args(r)
+    d = sub.add_parser(
+        "dense",
+        help="train the dense replay table: ALPHAS grid values (a simplex lattice with k > 2 "
+        "objectives) x SEEDS seeds (real trials)",
+    )
+    d.add_argument(
+        "--alphas",
+        type=int,
+        default=21,
+        help="grid values in [0, 1] (default 21); with k > 2 objectives, lattice points per edge "
+        "of the weight simplex (21 and 3 objectives: 231 points)",
+    )
+    d.add_argument(
+        "--seeds",
+        type=int,
+        default=3,
+        help="number of training seeds, from --seed (default 3: seeds 0, 1, 2)",
+    )
+    d.add_argument(
+        "--study",
+        default="runs/dense",
+        help="root folder (default runs/dense); table: <study>/replay_table.json",
+    )
+    _common(d)
+    add_executor_args(d)
+
+
+@contextmanager
+def _connected(args: argparse.Namespace | None, config: Any) -> Iterator[None]:
+    """Hold one Ray connection over several sweeps (each sweep's executor then reuses it)."""
+    keeper = executor_from_args(args, config) if args is not None else None
+    try:
+        yield
+    finally:
+        if keeper is not None:
+            keeper.shutdown()
+
+
+def _repeat(args: argparse.Namespace) -> int:
+    from .repeat import run_repeat
+
+    table = None
+    if args.replay:
+        from .replay import ReplayTable
+
+        table = ReplayTable.load(args.replay)
+    root = args.root or ("runs/repeat-replay" if table is not None else "runs/repeat")
+    config = _config(args)
+    with _connected(args if table is None else None, config):
+        res = run_repeat(
+            root,
+            config,
+            args.repeats,
+            replay=table,
+            executor_factory=lambda c: executor_from_args(args, c),
+            executor_label=executor_label(args),
+            fresh=args.fresh,
+            out=None if args.quiet else sys.stderr,
+            strategies=[s.strip() for s in args.strategies.split(",") if s.strip()],
+            early=args.early,
+        )
+    print(res.report.read_text())
+    print(f"report: {res.report}\nCSV: {res.runs_csv}, {res.summary_csv}, {res.paired_csv}")
+    return 0
+
+
+def _dense(args: argparse.Namespace) -> int:
+    from .replay import TABLE_FILE, build_dense
+
+    config = _config(args)
+    with _connected(args, config):
+        table = build_dense(
+            args.study,
+            config,
+            args.alphas,
+            args.seeds,
+            executor_factory=lambda c: executor_from_args(args, c),
+            fresh=args.fresh,
+            out=None if args.quiet else sys.stderr,
+        )
+    print(f"{args.study}/{TABLE_FILE}: {len(table.rows)} records at {table.describe_points()}")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m mobo", description="Grid and MOBO sweeps over the reward weight alpha."
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("sweep", help="run or resume a sweep (a study folder)")
+    s.add_argument("--study", required=True, help="study folder, e.g. runs/mobo")
+    s.add_argument("--strategy", choices=tuple(STRATEGIES), help="overrides the config's strategy")
+    s.add_argument("--config", help="study config TOML (default: the paper's settings)")
+    s.add_argument("--workers", type=int, help="trials at once (overrides the config)")
+    s.add_argument("--budget", type=int, help="number of trials (overrides the config)")
+    s.add_argument("--seed", type=int, help="seed (overrides the config)")
+    s.add_argument(
+        "--fresh", action="store_true", help="move an existing study aside and start over"
+    )
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_executor_args(s)
+    c = sub.add_parser("compare", help="report comparing a grid study and a MOBO study")
+    c.add_argument("grid", help="grid study folder")
+    c.add_argument("mobo", help="MOBO study folder")
+    c.add_argument("--out", default="runs/report", help="report folder (default runs/report)")
+    c.add_argument(
+        "--reference-front",
+        default=None,
+        help="replay table or CSV normalizing both studies, whatever they declare",
+    )
+    st = sub.add_parser("status", help="print a study's trials and metrics")
+    st.add_argument("study")
+    _add_repeat_and_dense(sub)
+    return p
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweep import run_sweep
+
+    config = _config(args, strategy=args.strategy)
+    executor = executor_from_args(args, config)
+    summary = run_sweep(
+        args.study,
+        config,
+        fresh=args.fresh,
+        executor=executor,
+        out=None if args.quiet else sys.stderr,
+    )
+    if summary.all_failed:
+        print(
+            f"mobo: error: all {summary.failed} trials of {summary.study} failed "
+            f"(first: {summary.first_failure})",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .report import compare
+
+    md = compare(args.grid, args.mobo, args.out, reference_front=args.reference_front)
+    print(md)
+    return 0
+
+
+def _status(args: argparse.Namespace) -> int:
+    from .report import status_text
+
+    print(status_text(args.study))
+    return 0
+
+
+#: Subcommand name -> handler.
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "sweep": _sweep,
+    "compare": _compare,
+    "status": _status,
+    "repeat": _repeat,
+    "dense": _dense,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    from .errors import MoboError, SweepInterrupted
+
+    try:
+        return COMMANDS[args.command](args)
+    except SweepInterrupted as exc:
+        print(f"mobo: {exc}", file=sys.stderr)
+        return 128 + exc.signum
+    except (MoboError, ValueError, OSError) as exc:
+        print(f"mobo: error: {exc}", file=sys.stderr)
+        return 1

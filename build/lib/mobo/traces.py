@@ -1,0 +1,85 @@
+"""The validation traces of trials, and the classical controller's objectives, for reports.
+
+* :func:`read_trace_csv`: a trial's ``validation_trace.csv`` (degrees, volts,
+  watts; the older radian naming is converted).
+* :func:`trace_of`: the trace of a trial record, if it has one.
+* :func:`classical_reference`: the objectives of :class:`twin.control.PitchPID`
+  on the validation profile (the star of the front figure).
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .study import TrialRecord
+
+__all__ = ["TRACE_NAMES", "classical_reference", "read_trace_csv", "trace_of"]
+
+TRACE_NAMES = ("validation_trace.csv", "validation.csv")
+_RAD_COLUMNS = {
+    "time": "time_s",
+    "theta": "theta_deg",
+    "theta_ref": "theta_ref_deg",
+    "u": "u_v",
+    "power": "power_w",
+}
+
+
+def read_trace_csv(path: str | Path) -> dict[str, np.ndarray] | None:
+    """A validation trace (``time_s, theta_deg, theta_ref_deg, u_v, power_w``; also the
+    radian form ``time, theta, theta_ref, u, power``), or ``None`` if unreadable."""
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+    except OSError:
+        return None
+    if not rows:
+        return None
+    cols = set(rows[0])
+    try:
+        if {"time_s", "theta_deg", "theta_ref_deg", "u_v", "power_w"} <= cols:
+            return {k: np.array([float(r[k]) for r in rows]) for k in _RAD_COLUMNS.values()}
+        if set(_RAD_COLUMNS) <= cols:
+            out = {
+                new: np.array([float(r[old]) for r in rows]) for old, new in _RAD_COLUMNS.items()
+            }
+            out["theta_deg"], out["theta_ref_deg"] = (
+                np.degrees(out["theta_deg"]),
+                np.degrees(out["theta_ref_deg"]),
+            )
+            return out
+    except ValueError:
+        return None
+    return None
+
+
+def trace_of(rec: TrialRecord) -> dict[str, np.ndarray] | None:
+    names = []
+    if rec.result is not None and "validation_trace" in rec.result.artifacts:
+        names.append(rec.result.artifacts["validation_trace"])
+    names += list(TRACE_NAMES)
+    for name in names:
+        if (rec.path / name).exists():
+            return read_trace_csv(rec.path / name)
+    return None
+
+
+def classical_reference(dt: float = 0.1) -> dict[str, Any] | None:
+    """Objectives of the classical PID (``twin.control.PitchPID``) on the validation profile; ``None`` if unavailable."""
+    try:
+        from twin.closed_loop import run_profile
+        from twin.control import PitchPID
+        from twin.references import validation_profile
+        from twin.simulator import PythonPlant
+    except ImportError:
+        return None
+    trace = run_profile(PythonPlant(dt=dt), PitchPID(dt=dt), validation_profile(dt))
+    return {
+        "tracking_error_deg": trace.mean_abs_error_deg,
+        "power_w": trace.mean_power_w,
+        "label": "PID (twin.control.PitchPID)",
+    }

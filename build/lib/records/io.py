@@ -1,0 +1,130 @@
+"""Durable file I/O and provenance helpers shared by every package.
+
+* :func:`atomic_text_file`, :func:`write_json_atomic`: temp file in the same
+  folder, fsync, ``os.replace``, fsync of the folder, so a reader sees the old
+  file or the new one, never half of one.
+* :func:`read_json`: errors name the file (and the line for bad JSON).
+* :func:`sha256_file`, :func:`utc_now`, :func:`package_versions`: what every
+  record states about its inputs, time and software.
+
+Standard library only.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import tempfile
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from .errors import RecordError
+
+__all__ = [
+    "atomic_text_file",
+    "package_versions",
+    "read_json",
+    "sha256_file",
+    "utc_now",
+    "write_json_atomic",
+]
+
+
+def _file_mode() -> int:
+    umask = os.umask(
+        0
+    )  # the only way to read it; done once, at import, not per write (process-wide)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+#: Mode of written records: what ``open`` would give (mkstemp's 0600 would hide them from other users).
+_FILE_MODE = _file_mode()
+
+
+@contextmanager
+def atomic_text_file(path: str | os.PathLike[str], newline: str | None = None) -> Iterator[Any]:
+    """Open a temp file beside ``path`` for writing; on a clean exit it replaces ``path`` durably.
+
+    The temp file is fsynced, renamed over ``path`` and the folder fsynced; if
+    the block raises, the temp file is removed and ``path`` is untouched.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, _FILE_MODE)
+        with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
+    """Write ``data`` as JSON to ``path`` atomically and durably.
+
+    Raises:
+        ValueError: ``data`` holds NaN or infinity (JSON has no such values).
+    """
+    text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"
+    with atomic_text_file(path) as f:
+        f.write(text)
+
+
+def read_json(path: str | os.PathLike[str]) -> Any:
+    """Read a JSON file; errors name the file (and the line for bad JSON).
+
+    Raises:
+        RecordError: missing file or invalid JSON.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RecordError(path, "file not found") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise RecordError(
+            path, f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
+        ) from None
+
+
+def sha256_file(path: str | os.PathLike[str]) -> str:
+    """Hex sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def utc_now() -> str:
+    """ISO 8601 UTC timestamp, seconds precision."""
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def package_versions(distributions: Iterable[str]) -> dict[str, str]:
+    """``{"python": ..., dist: version}``; a missing distribution is ``"not installed"``."""
+    out = {"python": platform.python_version()}
+    for name in distributions:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out

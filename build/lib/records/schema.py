@@ -1,0 +1,355 @@
+"""Trial records: the versioned contract between ``mobo/`` and ``rl/``.
+
+A study is a folder, a trial is a subfolder holding two JSON records:
+
+* ``request.json`` (:class:`TrialRequest`), written by the sweep,
+* ``result.json`` (:class:`TrialResult`), written by the trial command.
+
+Both sides read and write them only through this module, so the contract
+lives in one place; ``docs/records.md`` documents every field. Records are
+validated on read (pydantic) and an error names the file and the bad field.
+Every write is atomic: temp file in the same folder, fsync, ``os.replace``,
+fsync of the folder. A reader therefore sees either the old or the new
+record, never half of one.
+
+This module imports only the standard library and pydantic, so the sweep can
+use it without importing torch or stable-baselines3.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import ConfigDict, Field, ValidationError, field_validator
+
+from ._models import ActuatorMetrics, Objectives, _Record
+from .errors import RecordError
+from .front import PolicyFront, UnionPoint
+from .io import read_json, write_json_atomic
+from .lineage import Lineage, ParentRef
+from .objectives import METRICS, REWARD_TERMS, term_weights
+
+__all__ = [
+    "REQUEST_FILE",
+    "RESULT_FILE",
+    "ActuatorMetrics",
+    "REQUEST_SCHEMA",
+    "RESULT_SCHEMA",
+    "RESULT_SCHEMAS",
+    "Objectives",
+    "TrialError",
+    "TrialRequest",
+    "TrialResult",
+    "dump_result",
+    "metric_value",
+    "check_result_for",
+    "read_request",
+    "read_result",
+    "write_request",
+    "write_result",
+]
+
+REQUEST_FILE = "request.json"
+RESULT_FILE = "result.json"
+REQUEST_SCHEMA = "aero2-trial-request/1"
+RESULT_SCHEMA = "aero2-trial-result/2"
+#: Result versions this reader accepts. In v1 the ``power_w`` objective is the mean of the
+#: power sampled at the end of each step; from v2 on it is the mean of the step-mean power
+#: (the validation energy over the profile's duration), see ``power_definition``.
+RESULT_SCHEMAS = ("aero2-trial-result/1", RESULT_SCHEMA)
+_TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+
+
+class TrialRequest(_Record):
+    """What the sweep asks one trial to do."""
+
+    schema_: Literal["aero2-trial-request/1"] = Field(REQUEST_SCHEMA, alias="schema")
+    trial_id: str = Field(description="folder-safe id, e.g. '0003'")
+    alpha: float = Field(
+        ge=0.0, le=1.0, description="reward weight: 0 = tracking only, 1 = energy only"
+    )
+    seed: int = Field(ge=0, description="seed of training and of the training references")
+    fmu: str | None = Field(
+        None, description="FMU path; None = the built-in twin (built on demand)"
+    )
+    fmu_sha256: str | None = Field(None, description="sha256 of the FMU file, checked by the trial")
+    variable_map: str | None = Field(
+        None,
+        description="variable-map TOML of the FMU; None = the TOML beside the FMU, else the "
+        "built-in names",
+    )
+    variable_map_sha256: str | None = Field(
+        None, description="sha256 of the variable map the trial resolves, checked by the trial"
+    )
+    train: dict[str, Any] = Field(
+        default_factory=dict, description="training config (rl.TrainConfig fields)"
+    )
+    env: dict[str, Any] = Field(
+        default_factory=dict, description="env config (twin.EnvConfig fields)"
+    )
+    study: str | None = Field(None, description="name of the study the trial belongs to")
+    weights: dict[str, float] | None = Field(
+        None,
+        description="reward weights over records.REWARD_TERMS, a point of the simplex whose "
+        "'energy' weight is alpha; None = (1 - alpha, alpha, 0)",
+    )
+    conditioning: dict[str, Any] | None = Field(
+        None,
+        description="train one policy over a range of alpha (records.ConditioningConfig fields); "
+        "None = one alpha",
+    )
+    parent: ParentRef | None = Field(
+        None, description="warm start: the policy this trial starts from (None = from scratch)"
+    )
+
+    model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+    @property
+    def reward_weights(self) -> dict[str, float]:
+        """The weight of every reward term (``weights``, or the two-term ``alpha`` case)."""
+        if self.weights is None:
+            return term_weights(self.alpha)
+        return {t: float(self.weights.get(t, 0.0)) for t in REWARD_TERMS}
+
+    @field_validator("weights")
+    @classmethod
+    def _simplex(cls, v: dict[str, float] | None) -> dict[str, float] | None:
+        if v is None:
+            return v
+        unknown = sorted(set(v) - set(REWARD_TERMS))
+        if unknown:
+            raise ValueError(f"unknown reward term(s) {unknown}; known: {', '.join(REWARD_TERMS)}")
+        for term, w in v.items():
+            if isinstance(w, bool) or not math.isfinite(w) or w < 0:
+                raise ValueError(f"weight of {term!r} must be a finite number >= 0, got {w!r}")
+        if abs(sum(v.values()) - 1.0) > 1e-9:
+            raise ValueError(
+                f"weights must sum to 1 (a point of the simplex), got {sum(v.values())!r}"
+            )
+        return v
+
+    def model_post_init(self, __context: Any) -> None:
+        if self.weights is not None and abs(self.weights.get("energy", 0.0) - self.alpha) > 1e-12:
+            raise ValueError(
+                f"weights['energy'] ({self.weights.get('energy', 0.0)!r}) must equal alpha "
+                f"({self.alpha!r})"
+            )
+
+    @field_validator("trial_id")
+    @classmethod
+    def _safe_id(cls, v: str) -> str:
+        if not _TRIAL_ID.match(v):
+            raise ValueError(f"must match {_TRIAL_ID.pattern} (it names a folder), got {v!r}")
+        return v
+
+    @field_validator("alpha")
+    @classmethod
+    def _finite_alpha(cls, v: float) -> float:
+        if not math.isfinite(v):
+            raise ValueError("must be finite")
+        return v
+
+
+class TrialError(_Record):
+    """Why a trial did not complete."""
+
+    type: str
+    message: str
+    traceback: str | None = None
+    signal: str | None = Field(
+        None, description="the signal that interrupted the trial, e.g. 'SIGTERM' (interrupted only)"
+    )
+
+
+class TrialResult(_Record):
+    """What a trial reports. ``objectives`` is set exactly when completed."""
+
+    schema_: Literal["aero2-trial-result/1", "aero2-trial-result/2"] = Field(
+        RESULT_SCHEMA, alias="schema"
+    )
+    trial_id: str
+    status: Literal["completed", "failed", "interrupted"]
+    alpha: float = Field(ge=0.0, le=1.0)
+    seed: int = Field(ge=0)
+    objectives: Objectives | None = None
+    training_steps: int = Field(0, ge=0)
+    train_seconds: float = Field(0.0, ge=0.0)
+    eval_seconds: float = Field(0.0, ge=0.0)
+    wall_seconds: float = Field(0.0, ge=0.0, description="whole trial process, start to record")
+    started_at: str | None = Field(None, description="ISO 8601, UTC")
+    finished_at: str | None = Field(None, description="ISO 8601, UTC")
+    fmu_sha256: str | None = None
+    variable_map: str | None = Field(
+        None, description="absolute path of the variable map used (the built-in one included)"
+    )
+    variable_map_sha256: str | None = None
+    versions: dict[str, str] = Field(default_factory=dict)
+    artifacts: dict[str, str] = Field(
+        default_factory=dict, description="name -> file in the trial folder"
+    )
+    train_config: dict[str, Any] = Field(
+        default_factory=dict, description="the resolved rl.TrainConfig, every field"
+    )
+    env_config: dict[str, Any] = Field(
+        default_factory=dict, description="the resolved twin.env.EnvConfig, every field"
+    )
+    error: TrialError | None = None
+    extra: dict[str, Any] = Field(
+        default_factory=dict, description="free-form, e.g. re-evaluations"
+    )
+    # -- v2 --------------------------------------------------------------------------------
+    actuator: ActuatorMetrics | None = Field(
+        None, description="what the validation rollout asked of the actuator (v2)"
+    )
+    power_definition: str | None = Field(
+        None,
+        description="what the power_w objective averages: 'step_mean' (the mean power over each "
+        "step), 'sampled' (the power at the end of each step) or 'stall' (the stall bound); "
+        "None in v1 records, whose power is 'sampled'",
+    )
+    policy_sha256: str | None = Field(None, description="sha256 of policy.zip (v2)")
+    total_training_steps: int | None = Field(
+        None, ge=0, description="training_steps plus those of every ancestor policy (v2)"
+    )
+    parent: Lineage | None = Field(None, description="warm start: where the policy came from")
+    conditioning: dict[str, Any] | None = Field(
+        None, description="the resolved records.ConditioningConfig of a conditioned trial"
+    )
+    front: PolicyFront | None = Field(
+        None, description="conditioned: the final policy at every eval alpha"
+    )
+    checkpoint_fronts: list[PolicyFront] = Field(
+        default_factory=list, description="conditioned: each saved checkpoint at every eval alpha"
+    )
+    union_front: list[UnionPoint] = Field(
+        default_factory=list,
+        description="conditioned: the non-dominated union of front and checkpoint_fronts (in "
+        "tracking error and power; on the simplex also in voltage total variation)",
+    )
+
+    model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+    @property
+    def power_kind(self) -> str:
+        """``power_definition``, with a v1 record's implicit ``"sampled"``."""
+        if self.power_definition is not None:
+            return self.power_definition
+        return "sampled" if self.schema_ == "aero2-trial-result/1" else "unknown"
+
+    def model_post_init(self, __context: Any) -> None:
+        if self.schema_ == "aero2-trial-result/1":
+            v2 = [name for name in _V2_FIELDS if getattr(self, name) not in (None, [])]
+            if v2:
+                raise ValueError(f"{v2} need schema {RESULT_SCHEMA!r}, not 'aero2-trial-result/1'")
+        if self.status == "completed" and self.objectives is None:
+            raise ValueError("a completed result needs objectives")
+        if self.status != "completed" and self.error is None:
+            raise ValueError(f"a {self.status} result needs an error")
+
+
+#: Fields a v1 result record does not have.
+_V2_FIELDS = (
+    "actuator",
+    "power_definition",
+    "policy_sha256",
+    "total_training_steps",
+    "parent",
+    "conditioning",
+    "front",
+    "checkpoint_fronts",
+    "union_front",
+)
+
+
+def metric_value(result: TrialResult, name: str) -> float | None:
+    """The value of metric ``name`` (:data:`records.METRICS`) in a result, ``None`` if absent.
+
+    Raises:
+        KeyError: ``name`` is not a known metric.
+    """
+    metric = METRICS[name]
+    holder = result.objectives if metric.source == "objectives" else result.actuator
+    return None if holder is None else getattr(holder, name)
+
+
+def check_result_for(
+    request: TrialRequest, result: TrialResult, path: str | os.PathLike[str]
+) -> None:
+    """Check that ``result`` answers ``request``: same trial id, same alpha.
+
+    A result copied from another trial folder, or left by an earlier request
+    in the same folder, must not count as this trial's.
+
+    Raises:
+        RecordError: naming ``path`` (the result file) and the field that differs.
+    """
+    if result.trial_id != request.trial_id:
+        raise RecordError(
+            path,
+            f"result is for trial {result.trial_id!r}, the request is trial {request.trial_id!r}",
+            field="trial_id",
+        )
+    if abs(result.alpha - request.alpha) > 1e-12:
+        raise RecordError(
+            path,
+            f"result is for alpha {result.alpha!r}, the request asks alpha {request.alpha!r}",
+            field="alpha",
+        )
+
+
+def _validate(model: type[_Record], data: Any, path: Path) -> Any:
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join(str(p) for p in err["loc"]) or None
+        if field == "schema_":
+            field = "schema"
+        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+        raise RecordError(path, f"{err['msg']}{more}", field=field) from None
+
+
+def _dir_or_file(path: str | os.PathLike[str], name: str) -> Path:
+    path = Path(path)
+    return path / name if path.is_dir() else path
+
+
+def read_request(path: str | os.PathLike[str]) -> TrialRequest:
+    """Read and validate a request (``path`` is the file or the trial folder)."""
+    path = _dir_or_file(path, REQUEST_FILE)
+    return _validate(TrialRequest, read_json(path), path)
+
+
+def read_result(path: str | os.PathLike[str]) -> TrialResult:
+    """Read and validate a result (``path`` is the file or the trial folder)."""
+    path = _dir_or_file(path, RESULT_FILE)
+    return _validate(TrialResult, read_json(path), path)
+
+
+def write_request(trial_dir: str | os.PathLike[str], request: TrialRequest) -> Path:
+    """Write ``request.json`` into ``trial_dir`` atomically; returns its path."""
+    path = Path(trial_dir) / REQUEST_FILE
+    write_json_atomic(path, request.model_dump(mode="json", by_alias=True))
+    return path
+
+
+def dump_result(result: TrialResult) -> dict[str, Any]:
+    """The JSON form of a result; a v1 record keeps its own v1 fields only."""
+    if result.schema_ == "aero2-trial-result/1":
+        # only the fields the record holds: a v1 file read and written back is unchanged
+        # (fields added within v1 later are not filled in with their defaults)
+        return result.model_dump(
+            mode="json", by_alias=True, exclude=set(_V2_FIELDS), exclude_unset=True
+        )
+    return result.model_dump(mode="json", by_alias=True)
+
+
+def write_result(trial_dir: str | os.PathLike[str], result: TrialResult) -> Path:
+    """Write ``result.json`` into ``trial_dir`` atomically; returns its path."""
+    path = Path(trial_dir) / RESULT_FILE
+    write_json_atomic(path, dump_result(result))
+    return path

@@ -1,0 +1,118 @@
+"""Re-evaluation of a saved policy, e.g. on a vendor FMU (a sim-to-sim transfer check).
+
+:func:`evaluate_trial` loads ``policy.zip`` (and the normalization
+statistics) from a trial folder, runs the validation profile on another FMU
+(or the same one), writes that trace beside the original
+(``validation_trace.<label>.csv``) and appends the objectives and the
+actuator metrics to ``result.extra["evaluations"]`` (one entry per label;
+re-running a label replaces its entry). The original objectives are left
+untouched.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+from records import ActuatorMetrics, read_request, read_result, sha256_file, utc_now, write_result
+
+from .errors import TrialConfigError
+
+__all__ = ["evaluate_trial"]
+
+log = logging.getLogger("rl")
+_LABEL = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+
+
+def evaluate_trial(
+    trial_dir: str | os.PathLike[str],
+    fmu: str | os.PathLike[str] | None = None,
+    variable_map: str | os.PathLike[str] | None = None,
+    label: str | None = None,
+) -> dict[str, Any]:
+    """Re-evaluate the trial's saved policy on the validation profile.
+
+    Args:
+        trial_dir: a trial folder with ``request.json``, ``result.json`` and ``policy.zip``.
+        fmu: the FMU to evaluate on; default: the trial's own.
+        variable_map: its variable-map TOML; default: the TOML beside it.
+        label: names the evaluation (file-name safe); default: the FMU's stem or ``"twin"``.
+
+    Returns:
+        The evaluation entry written into ``result.extra["evaluations"]``.
+
+    Raises:
+        RecordError: request or result missing or invalid.
+        PolicyNotFoundError: no saved policy.
+        TrialConfigError: a bad label.
+        twin.errors.TwinError: the FMU cannot be loaded or fails.
+    """
+    from twin.env import Aero2PitchEnv
+
+    from .actuator import amplifier_limits
+    from .evaluate import rollout, validation_env_config
+    from .train import load_policy
+    from .trial import build_env_config
+    from .trial_plan import training_env_config
+
+    d = Path(trial_dir)
+    request = read_request(d)
+    result = read_result(d)
+    fmu_s = str(Path(fmu).resolve()) if fmu is not None else None
+    map_s = str(Path(variable_map).resolve()) if variable_map is not None else None
+    if label is None:
+        label = Path(fmu_s).stem if fmu_s else "twin"
+    if not _LABEL.match(label):
+        raise TrialConfigError(
+            "label", f"must match {_LABEL.pattern} (it names a file), got {label!r}"
+        )
+    train_env = training_env_config(
+        request, build_env_config(request, fmu=fmu_s, variable_map=map_s)
+    )
+    env_cfg = validation_env_config(train_env)
+    t0 = time.perf_counter()
+    env = Aero2PitchEnv(env_cfg)
+    try:
+        model, normalizer = load_policy(d, env)
+        trace = rollout(model, env, normalizer)
+        limits = amplifier_limits(env)
+    finally:
+        env.close()
+    objectives = trace.objectives()
+    actuator = ActuatorMetrics(**trace.actuator_metrics(**limits)).model_dump()
+    trace_file = f"validation_trace.{label}.csv"
+    trace.to_csv(d / trace_file)
+    sha = None
+    if env_cfg.backend == "fmu":
+        from .trial import _fmu_file
+
+        sha = sha256_file(_fmu_file(env_cfg))
+    entry = {
+        "label": label,
+        "fmu": fmu_s,
+        "fmu_sha256": sha,
+        "variable_map": map_s,
+        "objectives": objectives,
+        "actuator": actuator,
+        "eval_seconds": round(time.perf_counter() - t0, 3),
+        "evaluated_at": utc_now(),
+        "trace": trace_file,
+    }
+    extra = dict(result.extra)
+    evals = [e for e in extra.get("evaluations", []) if e.get("label") != label]
+    evals.append(entry)
+    extra["evaluations"] = evals
+    write_result(d, result.model_copy(update={"extra": extra}))
+    log.info(
+        "%s: evaluation '%s': tracking %.3f deg, power %.3f W (original: %s)",
+        d,
+        label,
+        objectives["tracking_error_deg"],
+        objectives["power_w"],
+        result.objectives.as_tuple() if result.objectives else "none",
+    )
+    return entry

@@ -1,0 +1,387 @@
+"""One trial: read the request, train, evaluate, write the result record.
+
+:func:`run_trial` is what ``python -m rl train <trial_dir>`` runs. The result record is
+written last and atomically, also when the trial fails (``failed``, with the
+error and its traceback) or receives SIGTERM/SIGINT (``interrupted``). A
+completed trial is not run again unless ``force=True``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import resource
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+from records import (
+    TRACE_FILE,
+    ActuatorMetrics,
+    RecordError,
+    TrainConfigError,
+    TrialError,
+    TrialRequest,
+    TrialResult,
+    check_result_for,
+    read_request,
+    read_result,
+    sha256_file,
+    utc_now,
+    write_result,
+)
+from records import package_versions as _package_versions
+
+from .config import TrainConfig
+from .errors import (
+    FMUChecksumError,
+    TrialConfigError,
+    TrialInterrupted,
+    VariableMapChecksumError,
+)
+from .stopping import StopFlag
+from .trial_plan import plan_trial
+
+__all__ = [
+    "build_env_config",
+    "build_train_config",
+    "exit_code",
+    "package_versions",
+    "run_trial",
+]
+
+log = logging.getLogger("rl")
+
+_PACKAGES = (
+    "aero2-mobo-rl",
+    "stable-baselines3",
+    "torch",
+    "gymnasium",
+    "numpy",
+    "numba",
+    "fmpy",
+    "pythonfmu",
+    "pydantic",
+)
+_ENV_OWNED = ("alpha", "fmu", "variable_map", "wear_weight")
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the packages a trial's numbers depend on, and the CPU
+    kernels they run (:func:`numeric_kernels`)."""
+    return {**_package_versions(_PACKAGES), **numeric_kernels()}
+
+
+def numeric_kernels() -> dict[str, str]:
+    """The CPU kernels a training's arithmetic runs, which its numbers depend on bit for bit.
+
+    OpenBLAS chooses its kernels for the CPU model when it loads (``OPENBLAS_CORETYPE``
+    overrides that), and torch's CPU operators dispatch on the CPU's vector extensions;
+    other kernels sum in another order, and a training diverges from the first differing
+    bit. ``blas``: numpy's BLAS, its version and kernels (threadpoolctl, a dependency of
+    botorch); ``torch_cpu``: torch's CPU capability, when torch is loaded. Entries that
+    cannot be read are left out.
+    """
+    out: dict[str, str] = {}
+    try:
+        import numpy as np
+        from threadpoolctl import threadpool_info
+    except ImportError:  # pragma: no cover - both are dependencies
+        return out
+    libs = [lib for lib in threadpool_info() if lib.get("user_api") == "blas"]
+    home = str(Path(np.__file__).resolve().parent)  # numpy's own, not scipy's or torch's
+    own = [lib for lib in libs if str(lib.get("filepath", "")).startswith(home)] or libs
+    if own:
+        lib = own[0]
+        parts = (lib.get("internal_api"), lib.get("version"), lib.get("architecture"))
+        out["blas"] = " ".join(str(x) for x in parts if x)
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        with contextlib.suppress(Exception):
+            out["torch_cpu"] = str(torch.backends.cpu.get_cpu_capability())
+    return out
+
+
+def _peak_rss_mb() -> float:
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)  # Linux: KiB
+
+
+def build_env_config(
+    request: TrialRequest, fmu: str | None = None, variable_map: str | None = None
+) -> Any:
+    """The training :class:`twin.env.EnvConfig` of a request.
+
+    ``request.env`` holds EnvConfig fields; ``alpha``, ``fmu`` and
+    ``variable_map`` come from the request's top level (``fmu`` /
+    ``variable_map`` arguments override them, for re-evaluation), and
+    ``wear_weight`` from the request's reward weights (``weights["wear"]``;
+    the env's tracking weight is then ``1 - alpha - wear_weight``, the
+    request's ``weights["tracking"]``).
+
+    Raises:
+        TrialConfigError: a bad env field (``field`` is ``"env.<name>"``), or
+            ``env`` repeats a top-level field with another value.
+    """
+    from twin.env import EnvConfig
+
+    d = dict(request.env)
+    top = {
+        "alpha": request.alpha,
+        "fmu": fmu or request.fmu,
+        "variable_map": variable_map or request.variable_map,
+        "wear_weight": request.reward_weights["wear"],
+    }
+    for key in _ENV_OWNED:
+        if key in d and d[key] != top[key] and not (fmu or variable_map):
+            source = "weights.wear" if key == "wear_weight" else f"top-level {key}"
+            raise TrialConfigError(
+                f"env.{key}", f"{d[key]!r} conflicts with the request's {source} {top[key]!r}"
+            )
+        d[key] = top[key]
+    try:
+        return EnvConfig.from_dict(d)
+    except TrialConfigError:
+        raise
+    except (TypeError, ValueError) as exc:
+        name = getattr(exc, "field", None) or getattr(exc, "key", None)
+        raise TrialConfigError(f"env.{name}" if name else "env", str(exc)) from exc
+
+
+def build_train_config(request: TrialRequest) -> TrainConfig:
+    """The resolved :class:`TrainConfig` of a request.
+
+    Raises:
+        TrialConfigError: a bad train field (``field`` is ``"train.<name>"``).
+    """
+    try:
+        return TrainConfig.from_dict(request.train, prefix="train.")
+    except TrainConfigError as exc:
+        raise TrialConfigError(exc.field, exc.reason) from None
+
+
+def _fmu_file(env_cfg: Any) -> Path | None:
+    """The FMU the env will load (``None`` for the pure-Python backend)."""
+    if getattr(env_cfg, "backend", "fmu") != "fmu":
+        return None
+    if env_cfg.fmu is not None:
+        return Path(env_cfg.fmu)
+    from twin.build import default_fmu_path
+
+    return default_fmu_path()
+
+
+def _variable_map_file(env_cfg: Any, fmu: Path) -> Path:
+    """The variable map the env will use, as twin resolves it (explicit, else beside the FMU,
+    else the built-in one). Raises twin's ``VariableMapError`` for a missing or bad map."""
+    from twin.simulator import resolve_fmu
+
+    _, vmap = resolve_fmu(fmu, env_cfg.variable_map)
+    return Path(vmap.source).resolve()
+
+
+def _error(exc: BaseException) -> TrialError:
+    return TrialError(
+        type=type(exc).__name__,
+        message=str(exc) or type(exc).__name__,
+        traceback="".join(traceback.format_exception(exc)),
+        signal=exc.signal_name if isinstance(exc, TrialInterrupted) else None,
+    )
+
+
+def _existing_result(trial_dir: Path, request: TrialRequest) -> TrialResult | None:
+    """The result already in the folder, if it is readable and answers ``request``."""
+    if not (trial_dir / "result.json").exists():
+        return None
+    try:
+        result = read_result(trial_dir)
+        check_result_for(request, result, trial_dir / "result.json")
+        return result
+    except RecordError as exc:
+        log.warning("ignoring the result record in the trial folder: %s", exc)
+        return None
+
+
+def run_trial(
+    trial_dir: str | os.PathLike[str],
+    force: bool = False,
+    show_bar: bool | None = None,
+    progress: str | None = None,
+    stop: StopFlag | None = None,
+) -> TrialResult:
+    """Run the trial in ``trial_dir`` and write its ``result.json``.
+
+    Args:
+        trial_dir: folder holding ``request.json``.
+        force: run even if a completed result exists (it is replaced).
+        show_bar: progress bar instead of log lines with ``progress="auto"``;
+            default: stderr is a TTY.
+        progress: replaces the request's ``train.progress`` (how progress is
+            shown is not part of the trial); ``None`` keeps it.
+        stop: an installed :class:`rl.stopping.StopFlag` (``python -m rl train``
+            installs one before its imports); default: one installed here.
+
+    Returns:
+        The result written (or the existing completed one).
+
+    Raises:
+        RecordError: the request is missing or invalid (no result can be
+            written without its trial id, alpha and seed).
+    """
+    t_start = time.perf_counter()
+    started_at = utc_now()
+    d = Path(trial_dir)
+    request = read_request(d)
+    existing = _existing_result(d, request)
+    if existing is not None and existing.status == "completed" and not force:
+        log.info("%s: already completed, nothing to do (use --force to re-run)", d)
+        return existing
+    if show_bar is None:
+        show_bar = sys.stderr.isatty()
+    base: dict[str, Any] = dict(
+        trial_id=request.trial_id,
+        alpha=request.alpha,
+        seed=request.seed,
+        started_at=started_at,
+        versions=package_versions(),
+        fmu_sha256=None,
+    )
+    installed = contextlib.nullcontext(stop) if stop is not None else StopFlag().installed()
+    with installed as stop:
+        try:
+            from .actuator import amplifier_limits
+            from .evaluate import rollout, validation_env_config
+            from .train import CURVE_FILE, LOG_DIR, load_policy, save_policy, train_policy
+
+            cfg = build_train_config(request)
+            if progress is not None:
+                cfg = cfg.replace(progress=progress)
+            base["train_config"] = cfg.to_dict()
+            env_cfg = build_env_config(request)
+            base["env_config"] = env_cfg.to_dict()
+            plan = plan_trial(request, d, cfg, env_cfg)  # conditioning, warm start (or none)
+            cfg, env_cfg = plan.train_config, plan.env_config
+            base["train_config"] = cfg.to_dict()
+            base["env_config"] = env_cfg.to_dict()
+            base.update(plan.record_fields())
+            fmu = _fmu_file(env_cfg)
+            if fmu is not None:
+                if not fmu.is_file():
+                    raise FileNotFoundError(f"FMU not found: {fmu}")
+                base["fmu_sha256"] = sha256_file(fmu)
+                if request.fmu_sha256 and request.fmu_sha256.lower() != base["fmu_sha256"]:
+                    raise FMUChecksumError(fmu, request.fmu_sha256, base["fmu_sha256"])
+                vmap = _variable_map_file(env_cfg, fmu)
+                base["variable_map"], base["variable_map_sha256"] = str(vmap), sha256_file(vmap)
+                want = request.variable_map_sha256
+                if want and want.lower() != base["variable_map_sha256"]:
+                    raise VariableMapChecksumError(vmap, want, base["variable_map_sha256"])
+            log.info(
+                "%s: alpha=%g seed=%d, %d steps (%d envs x %d)",
+                d,
+                request.alpha,
+                request.seed,
+                cfg.trained_timesteps,
+                cfg.n_envs,
+                cfg.n_steps,
+            )
+            outcome = train_policy(
+                cfg, env_cfg, request.seed, d, stop, show_bar=show_bar, **plan.train_kwargs()
+            )
+            base["training_steps"] = outcome.timesteps
+            base["total_training_steps"] = plan.total_training_steps(outcome.timesteps)
+            base["train_seconds"] = round(outcome.train_seconds, 3)
+            if stop():
+                raise TrialInterrupted(stop() or "signal")
+            artifacts = save_policy(outcome, d)
+            base["policy_sha256"] = sha256_file(d / artifacts["policy"])
+            t_eval = time.perf_counter()
+            from twin.env import Aero2PitchEnv
+
+            val_env = Aero2PitchEnv(validation_env_config(env_cfg))
+            try:
+                model, normalizer = load_policy(d, val_env)  # evaluate what was saved
+                trace = rollout(model, val_env, normalizer, stop)
+                base["power_definition"] = val_env.power_definition
+                limits = amplifier_limits(val_env)
+            finally:
+                val_env.close()
+            objectives = trace.objectives()
+            actuator = ActuatorMetrics(**trace.actuator_metrics(**limits))
+            trace.to_csv(d / TRACE_FILE)
+            base["eval_seconds"] = round(time.perf_counter() - t_eval, 3)
+            artifacts.update(validation_trace=TRACE_FILE, learning_curve=f"{LOG_DIR}/progress.csv")
+            if cfg.eval_every > 0:
+                with open(d / CURVE_FILE, "a", encoding="utf-8") as f:
+                    f.write(
+                        f"{outcome.timesteps},{outcome.train_seconds:.3f},"
+                        f"{objectives['tracking_error_deg']!r},{objectives['power_w']!r}\n"
+                    )
+                artifacts["validation_curve"] = CURVE_FILE
+            fronts = plan.evaluate_fronts(d, outcome, stop)
+            front_eval = fronts.pop("front_eval_seconds", None)
+            base.update(fronts)
+            stop.deferred = True  # the work is done: a signal now must not lose the record
+            result = TrialResult(
+                status="completed",
+                objectives=objectives,
+                actuator=actuator,
+                artifacts=artifacts,
+                finished_at=utc_now(),
+                wall_seconds=round(time.perf_counter() - t_start, 3),
+                extra={
+                    "peak_rss_mb": _peak_rss_mb(),
+                    "curve_eval_seconds": round(outcome.curve_eval_seconds, 3),
+                    **({"front_eval_seconds": front_eval} if front_eval is not None else {}),
+                },
+                **base,
+            )
+            log.info(
+                "%s: completed: tracking %.3f deg, power %.3f W (train %.1f s, eval %.1f s)",
+                d,
+                objectives["tracking_error_deg"],
+                objectives["power_w"],
+                base["train_seconds"],
+                base["eval_seconds"],
+            )
+        except BaseException as exc:  # noqa: BLE001 - every failure becomes a record
+            stop.deferred = True  # from here on a signal must not cut the record short
+            exc_in = exc
+            interrupted = stop() is not None or isinstance(
+                exc, TrialInterrupted | KeyboardInterrupt
+            )
+            if interrupted and not isinstance(exc, TrialInterrupted):
+                exc = TrialInterrupted(stop() or "SIGINT")
+            status = "interrupted" if interrupted else "failed"
+            if "training_steps" not in base and hasattr(exc_in, "rl_timesteps"):
+                base["training_steps"] = exc_in.rl_timesteps  # steps done before the failure
+            result = TrialResult(
+                status=status,
+                error=_error(exc),
+                finished_at=utc_now(),
+                wall_seconds=round(time.perf_counter() - t_start, 3),
+                extra={"peak_rss_mb": _peak_rss_mb()},
+                **base,
+            )
+            (log.warning if interrupted else log.error)(
+                "%s: %s: %s: %s", d, status, type(exc).__name__, exc
+            )
+            if not isinstance(exc, Exception | TrialInterrupted):
+                write_result(d, result)
+                raise
+        write_result(d, result)
+        stop.deferred = False
+    return result
+
+
+def exit_code(result: TrialResult) -> int:
+    """Process exit status for a result: 0 completed, 1 failed, 128 + signal when interrupted
+    (the signal the record names; SIGINT for a record without one)."""
+    if result.status == "completed":
+        return 0
+    if result.status == "interrupted":
+        name = result.error.signal if result.error is not None else None
+        return 128 + TrialInterrupted(name or "SIGINT").signum
+    return 1

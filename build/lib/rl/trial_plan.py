@@ -1,0 +1,154 @@
+"""What a request asks beyond one cold-started alpha: conditioning and warm starts.
+
+:func:`plan_trial` resolves a request's ``conditioning`` (one policy over a
+range of alpha, :class:`records.ConditioningConfig`) and ``parent`` (a warm
+start, :mod:`rl.warmstart`) into a :class:`TrialPlan` before anything is
+trained; :func:`rl.trial.run_trial` passes the plan's arguments to
+:func:`rl.train.train_policy`, and after the final evaluation
+:meth:`TrialPlan.evaluate_fronts` evaluates the final policy and every
+checkpoint at the ``eval_alphas`` and forms the non-dominated union. A plain
+request gives an empty plan: nothing changes for it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from records import (
+    CONDITIONED_TOTAL_TIMESTEPS,
+    ConditioningConfig,
+    ConditioningConfigError,
+    TrialRequest,
+    union_front,
+)
+
+from .errors import TrialConfigError
+
+__all__ = ["TrialPlan", "plan_trial", "training_env_config"]
+
+
+def training_env_config(request: TrialRequest, env_cfg: Any) -> Any:
+    """``env_cfg`` as a conditioned request trains on it: ``observe_alpha`` turned on (and
+    ``observe_wear`` for ``distribution = "simplex"``).
+
+    Raises:
+        TrialConfigError: a conditioned request sets ``env.observe_alpha`` (or, on the
+            simplex, ``env.observe_wear``) to false.
+    """
+    if request.conditioning is None:
+        return env_cfg
+    if request.env.get("observe_alpha") is False:
+        raise TrialConfigError(
+            "env.observe_alpha", "a conditioned trial observes alpha; drop the field or set true"
+        )
+    simplex = request.conditioning.get("distribution") == "simplex"
+    if simplex and request.env.get("observe_wear") is False:
+        raise TrialConfigError(
+            "env.observe_wear",
+            "a trial conditioned on the simplex observes the wear weight; drop the field or set true",
+        )
+    return dataclasses.replace(env_cfg, observe_alpha=True, observe_wear=simplex)
+
+
+@dataclass(frozen=True)
+class TrialPlan:
+    """A request's conditioning and warm start, resolved and checked."""
+
+    env_config: Any
+    """The training :class:`twin.env.EnvConfig` (observing alpha when conditioned)."""
+    train_config: Any = None
+    """The :class:`records.TrainConfig` (a conditioned request without ``total_timesteps``
+    trains :data:`records.CONDITIONED_TOTAL_TIMESTEPS`)."""
+    conditioning: ConditioningConfig | None = None
+    parent: Any | None = None
+    """A :class:`rl.warmstart.ParentPolicy`, or ``None`` for a cold start."""
+
+    def train_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`rl.train.train_policy`."""
+        return {"conditioning": self.conditioning, "parent": self.parent}
+
+    def record_fields(self) -> dict[str, Any]:
+        """Result fields known before training (also in a failed record)."""
+        out: dict[str, Any] = {}
+        if self.conditioning is not None:
+            out["conditioning"] = self.conditioning.to_dict()
+        if self.parent is not None:
+            out["parent"] = self.parent.lineage
+        return out
+
+    def total_training_steps(self, own: int) -> int:
+        """``own`` plus every ancestor's training steps."""
+        return own + (self.parent.lineage.total_training_steps if self.parent is not None else 0)
+
+    def evaluate_fronts(
+        self,
+        trial_dir: str | os.PathLike[str],
+        outcome: Any,
+        should_stop: Callable[[], str | None] | None = None,
+    ) -> dict[str, Any]:
+        """Conditioned: the fronts of the final policy and of each checkpoint, and their union.
+
+        Returns:
+            Result fields ``front``, ``checkpoint_fronts``, ``union_front`` (empty when
+            not conditioned) and the time taken, ``front_eval_seconds``.
+        """
+        if self.conditioning is None:
+            return {}
+        from .evaluate import validation_env_config
+        from .front import evaluate_policy_front
+        from .train import checkpoint_dir
+
+        d = Path(trial_dir)
+        val = validation_env_config(self.env_config)
+        c = self.conditioning
+        points = c.eval_points() if c.observes_wear else c.eval_alphas
+        t0 = time.perf_counter()
+        ckpts = [
+            evaluate_policy_front(d, checkpoint_dir(d, n), f"{n:010d}", val, points, n, should_stop)
+            for n in outcome.checkpoints
+        ]
+        final = evaluate_policy_front(d, d, "final", val, points, outcome.timesteps, should_stop)
+        return {
+            "front": final,
+            "checkpoint_fronts": ckpts,
+            "union_front": union_front([*ckpts, final], wear=self.conditioning.observes_wear),
+            "front_eval_seconds": round(time.perf_counter() - t0, 3),
+        }
+
+
+def plan_trial(
+    request: TrialRequest, trial_dir: str | os.PathLike[str], cfg: Any, env_cfg: Any
+) -> TrialPlan:
+    """Resolve and check a request's ``conditioning`` and ``parent``.
+
+    Returns:
+        The plan: the training env and train configs to use, the conditioning, the parent.
+
+    Raises:
+        TrialConfigError: a bad ``conditioning`` field (``field`` is
+            ``"conditioning.<name>"``) or ``env.observe_alpha`` false with conditioning.
+        ParentPolicyError: the parent is missing, altered or does not fit (:mod:`rl.warmstart`).
+    """
+    conditioning = None
+    if request.conditioning is not None:
+        try:
+            conditioning = ConditioningConfig.from_dict(
+                request.conditioning, prefix="conditioning."
+            )
+        except ConditioningConfigError as exc:
+            raise TrialConfigError(exc.field, exc.reason) from None
+    env_cfg = training_env_config(request, env_cfg)
+    if conditioning is not None and "total_timesteps" not in request.train:
+        cfg = cfg.replace(total_timesteps=CONDITIONED_TOTAL_TIMESTEPS)
+    parent = None
+    if request.parent is not None:
+        from .warmstart import resolve_parent
+
+        parent = resolve_parent(request.parent, trial_dir, cfg)
+    return TrialPlan(env_config=env_cfg, train_config=cfg, conditioning=conditioning, parent=parent)

@@ -1,0 +1,165 @@
+"""Reference (setpoint) profiles for the pitch angle.
+
+Three kinds, all sampled on the agent's step grid (sample ``k`` is the
+reference in force on ``[k dt, (k+1) dt)``), all in radians:
+
+* ``"validation"``: the fixed profile on which every policy's objectives are
+  measured, defined here and only here: :data:`VALIDATION_SETPOINTS_DEG` held
+  :data:`VALIDATION_HOLD_S` seconds each, 80 s in all, starting at rest.
+* ``"train"``: random step sequences (:func:`random_steps`): levels uniform
+  in +-:data:`TRAIN_AMPLITUDE_DEG`, each held a uniform
+  :data:`TRAIN_HOLD_S` seconds. Seeded through the generator passed in.
+* ``"sine"``: a smooth sinusoid (:func:`sine_profile`), for tracking tests;
+  :func:`random_sine` draws its amplitude, period and phase.
+
+:func:`make_reference` dispatches on the kind; the environment uses it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = [
+    "REFERENCE_KINDS",
+    "SINE_AMPLITUDE_DEG",
+    "SINE_PERIOD_S",
+    "TRAIN_AMPLITUDE_DEG",
+    "TRAIN_HOLD_S",
+    "VALIDATION_DURATION_S",
+    "VALIDATION_HOLD_S",
+    "VALIDATION_SETPOINTS_DEG",
+    "make_reference",
+    "random_sine",
+    "random_steps",
+    "sine_profile",
+    "validation_profile",
+]
+
+#: The 8 setpoints [deg] of the fixed validation profile, each held 10 s.
+VALIDATION_SETPOINTS_DEG: tuple[float, ...] = (10.0, 30.0, -20.0, 0.0, 40.0, -35.0, 15.0, -10.0)
+VALIDATION_HOLD_S: float = 10.0
+#: Length of the validation profile [s] (80).
+VALIDATION_DURATION_S: float = VALIDATION_HOLD_S * len(VALIDATION_SETPOINTS_DEG)
+
+#: Training steps: levels uniform in +-40 deg, each held 5-15 s (plant.md).
+TRAIN_AMPLITUDE_DEG: float = 40.0
+TRAIN_HOLD_S: tuple[float, float] = (5.0, 15.0)
+
+#: Ranges :func:`random_sine` draws from: amplitude [deg] and period [s].
+SINE_AMPLITUDE_DEG: tuple[float, float] = (10.0, 40.0)
+SINE_PERIOD_S: tuple[float, float] = (10.0, 40.0)
+
+#: The kinds :func:`make_reference` knows.
+REFERENCE_KINDS: tuple[str, ...] = ("train", "validation", "sine")
+
+
+def _n_steps(duration_s: float, dt: float) -> int:
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    if not (duration_s > 0 and math.isfinite(duration_s)):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration_s!r}")
+    return max(1, int(round(duration_s / dt)))
+
+
+def validation_profile(dt: float = 0.1) -> np.ndarray:
+    """The validation reference [rad] sampled every ``dt`` seconds.
+
+    Returns:
+        ``n`` array, ``n = round(80 / dt)``; sample ``k`` is the reference
+        in force on ``[k dt, (k+1) dt)``.
+    """
+    if not dt > 0:
+        raise ValueError(f"dt must be positive, got {dt!r}")
+    n = int(round(VALIDATION_DURATION_S / dt))
+    t = np.arange(n) * dt
+    idx = np.minimum((t / VALIDATION_HOLD_S + 1e-9).astype(int), len(VALIDATION_SETPOINTS_DEG) - 1)
+    return np.deg2rad(np.asarray(VALIDATION_SETPOINTS_DEG))[idx]
+
+
+def random_steps(
+    rng: np.random.Generator,
+    duration_s: float,
+    dt: float = 0.1,
+    amplitude_deg: float = TRAIN_AMPLITUDE_DEG,
+    hold_s: tuple[float, float] = TRAIN_HOLD_S,
+) -> np.ndarray:
+    """A random step sequence [rad]: the training reference.
+
+    Levels are drawn uniformly in ``[-amplitude_deg, amplitude_deg]``, each
+    held a duration drawn uniformly in ``hold_s`` (switch times are rounded to
+    the step grid). The draws come only from ``rng``, so the same generator
+    state gives the same profile bit for bit.
+
+    Returns:
+        ``n`` array, ``n = round(duration_s / dt)``.
+    """
+    n = _n_steps(duration_s, dt)
+    lo, hi = hold_s
+    if not (0 < lo <= hi):
+        raise ValueError(f"hold_s must be (min, max) with 0 < min <= max, got {hold_s!r}")
+    out = np.empty(n)
+    k = 0
+    while k < n:
+        level = math.radians(rng.uniform(-amplitude_deg, amplitude_deg))
+        hold = max(1, int(round(rng.uniform(lo, hi) / dt)))
+        out[k : k + hold] = level
+        k += hold
+    return out
+
+
+def sine_profile(
+    duration_s: float,
+    dt: float = 0.1,
+    amplitude_deg: float = 30.0,
+    period_s: float = 20.0,
+    phase: float = 0.0,
+) -> np.ndarray:
+    """``amplitude * sin(2 pi t / period + phase)`` [rad] at ``t = k dt``.
+
+    Returns:
+        ``n`` array, ``n = round(duration_s / dt)``.
+    """
+    n = _n_steps(duration_s, dt)
+    if not (period_s > 0 and math.isfinite(period_s)):
+        raise ValueError(f"period_s must be positive, got {period_s!r}")
+    t = np.arange(n) * dt
+    return math.radians(amplitude_deg) * np.sin(2.0 * math.pi * t / period_s + phase)
+
+
+def random_sine(rng: np.random.Generator, duration_s: float, dt: float = 0.1) -> np.ndarray:
+    """:func:`sine_profile` with amplitude, period and phase drawn from ``rng``.
+
+    Amplitude uniform in :data:`SINE_AMPLITUDE_DEG`, period uniform in
+    :data:`SINE_PERIOD_S`, phase uniform in ``[0, 2 pi)``.
+    """
+    amplitude = rng.uniform(*SINE_AMPLITUDE_DEG)
+    period = rng.uniform(*SINE_PERIOD_S)
+    phase = rng.uniform(0.0, 2.0 * math.pi)
+    return sine_profile(duration_s, dt, amplitude, period, phase)
+
+
+def make_reference(
+    kind: str, rng: np.random.Generator, duration_s: float, dt: float = 0.1
+) -> np.ndarray:
+    """The reference of ``kind`` (one of :data:`REFERENCE_KINDS`) [rad].
+
+    ``"validation"`` ignores ``rng`` and returns the first
+    ``round(duration_s / dt)`` samples of :func:`validation_profile`;
+    asking for more than its 80 s raises ``ValueError``.
+    """
+    if kind == "train":
+        return random_steps(rng, duration_s, dt)
+    if kind == "sine":
+        return random_sine(rng, duration_s, dt)
+    if kind == "validation":
+        n = _n_steps(duration_s, dt)
+        profile = validation_profile(dt)
+        if n > len(profile):
+            raise ValueError(
+                f"the validation profile lasts {VALIDATION_DURATION_S:g} s ({len(profile)} steps of {dt:g} s); "
+                f"{duration_s:g} s asked for"
+            )
+        return profile[:n]
+    raise ValueError(f"unknown reference kind {kind!r}; known: {', '.join(REFERENCE_KINDS)}")
