@@ -34,6 +34,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mobo.strategies.conditioned import ConditionedStrategy  # noqa: E402
+from mobo.study import Study  # noqa: E402
 from records import read_request, read_result  # noqa: E402
 from twin.env_config import THETA_SCALE_RAD  # noqa: E402
 
@@ -59,17 +61,15 @@ def first_tracking(health: Sequence[tuple[int, int, int, float]], tracks: float)
 
 
 def conditioned_trials(path: Path) -> tuple[list[Path], Path | None]:
-    """A trial folder alone, or a study's leading conditioned trials (requests with
-    ``conditioning``) and the first trial after them (the fine-tune; ``None`` without one)."""
+    """A trial folder alone, or a study's conditioned trials (the strategy's
+    :meth:`~mobo.strategies.conditioned.ConditionedStrategy.conditioned_trials`) and the
+    first trial after them (the fine-tune; ``None`` without one)."""
     if not (path / "study.json").is_file():
         return [path], None
-    trials = sorted(d for d in (path / "trials").iterdir() if d.is_dir())
-    cond = []
-    for d in trials:
-        if read_request(d).conditioning is None:
-            return cond, d
-        cond.append(d)
-    return cond, None
+    records = Study.load(path).records()
+    cond = ConditionedStrategy.conditioned_trials(records)
+    rest = records[len(cond) :]
+    return [r.path for r in cond], rest[0].path if rest else None
 
 
 def main() -> int:

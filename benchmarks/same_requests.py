@@ -13,9 +13,8 @@ passes is what that config would have produced, trial for trial, on the same
 CPU kernels (rl trains a request bit for bit there: docs/rl.md,
 ``benchmarks/reproduced.py``).
 
-The comparison rebuilds the request fields as ``mobo.sweep`` does (the study's
-tables updated by the suggestion's own, the seed from the suggestion or
-``trial_seed``); ``budget_steps`` is not checked.
+The request fields are built by ``mobo.sweep.request_fields``, as a sweep
+builds them; ``budget_steps`` is not checked.
 
 Usage::
 
@@ -26,7 +25,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import sys
 from pathlib import Path
@@ -36,9 +34,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mobo.config import StudyConfig, comparable_train  # noqa: E402
-from mobo.objectives import request_weights  # noqa: E402
 from mobo.strategies import make_strategy  # noqa: E402
 from mobo.study import Study, TrialRecord  # noqa: E402
+from mobo.sweep import request_fields  # noqa: E402
 
 #: The request fields compared.
 FIELDS = ("alpha", "weights", "seed", "train", "env", "conditioning", "parent")
@@ -61,20 +59,9 @@ def would_ask(
     got = strategy.suggest(records[:number], 1)
     if not got:
         return None
-    s = got[0]
-    alpha, weights = request_weights(config.objectives, s.point)
-    fields = {k: copy.deepcopy(v) for k, v in s.request.items()}
-    train = {**config.train, **fields.pop("train", {})}
-    env = {**config.env, **fields.pop("env", {})}
-    out = {
-        "alpha": alpha,
-        "weights": weights,
-        "seed": fields.pop("seed", config.trial_seed(number)),
-        "train": comparable_train(train),
-        "env": env,
-        "conditioning": fields.pop("conditioning", None),
-        "parent": fields.pop("parent", None),
-    }
+    fields, _ = request_fields(config, number, got[0], records[:number])
+    out = {k: fields.get(k) for k in FIELDS}
+    out["train"] = comparable_train(out["train"])
     return out
 
 

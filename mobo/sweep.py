@@ -60,7 +60,14 @@ from .strategies import Suggestion, make_strategy
 from .study import LOG_FILE, STUDY_SCHEMA, Study, TrialRecord
 from .text import Progress, hms
 
-__all__ = ["SweepSummary", "check_executor", "materialize_files", "run_sweep", "study_meta"]
+__all__ = [
+    "SweepSummary",
+    "check_executor",
+    "materialize_files",
+    "request_fields",
+    "run_sweep",
+    "study_meta",
+]
 
 
 @dataclass(frozen=True)
@@ -189,6 +196,28 @@ def _log_tail(trial_dir: Path, n: int = 15) -> str:
     return "\n".join(lines[-n:])
 
 
+def request_fields(
+    config: StudyConfig, number: int, s: Suggestion, records: list[TrialRecord]
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The fields of trial ``number``'s request that the strategy and the config decide
+    (``alpha``, ``weights``, ``seed``, ``train``, ``env`` and the suggestion's own, such as
+    ``conditioning`` or ``parent``): the study's tables, then the suggestion's fields, then
+    (``warm_start = "nearest"``) the nearest completed trial as its parent; and what
+    ``suggestion.json`` records of that parent (empty without one)."""
+    alpha, weights = request_weights(config.objectives, s.point)
+    fields = {k: copy.deepcopy(v) for k, v in s.request.items()}
+    described: dict[str, Any] = {}
+    if config.warm_start == "nearest" and "parent" not in fields:
+        parent = nearest_parent(records, alpha)
+        if parent is not None:
+            fields.update(parent.request_fields(config.warm_start_timesteps))
+            described = parent.describe()
+    fields["train"] = {**config.train, **fields.pop("train", {})}
+    fields["env"] = {**config.env, **fields.pop("env", {})}
+    fields["seed"] = fields.pop("seed", config.trial_seed(number))  # a re-seeded trial's own
+    return {"alpha": alpha, "weights": weights, **fields}, described
+
+
 class _Driver:
     def __init__(
         self,
@@ -283,30 +312,15 @@ class _Driver:
     def _request(
         self, number: int, s: Suggestion, records: list[TrialRecord]
     ) -> tuple[TrialRequest, dict[str, Any]]:
-        """Trial ``number``'s request: the study's tables, then the suggestion's own fields, then
-        (``warm_start = "nearest"``) the nearest completed trial as its parent; and what
-        ``suggestion.json`` records of that parent (empty without one)."""
-        alpha, weights = request_weights(self.config.objectives, s.point)
-        fields = {k: copy.deepcopy(v) for k, v in s.request.items()}
-        described: dict[str, Any] = {}
-        if self.config.warm_start == "nearest" and "parent" not in fields:
-            parent = nearest_parent(records, alpha)
-            if parent is not None:
-                fields.update(parent.request_fields(self.config.warm_start_timesteps))
-                described = parent.describe()
-        train = {**self.config.train, **fields.pop("train", {})}
-        env = {**self.config.env, **fields.pop("env", {})}
+        """Trial ``number``'s request (:func:`request_fields`), and what ``suggestion.json``
+        records of its ``warm_start`` parent."""
+        fields, described = request_fields(self.config, number, s, records)
         return TrialRequest(
             trial_id=f"{number:04d}",
-            alpha=alpha,
-            weights=weights,
-            seed=fields.pop("seed", self.config.trial_seed(number)),  # a re-seeded trial's own
             fmu=self.fmu,
             fmu_sha256=self.study.meta["fmu_sha256"],
             variable_map=self.config.variable_map,
             variable_map_sha256=self.variable_map_sha256,
-            train=train,
-            env=env,
             study=self.study.name,
             **fields,
         ), described

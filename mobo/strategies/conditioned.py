@@ -32,7 +32,8 @@ pitch observation's range at most weights, where nothing in the reward points
 back). When no saved policy of any conditioned trial so far (a checkpoint or
 the final one) has a rollout with a tracking error below
 ``restart_error_deg``, the next trial is the first conditioned request again
-with a training seed of its own (:func:`restart_seed`; generator
+with a training seed of its own (:func:`~mobo.strategies.base.fresh_seed`
+of the study's seed and the restart's number; generator
 ``restart``), at most ``restarts`` times (a failed restart counts). The
 fine-tuning trials then start from the completed conditioned trial whose
 best rollout tracks best, and every conditioned trial's points shape the
@@ -63,13 +64,7 @@ from .base import EPS, Observed, Strategy, Suggestion, fresh_seed
 from .extremes import ExtremesStrategy
 from .ols import OLSStrategy
 
-__all__ = ["ConditionedStrategy", "restart_seed"]
-
-
-def restart_seed(seed: int, k: int) -> int:
-    """The training seed of restart ``k`` (1, 2, ...) of a study whose first conditioned
-    trial trained with ``seed``: :func:`~mobo.strategies.base.fresh_seed` of both."""
-    return fresh_seed(seed, k)
+__all__ = ["ConditionedStrategy"]
 
 
 class ConditionedStrategy(Strategy):
@@ -255,9 +250,9 @@ class ConditionedStrategy(Strategy):
 
     def _restart(self, conditioned: Sequence[TrialRecord], best: TrialRecord) -> Suggestion:
         """The first conditioned trial's request again, with a training seed of its own
-        (:func:`restart_seed`), because none tracks (``best``: the one nearest to)."""
+        (``fresh_seed`` of the study's seed and the restart's number), because none tracks (``best``: the one nearest to)."""
         s = self._conditioned(
-            "restart", seed=restart_seed(int(conditioned[0].request.seed), len(conditioned))
+            "restart", seed=fresh_seed(int(conditioned[0].request.seed), len(conditioned))
         )
         error = self.best_error(best)
         why = {

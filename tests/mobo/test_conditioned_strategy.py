@@ -470,9 +470,9 @@ def _restart_seed(seed, k):
 
 
 def test_restart_seeds_are_no_study_seed_and_differ_per_study_and_restart():
-    from mobo.strategies.conditioned import restart_seed
+    from mobo.strategies.base import fresh_seed
 
-    seeds = {restart_seed(s, k) for s in range(100) for k in (1, 2, 3)}
+    seeds = {fresh_seed(s, k) for s in range(100) for k in (1, 2, 3)}
     assert len(seeds) == 300 and min(seeds) >= 2**20 and max(seeds) < 2**31
 
 
