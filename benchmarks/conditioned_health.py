@@ -9,7 +9,8 @@ sweep's study folder, whose leading trials are its conditioned trials: the
 first and any restarts) and, when the sweep has one, its fine-tune trial
 (the first trial after them, on the row of the conditioned trial it started
 from), and reports per conditioned trial and saved policy
-(every checkpoint and the final one) how many of its lattice rollouts spin
+(every checkpoint and the final one; the table shows the final one, the first
+one and the one that spins most) how many of its lattice rollouts spin
 (largest |pitch| above 90 deg, the observation's and the tracking term's
 limit) and its lowest tracking error; per seed the first policy whose lowest
 error is below ``--tracks`` deg, and the seeds where none is or where that
@@ -90,9 +91,9 @@ def main() -> int:
         f"when its lowest tracking error over the lattice is below {args.tracks:g} deg.",
         "",
         "| seed | trial | final: spinning rollouts | final: lowest error [deg] | "
-        "most spinning (at steps) | tracks from [steps] | fine-tune error [deg] | "
-        "fine-tune max pitch [deg] |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "first saved policy: spinning (at steps) | most spinning (at steps) | "
+        "tracks from [steps] | fine-tune error [deg] | fine-tune max pitch [deg] |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     failed, late, restarted = [], [], []
     for s in seeds:
@@ -120,6 +121,7 @@ def main() -> int:
             ft_err, ft_pitch = ft_cells if own else ("-", "-")
             lines.append(
                 f"| {s} | {d.name} | {spin} of {n} | {low:.2f} | "
+                f"{health[0][1]} at {health[0][0]:,} | "
                 f"{f'{worst[1]} at {worst[0]:,}' if worst[1] else '0'} | "
                 f"{'never' if start is None else f'{start:,}'} | {ft_err} | {ft_pitch} |"
             )

@@ -75,8 +75,8 @@ def test_a_restarted_study_reports_each_conditioned_trial_and_the_fine_tune_on_i
     assert health.main() == 0
     rows = [line for line in out.read_text().splitlines() if line.startswith("| 7 |")]
     assert rows == [
-        "| 7 | 0000 | 0 of 6 | 32.50 | 0 | never | - | - |",
-        "| 7 | 0001 | 0 of 6 | 2.50 | 0 | 500 | 2.00 | 40 |",
+        "| 7 | 0000 | 0 of 6 | 32.50 | 0 at 500 | 0 | never | - | - |",
+        "| 7 | 0001 | 0 of 6 | 2.50 | 0 at 500 | 0 | 500 | 2.00 | 40 |",
     ]
     text = out.read_text()
     assert "- never tracks (no conditioned trial): 0 of 1 seeds" in text
