@@ -25,12 +25,19 @@ from typing import Any, Literal
 
 from .errors import TrainConfigError, config_from_mapping
 
-__all__ = ["EXECUTION_FIELDS", "TrainConfig"]
+__all__ = ["CONSTRAINED_CONDITIONED", "EXECUTION_FIELDS", "TrainConfig"]
 
 #: Fields that say how a trial runs, not what it computes: how progress is shown, torch's
 #: thread count, the wall-time bound. A study's identity leaves them out, so they may change
 #: between runs of a sweep.
 EXECUTION_FIELDS: tuple[str, ...] = ("progress", "torch_threads", "max_train_seconds")
+
+#: Why a conditioned training cannot train against the saturation constraint (``rl.constrained``):
+#: the study config and the trial refuse ``saturation_share_limit`` with conditioning with it.
+CONSTRAINED_CONDITIONED = (
+    "a conditioned training serves every weight at once, and one Lagrange multiplier cannot hold "
+    "the constraint at each of them; set it on per-weight trials only"
+)
 
 Progress = Literal["auto", "bar", "log", "none"]
 _PROGRESS = ("auto", "bar", "log", "none")
@@ -99,6 +106,15 @@ class TrainConfig:
     no argument validation in ``torch.distributions`` (SB3 builds a Normal per forward pass).
     Rounding-level differences only (tested against stock SB3); ``authors()`` turns it off.
     No effect with ``backend="numpy"``."""
+    saturation_share_limit: float | None = None
+    """Train against the constraint ``saturation_share <= limit`` (a share in [0, 1)): a Lagrangian
+    penalty on the steps at the amplifier's voltage limit, its multiplier raised while the
+    deterministic policy saturates more often than ``limit`` (:mod:`rl.constrained`).
+    ``None`` = unconstrained training. Not with a conditioned trial (one multiplier cannot
+    serve every weight)."""
+    lagrange_lr: float = 0.1
+    """With ``saturation_share_limit``: the multiplier's step per rollout per unit of share over
+    the limit (reward units; every reward term lies in [-1, 0] per step)."""
     max_train_seconds: float | None = None
     """Wall-time bound of training [s]; exceeding it fails the trial. ``None`` = bounded by steps only."""
     progress: Progress = "auto"
@@ -139,6 +155,7 @@ class TrainConfig:
             "vf_coef": (0.0, math.inf, True),
             "max_grad_norm": (0.0, math.inf, False),
             "log_std_init": (-20.0, 2.0, True),
+            "lagrange_lr": (0.0, math.inf, False),
         }
         for name, (lo, hi, lo_ok) in floats.items():
             v = getattr(self, name)
@@ -175,6 +192,14 @@ class TrainConfig:
             )
         if m is not None:
             object.__setattr__(self, "max_train_seconds", float(m))
+        lim = self.saturation_share_limit
+        if lim is not None:
+            if isinstance(lim, bool) or not isinstance(lim, int | float) or not 0.0 <= lim < 1.0:
+                raise TrainConfigError(
+                    "saturation_share_limit",
+                    f"must be a share in [0, 1) or null (unconstrained), got {lim!r}",
+                )
+            object.__setattr__(self, "saturation_share_limit", float(lim))
         if self.backend not in _BACKENDS:
             raise TrainConfigError(
                 "backend", f"must be one of {', '.join(_BACKENDS)}, got {self.backend!r}"

@@ -154,6 +154,13 @@ def train_policy(
     torch.set_num_threads(cfg.torch_threads)
     backend = get_backend(cfg.backend)  # rl/backends.py: builds the model, names its VecEnv class
     vec_cls = backend.vec_env_class()
+    constrained = cfg.saturation_share_limit is not None
+    if constrained and conditioning is not None:
+        from records import CONSTRAINED_CONDITIONED
+
+        from .errors import TrialConfigError
+
+        raise TrialConfigError("train.saturation_share_limit", CONSTRAINED_CONDITIONED)
     if conditioning is not None:
         from .conditioned import make_conditioned_vec_env
 
@@ -161,8 +168,17 @@ def train_policy(
             lambda: Aero2PitchEnv(env_cfg), conditioning, cfg.n_envs, seed, vec_cls, cfg.gamma
         )
     else:
+        wrapper = None
+        if constrained:
+            from .constrained import SaturationPenalty
+
+            wrapper = SaturationPenalty
         vec = make_vec_env(
-            lambda: Aero2PitchEnv(env_cfg), n_envs=cfg.n_envs, seed=seed, vec_env_cls=vec_cls
+            lambda: Aero2PitchEnv(env_cfg),
+            n_envs=cfg.n_envs,
+            seed=seed,
+            vec_env_cls=vec_cls,
+            wrapper_class=wrapper,
         )
     vecnorm = None
     val_env = None
@@ -195,6 +211,12 @@ def train_policy(
                 lambda m, n: _save_model(m, vecnorm, checkpoint_dir(out, n)),
             )
             callbacks.append(ckpt_cb)
+        if constrained:
+            from .constrained import LagrangeMultiplierCallback
+
+            callbacks.append(
+                LagrangeMultiplierCallback(cfg.saturation_share_limit, cfg.lagrange_lr)
+            )
         callbacks.extend(extra_callbacks)
         t0 = time.perf_counter()
         try:

@@ -22,6 +22,7 @@ from typing import Any
 
 from records import (
     CONDITIONED_TOTAL_TIMESTEPS,
+    CONSTRAINED_CONDITIONED,
     ConditioningConfig,
     ConditioningConfigError,
     TrialRequest,
@@ -132,7 +133,8 @@ def plan_trial(
 
     Raises:
         TrialConfigError: a bad ``conditioning`` field (``field`` is
-            ``"conditioning.<name>"``) or ``env.observe_alpha`` false with conditioning.
+            ``"conditioning.<name>"``), ``env.observe_alpha`` false with conditioning, or
+            conditioning with ``train.saturation_share_limit``.
         ParentPolicyError: the parent is missing, altered or does not fit (:mod:`rl.warmstart`).
     """
     conditioning = None
@@ -143,6 +145,8 @@ def plan_trial(
             )
         except ConditioningConfigError as exc:
             raise TrialConfigError(exc.field, exc.reason) from None
+        if cfg.saturation_share_limit is not None:
+            raise TrialConfigError("train.saturation_share_limit", CONSTRAINED_CONDITIONED)
     env_cfg = training_env_config(request, env_cfg)
     if conditioning is not None and "total_timesteps" not in request.train:
         cfg = cfg.replace(total_timesteps=CONDITIONED_TOTAL_TIMESTEPS)

@@ -93,6 +93,7 @@ def test_trial_seed():
         ("[env]\nparams = { K_spring = 0.01 }", "env.params", "unknown plant parameter"),
         ("[env]\nepisode_secs = 80", "env.episode_secs", "unknown field"),
         ('[env]\nbackend = "python"', "env.backend", "only backend = 'fmu'"),
+        ("[train]\nsaturation_share_limit = 1.5", "train.saturation_share_limit", "[0, 1)"),
     ],
 )
 def test_bad_train_and_env_tables_fail_at_load(tmp_path, text, field, says):
@@ -212,3 +213,16 @@ def test_grid_budget_over_the_simplex_is_a_lattice_size(tmp_path):
         StudyConfig(strategy="grid", budget=67, objectives=tuple(THREE), grid_points=11)
     with pytest.raises(StudyConfigError, match="grid_points"):
         StudyConfig(strategy="grid", budget=3, grid_points=1)
+
+
+def test_the_conditioned_strategy_refuses_a_constrained_training(tmp_path):
+    """One multiplier cannot hold the constraint at every weight of a conditioned training:
+    refused when the config loads, not inside the first trial."""
+    p = tmp_path / "study.toml"
+    p.write_text('strategy = "conditioned"\n[train]\nsaturation_share_limit = 0.02\n')
+    with pytest.raises(StudyConfigError) as info:
+        StudyConfig.from_toml(p)
+    assert info.value.field == "train.saturation_share_limit" and info.value.path == p
+    assert "Lagrange multiplier" in str(info.value) and "per-weight trials" in str(info.value)
+    p.write_text('strategy = "mobo"\n[train]\nsaturation_share_limit = 0.02\n')
+    assert StudyConfig.from_toml(p).train == {"saturation_share_limit": 0.02}

@@ -74,6 +74,11 @@ def test_authors_setup_is_sb3_ppo_defaults():
         ({"sde_sample_freq": 0}, "train.sde_sample_freq"),
         ({"backend": "jax"}, "train.backend"),
         ({"use_sde": True, "backend": "numpy"}, "train.use_sde"),  # the numpy backend has no gSDE
+        ({"saturation_share_limit": 1.0}, "train.saturation_share_limit"),  # a share below 1
+        ({"saturation_share_limit": -0.01}, "train.saturation_share_limit"),
+        ({"saturation_share_limit": True}, "train.saturation_share_limit"),
+        ({"saturation_share_limit": "0.02"}, "train.saturation_share_limit"),
+        ({"lagrange_lr": 0.0}, "train.lagrange_lr"),
     ],
 )
 def test_bad_fields_are_named(data, field):

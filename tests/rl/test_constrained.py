@@ -1,0 +1,189 @@
+"""rl.constrained: the Lagrangian penalty on saturated steps, the multiplier's update, a real training."""
+
+from __future__ import annotations
+
+import csv
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from rl.constrained import LagrangeMultiplierCallback, SaturationPenalty, deterministic_saturation
+from rl.trial import run_trial
+from twin.env import Aero2PitchEnv
+from twin.env_config import EnvConfig
+
+
+def _hand_reward(alpha, info):
+    """The paper's reward from the step's info (wear weight 0): -(1 - alpha) e - alpha p."""
+    return -(1.0 - alpha) * info["e_norm"] - alpha * info["p_norm"]
+
+
+@pytest.mark.parametrize(
+    ("rate", "actions", "costs"),
+    [
+        # no safety layer: the plant gets 24 a, clipped to +-24 V; saturated iff |a| >= 1
+        (None, [1.0, 0.5, -1.0, 1.3, -0.99, 0.0], [1, 0, 1, 1, 0, 0]),
+        # a 100 V/s rate limit (10 V per 0.1 s step): 10, 20, 24 V; the cost is what the plant got
+        (100.0, [1.0, 1.0, 1.0, 1.0], [0, 0, 1, 1]),
+    ],
+)
+def test_the_penalty_is_the_multiplier_on_each_step_at_the_voltage_limit(
+    twin_fmu, rate, actions, costs
+):
+    cfg = EnvConfig(alpha=0.3, fmu=str(twin_fmu), voltage_rate_limit_v_per_s=rate)
+    env = SaturationPenalty(Aero2PitchEnv(cfg))
+    try:
+        env.reset(seed=4)
+        env.lagrange_multiplier = 0.25
+        for a, c in zip(actions, costs, strict=True):
+            _, reward, _, _, info = env.step(np.array([a], dtype=np.float32))
+            assert info["saturation_cost"] == c and info["lagrange_multiplier"] == 0.25
+            assert reward == pytest.approx(_hand_reward(0.3, info) - 0.25 * c, abs=1e-12)
+    finally:
+        env.close()
+
+
+class _Policy:
+    """``predict`` returns the next of the given action batches (as SB3's, clipped to [-1, 1])."""
+
+    def __init__(self, batches):
+        self._batches = iter(batches)
+
+    def predict(self, obs, deterministic=False):
+        assert deterministic
+        a = np.asarray(next(self._batches), dtype=np.float32).reshape(-1, 1)
+        assert len(a) == len(obs)
+        return np.clip(a, -1.0, 1.0), None
+
+
+def test_deterministic_share_counts_the_actions_at_the_limit():
+    obs = np.zeros((8, 3), dtype=np.float32)
+    policy = _Policy([[1.0, -1.0, 0.999, 2.0, 0.0, -0.5, -3.0, 0.9]])
+    assert deterministic_saturation(policy, obs, 1.0) == 4 / 8
+    policy = _Policy([[0.95, 0.96, 0.5, 0.0]])
+    assert deterministic_saturation(policy, obs[:4], 0.95) == 2 / 4
+
+
+class _VecEnv:
+    def __init__(self):
+        self.set: list[float] = []
+
+    def get_attr(self, name):
+        assert name == "saturation_action"
+        return [1.0, 1.0]
+
+    def set_attr(self, name, value):
+        assert name == "lagrange_multiplier"
+        self.set.append(value)
+
+
+def test_the_multiplier_rises_by_the_excess_and_is_projected_on_zero():
+    """Limit 0.1, step 0.5; shares 0.5, 0, 0, 0.25 of 4 states -> 0.2, 0.15, 0.1, 0.175 by hand;
+    then shares 0 four times -> 0.125, 0.075, 0.025, 0 (not -0.025)."""
+    shares = [[1, 1, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0]] + [[0, 0, 0, 0]] * 4
+    vec = _VecEnv()
+    logged: dict[str, list[float]] = {}
+    model = SimpleNamespace(
+        rollout_buffer=SimpleNamespace(observations=np.zeros((2, 2, 3)), obs_shape=(3,)),
+        policy=_Policy(shares),
+        num_timesteps=0,
+        get_env=lambda: vec,
+        logger=SimpleNamespace(record=lambda k, v: logged.setdefault(k, []).append(v)),
+    )
+    cb = LagrangeMultiplierCallback(limit=0.1, lr=0.5)
+    cb.init_callback(model)
+    cb.on_training_start({}, {})
+    for _ in shares:
+        cb.on_rollout_end()
+    expected = [0.2, 0.15, 0.1, 0.175, 0.125, 0.075, 0.025, 0.0]
+    assert vec.set[0] == 0.0  # the first rollout trains unpenalized
+    assert vec.set[1:] == pytest.approx(expected, abs=1e-12)
+    assert logged["constraint/lagrange_multiplier"] == pytest.approx(expected, abs=1e-12)
+    assert logged["constraint/saturation_share"] == [0.5, 0, 0, 0.25, 0, 0, 0, 0]
+
+
+def test_a_real_constrained_training_penalizes_what_the_multiplier_says(make_trial, tiny_train):
+    """Real PPO, 4 rollouts, a bound of 0 (any deterministic saturation raises the multiplier).
+    The logged multiplier follows the update rule from the logged shares, and the record
+    carries the config; each logged share is recomputed from the policy's Gaussian mean."""
+    train = {
+        **tiny_train,
+        "total_timesteps": 512,
+        "log_std_init": 1.0,
+        "saturation_share_limit": 0.0,
+        "lagrange_lr": 2.0,
+    }
+    d = make_trial(alpha=0.0, train=train)
+    r = run_trial(d)
+    assert r.status == "completed", r.error
+    assert r.train_config["saturation_share_limit"] == 0.0 and r.train_config["lagrange_lr"] == 2.0
+    with open(d / "logs" / "progress.csv") as f:
+        rows = list(csv.DictReader(f))
+    shares = [float(x["constraint/saturation_share"]) for x in rows]
+    lams = [float(x["constraint/lagrange_multiplier"]) for x in rows]
+    assert len(rows) == 4
+    lam = 0.0
+    for s, logged in zip(shares, lams, strict=True):
+        lam = max(0.0, lam + 2.0 * (s - 0.0))
+        assert logged == pytest.approx(lam, abs=1e-12)
+
+
+def test_the_penalty_reaches_the_learner_and_the_share_is_the_gaussian_mean_at_the_limit(
+    tmp_path, twin_fmu, tiny_train
+):
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from records import TrainConfig
+    from rl.train import train_policy
+
+    seen: list[tuple[float, float, float]] = []  # (reward, hand reward, multiplier * cost)
+    means_share: list[float] = []
+
+    class Probe(BaseCallback):
+        def _on_training_start(self):
+            # an untrained policy's mean action is near 0: move it to the limit, so that about
+            # half the states saturate and the multiplier has something to act on
+            with torch.no_grad():
+                self.model.policy.action_net.bias.fill_(1.0)
+
+        def _on_step(self):
+            for rew, info in zip(self.locals["rewards"], self.locals["infos"], strict=True):
+                penalty = info["lagrange_multiplier"] * info["saturation_cost"]
+                seen.append((float(rew), _hand_reward(0.0, info), penalty))
+            return True
+
+        def _on_rollout_end(self):
+            buf = self.model.rollout_buffer
+            obs = torch.as_tensor(buf.observations.reshape(-1, *buf.obs_shape))
+            with torch.no_grad():
+                mean = self.model.policy.get_distribution(obs).distribution.mean.numpy()[:, 0]
+            means_share.append(float(np.mean(np.abs(mean) >= 1.0)))
+
+    cfg = TrainConfig.from_dict(
+        {**tiny_train, "total_timesteps": 512, "log_std_init": 1.0, "saturation_share_limit": 0.0}
+    )
+    out = train_policy(
+        cfg,
+        EnvConfig(alpha=0.0, fmu=str(twin_fmu)),
+        3,
+        tmp_path,
+        lambda: None,
+        extra_callbacks=[Probe()],
+    )
+    assert out.timesteps == 512
+    with open(tmp_path / "logs" / "progress.csv") as f:
+        logged = [float(x["constraint/saturation_share"]) for x in csv.DictReader(f)]
+    assert logged == pytest.approx(means_share, abs=1e-12)
+    assert 0 < logged[0] < 1  # the comparison means something
+    penalties = [p for _, _, p in seen]
+    assert any(p > 0 for p in penalties)  # the multiplier did act (else the test shows nothing)
+    for rew, hand, p in seen:
+        assert rew == pytest.approx(hand - p, abs=1e-6)
+
+
+def test_a_conditioned_trial_refuses_the_constraint_before_training(make_trial, tiny_train):
+    r = run_trial(make_trial(train={**tiny_train, "saturation_share_limit": 0.02}, conditioning={}))
+    assert r.status == "failed" and r.error.type == "TrialConfigError"
+    assert "'train.saturation_share_limit'" in r.error.message and r.training_steps == 0
