@@ -46,7 +46,7 @@ from typing import Any, TextIO
 
 from records import utc_now, write_json_atomic
 
-from .config import StudyConfig
+from .config import StudyConfig, comparable_train
 from .cost import point_progression, study_objectives
 from .executors import Executor
 from .feasibility import mark_guided
@@ -292,6 +292,39 @@ def _check_strategies(strategies: Sequence[str]) -> tuple[str, ...]:
     return names
 
 
+def _check_trainings(replay: Any, config: StudyConfig) -> None:
+    """The table's trainings are the ones the config asks for: the same ``[train]`` and ``[env]``.
+
+    A replayed trial gets a table record in place of a training, so a config that trains
+    otherwise (e.g. against the saturation constraint, ``train.saturation_share_limit``) would
+    be answered with records of other trainings. Execution fields (progress, threads, the
+    wall-time bound) may differ.
+
+    Raises:
+        ValueError: a source study of the table trained with other settings (named).
+    """
+    want = {"train": comparable_train(dict(config.train)), "env": dict(config.env)}
+    for src in replay.sources:
+        have = {
+            "train": comparable_train(dict(src.get("train") or {})),
+            "env": dict(src.get("env") or {}),
+        }
+        for table in ("train", "env"):
+            if have[table] != want[table]:
+                keys = sorted(
+                    k
+                    for k in set(have[table]) | set(want[table])
+                    if have[table].get(k) != want[table].get(k)
+                )
+                raise ValueError(
+                    f"{replay.path or 'the replay table'}: its study {src.get('study')!r} trained "
+                    f"with [{table}] {have[table] or '{}'}, the config asks {want[table] or '{}'} "
+                    f"(differing: {', '.join(f'{table}.{k}' for k in keys)}); a replay answers "
+                    "trials with the table's trainings: build a table with this config's "
+                    "settings (python -m mobo dense --config ...)"
+                )
+
+
 def run_repeat(
     root: str | Path,
     config: StudyConfig,
@@ -343,6 +376,7 @@ def run_repeat(
                 f"{replay.path or 'the replay table'}: its objectives {list(replay.objectives)} "
                 f"are not the study's {list(config.objectives)}"
             )
+        _check_trainings(replay, config)
         config = config.replace(reference_point=replay.reference_point)
         if config.reference_front is None and replay.path is not None and replay.path.is_file():
             config = config.replace(reference_front=str(replay.path))

@@ -326,6 +326,24 @@ def test_repeat_cli_replay_and_bad_input(tmp_path, capsys):
         run_repeat(tmp_path / "x", _config(tmp_path), 1, replay=t, early=0)
 
 
+def test_a_config_that_trains_otherwise_than_the_table_is_refused(tmp_path):
+    """A replayed trial gets the table's training: a config asking another (here the constrained
+    training) must not be answered with it. Execution fields may differ."""
+    src = {"study": "seed0", "train": {"total_timesteps": 4096, "progress": "none"}, "env": {}}
+    t = ReplayTable((row(0.5, 0, 6.0, 18.0),), ("seed0",), REF, (src,), path=tmp_path / "t.json")
+    asked = {"total_timesteps": 4096, "saturation_share_limit": 0.02}
+    with pytest.raises(ValueError) as info:
+        run_repeat(tmp_path / "x", _config(tmp_path, train=asked), 1, replay=t)
+    msg = str(info.value)
+    assert "train.saturation_share_limit" in msg and "'seed0'" in msg and str(t.path) in msg
+    assert not (tmp_path / "x").exists()  # refused before any sweep
+    with pytest.raises(ValueError, match="env.reference"):
+        cfg = _config(tmp_path, train={"total_timesteps": 4096}, env={"reference": "sine"})
+        run_repeat(tmp_path / "y", cfg, 1, replay=t)
+    same = _config(tmp_path, train={"total_timesteps": 4096, "progress": "log"})
+    assert run_repeat(tmp_path / "z", same, 1, replay=t).mode == "replay"
+
+
 @pytest.mark.slow
 def test_end_to_end_benchmark_of_the_five_strategies_on_a_tiny_table(tmp_path):
     """The issue's command on a 5-alpha x 2-seed table, real Ax for both MOBO strategies."""
