@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -187,3 +188,54 @@ def test_a_conditioned_trial_refuses_the_constraint_before_training(make_trial, 
     r = run_trial(make_trial(train={**tiny_train, "saturation_share_limit": 0.02}, conditioning={}))
     assert r.status == "failed" and r.error.type == "TrialConfigError"
     assert "'train.saturation_share_limit'" in r.error.message and r.training_steps == 0
+
+
+def test_saturation_profiles_recomputes_the_validation_share(make_trial, tiny_train):
+    """benchmarks/saturation_profiles.py rolls the saved policy out itself: on the validation
+    profile it must find the share that the trial's own path (rl.evaluate.rollout, then
+    rl.actuator) gives, for a policy moved to saturate most of the time; and it reads the
+    multiplier log a constrained training wrote."""
+    import importlib.util
+
+    import torch
+    from stable_baselines3 import PPO
+
+    from records import read_result
+    from rl.actuator import actuator_metrics
+    from rl.evaluate import rollout
+    from twin.env_config import VALIDATION_SETTINGS
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "saturation_profiles.py"
+    spec = importlib.util.spec_from_file_location("saturation_profiles", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    train = {**tiny_train, "log_std_init": 1.0, "saturation_share_limit": 0.0, "lagrange_lr": 2.0}
+    d = make_trial(alpha=0.0, train=train)
+    assert run_trial(d).status == "completed"
+    res = read_result(d)
+    env_cfg = dict(res.env_config)
+    (recorded,) = mod.episode_shares(d, [0], {**env_cfg, **VALIDATION_SETTINGS})
+    assert recorded == res.actuator.saturation_share
+    model = PPO.load(d / "policy.zip", device="cpu")
+    with torch.no_grad():
+        model.policy.action_net.bias.fill_(2.0)
+    model.save(d / "policy.zip")
+    (again,) = mod.episode_shares(d, [0], {**env_cfg, **VALIDATION_SETTINGS})
+    val = Aero2PitchEnv(EnvConfig.from_dict({**env_cfg, **VALIDATION_SETTINGS}))
+    try:
+        trace = rollout(model, val)
+    finally:
+        val.close()
+    expected = actuator_metrics(trace, u_max_v=24.0, i_max_a=2.0)["saturation_share"]
+    assert expected > 0.5 and again == expected
+    held = mod.episode_shares(d, [mod.HELD_OUT_SEED, mod.HELD_OUT_SEED + 1], env_cfg)
+    assert len(held) == 2 and all(0.0 <= s <= 1.0 for s in held)
+    with open(d / "logs" / "progress.csv") as f:
+        rows = list(csv.DictReader(f))
+    share, lam = mod.multiplier_log(d, last=2)
+    assert share == pytest.approx(
+        np.mean([float(r["constraint/saturation_share"]) for r in rows[-2:]])
+    )
+    assert lam == float(rows[-1]["constraint/lagrange_multiplier"])
+    plain = make_trial(alpha=0.0)
+    assert run_trial(plain).status == "completed" and mod.multiplier_log(plain) is None
