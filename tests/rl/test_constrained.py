@@ -184,6 +184,25 @@ def test_the_penalty_reaches_the_learner_and_the_share_is_the_gaussian_mean_at_t
         assert rew == pytest.approx(hand - p, abs=1e-6)
 
 
+def test_a_training_whose_multiplier_stays_zero_is_the_unconstrained_one(make_trial, tiny_train):
+    """The penalty and the multiplier's forward pass draw nothing: while the deterministic policy
+    stays within the bound the constrained training is the unconstrained one, weight for weight
+    (the zips differ only in the start time SB3 saves)."""
+    import csv as _csv
+
+    plain = make_trial(alpha=0.3, seed=7)
+    bound = make_trial(alpha=0.3, seed=7, train={**tiny_train, "saturation_share_limit": 0.5})
+    a, b = run_trial(plain), run_trial(bound)
+    with open(bound / "logs" / "progress.csv") as f:
+        assert {float(r["constraint/lagrange_multiplier"]) for r in _csv.DictReader(f)} == {0.0}
+    assert a.objectives == b.objectives and a.actuator == b.actuator
+    from stable_baselines3 import PPO
+
+    pa = PPO.load(plain / "policy.zip", device="cpu").policy.state_dict()
+    pb = PPO.load(bound / "policy.zip", device="cpu").policy.state_dict()
+    assert pa.keys() == pb.keys() and all((pa[k] == pb[k]).all() for k in pa)
+
+
 def test_a_conditioned_trial_refuses_the_constraint_before_training(make_trial, tiny_train):
     r = run_trial(make_trial(train={**tiny_train, "saturation_share_limit": 0.02}, conditioning={}))
     assert r.status == "failed" and r.error.type == "TrialConfigError"
