@@ -70,6 +70,8 @@ def episode_shares(
         model, normalize = load_policy(trial_dir, env)
         act = deterministic_actor(model)
         limit = env.config.u_max_v * (1.0 - LIMIT_TOLERANCE)
+        # its own loop rather than rl.evaluate.rollout + rl.actuator: the recomputed share is a
+        # check of the recorded one, so it does not reuse the path that recorded it
         out = []
         for s in seeds:
             obs, _ = env.reset(seed=int(s))

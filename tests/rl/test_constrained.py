@@ -188,13 +188,11 @@ def test_a_training_whose_multiplier_stays_zero_is_the_unconstrained_one(make_tr
     """The penalty and the multiplier's forward pass draw nothing: while the deterministic policy
     stays within the bound the constrained training is the unconstrained one, weight for weight
     (the zips differ only in the start time SB3 saves)."""
-    import csv as _csv
-
     plain = make_trial(alpha=0.3, seed=7)
     bound = make_trial(alpha=0.3, seed=7, train={**tiny_train, "saturation_share_limit": 0.5})
     a, b = run_trial(plain), run_trial(bound)
     with open(bound / "logs" / "progress.csv") as f:
-        assert {float(r["constraint/lagrange_multiplier"]) for r in _csv.DictReader(f)} == {0.0}
+        assert {float(r["constraint/lagrange_multiplier"]) for r in csv.DictReader(f)} == {0.0}
     assert a.objectives == b.objectives and a.actuator == b.actuator
     from stable_baselines3 import PPO
 
