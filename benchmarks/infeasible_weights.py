@@ -4,7 +4,8 @@ Reads a three-objective replay table and a study config (its constraints),
 and the ``repeat_runs.csv`` files of replayed repeats, and prints per region
 of the simplex (energy weight below 0.05, below 0.15, at least 0.15;
 wear weight 0, up to 0.25, above) how many table rows, and how many guided trials per strategy, are
-infeasible. It also splits each strategy's guided trials by whether an earlier
+infeasible, each strategy's share with its 95 % Clopper-Pearson interval (scipy).
+It also splits each strategy's guided trials by whether an earlier
 feasible trial of the sweep *certifies* them (had at most their energy and wear
 weights: the assumption of ``feasibility_guard = "monotone"``), and counts the
 infeasible ones in each part. A ``--runs`` entry ``folder=label`` names that
@@ -25,6 +26,8 @@ import csv
 import sys
 from collections import Counter
 from pathlib import Path
+
+from scipy.stats import binomtest
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -121,7 +124,11 @@ def main() -> int:
     for strategy in sorted({s for s, _, _ in guided}):
         total = sum(v for (s, _, _), v in guided.items() if s == strategy)
         bad = sum(v for (s, _, ok), v in guided.items() if s == strategy and not ok)
-        print(f"Guided trials of {strategy}: {bad} of {total} infeasible")
+        ci = binomtest(bad, total).proportion_ci(0.95)  # Clopper-Pearson
+        print(
+            f"Guided trials of {strategy}: {bad} of {total} infeasible "
+            f"({bad / total:.2%} [{ci.low:.2%}, {ci.high:.2%}], 95 % Clopper-Pearson)"
+        )
         gens = sorted((g, v) for (s, g), v in generators.items() if s == strategy)
         print("  trials by generator: " + ", ".join(f"{g} {v}" for g, v in gens))
         for cert in (True, False):
