@@ -359,10 +359,6 @@ class StudyConfig:
                 "the two-objective conditioned strategy's union front is not filtered by "
                 "constraints; use three objectives, or no constraints",
             )
-        if conditioned and self.train.get("saturation_share_limit") is not None:
-            from records import CONSTRAINED_CONDITIONED
-
-            bad("train.saturation_share_limit", CONSTRAINED_CONDITIONED)
         if conditioned and len(self.objectives) > 2 and self.conditioning:
             dist = self.conditioning.get("distribution", "simplex")
             if dist != "simplex":  # (three objectives are the three reward terms' metrics)

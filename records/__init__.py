@@ -76,7 +76,7 @@ from .schema import (
     write_request,
     write_result,
 )
-from .train_config import CONSTRAINED_CONDITIONED, EXECUTION_FIELDS, TrainConfig
+from .train_config import EXECUTION_FIELDS, TrainConfig
 
 __all__ = [
     "METRICS",
@@ -84,7 +84,6 @@ __all__ = [
     "ActuatorMetrics",
     "Metric",
     "metric_value",
-    "CONSTRAINED_CONDITIONED",
     "EXECUTION_FIELDS",
     "CONDITIONED_TOTAL_TIMESTEPS",
     "DEFAULT_BIN_WEIGHTS",

@@ -25,19 +25,12 @@ from typing import Any, Literal
 
 from .errors import TrainConfigError, config_from_mapping
 
-__all__ = ["CONSTRAINED_CONDITIONED", "EXECUTION_FIELDS", "TrainConfig"]
+__all__ = ["EXECUTION_FIELDS", "TrainConfig"]
 
 #: Fields that say how a trial runs, not what it computes: how progress is shown, torch's
 #: thread count, the wall-time bound. A study's identity leaves them out, so they may change
 #: between runs of a sweep.
 EXECUTION_FIELDS: tuple[str, ...] = ("progress", "torch_threads", "max_train_seconds")
-
-#: Why a conditioned training cannot train against the saturation constraint (``rl.constrained``):
-#: the study config and the trial refuse ``saturation_share_limit`` with conditioning with it.
-CONSTRAINED_CONDITIONED = (
-    "a conditioned training serves every weight at once, and one Lagrange multiplier cannot hold "
-    "the constraint at each of them; set it on per-weight trials only"
-)
 
 Progress = Literal["auto", "bar", "log", "none"]
 _PROGRESS = ("auto", "bar", "log", "none")
@@ -110,8 +103,8 @@ class TrainConfig:
     """Train against the constraint ``saturation_share <= limit`` (a share in [0, 1)): a Lagrangian
     penalty on the steps at the amplifier's voltage limit, its multiplier raised while the
     deterministic policy saturates more often than ``limit`` (:mod:`rl.constrained`).
-    ``None`` = unconstrained training. Not with a conditioned trial (one multiplier cannot
-    serve every weight)."""
+    ``None`` = unconstrained training. A conditioned trial has one multiplier per cell of its
+    weights (:mod:`rl.constrained`)."""
     lagrange_lr: float = 0.1
     """With ``saturation_share_limit``: the multiplier's step per rollout per unit of share over
     the limit (reward units; every reward term lies in [-1, 0] per step)."""

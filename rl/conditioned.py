@@ -36,10 +36,41 @@ __all__ = [
     "AlphaSampler",
     "PerAlphaRewardScale",
     "make_conditioned_vec_env",
+    "n_weight_cells",
+    "weight_cells",
 ]
 
 #: Mixed into the reset seed for the alpha generator (a stream apart from the env's).
 _STREAM = 0xA1FA
+
+
+def n_weight_cells(config: ConditioningConfig) -> int:
+    """How many cells :func:`weight_cells` has: ``scale_bins``, squared on the simplex."""
+    bins = config.scale_bins
+    return bins * bins if config.observes_wear else bins
+
+
+def weight_cells(config: ConditioningConfig, alpha: Any, wear: Any = None) -> np.ndarray:
+    """The cell of each weight, an integer in ``[0, n_weight_cells(config))``.
+
+    Without the simplex: ``scale_bins`` equal bins of alpha over
+    ``[alpha_low, alpha_high]`` (all in bin 0 when that range is one point). On
+    the simplex: the cell ``ia * scale_bins + iw`` of ``scale_bins`` equal bins of
+    alpha by as many of the wear weight ``wear``, over [0, 1] each. Weights on an
+    upper edge belong to the last bin.
+    """
+    bins = config.scale_bins
+    alpha = np.atleast_1d(np.asarray(alpha, np.float64))
+    if config.observes_wear:
+        wear = np.atleast_1d(np.asarray(wear, np.float64))
+        ia = np.clip(np.floor(alpha * bins).astype(np.int64), 0, bins - 1)
+        iw = np.clip(np.floor(wear * bins).astype(np.int64), 0, bins - 1)
+        return ia * bins + iw
+    span = config.alpha_high - config.alpha_low
+    if span <= 0:
+        return np.zeros(len(alpha), dtype=np.int64)
+    k = np.floor((alpha - config.alpha_low) / span * bins).astype(np.int64)
+    return np.clip(k, 0, bins - 1)
 
 
 class AlphaSampler:
@@ -133,13 +164,11 @@ class PerAlphaRewardScale(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv, config: ConditioningConfig, gamma: float, eps: float = 1e-8):
         super().__init__(venv)
-        self._lo, self._hi = config.alpha_low, config.alpha_high
-        self._bins = config.scale_bins
+        self._config = config
         self._simplex = config.observes_wear
         self._gamma = gamma
         self._eps = eps
-        n_stats = self._bins * self._bins if self._simplex else self._bins
-        self.stats = [RunningMeanStd(shape=()) for _ in range(n_stats)]
+        self.stats = [RunningMeanStd(shape=()) for _ in range(n_weight_cells(config))]
         self._ret = np.zeros(self.num_envs)
         self._bin = np.zeros(self.num_envs, dtype=np.int64)
 
@@ -147,15 +176,8 @@ class PerAlphaRewardScale(VecEnvWrapper):
         obs = np.asarray(obs, np.float64)
         if self._simplex:
             a, w = ((obs[:, -2:] + 1.0) / 2.0).T
-            ia = np.clip(np.floor(a * self._bins).astype(np.int64), 0, self._bins - 1)
-            iw = np.clip(np.floor(w * self._bins).astype(np.int64), 0, self._bins - 1)
-            return ia * self._bins + iw
-        alpha = (obs[:, -1] + 1.0) / 2.0
-        span = self._hi - self._lo
-        if span <= 0:
-            return np.zeros(len(alpha), dtype=np.int64)
-        k = np.floor((alpha - self._lo) / span * self._bins).astype(np.int64)
-        return np.clip(k, 0, self._bins - 1)
+            return weight_cells(self._config, a, w)
+        return weight_cells(self._config, (obs[:, -1] + 1.0) / 2.0)
 
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
@@ -187,17 +209,22 @@ def make_conditioned_vec_env(
     seed: int,
     vec_cls: type[VecEnv],
     gamma: float,
+    wrapper: Callable[[gym.Env], gym.Env] | None = None,
 ) -> VecEnv:
     """The training vector env of a conditioned trial.
 
     Env ``i`` is ``Monitor(AlphaEpisodes(make_env()))`` seeded ``seed + i`` (as
-    SB3's ``make_vec_env`` seeds and monitors), wrapped in
-    :class:`PerAlphaRewardScale` when ``config.reward_scale == "per_alpha"``.
+    SB3's ``make_vec_env`` seeds and monitors), inside ``wrapper`` when given
+    (outside the monitor, as ``make_vec_env``'s ``wrapper_class``), and the vector
+    env is wrapped in :class:`PerAlphaRewardScale` when ``config.reward_scale ==
+    "per_alpha"``.
     """
     sampler = AlphaSampler(config)
 
     def factory(i: int) -> Callable[[], gym.Env]:
-        return lambda: Monitor(AlphaEpisodes(make_env(), sampler, seed + i))
+        if wrapper is None:
+            return lambda: Monitor(AlphaEpisodes(make_env(), sampler, seed + i))
+        return lambda: wrapper(Monitor(AlphaEpisodes(make_env(), sampler, seed + i)))
 
     vec = vec_cls([factory(i) for i in range(n_envs)])
     vec.seed(seed)

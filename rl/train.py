@@ -155,17 +155,24 @@ def train_policy(
     backend = get_backend(cfg.backend)  # rl/backends.py: builds the model, names its VecEnv class
     vec_cls = backend.vec_env_class()
     constrained = cfg.saturation_share_limit is not None
-    if constrained and conditioning is not None:
-        from records import CONSTRAINED_CONDITIONED
-
-        from .errors import TrialConfigError
-
-        raise TrialConfigError("train.saturation_share_limit", CONSTRAINED_CONDITIONED)
     if conditioning is not None:
         from .conditioned import make_conditioned_vec_env
 
+        penalty = None
+        if constrained:
+            from .constrained import SaturationPenalty
+
+            def penalty(env: Any) -> Any:
+                return SaturationPenalty(env, conditioning)
+
         vec = make_conditioned_vec_env(
-            lambda: Aero2PitchEnv(env_cfg), conditioning, cfg.n_envs, seed, vec_cls, cfg.gamma
+            lambda: Aero2PitchEnv(env_cfg),
+            conditioning,
+            cfg.n_envs,
+            seed,
+            vec_cls,
+            cfg.gamma,
+            wrapper=penalty,
         )
     else:
         wrapper = None
@@ -212,10 +219,12 @@ def train_policy(
             )
             callbacks.append(ckpt_cb)
         if constrained:
+            from .conditioned import n_weight_cells
             from .constrained import LagrangeMultiplierCallback
 
+            n_cells = 1 if conditioning is None else n_weight_cells(conditioning)
             callbacks.append(
-                LagrangeMultiplierCallback(cfg.saturation_share_limit, cfg.lagrange_lr)
+                LagrangeMultiplierCallback(cfg.saturation_share_limit, cfg.lagrange_lr, n_cells)
             )
         callbacks.extend(extra_callbacks)
         t0 = time.perf_counter()

@@ -22,7 +22,6 @@ from typing import Any
 
 from records import (
     CONDITIONED_TOTAL_TIMESTEPS,
-    CONSTRAINED_CONDITIONED,
     ConditioningConfig,
     ConditioningConfigError,
     TrialRequest,
@@ -145,8 +144,6 @@ def plan_trial(
             )
         except ConditioningConfigError as exc:
             raise TrialConfigError(exc.field, exc.reason) from None
-        if cfg.saturation_share_limit is not None:
-            raise TrialConfigError("train.saturation_share_limit", CONSTRAINED_CONDITIONED)
     env_cfg = training_env_config(request, env_cfg)
     if conditioning is not None and "total_timesteps" not in request.train:
         cfg = cfg.replace(total_timesteps=CONDITIONED_TOTAL_TIMESTEPS)

@@ -215,14 +215,10 @@ def test_grid_budget_over_the_simplex_is_a_lattice_size(tmp_path):
         StudyConfig(strategy="grid", budget=3, grid_points=1)
 
 
-def test_the_conditioned_strategy_refuses_a_constrained_training(tmp_path):
-    """One multiplier cannot hold the constraint at every weight of a conditioned training:
-    refused when the config loads, not inside the first trial."""
+def test_the_conditioned_strategy_takes_a_constrained_training(tmp_path):
+    """A conditioned training holds the constraint with one multiplier per weight cell
+    (rl.constrained): the config loads, with the field passed to the trials as written."""
     p = tmp_path / "study.toml"
-    p.write_text('strategy = "conditioned"\n[train]\nsaturation_share_limit = 0.02\n')
-    with pytest.raises(StudyConfigError) as info:
-        StudyConfig.from_toml(p)
-    assert info.value.field == "train.saturation_share_limit" and info.value.path == p
-    assert "Lagrange multiplier" in str(info.value) and "per-weight trials" in str(info.value)
-    p.write_text('strategy = "mobo"\n[train]\nsaturation_share_limit = 0.02\n')
-    assert StudyConfig.from_toml(p).train == {"saturation_share_limit": 0.02}
+    for strategy in ("conditioned", "mobo"):
+        p.write_text(f'strategy = "{strategy}"\n[train]\nsaturation_share_limit = 0.02\n')
+        assert StudyConfig.from_toml(p).train == {"saturation_share_limit": 0.02}

@@ -9,6 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from records import ConditioningConfig
+from rl.conditioned import AlphaEpisodes, AlphaSampler
 from rl.constrained import LagrangeMultiplierCallback, SaturationPenalty, deterministic_saturation
 from rl.trial import run_trial
 from twin.env import Aero2PitchEnv
@@ -75,8 +77,8 @@ class _VecEnv:
         return [1.0, 1.0]
 
     def set_attr(self, name, value):
-        assert name == "lagrange_multiplier"
-        self.set.append(value)
+        assert name == "lagrange_multipliers" and len(value) == 1
+        self.set.append(float(value[0]))
 
 
 def test_the_multiplier_rises_by_the_excess_and_is_projected_on_zero():
@@ -201,10 +203,146 @@ def test_a_training_whose_multiplier_stays_zero_is_the_unconstrained_one(make_tr
     assert pa.keys() == pb.keys() and all((pa[k] == pb[k]).all() for k in pa)
 
 
-def test_a_conditioned_trial_refuses_the_constraint_before_training(make_trial, tiny_train):
-    r = run_trial(make_trial(train={**tiny_train, "saturation_share_limit": 0.02}, conditioning={}))
-    assert r.status == "failed" and r.error.type == "TrialConfigError"
-    assert "'train.saturation_share_limit'" in r.error.message and r.training_steps == 0
+def test_a_conditioned_penalty_charges_each_episode_its_weight_cell_s_multiplier(twin_fmu):
+    """Cells of 10 bins of alpha by 10 of the wear weight: (0.25, 0.1) is cell 2 * 10 + 1 = 21,
+    (0.05, 0.72) cell 0 * 10 + 7 = 7 (by hand); the multipliers are 0.01 x the cell's index."""
+    cond = ConditioningConfig(distribution="simplex")
+    cfg = EnvConfig(alpha=0.5, fmu=str(twin_fmu), observe_alpha=True, observe_wear=True)
+    env = SaturationPenalty(AlphaEpisodes(Aero2PitchEnv(cfg), AlphaSampler(cond)), cond)
+    try:
+        env.lagrange_multipliers = np.arange(100) / 100.0
+        for alpha, wear, cell in ((0.25, 0.1, 21), (0.05, 0.72, 7)):
+            env.reset(seed=1, options={"alpha": alpha, "wear_weight": wear})
+            u_prev = 0.0
+            for a, c in ((1.0, 1), (0.2, 0), (-1.0, 1)):
+                _, reward, _, _, info = env.step(np.array([a], dtype=np.float32))
+                assert info["saturation_cell"] == cell and info["saturation_cost"] == c
+                assert info["lagrange_multiplier"] == cell / 100.0
+                e, p = info["e_norm"], info["p_norm"]
+                hand = -((1 - alpha - wear) * e + alpha * p + wear * abs(info["u_v"] - u_prev) / 48)
+                assert reward == pytest.approx(hand - cell / 100.0 * c, abs=1e-9)
+                u_prev = info["u_v"]
+        with pytest.raises(AttributeError, match="per weight cell"):
+            env.lagrange_multiplier = 0.5
+    finally:
+        env.close()
+
+
+class _CellsVecEnv(_VecEnv):
+    def set_attr(self, name, value):
+        assert name == "lagrange_multipliers"
+        self.set.append(np.array(value))
+
+
+def test_each_cell_s_multiplier_follows_the_share_of_its_own_states():
+    """Limit 0.1, step 0.5, 2 steps x 2 envs. Rollout 1: cells (3, 5) both steps, saturated
+    (1, 0) then (1, 1): cell 3 share 1 -> 0.45, cell 5 share 0.5 -> 0.2. Rollout 2: all four
+    states in cell 3, none saturated -> 0.45 - 0.05 = 0.4; cell 5 unseen keeps 0.2 (by hand)."""
+    vec = _CellsVecEnv()
+    logged: dict[str, list[float]] = {}
+    model = SimpleNamespace(
+        rollout_buffer=SimpleNamespace(observations=np.zeros((2, 2, 3)), obs_shape=(3,)),
+        policy=_Policy([[1, 0, 1, 1], [0, 0, 0, 0]]),
+        num_timesteps=0,
+        get_env=lambda: vec,
+        logger=SimpleNamespace(record=lambda k, v: logged.setdefault(k, []).append(v)),
+    )
+    cb = LagrangeMultiplierCallback(limit=0.1, lr=0.5, n_cells=8)
+    cb.init_callback(model)
+    cb.on_training_start({}, {})
+    for cells in ([[3, 5], [3, 5]], [[3, 3], [3, 3]]):
+        cb.on_rollout_start()
+        for row in cells:
+            cb.update_locals({"infos": [{"saturation_cell": c} for c in row]})
+            assert cb.on_step()
+        cb.on_rollout_end()
+    assert np.array_equal(vec.set[0], np.zeros(8))
+    expected = [np.array([0, 0, 0, 0.45, 0, 0.2, 0, 0]), np.array([0, 0, 0, 0.4, 0, 0.2, 0, 0])]
+    for got, want in zip(vec.set[1:], expected, strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    assert logged["constraint/saturation_share"] == [0.75, 0.0]
+    assert logged["constraint/worst_cell_share"] == [1.0, 0.0]
+    assert logged["constraint/lagrange_multiplier"] == pytest.approx([0.45, 0.4], abs=1e-12)
+
+
+def test_a_real_conditioned_training_pays_and_updates_each_cell_s_multiplier(
+    tmp_path, twin_fmu, tiny_train
+):
+    """Real PPO over the simplex (cells of 10 x 10 bins), bound 0, step 2, 4 rollouts. Each
+    stored reward is the three-term reward minus the multiplier on saturated steps; each
+    cell's multiplier is, by hand, 2 x the sum of its states' shares over the rollouts so far,
+    with the shares recomputed from the Gaussian mean, and each step pays its cell's."""
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from records import TrainConfig
+    from rl.train import train_policy
+
+    cond = ConditioningConfig(distribution="simplex")
+    seen: list[tuple[float, float, float]] = []  # (reward, hand reward, multiplier * cost)
+    paid: list[tuple[int, int, float]] = []  # (rollout, cell, multiplier the step paid)
+    cells: list[list[int]] = []
+    hand = np.zeros(100)
+    after: list[np.ndarray] = []  # the hand multipliers after each rollout
+
+    class Probe(BaseCallback):
+        def _on_training_start(self):
+            with torch.no_grad():  # about half the states at the limit (as above)
+                self.model.policy.action_net.bias.fill_(1.0)
+
+        def _on_rollout_start(self):
+            cells.clear()
+
+        def _on_step(self):
+            obs = np.asarray(self.model._last_obs, np.float64)  # the states the step started at
+            row = []
+            for o, rew, info in zip(obs, self.locals["rewards"], self.locals["infos"], strict=True):
+                alpha, wear = (o[-2] + 1) / 2, (o[-1] + 1) / 2
+                terms = (1 - alpha - wear) * info["e_norm"] + alpha * info["p_norm"]
+                r_hand = -(terms + wear * info["d_norm"])
+                seen.append(
+                    (float(rew), r_hand, info["lagrange_multiplier"] * info["saturation_cost"])
+                )
+                cell = min(int(alpha * 10), 9) * 10 + min(int(wear * 10), 9)
+                assert info["saturation_cell"] == cell
+                paid.append((len(after), cell, info["lagrange_multiplier"]))
+                row.append(cell)
+            cells.append(row)
+            return True
+
+        def _on_rollout_end(self):
+            buf = self.model.rollout_buffer
+            obs = torch.as_tensor(buf.observations.reshape(-1, *buf.obs_shape))
+            with torch.no_grad():
+                mean = self.model.policy.get_distribution(obs).distribution.mean.numpy()[:, 0]
+            sat = np.abs(mean) >= 1.0
+            flat = np.asarray(cells).reshape(-1)
+            for c in set(flat.tolist()):
+                hand[c] = max(0.0, hand[c] + 2.0 * float(np.mean(sat[flat == c])))
+            after.append(hand.copy())
+
+    cfg = TrainConfig.from_dict(
+        {
+            **tiny_train,
+            "total_timesteps": 512,
+            "log_std_init": 1.0,
+            "saturation_share_limit": 0.0,
+            "lagrange_lr": 2.0,
+        }
+    )
+    env_cfg = EnvConfig(alpha=0.5, fmu=str(twin_fmu), observe_alpha=True, observe_wear=True)
+    out = train_policy(
+        cfg, env_cfg, 3, tmp_path, lambda: None, conditioning=cond, extra_callbacks=[Probe()]
+    )
+    assert out.timesteps == 512 and len(after) == 4
+    with open(tmp_path / "logs" / "progress.csv") as f:
+        logged = [float(x["constraint/lagrange_multiplier"]) for x in csv.DictReader(f)]
+    assert logged == pytest.approx([a.max() for a in after], abs=1e-6)
+    assert any(p > 0 for _, _, p in seen)  # the multipliers did act (else nothing is shown)
+    for rew, r_hand, p in seen:
+        assert rew == pytest.approx(r_hand - p, abs=1e-5)
+    for k, cell, lam in paid:
+        assert lam == pytest.approx(0.0 if k == 0 else after[k - 1][cell], abs=1e-6)
 
 
 def test_saturation_profiles_recomputes_the_validation_share(make_trial, tiny_train):
