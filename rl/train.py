@@ -17,6 +17,7 @@ and normalization statistics (:mod:`rl.warmstart`).
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import os
 import time
@@ -162,9 +163,7 @@ def train_policy(
         if constrained:
             from .constrained import SaturationPenalty
 
-            def penalty(env: Any) -> Any:
-                return SaturationPenalty(env, conditioning)
-
+            penalty = functools.partial(SaturationPenalty, conditioning=conditioning)
         vec = make_conditioned_vec_env(
             lambda: Aero2PitchEnv(env_cfg),
             conditioning,

@@ -186,16 +186,35 @@ def test_the_penalty_reaches_the_learner_and_the_share_is_the_gaussian_mean_at_t
         assert rew == pytest.approx(hand - p, abs=1e-6)
 
 
-def test_a_training_whose_multiplier_stays_zero_is_the_unconstrained_one(make_trial, tiny_train):
+@pytest.mark.parametrize("conditioned", [False, True])
+def test_a_training_whose_multiplier_stays_zero_is_the_unconstrained_one(
+    make_trial, tiny_train, conditioned
+):
     """The penalty and the multiplier's forward pass draw nothing: while the deterministic policy
     stays within the bound the constrained training is the unconstrained one, weight for weight
-    (the zips differ only in the start time SB3 saves)."""
-    plain = make_trial(alpha=0.3, seed=7)
-    bound = make_trial(alpha=0.3, seed=7, train={**tiny_train, "saturation_share_limit": 0.5})
+    (the zips differ only in the start time SB3 saves); conditioned on the simplex too, with its
+    multiplier per cell and the front at every lattice weight."""
+    fields = {}
+    if conditioned:
+        fields = {
+            "conditioning": {
+                "distribution": "simplex",
+                "eval_grid_points": 3,
+                "checkpoint_every": 0,
+            }
+        }
+    plain = make_trial(alpha=0.3, seed=7, **fields)
+    bound = make_trial(
+        alpha=0.3, seed=7, train={**tiny_train, "saturation_share_limit": 0.5}, **fields
+    )
     a, b = run_trial(plain), run_trial(bound)
+    assert a.status == b.status == "completed", (a.error, b.error)
     with open(bound / "logs" / "progress.csv") as f:
         assert {float(r["constraint/lagrange_multiplier"]) for r in csv.DictReader(f)} == {0.0}
     assert a.objectives == b.objectives and a.actuator == b.actuator
+    if conditioned:
+        assert a.front is not None and b.front is not None and len(a.front.points) == 6
+        assert a.front.points == b.front.points  # 6 lattice weights (3 per edge)
     from stable_baselines3 import PPO
 
     pa = PPO.load(plain / "policy.zip", device="cpu").policy.state_dict()
