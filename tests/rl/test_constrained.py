@@ -132,6 +132,18 @@ def test_a_real_constrained_training_penalizes_what_the_multiplier_says(make_tri
         assert logged == pytest.approx(lam, abs=1e-12)
 
 
+def _mean_at_the_limit(model) -> np.ndarray:
+    """Per state of the rollout buffer: is the policy's Gaussian mean at the action limit 1
+    (recomputed in torch, independently of rl.constrained's batched ``predict``)."""
+    import torch
+
+    buf = model.rollout_buffer
+    obs = torch.as_tensor(buf.observations.reshape(-1, *buf.obs_shape))
+    with torch.no_grad():
+        mean = model.policy.get_distribution(obs).distribution.mean.numpy()[:, 0]
+    return np.abs(mean) >= 1.0
+
+
 def test_the_penalty_reaches_the_learner_and_the_share_is_the_gaussian_mean_at_the_limit(
     tmp_path, twin_fmu, tiny_train
 ):
@@ -158,11 +170,7 @@ def test_the_penalty_reaches_the_learner_and_the_share_is_the_gaussian_mean_at_t
             return True
 
         def _on_rollout_end(self):
-            buf = self.model.rollout_buffer
-            obs = torch.as_tensor(buf.observations.reshape(-1, *buf.obs_shape))
-            with torch.no_grad():
-                mean = self.model.policy.get_distribution(obs).distribution.mean.numpy()[:, 0]
-            means_share.append(float(np.mean(np.abs(mean) >= 1.0)))
+            means_share.append(float(np.mean(_mean_at_the_limit(self.model))))
 
     cfg = TrainConfig.from_dict(
         {**tiny_train, "total_timesteps": 512, "log_std_init": 1.0, "saturation_share_limit": 0.0}
@@ -330,11 +338,7 @@ def test_a_real_conditioned_training_pays_and_updates_each_cell_s_multiplier(
             return True
 
         def _on_rollout_end(self):
-            buf = self.model.rollout_buffer
-            obs = torch.as_tensor(buf.observations.reshape(-1, *buf.obs_shape))
-            with torch.no_grad():
-                mean = self.model.policy.get_distribution(obs).distribution.mean.numpy()[:, 0]
-            sat = np.abs(mean) >= 1.0
+            sat = _mean_at_the_limit(self.model)
             flat = np.asarray(cells).reshape(-1)
             for c in set(flat.tolist()):
                 hand[c] = max(0.0, hand[c] + 2.0 * float(np.mean(sat[flat == c])))
