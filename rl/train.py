@@ -156,14 +156,15 @@ def train_policy(
     backend = get_backend(cfg.backend)  # rl/backends.py: builds the model, names its VecEnv class
     vec_cls = backend.vec_env_class()
     constrained = cfg.saturation_share_limit is not None
+    # each training env's wrapper: the Lagrangian penalty (per weight cell when conditioned)
+    penalty = None
+    if constrained:
+        from .constrained import SaturationPenalty
+
+        penalty = functools.partial(SaturationPenalty, conditioning=conditioning)
     if conditioning is not None:
         from .conditioned import make_conditioned_vec_env
 
-        penalty = None
-        if constrained:
-            from .constrained import SaturationPenalty
-
-            penalty = functools.partial(SaturationPenalty, conditioning=conditioning)
         vec = make_conditioned_vec_env(
             lambda: Aero2PitchEnv(env_cfg),
             conditioning,
@@ -174,17 +175,12 @@ def train_policy(
             wrapper=penalty,
         )
     else:
-        wrapper = None
-        if constrained:
-            from .constrained import SaturationPenalty
-
-            wrapper = SaturationPenalty
         vec = make_vec_env(
             lambda: Aero2PitchEnv(env_cfg),
             n_envs=cfg.n_envs,
             seed=seed,
             vec_env_cls=vec_cls,
-            wrapper_class=wrapper,
+            wrapper_class=penalty,
         )
     vecnorm = None
     val_env = None
