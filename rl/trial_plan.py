@@ -151,5 +151,7 @@ def plan_trial(
     if request.parent is not None:
         from .warmstart import resolve_parent
 
-        parent = resolve_parent(request.parent, trial_dir, cfg)
+        parent = resolve_parent(
+            request.parent, trial_dir, cfg, pitch_observation=env_cfg.pitch_observation
+        )
     return TrialPlan(env_config=env_cfg, train_config=cfg, conditioning=conditioning, parent=parent)

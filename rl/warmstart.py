@@ -56,7 +56,8 @@ class ParentPolicy:
                 self.policy_file,
                 "observation",
                 f"its observation has shape {theirs} (it {seen} alpha), this trial's {ours}; "
-                "a warm start needs the same layout (env.observe_alpha, env.observe_wear)",
+                "a warm start needs the same layout (env.observe_alpha, env.observe_wear, "
+                "env.pitch_observation)",
                 expected=ours,
                 actual=theirs,
             )
@@ -87,19 +88,27 @@ def _timesteps_of(result: Any, policy: str) -> int:
     return int(stem) if stem.isdigit() else 0
 
 
-def resolve_parent(ref: ParentRef, trial_dir: str | os.PathLike[str], cfg: Any) -> ParentPolicy:
+def resolve_parent(
+    ref: ParentRef,
+    trial_dir: str | os.PathLike[str],
+    cfg: Any,
+    *,
+    pitch_observation: str = "clipped",
+) -> ParentPolicy:
     """Check the parent a request names (before training) and build its lineage.
 
     Args:
         ref: the request's ``parent``.
         trial_dir: this trial's folder (a relative ``ref.trial`` resolves against it).
         cfg: this trial's :class:`records.TrainConfig`.
+        pitch_observation: this trial's ``env.pitch_observation``.
 
     Raises:
         ParentPolicyError: the policy file is missing (``problem="missing"``), its sha256
             differs (``"sha256"``), the parent's record is missing or not completed
-            (``"record"``), its network widths (``"network"``) or its use of
-            ``normalize`` (``"normalize"``) differ from this trial's.
+            (``"record"``), it observes the pitch otherwise (``"observation"``), its
+            network widths (``"network"``) or its use of ``normalize`` (``"normalize"``)
+            differ from this trial's.
     """
     from stable_baselines3.common.save_util import load_from_zip_file
 
@@ -126,6 +135,17 @@ def resolve_parent(ref: ParentRef, trial_dir: str | os.PathLike[str], cfg: Any) 
     if result.status != "completed":
         raise ParentPolicyError(
             policy, "record", f"its trial {result.trial_id!r} is {result.status}, not completed"
+        )
+    # Older records have no such field: they observed the clipped pitch.
+    theirs = result.env_config.get("pitch_observation", "clipped")
+    if theirs != pitch_observation:
+        raise ParentPolicyError(
+            policy,
+            "observation",
+            f"the parent observed the pitch as {theirs!r}, this trial's env.pitch_observation "
+            f"is {pitch_observation!r}; a warm start needs the same observation layout",
+            expected=pitch_observation,
+            actual=theirs,
         )
     data, _, _ = load_from_zip_file(policy, load_data=True, device="cpu")
     arch = (data.get("policy_kwargs") or {}).get("net_arch")

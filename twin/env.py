@@ -97,7 +97,7 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     ===  ============================  ======  ============================
 
     Observation (``Box(-1, 1, (3,), float32)``, ``(4,)`` with ``observe_alpha``, ``(5,)`` with
-    ``observe_wear`` too; each entry
+    ``observe_wear`` too, one entry more each with ``pitch_observation="sincos"``; each entry
     clipped to [-1, 1]):
 
     ===  ============================  ======  ============================
@@ -109,6 +109,11 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     3    the episode's ``alpha``       1       ``2 alpha - 1`` (only with ``observe_alpha``)
     4    the episode's wear weight     1       ``2 w - 1`` (only with ``observe_wear``)
     ===  ============================  ======  ============================
+
+    With ``pitch_observation="sincos"`` entry 0 is ``sin theta`` and a new entry 1
+    ``cos theta`` follows it (the others move up by one): past +-90 deg the clipped
+    entry stays at +-1, so a beam at 100 deg and a spinning one look alike; sine and
+    cosine tell every angle apart.
 
     Reward, in [-1, 0] for every alpha and wear weight ``w = config.wear_weight``:
 
@@ -207,7 +212,8 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self.config: EnvConfig = config
         self.render_mode = None
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        n_obs = 3 + config.observe_alpha + config.observe_wear
+        self._sincos = config.pitch_observation == "sincos"
+        n_obs = 3 + self._sincos + config.observe_alpha + config.observe_wear
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(n_obs,), dtype=np.float32)
         self._alpha = config.alpha
         self._wear = config.wear_weight
@@ -464,11 +470,14 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             info["i0_start_a"] = info["i1_start_a"] = _NAN
 
     def _obs(self, theta: float, omega: float, ref: float) -> np.ndarray:
-        x = theta / THETA_SCALE_RAD
         w = omega / self._omega_max
         r = ref / THETA_SCALE_RAD
-        obs = [
-            -1.0 if x < -1.0 else (1.0 if x > 1.0 else x),
+        if self._sincos:
+            obs = [math.sin(theta), math.cos(theta)]
+        else:
+            x = theta / THETA_SCALE_RAD
+            obs = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x)]
+        obs += [
             -1.0 if w < -1.0 else (1.0 if w > 1.0 else w),
             -1.0 if r < -1.0 else (1.0 if r > 1.0 else r),
         ]

@@ -24,6 +24,7 @@ __all__ = [
     "EnvConfigError",
     "I_MAX_A",
     "OMEGA_MAX_RAD_S",
+    "PITCH_OBSERVATIONS",
     "POWER_MODELS",
     "P_MAX_W",
     "THETA_SCALE_RAD",
@@ -59,6 +60,8 @@ VALIDATION_SETTINGS: dict[str, Any] = {
 #: How the env's power ``P`` is obtained (``EnvConfig.power_model``).
 POWER_MODELS: tuple[str, ...] = ("measured", "step_mean", "sampled", "stall")
 BACKENDS: tuple[str, ...] = ("fmu", "python")
+#: How the env observes the pitch (``EnvConfig.pitch_observation``).
+PITCH_OBSERVATIONS: tuple[str, ...] = ("clipped", "sincos")
 
 
 class EnvConfigError(TwinError, ValueError):
@@ -159,6 +162,11 @@ class EnvConfig:
     turn it on; off, training pays nothing for them)."""
     omega_max: float = OMEGA_MAX_RAD_S
     """Pitch-rate scale of the observation [rad/s]; faster rates are clipped to +-1."""
+    pitch_observation: str = "clipped"
+    """How the observation holds the pitch. ``"clipped"``: ``theta / (pi/2)`` clipped to [-1, 1],
+    one entry (the paper's; every pitch beyond +-90 deg looks the same). ``"sincos"``:
+    ``sin theta`` and ``cos theta``, two entries that tell every angle apart (a beam driven past
+    90 deg, or spinning, still sees where it is); the observation then has one entry more."""
     observe_alpha: bool = False
     """Append the episode's alpha to the observation, scaled to [-1, 1] as ``2 alpha - 1``
     (for alpha-conditioned policies); the observation then has 4 entries instead of 3."""
@@ -213,6 +221,7 @@ class EnvConfig:
                 )
         _choice("power_model", self.power_model, POWER_MODELS)
         set_(self, "omega_max", _positive("omega_max", self.omega_max))
+        _choice("pitch_observation", self.pitch_observation, PITCH_OBSERVATIONS)
         if not isinstance(self.observe_alpha, bool):
             raise EnvConfigError(
                 "observe_alpha", f"must be true or false, got {self.observe_alpha!r}"

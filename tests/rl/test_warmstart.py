@@ -178,6 +178,26 @@ def test_an_observation_layout_mismatch_fails_the_trial(
     assert "(4,)" in msg and "(3,)" in msg
 
 
+def test_a_parent_that_observed_the_pitch_otherwise_fails_the_trial(make_trial, conditioned_parent):
+    # the same shape, another layout: a conditioned parent that saw the clipped pitch and
+    # alpha (4 entries) under a one-alpha child that sees the pitch's sine and cosine (4)
+    ref = _parent_ref(conditioned_parent)
+    child = make_trial(env={"pitch_observation": "sincos"}, parent=ref)
+    msg = _failed(run_trial(child))
+    assert "'clipped'" in msg and "'sincos'" in msg and "env.pitch_observation" in msg
+    from rl.errors import ParentPolicyError
+    from rl.warmstart import resolve_parent
+
+    req = read_request(child)
+    with pytest.raises(ParentPolicyError) as exc:
+        resolve_parent(req.parent, child, TrainConfig(), pitch_observation="sincos")
+    assert (exc.value.problem, exc.value.expected, exc.value.actual) == (
+        "observation",
+        "sincos",
+        "clipped",
+    )
+
+
 def test_a_different_network_fails_the_trial(make_trial, one_alpha_parent, tiny_train):
     train = {**tiny_train, "net_arch": [32, 32]}
     msg = _failed(run_trial(make_trial(train=train, parent=_parent_ref(one_alpha_parent))))
