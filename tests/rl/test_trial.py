@@ -77,6 +77,25 @@ def test_a_trial_trains_the_wear_term_behind_a_safety_layer(make_trial):
     assert r.actuator.voltage_tv_v_per_s == pytest.approx(steps.sum() / 80.0)
 
 
+@pytest.mark.parametrize(
+    ("conditioning", "shape"), [(None, (4,)), ({"eval_alphas": [0.0, 1.0]}, (5,))]
+)
+def test_a_trial_trains_and_validates_on_the_pitchs_sine_and_cosine(
+    make_trial, conditioning, shape
+):
+    """The policy sees 3 entries + cos theta (+ alpha), in training and in validation: a
+    validation env of another layout could not run the saved policy at all."""
+    from stable_baselines3 import PPO
+
+    fields = {} if conditioning is None else {"conditioning": conditioning}
+    d = make_trial(alpha=0.3, env={"pitch_observation": "sincos"}, **fields)
+    r = run_trial(d)
+    assert r.status == "completed", r.error
+    assert r.env_config["pitch_observation"] == "sincos"
+    assert PPO.load(d / "policy.zip", device="cpu").observation_space.shape == shape
+    assert len(np.genfromtxt(d / TRACE_FILE, delimiter=",", names=True)) == 800
+
+
 def test_reward_weights_reach_the_env_config(make_trial):
     from rl.errors import TrialConfigError
     from rl.trial import build_env_config
