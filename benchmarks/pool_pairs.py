@@ -27,6 +27,12 @@ bootstrap interval (each sample resampled on its own). The replayed grids
 are other draws of the same kind of front (each point one real training of
 the table), so this is an unpaired comparison.
 
+With ``--versus NAME`` every other strategy asked for is also paired seed by
+seed with strategy ``NAME`` (both read from the reports, e.g. one strategy
+under two env configs): over the seeds both have, the difference's mean with
+its 95 % Student-t interval, its median with the 95 % percentile bootstrap
+interval of the median difference, and the wins.
+
 Usage::
 
     python benchmarks/pool_pairs.py docs/results/three/real/sweeps.md \\
@@ -138,13 +144,49 @@ def _against_goals(xs: list[float], goals: dict[int, float], source: Path) -> li
     return lines
 
 
+def versus(xs: dict[int, float], base: dict[int, float]) -> dict[str, object]:
+    """``xs`` minus ``base``, paired by seed over the seeds both have."""
+    from scipy import stats
+
+    seeds = sorted(set(xs) & set(base))
+    diffs = [xs[s] - base[s] for s in seeds]
+    out: dict[str, object] = {"seeds": seeds, "diffs": diffs}
+    if len(diffs) >= 2:
+        out["median_ci"] = stats.bootstrap(
+            (diffs,),
+            np.median,
+            method="percentile",
+            n_resamples=9999,
+            random_state=0,
+        ).confidence_interval
+    return out
+
+
+def _versus_lines(name: str, base_name: str, v: dict[str, object]) -> list[str]:
+    diffs = v["diffs"]
+    if len(diffs) < 2:
+        return [f"- minus `{base_name}`: fewer than 2 seeds in common", ""]
+    ci = v["median_ci"]
+    return [
+        f"- minus `{base_name}`, paired by seed ({len(diffs)} seeds in common): mean [95 % CI] "
+        f"{format_interval(diffs)}; median {statistics.median(diffs):+.4f} "
+        f"[{ci.low:+.4f}, {ci.high:+.4f}] (95 % percentile bootstrap, 9,999 resamples)",
+        f"- higher than `{base_name}` in {sum(d > 0 for d in diffs)} of {len(diffs)} seeds, "
+        f"equal in {sum(d == 0 for d in diffs)}, lower in {sum(d < 0 for d in diffs)}",
+        "",
+    ]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("reports", type=Path, nargs="+", help="cost_pairs.py reports (Markdown)")
     ap.add_argument("--strategy", action="append", required=True, help="a strategy's name")
     ap.add_argument("--replayed-goals", type=Path, help="repeat_runs.csv of replayed grids")
+    ap.add_argument("--versus", help="pair every other strategy by seed with this one")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
+    if args.versus is not None and args.versus not in args.strategy:
+        raise SystemExit(f"--versus {args.versus!r} is not one of the --strategy names")
     goals = replayed_goals(args.replayed_goals) if args.replayed_goals else {}
 
     norms, pooled = {}, {}
@@ -200,6 +242,11 @@ def main() -> int:
             xs = [pooled[name][s][0][0] for s in seeds]
             lines += _against_goals(xs, goals, args.replayed_goals)
         lines.append("")
+        if args.versus is not None and name != args.versus:
+            finals = {
+                n: {s: p[0][0] for s, p in pooled.get(n, {}).items()} for n in (name, args.versus)
+            }
+            lines += _versus_lines(name, args.versus, versus(finals[name], finals[args.versus]))
     text = "\n".join(lines)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

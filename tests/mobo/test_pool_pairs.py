@@ -175,3 +175,29 @@ def test_cost_pairs_without_a_baseline_writes_the_finals_pool_pairs_reads(tmp_pa
     res = _run(report, "--strategy", "cond")
     assert res.returncode == 0, res.stderr
     assert "| 0 | 0.3600 | - | - |" in res.stdout and "paired" not in res.stdout.split("##")[-1]
+
+
+def test_versus_pairs_two_strategies_by_the_seeds_both_have(tmp_path):
+    """`cond` seeds 0, 1, 2 (1.10, 1.00, 1.20) in one report, `alt` seeds 1, 2, 3 (1.05, 1.40,
+    9.0) in another without a baseline: seeds 1 and 2 in common, alt - cond = +0.05, +0.20;
+    mean 0.125 with its t interval on 1 degree of freedom; median 0.125; higher in 2 of 2."""
+    a = _report(tmp_path / "a.md", "0: 1.1000 / 1.0000, 1: 1.0000 / 1.0500, 2: 1.2000 / 1.0")
+    b = tmp_path / "b.md"
+    b.write_text(
+        f"# Front quality against training cost\n\n{NORM}\n- Baseline: none\n\n"
+        "## `alt` (3 seeds: 1, 2, 3)\n\n"
+        "- final normalized HV per seed (this strategy): 1: 1.0500, 2: 1.4000, 3: 9.0000\n",
+        encoding="utf-8",
+    )
+    res = _run(a, b, "--strategy", "cond", "--strategy", "alt", "--versus", "cond")
+    assert res.returncode == 0, res.stderr
+    d = np.array([0.05, 0.2])
+    lo, hi = stats.t.interval(0.95, 1, loc=d.mean(), scale=stats.sem(d))
+    assert (
+        f"- minus `cond`, paired by seed (2 seeds in common): mean [95 % CI] "
+        f"+{d.mean():.4f} [{lo:+.4f}, {hi:+.4f}]; median +0.1250 [" in res.stdout
+    )
+    assert "- higher than `cond` in 2 of 2 seeds, equal in 0, lower in 0" in res.stdout
+    assert res.stdout.count("minus `cond`") == 1  # not cond against itself
+    res = _run(a, "--strategy", "cond", "--versus", "alt")
+    assert res.returncode != 0 and "--versus 'alt' is not one of" in res.stderr
