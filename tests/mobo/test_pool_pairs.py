@@ -28,6 +28,16 @@ def _report(path: Path, pairs: str, norm: str = NORM) -> Path:
     return path
 
 
+def _alone_report(path: Path, name: str, finals: str) -> Path:
+    """A report without a baseline: strategy ``name``'s per-seed finals alone."""
+    path.write_text(
+        f"# Front quality against training cost\n\n{NORM}\n- Baseline: none\n\n"
+        f"## `{name}`\n\n- final normalized HV per seed (this strategy): {finals}\n",
+        encoding="utf-8",
+    )
+    return path
+
+
 def _run(*args: object) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True
@@ -96,13 +106,7 @@ def test_seeds_without_a_baseline_count_against_replayed_goals_only(tmp_path):
     interval by hand (the Welch-Satterthwaite degrees of freedom and the t quantile), and the
     share's Clopper-Pearson interval from the beta quantiles."""
     a = _report(tmp_path / "a.md", "0: 1.1000 / 1.0000, 1: 1.0000 / 1.0500")
-    b = tmp_path / "b.md"
-    b.write_text(
-        f"# Front quality against training cost\n\n{NORM}\n- Baseline: none\n\n"
-        "## `cond` (2 seeds: 5, 6)\n\n"
-        "- final normalized HV per seed (this strategy): 5: 1.2000, 6: 1.3000\n",
-        encoding="utf-8",
-    )
+    b = _alone_report(tmp_path / "b.md", "cond", "5: 1.2000, 6: 1.3000")
     runs = tmp_path / "repeat_runs.csv"
     runs.write_text(
         "strategy,seed,final,hypervolume_normalized\n"
@@ -182,13 +186,7 @@ def test_versus_pairs_two_strategies_by_the_seeds_both_have(tmp_path):
     9.0) in another without a baseline: seeds 1 and 2 in common, alt - cond = +0.05, +0.20;
     mean 0.125 with its t interval on 1 degree of freedom; median 0.125; higher in 2 of 2."""
     a = _report(tmp_path / "a.md", "0: 1.1000 / 1.0000, 1: 1.0000 / 1.0500, 2: 1.2000 / 1.0")
-    b = tmp_path / "b.md"
-    b.write_text(
-        f"# Front quality against training cost\n\n{NORM}\n- Baseline: none\n\n"
-        "## `alt` (3 seeds: 1, 2, 3)\n\n"
-        "- final normalized HV per seed (this strategy): 1: 1.0500, 2: 1.4000, 3: 9.0000\n",
-        encoding="utf-8",
-    )
+    b = _alone_report(tmp_path / "b.md", "alt", "1: 1.0500, 2: 1.4000, 3: 9.0000")
     res = _run(a, b, "--strategy", "cond", "--strategy", "alt", "--versus", "cond")
     assert res.returncode == 0, res.stderr
     d = np.array([0.05, 0.2])
