@@ -144,29 +144,16 @@ def _against_goals(xs: list[float], goals: dict[int, float], source: Path) -> li
     return lines
 
 
-def versus(xs: dict[int, float], base: dict[int, float]) -> dict[str, object]:
-    """``xs`` minus ``base``, paired by seed over the seeds both have."""
+def _versus_lines(base_name: str, xs: dict[int, float], base: dict[int, float]) -> list[str]:
+    """``xs`` minus strategy ``base_name``'s finals ``base``, paired by the seeds both have."""
     from scipy import stats
 
-    seeds = sorted(set(xs) & set(base))
-    diffs = [xs[s] - base[s] for s in seeds]
-    out: dict[str, object] = {"seeds": seeds, "diffs": diffs}
-    if len(diffs) >= 2:
-        out["median_ci"] = stats.bootstrap(
-            (diffs,),
-            np.median,
-            method="percentile",
-            n_resamples=9999,
-            random_state=0,
-        ).confidence_interval
-    return out
-
-
-def _versus_lines(name: str, base_name: str, v: dict[str, object]) -> list[str]:
-    diffs = v["diffs"]
+    diffs = [xs[s] - base[s] for s in sorted(set(xs) & set(base))]
     if len(diffs) < 2:
         return [f"- minus `{base_name}`: fewer than 2 seeds in common", ""]
-    ci = v["median_ci"]
+    ci = stats.bootstrap(
+        (diffs,), np.median, method="percentile", n_resamples=9999, random_state=0
+    ).confidence_interval
     return [
         f"- minus `{base_name}`, paired by seed ({len(diffs)} seeds in common): mean [95 % CI] "
         f"{format_interval(diffs)}; median {statistics.median(diffs):+.4f} "
@@ -246,7 +233,7 @@ def main() -> int:
             finals = {
                 n: {s: p[0][0] for s, p in pooled.get(n, {}).items()} for n in (name, args.versus)
             }
-            lines += _versus_lines(name, args.versus, versus(finals[name], finals[args.versus]))
+            lines += _versus_lines(args.versus, finals[name], finals[args.versus])
     text = "\n".join(lines)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
