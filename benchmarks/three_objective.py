@@ -226,7 +226,8 @@ def main() -> int:
         f"Goal of each seed: the normalized HV of its grid sweep after {args.grid_trials} trials "
         f"(mean {statistics.mean(goal.values()):.4f} over {len(goal)} seeds). Normalized HV after "
         "a number of trials: mean [95 % Student-t interval] over seeds; difference: minus the same "
-        "seed's goal. Trials to reach the goal: median over seeds with its 95 % interval (order "
+        f"seed's goal (of a sweep that ends before {args.target} trials: its final front, "
+        "marked with its trial count). Trials to reach the goal: median over seeds with its 95 % interval (order "
         "statistics); a sweep that never reaches it counts as more than its budget (`>B`). "
         f"The last column: the same for the goal minus {args.tolerance:g}.",
         "",
@@ -248,9 +249,11 @@ def main() -> int:
                 if k <= budget
                 else "-"
             )
-        diff = [
-            (_nhv(seeds[s], args.target) or 0.0) - goal[s] for s in paired if args.target <= budget
-        ]
+        # a sweep that ends before the target (a conditioned study of 2 trials) is held against
+        # the goal with its final front: it reached what it reaches within the target
+        upto = min(args.target, budget)
+        diff = [(_nhv(seeds[s], upto) or 0.0) - goal[s] for s in paired]
+        ended = f" (after {budget})" if budget < args.target else ""
         reach = {s: _reach(seeds[s], goal[s]) for s in paired}
         big = budget + 1
         med, lo, hi = _median_interval([reach[s] or big for s in paired])
@@ -262,7 +265,7 @@ def main() -> int:
         lines.append(
             f"| {strategy} | {len(paired)} | {budget} | "
             + " | ".join(cells)
-            + f" | {format_interval(diff) if diff else '-'} | {_trials(med, budget)} [{_trials(lo, budget)}, {_trials(hi, budget)}] | "
+            + f" | {format_interval(diff) + ended if diff else '-'} | {_trials(med, budget)} [{_trials(lo, budget)}, {_trials(hi, budget)}] | "
             f"{100 * hits / len(paired):.0f} % [{100 * ci.low:.0f}, {100 * ci.high:.0f}] | "
             f"{_trials(near_med, budget)} |"
         )

@@ -7,6 +7,7 @@
     python -m mobo repeat --replay runs/dense/replay_table.json --repeats 20 --root runs/repeat-replay
     python -m mobo repeat --strategies grid,mobo,extremes,ols,mobo-extremes --repeats 30 --replay TABLE
     python -m mobo dense --alphas 21 --seeds 3 --study runs/dense [--executor ray --address auto]
+    python -m mobo table runs/cond-s0 runs/cond-s1 --out runs/cond_table.json.gz
 
 Every command that runs sweeps takes ``--executor local|ray``, ``--address``,
 ``--num-cpus`` (:func:`add_executor_args`). Only argparse is imported here;
@@ -138,7 +139,7 @@ def _add_repeat_and_dense(sub: Any) -> None:
     r.add_argument(
         "--replay",
         metavar="TABLE",
-        help="replay trials from a dense table (see 'dense') instead of training",
+        help="replay trials from a table (see 'dense' and 'table') instead of training",
     )
     r.add_argument("--budget", type=int, help="trials per sweep (overrides the config)")
     _common(r)
@@ -168,6 +169,15 @@ def _add_repeat_and_dense(sub: Any) -> None:
     )
     _common(d)
     add_executor_args(d)
+    t = sub.add_parser(
+        "table",
+        help="write a replay table of finished studies' trial records (e.g. conditioned runs, "
+        "which 'repeat --replay' then answers run by run)",
+    )
+    t.add_argument("studies", nargs="+", help="study folders (their names must differ)")
+    t.add_argument(
+        "--out", required=True, help="table file (.json, or .json.gz for gzip-compressed)"
+    )
 
 
 @contextmanager
@@ -224,6 +234,15 @@ def _dense(args: argparse.Namespace) -> int:
             out=None if args.quiet else sys.stderr,
         )
     print(f"{args.study}/{TABLE_FILE}: {len(table.rows)} records at {table.describe_points()}")
+    return 0
+
+
+def _table(args: argparse.Namespace) -> int:
+    from .replay import ReplayTable
+
+    table = ReplayTable.from_studies(args.studies)
+    table.save(args.out)
+    print(f"{args.out}: {len(table.rows)} records, {table.describe_points()}")
     return 0
 
 
@@ -303,6 +322,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "status": _status,
     "repeat": _repeat,
     "dense": _dense,
+    "table": _table,
 }
 
 

@@ -56,14 +56,16 @@ def load_front(
     path = Path(path)
     if not path.is_file():
         raise ReferenceFrontError(path, "reference front file not found")
-    text = path.read_text(encoding="utf-8", errors="replace")
-    if path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
+    gz = path.suffix.lower() == ".gz"  # a gzip-compressed replay table (mobo.replay)
+    text = "" if gz else path.read_text(encoding="utf-8", errors="replace")
+    if gz or path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
         from .replay import ReplayTable
 
-        try:
-            json.loads(text)
-        except ValueError as exc:
-            raise ReferenceFrontError(path, f"not JSON: {exc}") from None
+        if not gz:
+            try:
+                json.loads(text)
+            except ValueError as exc:
+                raise ReferenceFrontError(path, f"not JSON: {exc}") from None
         table = ReplayTable.load(path)
         front = table.front(objectives)
         what = (

@@ -368,8 +368,9 @@ def run_repeat(
         from .replay import ReplayExecutor
         from .sweep import check_executor
 
+        probe = ReplayExecutor(replay, config.seed)  # refuses lineage unless the table has runs
         for strategy in strategies:  # before any sweep runs
-            check_executor(config.replace(strategy=strategy), ReplayExecutor)
+            check_executor(config.replace(strategy=strategy), probe)
 
         if tuple(replay.objectives) != tuple(config.objectives):
             raise ValueError(
@@ -387,6 +388,13 @@ def run_repeat(
             "the same training seed in every strategy's sweep of that seed). No policy was trained "
             "for these figures."
         )
+        if replay.lineage:
+            mode_text += (
+                " A conditioned trial got one of the table's conditioned trainings with its "
+                "conditioning (drawn by the sweep's seed), and a fine-tune that training's own "
+                "fine-tune from the same policy: each replayed conditioned sweep is one of the "
+                "table's real runs."
+            )
     else:
         mode_text = (
             f"Every trial was trained for these figures by `{' '.join(config.trial_command)}` "

@@ -38,7 +38,30 @@ row without them), and a trial gets the **nearest table point** in
 then the smaller wear weight). On the paper's edge this is the nearest alpha,
 exactly as above. :func:`build_dense` trains a simplex lattice x seeds.
 
-Table file (``aero2-replay-table/1``)::
+**Conditioned runs and their fine-tunes** (a table built from studies of the
+``conditioned`` strategy, :meth:`ReplayTable.from_studies`; ``python -m mobo
+table``). A conditioned or warm-started trial cannot be answered by the
+nearest point: its record is a whole training (fronts at every saved
+policy) or the continuation of one. Such *lineage rows* are answered as a
+run:
+
+* a conditioned request gets one of the table's conditioned records with the
+  same conditioning (resolved, :class:`records.ConditioningConfig`), drawn as
+  above with the point ``"conditioned"`` and the visit counted over the
+  sweep's earlier conditioned requests (a restart is the next visit);
+* a warm-started request gets the table's child **of the record its parent
+  trial was answered with** (``extra["replay"]`` of the parent's replayed
+  result: the same study and trial), started from the same policy (its
+  sha256), at the same weights and with the same training steps. A sweep
+  that asks for a fine-tune the table's runs never trained is refused
+  (:class:`ReplayTableError`, naming what the table holds), not answered
+  with another training.
+
+So a replayed conditioned sweep is one of the table's real runs, trial for
+trial, with its fronts, policies' sha256 and lineage. One-alpha requests
+never get a lineage row.
+
+Table file (``aero2-replay-table/1``; ``.json.gz``: the same, gzip-compressed)::
 
     {"schema": ..., "created_at": ..., "reference_point": [e, p],
      "objectives": ["tracking_error_deg", "power_w"],   # what reference_point is over
@@ -151,30 +174,73 @@ class ReplayTable:
                 where, f"only final records (completed or failed) belong in a table, not {bad}"
             )
 
+        if self.lineage:
+            seen: dict[tuple[str, str], int] = {}
+            for i, (s, r) in enumerate(zip(self.studies, self.rows, strict=True)):
+                if (s, r.trial_id) in seen:
+                    raise ReplayTableError(
+                        where,
+                        f"rows {seen[s, r.trial_id]} and {i} are both trial {r.trial_id} of a "
+                        f"study named {s!r}: a fine-tune is found by its parent's study and "
+                        "trial, so the studies of a table with conditioned runs need distinct names",
+                    )
+                seen[s, r.trial_id] = i
+
     # -- lookup -------------------------------------------------------------------
+    @cached_property
+    def lineage(self) -> tuple[int, ...]:
+        """Rows of conditioned trainings and warm-started trials (answered as runs)."""
+        return tuple(
+            i for i, r in enumerate(self.rows) if r.conditioning is not None or r.parent is not None
+        )
+
     @cached_property
     def points(self) -> list[Point]:
         """Each row's reward weights over :data:`records.REWARD_TERMS`."""
         return [weights_point(w, r.alpha) for w, r in zip(self.weights, self.rows, strict=True)]
 
     @cached_property
+    def _plain(self) -> tuple[int, ...]:
+        lineage = set(self.lineage)
+        return tuple(i for i in range(len(self.rows)) if i not in lineage)
+
+    @cached_property
     def distinct_points(self) -> list[Point]:
-        """The distinct points of the table, ascending by energy, then wear weight."""
-        return sorted(set(self.points), key=lambda q: (q[1], q[2]))
+        """The distinct points of the table's one-alpha (cold, unconditioned) rows, ascending by
+        energy, then wear weight."""
+        return sorted({self.points[i] for i in self._plain}, key=lambda q: (q[1], q[2]))
 
     def describe_points(self) -> str:
-        """``"21 alpha values"`` for a table on the paper's edge, else ``"66 points of the weight simplex"``."""
-        if all(p[2] == 0.0 for p in self.distinct_points):
-            return f"{len(self.alphas)} alpha values"
-        return f"{len(self.distinct_points)} points of the weight simplex"
+        """``"21 alpha values"`` for a table on the paper's edge, else ``"66 points of the weight
+        simplex"``; ``"30 conditioned trainings and 30 fine-tunes"`` for conditioned runs."""
+        parts = []
+        if self._plain:
+            if all(p[2] == 0.0 for p in self.distinct_points):
+                parts.append(f"{len(self.alphas)} alpha values")
+            else:
+                parts.append(f"{len(self.distinct_points)} points of the weight simplex")
+        if self.lineage:
+            n = sum(self.rows[i].conditioning is not None for i in self.lineage)
+            parts.append(f"{n} conditioned trainings and {len(self.lineage) - n} fine-tunes")
+        return " and ".join(parts)
 
     @property
     def alphas(self) -> list[float]:
-        """The distinct alpha values of the table, ascending."""
-        return sorted({r.alpha for r in self.rows})
+        """The distinct alpha values of the table's one-alpha rows, ascending."""
+        return sorted({self.rows[i].alpha for i in self._plain})
 
     def nearest(self, point: Sequence[float]) -> Point:
-        """The table point nearest to ``point`` (ties: smaller energy weight, then wear weight)."""
+        """The table point nearest to ``point`` (ties: smaller energy weight, then wear weight).
+
+        Raises:
+            ReplayTableError: the table holds no one-alpha row (conditioned runs only).
+        """
+        if not self.distinct_points:
+            raise ReplayTableError(
+                self.path or "<replay table>",
+                "the table holds conditioned runs only: a cold one-alpha trial has no row to "
+                "replay (replay it from a dense table, python -m mobo dense)",
+            )
         q = tuple(map(float, point))
         return min(self.distinct_points, key=lambda t: (simplex_distance(t, q), t[1], t[2]))
 
@@ -189,7 +255,7 @@ class ReplayTable:
         """Row indices at the nearest table point (``at``: an alpha or reward weights over
         :data:`records.REWARD_TERMS`), ordered by training seed then study."""
         q = self.nearest(self._point(at))
-        idx = [i for i, p in enumerate(self.points) if p == q]
+        idx = [i for i in self._plain if self.points[i] == q]
         return sorted(
             idx, key=lambda i: (self.rows[i].seed, self.studies[i], self.rows[i].trial_id)
         )
@@ -207,28 +273,84 @@ class ReplayTable:
         table point)``; visits beyond the number of rows start it over.
         """
         q = self.nearest(self._point(at))
-        idx = self.candidates(q)
-        rng = np.random.default_rng([int(seed), zlib.crc32(self.point_key(q).encode())])
+        return self.pick_shared(self.candidates(q), self.point_key(q), seed, visit)
+
+    @staticmethod
+    def pick_shared(idx: Sequence[int], key: str, seed: int, visit: int) -> int:
+        """Row ``visit`` (0-based; past the end it starts over) of a permutation of the rows
+        ``idx`` seeded by ``(seed, key)``: the shared draws."""
+        rng = np.random.default_rng([int(seed), zlib.crc32(key.encode())])
         return idx[int(rng.permutation(len(idx))[visit % len(idx)])]
 
+    @staticmethod
+    def pick_any(idx: Sequence[int], seed: int, key: str) -> int:
+        """One of the rows ``idx``, drawn with a generator seeded by ``(seed, key)``."""
+        rng = np.random.default_rng([int(seed), zlib.crc32(key.encode())])
+        return idx[int(rng.integers(len(idx)))]
+
+    def conditioned_rows(self, conditioning: dict[str, Any]) -> list[int]:
+        """The conditioned trainings trained with ``conditioning`` (a request's, resolved), by
+        training seed, study and trial.
+
+        Raises:
+            ReplayTableError: none (naming the conditionings the table holds).
+        """
+        from records import ConditioningConfig
+
+        want = ConditioningConfig.from_dict(conditioning).to_dict()
+        have = [i for i in self.lineage if self.rows[i].conditioning is not None]
+        idx = [
+            i
+            for i in have
+            if ConditioningConfig.from_dict(self.rows[i].conditioning).to_dict() == want
+        ]
+        if not idx:
+            held = sorted({json.dumps(self.rows[i].conditioning, sort_keys=True) for i in have})
+            raise ReplayTableError(
+                self.path or "<replay table>",
+                f"no conditioned training with the conditioning {json.dumps(want, sort_keys=True)}"
+                f" to replay; the table holds {'; '.join(held) or 'none'}",
+            )
+        return sorted(
+            idx, key=lambda i: (self.rows[i].seed, self.studies[i], self.rows[i].trial_id)
+        )
+
+    def child_rows(self, study: str, trial_id: str, policy_sha256: str) -> list[int]:
+        """The warm-started rows whose parent is trial ``trial_id`` of study ``study`` and its
+        policy ``policy_sha256``, in trial order."""
+        idx = [
+            i
+            for i in self.lineage
+            if (p := self.rows[i].parent) is not None
+            and self.studies[i] == study
+            and p.trial_id == trial_id
+            and p.policy_sha256 == policy_sha256
+        ]
+        return sorted(idx, key=lambda i: self.rows[i].trial_id)
+
     def front(self, objectives: Sequence[str] | None = None) -> Any:
-        """``k x m`` raw objectives: the non-dominated set of the completed rows that have them."""
+        """``k x m`` raw objectives: the non-dominated set of the completed rows that have them
+        (of a conditioned training: every point of its fronts, as its study counts them)."""
         from .metrics import pareto_front
 
         names = tuple(objectives or self.objectives)
         pts = []
         for r in self.rows:
-            if r.status == "completed":
-                v = [metric_value(r, n) for n in names]
+            if r.status != "completed":
+                continue
+            if r.conditioning is not None and r.front is not None:
+                holders: list[Any] = [p for f in (*r.checkpoint_fronts, r.front) for p in f.points]
+            else:
+                holders = [r]
+            for h in holders:
+                v = [metric_value(h, n) for n in names]
                 if all(x is not None for x in v):
                     pts.append(v)
         return pareto_front(np.asarray(pts, dtype=float).reshape(-1, len(names)))
 
     def draw(self, at: float | Sequence[float], seed: int, key: str) -> int:
         """The row replayed for a trial: nearest point, one of its seeds drawn with ``(seed, key)``."""
-        idx = self.candidates(at)
-        rng = np.random.default_rng([int(seed), zlib.crc32(key.encode())])
-        return idx[int(rng.integers(len(idx)))]
+        return self.pick_any(self.candidates(at), seed, key)
 
     @property
     def sha256(self) -> str:
@@ -372,9 +494,11 @@ class ReplayExecutor(Executor):
     """
 
     runs_trial_command = False
-    refuses_lineage = (
-        "a replay table holds cold one-alpha trainings: a conditioned or warm-started trial "
-        "has no row to replay (run it for real, without --replay)"
+    #: Set on an instance whose table holds conditioned runs (then ``None``).
+    refuses_lineage: str | None = (
+        "the replay table holds cold one-alpha trainings only: a conditioned or warm-started "
+        "trial has no row to replay (run it for real, without --replay, or replay it from a "
+        "table of conditioned runs: python -m mobo table)"
     )
 
     def __init__(
@@ -389,29 +513,104 @@ class ReplayExecutor(Executor):
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.table, self.seed, self.capacity, self.salt = table, int(seed), workers, salt
         self.shared = bool(shared)
+        if table.lineage:
+            self.refuses_lineage = None
         self._pending: dict[str, Completion] = {}
+
+    @staticmethod
+    def _earlier(trial_dir: Path) -> list[Any]:
+        """The requests of this sweep's earlier trials (lower folder numbers)."""
+        out = []
+        for d in sorted(trial_dir.parent.iterdir()):
+            if d.name.isdigit() and int(d.name) < int(trial_dir.name):
+                if (d / REQUEST_FILE).exists():
+                    out.append(read_request(d / REQUEST_FILE))
+        return out
 
     def _visit(self, trial_dir: Path, point: Point) -> int:
         """Earlier trials of this sweep (lower folder numbers) at the same table point."""
         a = self.table.nearest(point)
-        n = 0
-        for d in trial_dir.parent.iterdir():
-            if d.name.isdigit() and int(d.name) < int(trial_dir.name):
-                if (d / REQUEST_FILE).exists():
-                    req = read_request(d / REQUEST_FILE)
-                    n += self.table.nearest(weights_point(req.weights, req.alpha)) == a
-        return n
+        return sum(
+            req.conditioning is None
+            and req.parent is None
+            and self.table.nearest(weights_point(req.weights, req.alpha)) == a
+            for req in self._earlier(trial_dir)
+        )
+
+    def _pick(self, idx: Sequence[int], key: str, visit: int, trial_id: str) -> int:
+        if self.shared:
+            return self.table.pick_shared(idx, key, self.seed, visit)
+        return self.table.pick_any(idx, self.seed, f"{self.salt}/{key}/{trial_id}")
+
+    def _conditioned_row(self, req: Any, trial_dir: Path) -> tuple[int, int]:
+        """The conditioned training replayed for a conditioned request, and its visit."""
+        idx = self.table.conditioned_rows(req.conditioning)
+        visit = sum(r.conditioning is not None for r in self._earlier(trial_dir))
+        return self._pick(idx, "conditioned", visit, req.trial_id), visit
+
+    def _child_row(self, req: Any, trial_dir: Path) -> tuple[int, int]:
+        """The fine-tune replayed for a warm-started request: the child of the row its parent
+        trial was answered with, from the same policy, at the same weights and steps."""
+        where = self.table.path or "<replay table>"
+        parent_dir = (trial_dir / req.parent.trial).resolve()
+        try:
+            parent = read_json(parent_dir / RESULT_FILE)
+            src = parent["extra"]["replay"]
+            study, trial = str(src["study"]), str(src["trial_id"])
+        except (ValueError, KeyError, TypeError):
+            raise ReplayTableError(
+                where,
+                f"trial {req.trial_id} starts from {parent_dir}, which has no replayed result "
+                "(extra.replay): a replayed fine-tune needs a replayed parent",
+            ) from None
+        children = self.table.child_rows(study, trial, req.parent.policy_sha256)
+        point = weights_point(req.weights, req.alpha)
+        steps = req.train.get("total_timesteps")
+        idx = [
+            i
+            for i in children
+            if simplex_distance(self.table.points[i], point) < 1e-9
+            and (steps is None or self.table.rows[i].training_steps == int(steps))
+        ]
+        if not idx:
+            held = "; ".join(
+                f"trial {self.table.rows[i].trial_id} at weights "
+                f"{[round(x, 6) for x in self.table.points[i]]} for "
+                f"{self.table.rows[i].training_steps} steps"
+                for i in children
+            )
+            raise ReplayTableError(
+                where,
+                f"trial {req.trial_id} fine-tunes {study!r} trial {trial}'s policy "
+                f"{req.parent.policy} at weights {[round(x, 6) for x in point]} for {steps} "
+                f"steps, which that run never trained (from that policy it trained: "
+                f"{held or 'nothing'}); a replay answers only the fine-tunes the table's runs "
+                "trained (same strategy and budget)",
+            )
+        visit = sum(
+            r.parent is not None
+            and r.parent.policy_sha256 == req.parent.policy_sha256
+            and simplex_distance(weights_point(r.weights, r.alpha), point) < 1e-9
+            for r in self._earlier(trial_dir)
+        )
+        return self._pick(idx, f"child/{study}/{trial}", visit, req.trial_id), visit
 
     def submit(self, spec: TrialSpec) -> TrialHandle:
         if spec.trial_id in self._pending:
             raise ValueError(f"trial {spec.trial_id} is already running")
         handle = TrialHandle(spec, 0.0, utc_now(), worker="replay")
-        req = read_request(spec.trial_dir / REQUEST_FILE)
-        if req.conditioning is not None or req.parent is not None:
+        trial_dir = Path(spec.trial_dir)
+        req = read_request(trial_dir / REQUEST_FILE)
+        lineage = req.conditioning is not None or req.parent is not None
+        if lineage and self.refuses_lineage is not None:
             raise ReplayTableError(self.table.path or "<table>", self.refuses_lineage)
         point = weights_point(req.weights, req.alpha)
-        if self.shared:
-            visit = self._visit(Path(spec.trial_dir), point)
+        if req.conditioning is not None:
+            i, visit = self._conditioned_row(req, trial_dir)
+        elif req.parent is not None:
+            i, visit = self._child_row(req, trial_dir)
+        elif self.shared:
+            visit = self._visit(trial_dir, point)
             i = self.table.draw_visit(point, self.seed, visit)
         else:
             visit, i = None, self.table.draw(point, self.seed, f"{self.salt}/{req.trial_id}")
@@ -428,7 +627,49 @@ class ReplayExecutor(Executor):
         }
         if self.table.weights[i] is not None:
             replay["weights"] = dict(self.table.weights[i])
-        res = TrialResult(
+        if lineage:
+            res = self._run_record(row, req, handle, replay, trial_dir)
+        else:
+            res = self._trial_record(row, req, handle, replay)
+        body = json.dumps(dump_result(res), allow_nan=False).encode()
+        self._pending[spec.trial_id] = Completion(
+            handle, "exited", 0, 0.0, files={RESULT_FILE: body}
+        )
+        return handle
+
+    @staticmethod
+    def _run_record(
+        row: TrialResult, req: Any, handle: TrialHandle, replay: dict[str, Any], trial_dir: Path
+    ) -> TrialResult:
+        """A lineage row as this trial's record: the whole training (fronts, policies' sha256,
+        conditioning, lineage), relabelled; no files (``artifacts`` empty)."""
+        parent = row.parent
+        if parent is not None and req.parent is not None:
+            parent = parent.model_copy(
+                update={
+                    "trial": str((trial_dir / req.parent.trial).resolve()),
+                    "trial_id": Path(req.parent.trial).name,
+                }
+            )
+        return row.model_copy(
+            update={
+                "trial_id": req.trial_id,
+                "alpha": req.alpha,
+                "seed": req.seed,
+                "started_at": handle.started_at,
+                "finished_at": utc_now(),
+                "artifacts": {},
+                "parent": parent,
+                "extra": {**row.extra, "replay": replay},
+            }
+        )
+
+    @staticmethod
+    def _trial_record(
+        row: TrialResult, req: Any, handle: TrialHandle, replay: dict[str, Any]
+    ) -> TrialResult:
+        """A one-alpha row as this trial's record: objectives, metrics and error, relabelled."""
+        return TrialResult(
             trial_id=req.trial_id,
             status=row.status,
             alpha=req.alpha,
@@ -448,11 +689,6 @@ class ReplayExecutor(Executor):
             power_definition=row.power_definition,
             actuator=row.actuator,
         )
-        body = json.dumps(dump_result(res), allow_nan=False).encode()
-        self._pending[spec.trial_id] = Completion(
-            handle, "exited", 0, 0.0, files={RESULT_FILE: body}
-        )
-        return handle
 
     def running(self) -> list[TrialHandle]:
         return [c.handle for c in self._pending.values()]

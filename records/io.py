@@ -4,6 +4,8 @@
   folder, fsync, ``os.replace``, fsync of the folder, so a reader sees the old
   file or the new one, never half of one.
 * :func:`read_json`: errors name the file (and the line for bad JSON).
+* A path ending in ``.gz`` is gzip-compressed JSON for both (a replay table of
+  conditioned runs holds every front of every saved policy).
 * :func:`sha256_file`, :func:`utc_now`, :func:`package_versions`: what every
   record states about its inputs, time and software.
 
@@ -12,11 +14,13 @@ Standard library only.
 
 from __future__ import annotations
 
+import gzip
 import hashlib
 import json
 import os
 import platform
 import tempfile
+import zlib
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from datetime import UTC, datetime
@@ -49,18 +53,24 @@ _FILE_MODE = _file_mode()
 
 
 @contextmanager
-def atomic_text_file(path: str | os.PathLike[str], newline: str | None = None) -> Iterator[Any]:
+def atomic_text_file(
+    path: str | os.PathLike[str], newline: str | None = None, binary: bool = False
+) -> Iterator[Any]:
     """Open a temp file beside ``path`` for writing; on a clean exit it replaces ``path`` durably.
 
     The temp file is fsynced, renamed over ``path`` and the folder fsynced; if
     the block raises, the temp file is removed and ``path`` is untouched.
+    ``binary``: the file takes bytes (``newline`` is then unused).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         os.fchmod(fd, _FILE_MODE)
-        with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as f:
+        opened = (
+            os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", newline=newline, encoding="utf-8")
+        )
+        with opened as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
@@ -76,27 +86,39 @@ def atomic_text_file(path: str | os.PathLike[str], newline: str | None = None) -
 
 
 def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` atomically and durably.
+    """Write ``data`` as JSON to ``path`` atomically and durably (gzip-compressed when ``path``
+    ends in ``.gz``, with no time stamp, so the same data gives the same bytes).
 
     Raises:
         ValueError: ``data`` holds NaN or infinity (JSON has no such values).
     """
     text = json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n"
+    if Path(path).suffix == ".gz":
+        with atomic_text_file(path, binary=True) as f:
+            f.write(gzip.compress(text.encode("utf-8"), mtime=0))
+        return
     with atomic_text_file(path) as f:
         f.write(text)
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:
-    """Read a JSON file; errors name the file (and the line for bad JSON).
+    """Read a JSON file (gzip-compressed when its name ends in ``.gz``); errors name the file
+    (and the line for bad JSON).
 
     Raises:
         RecordError: missing file or invalid JSON.
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise RecordError(path, "file not found") from None
+    try:
+        text = (gzip.decompress(raw) if path.suffix == ".gz" else raw).decode("utf-8")
+    except (gzip.BadGzipFile, EOFError, zlib.error) as exc:
+        raise RecordError(path, f"not gzip-compressed: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise RecordError(path, f"not UTF-8 text: {exc}") from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:

@@ -291,17 +291,24 @@ def test_repeat_rows_carry_env_steps_and_the_report_plots_against_them(fake_conf
 
 def test_repeat_refuses_conditioned_sweeps_in_replay_mode(fake_config, tmp_path):
     from mobo.repeat import run_repeat
+    from mobo.replay import ReplayTable
+    from records import Objectives, TrialResult
 
-    class Table:  # the check runs before the table is read
-        reference_point = (22.0, 105.6)
-
-    with pytest.raises(StudyConfigError, match="replay table holds cold one-alpha"):
+    cold = TrialResult(
+        trial_id="0000",
+        status="completed",
+        alpha=0.0,
+        seed=0,
+        objectives=Objectives(tracking_error_deg=2.0, power_w=63.0),
+    )
+    table = ReplayTable((cold,), ("grid",), (22.0, 105.6))  # one-alpha rows only
+    with pytest.raises(StudyConfigError, match="replay table holds cold one-alpha trainings only"):
         run_repeat(
             tmp_path / "b",
             conditioned(fake_config),
             1,
             strategies=("grid", "conditioned"),
-            replay=Table(),
+            replay=table,
         )
     assert not (tmp_path / "b").exists()
 
