@@ -383,18 +383,22 @@ def run_repeat(
             config = config.replace(reference_front=str(replay.path))
         mode_text = (
             f"Every trial result was replayed from the table `{replay.path}` (sha256 {replay.sha256[:12]}, "
-            f"{len(replay.rows)} records at {replay.describe_points()}, built {replay.created_at}): "
-            "nearest table point, with shared draws (the k-th visit of a table point in a sweep gets "
-            "the same training seed in every strategy's sweep of that seed). No policy was trained "
-            "for these figures."
+            f"{len(replay.rows)} records: {replay.describe_points()}, built {replay.created_at}). "
         )
+        if replay.alphas:  # one-alpha rows
+            mode_text += (
+                "A one-alpha trial got the nearest table point, with shared draws (the k-th visit "
+                "of a table point in a sweep gets the same training seed in every strategy's sweep "
+                "of that seed). "
+            )
         if replay.lineage:
             mode_text += (
-                " A conditioned trial got one of the table's conditioned trainings with its "
+                "A conditioned trial got one of the table's conditioned trainings with its "
                 "conditioning (drawn by the sweep's seed), and a fine-tune that training's own "
                 "fine-tune from the same policy: each replayed conditioned sweep is one of the "
-                "table's real runs."
+                "table's real runs. "
             )
+        mode_text += "No policy was trained for these figures."
     else:
         mode_text = (
             f"Every trial was trained for these figures by `{' '.join(config.trial_command)}` "
