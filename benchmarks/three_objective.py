@@ -198,11 +198,26 @@ def main() -> int:
     ap.add_argument(
         "--tolerance", type=float, default=0.01, help="also report reaching the goal minus this"
     )
+    ap.add_argument(
+        "--seeds",
+        metavar="A-B",
+        help="only the seeds A..B (both included), e.g. 0-29 of roots with more",
+    )
     args = ap.parse_args()
     from scipy.stats import binomtest
 
     roots = _roots(args.runs)
     data = _rows(roots)
+    if args.seeds:
+        try:
+            lo, hi = (int(x) for x in args.seeds.split("-"))
+        except ValueError:
+            raise SystemExit(f"--seeds must be A-B (two integers), got {args.seeds!r}") from None
+        data = {
+            k: kept
+            for k, v in data.items()
+            if (kept := {s: r for s, r in v.items() if lo <= s <= hi})
+        }
     if "grid" not in data:
         raise SystemExit("no grid sweeps in the roots: the grid is the paired baseline")
     goal = {s: _nhv(r, args.grid_trials) for s, r in data["grid"].items()}

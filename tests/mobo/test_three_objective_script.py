@@ -69,3 +69,21 @@ def test_the_grid_is_required(tmp_path):
         text=True,
     )
     assert run.returncode != 0 and "no grid sweeps" in run.stderr
+
+
+def test_seeds_keeps_a_range_of_them(tmp_path):
+    """Seeds 0-1 of three: the strategy reaches its goal in 1 of those 2 (seed 2's hit is left out)."""
+    grid = _root(tmp_path / "grid", {("grid", s): [1.0] for s in range(3)})
+    cond = _root(
+        tmp_path / "cond",
+        {("conditioned", 0): [1.1], ("conditioned", 1): [0.9], ("conditioned", 2): [1.2]},
+    )
+    run = subprocess.run(
+        [sys.executable, str(SCRIPT), "--runs", f"{grid},{cond}", "--out", str(tmp_path / "o")]
+        + ["--grid-trials", "1", "--target", "1", "--at", "1", "--seeds", "0-1"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    row = next(x for x in run.stdout.splitlines() if x.startswith("| conditioned |"))
+    assert row.startswith("| conditioned | 2 | 1 |") and "| 50 % [" in row
