@@ -221,7 +221,10 @@ class ReplayTable:
                 parts.append(f"{len(self.distinct_points)} points of the weight simplex")
         if self.lineage:
             n = sum(self.rows[i].conditioning is not None for i in self.lineage)
-            parts.append(f"{n} conditioned trainings and {len(self.lineage) - n} fine-tunes")
+            m = len(self.lineage) - n
+            parts.append(
+                f"{n} conditioned training{'s' * (n != 1)} and {m} fine-tune{'s' * (m != 1)}"
+            )
         return " and ".join(parts)
 
     @property

@@ -130,7 +130,7 @@ def test_one_alpha_trials_never_get_a_runs_row(fake_config, tmp_path):
     run_sweep(tmp_path / "grid", grid, out=None)
     run_sweep(tmp_path / "run", conditioned(fake_config), out=None)
     mixed = ReplayTable.from_studies([tmp_path / "grid", tmp_path / "run"])
-    assert mixed.describe_points() == "3 alpha values and 1 conditioned trainings and 1 fine-tunes"
+    assert mixed.describe_points() == "3 alpha values and 1 conditioned training and 1 fine-tune"
     for seed in range(4):
         _, recs = _replay(grid, mixed, tmp_path / f"g{seed}", seed)
         assert {r.extra["replay"]["study"] for r in recs} == {"grid"}
