@@ -32,7 +32,7 @@ from .env_config import (
 )
 from .errors import NonFiniteSignalError, TwinError, VariableMapError
 from .plant import Aero2Params
-from .references import make_reference
+from .references import TEST_SET_EPISODES, make_reference
 from .safety import MotorModel, SafetyLayer
 from .simulator import FMUPlant, PythonPlant, Signals
 
@@ -48,7 +48,7 @@ __all__ = [
 #: The gymnasium id: ``gymnasium.make(ENV_ID, alpha=...)``.
 ENV_ID = "twin/Aero2Pitch-v0"
 
-_RESET_OPTIONS = ("theta0_deg", "alpha", "wear_weight")
+_RESET_OPTIONS = ("theta0_deg", "alpha", "wear_weight", "episode")
 _DEG = 180.0 / math.pi
 _NAN = math.nan
 #: The wear term's normalization: the largest voltage change, from -u_max to +u_max [V].
@@ -67,6 +67,22 @@ class ResetOptionError(TwinError, ValueError):
         self.option = option
         where = f"reset option {option!r}: " if option else ""
         super().__init__(f"{where}{message}")
+
+
+def _test_episode(options: dict[str, Any], reference: str) -> int:
+    """The ``episode`` reset option: a test episode's index (0 when not given)."""
+    if "episode" not in options:
+        return 0
+    k = options["episode"]
+    if reference != "test":
+        raise ResetOptionError("episode", f"picks a test episode; the reference is {reference!r}")
+    if isinstance(k, bool) or not isinstance(k, int | np.integer):
+        raise ResetOptionError("episode", f"must be an integer, got {type(k).__name__} {k!r}")
+    if not 0 <= k < TEST_SET_EPISODES:
+        raise ResetOptionError(
+            "episode", f"{k} is out of range: the test set has episodes 0-{TEST_SET_EPISODES - 1}"
+        )
+    return int(k)
 
 
 def _episode_weight(name: str, value: Any) -> float:
@@ -326,7 +342,9 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         rng = self.np_random
         self._alpha = alpha
         self._wear = wear
-        self._ref = make_reference(cfg.reference, rng, cfg.episode_seconds, cfg.dt)
+        self._ref = make_reference(
+            cfg.reference, rng, cfg.episode_seconds, cfg.dt, _test_episode(options, cfg.reference)
+        )
         self._ref_list = self._ref.tolist()
         theta0 = (
             math.radians(rng.uniform(-cfg.init_theta_deg, cfg.init_theta_deg))

@@ -137,7 +137,8 @@ class EnvConfig:
     episode_seconds: float = 200.0
     """Episode length [s]; a multiple of ``dt``. At most 80 s with ``reference="validation"``."""
     reference: str = "train"
-    """``"train"`` (random steps, seeded), ``"validation"`` (the fixed 80 s profile) or ``"sine"``."""
+    """``"train"`` (random steps, seeded), ``"validation"`` (the fixed 80 s profile), ``"sine"``,
+    or ``"test"`` (the held-out test set; ``reset(options={"episode": k})`` picks episode k)."""
     init_theta_deg: float = 40.0
     """Initial pitch drawn uniformly in +-this [deg] each episode; 0 = start at rest at 0."""
     param_ranges: dict[str, tuple[float, float]] | None = None
@@ -201,10 +202,12 @@ class EnvConfig:
                 f"must be a whole number of steps dt = {dt:g} s, got {seconds:g} s",
             )
         _choice("reference", self.reference, REFERENCE_KINDS)
-        if self.reference == "validation" and round(steps) > round(VALIDATION_DURATION_S / dt):
+        if self.reference in ("validation", "test") and round(steps) > round(
+            VALIDATION_DURATION_S / dt
+        ):
             raise EnvConfigError(
                 "episode_seconds",
-                f"the validation profile lasts {VALIDATION_DURATION_S:g} s; got {seconds:g} s "
+                f"the {self.reference} profile lasts {VALIDATION_DURATION_S:g} s; got {seconds:g} s "
                 "(use episode_seconds=80.0, or EnvConfig.validation(alpha))",
             )
         theta = _real("init_theta_deg", self.init_theta_deg)
@@ -314,6 +317,12 @@ class EnvConfig:
     def validation(cls, alpha: float, **overrides: Any) -> EnvConfig:
         """The evaluation setting: the 80 s validation profile, from rest at 0."""
         return cls.from_dict({"alpha": alpha, **VALIDATION_SETTINGS, **overrides})
+
+    def test_twin(self) -> EnvConfig:
+        """This config's test episodes (:func:`twin.references.test_set`): as
+        :meth:`validation_twin`, with ``reference="test"``; ``reset(options={"episode": k})``
+        plays episode ``k``."""
+        return replace(self.validation_twin(), reference="test")
 
     def validation_twin(self) -> EnvConfig:
         """This config's validation episode: the same FMU, map, plant, power model, safety layer

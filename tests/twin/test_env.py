@@ -351,3 +351,34 @@ def test_thousands_of_resets_reuse_one_fmu_instance_without_growing(make):
 def test_step_before_reset_fails(make):
     with pytest.raises(ResetNeeded):
         make(alpha=0.5).step(np.zeros(1, np.float32))
+
+
+# -- test episodes ---------------------------------------------------------------
+def test_test_env_plays_the_episode_asked_for(make):
+    from twin.env_config import EnvConfig
+    from twin.references import test_set
+
+    env = make(**{**EnvConfig(alpha=0.2).test_twin().to_dict(), "fmu": None})
+    try:
+        for k in (0, 11, 15):
+            obs, _ = env.reset(options={"episode": k})
+            refs = [obs[2] * (math.pi / 2)]
+            done = False
+            while not done:
+                obs, _, term, trunc, info = env.step(np.zeros(1, dtype=np.float32))
+                refs.append(math.radians(info["theta_ref_deg"]))
+                done = term or trunc
+            # info carries the reference each action was applied against: episode k, all 800
+            assert np.allclose(refs[1:], test_set()[k], atol=1e-12)
+        with pytest.raises(ValueError, match="episode.*out of range"):
+            env.reset(options={"episode": 16})
+        with pytest.raises(ValueError, match="episode.*must be an integer"):
+            env.reset(options={"episode": 1.5})
+    finally:
+        env.close()
+    val = _validation(make)
+    try:
+        with pytest.raises(ValueError, match="picks a test episode"):
+            val.reset(options={"episode": 0})
+    finally:
+        val.close()

@@ -105,3 +105,81 @@ def test_make_reference_dispatch_and_errors():
         make_reference("ramp", rng, 10.0)
     with pytest.raises(ValueError, match="dt"):
         make_reference("train", rng, 10.0, dt=0.0)
+
+
+# -- the held-out test set ----------------------------------------------------------------
+
+
+def test_test_set_is_sixteen_80s_episodes_of_steps_sines_and_ramps():
+    from twin.references import TEST_SET_EPISODES, test_set
+
+    episodes = test_set(0.1)
+    assert TEST_SET_EPISODES == len(episodes) == 16
+    for ref in episodes:
+        assert ref.shape == (800,)
+        assert np.all(np.abs(ref) <= np.radians(40.0) + 1e-12)  # within the training range
+    for ref in episodes[:10]:  # random steps: piecewise constant, holds of 5-15 s
+        switches = np.flatnonzero(np.diff(ref)) + 1
+        holds = np.diff(np.concatenate(([0], switches)))
+        assert np.all((holds >= 50) & (holds <= 150))
+    t = np.arange(800) * 0.1
+    for ref in episodes[10:13]:  # sines: a least-squares sine fit (scipy) is exact
+        from scipy.optimize import curve_fit
+
+        spectrum = np.abs(np.fft.rfft(ref, n=16 * 800))
+        w0 = 2 * np.pi * np.fft.rfftfreq(16 * 800, 0.1)[np.argmax(spectrum)]
+        model = lambda t, a, w, ph: a * np.sin(w * t + ph)  # noqa: E731
+        p, _ = curve_fit(model, t, ref, p0=(np.max(np.abs(ref)), w0, 0.0))
+        assert np.max(np.abs(model(t, *p) - ref)) < 1e-6
+        assert np.radians(10) - 1e-6 <= abs(p[0]) <= np.radians(40) + 1e-6  # amplitude
+        assert 10 - 1e-3 <= 2 * np.pi / abs(p[1]) <= 40 + 1e-3  # period [s]
+    for ref in episodes[13:]:  # ramps: start at 0, continuous, no jumps
+        assert ref[0] == 0.0
+        assert np.max(np.abs(np.diff(ref))) <= np.radians(80.0) / 50 + 1e-12  # <= 16 deg/s
+        assert len(np.unique(np.round(np.diff(ref), 12))) > 3  # not steps
+
+
+def test_test_set_is_fixed_and_named_by_its_hash():
+    from twin.references import TEST_SET_NAME, VALIDATION_NAME, profile_sha256, test_set
+
+    a, b = test_set(), test_set()
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    # pinned: a change of the episodes (or of numpy's generator) must be a new set name
+    assert TEST_SET_NAME == "test-v1"
+    assert profile_sha256(TEST_SET_NAME) == (
+        "6ec51811ffd06df183e5f370877eb9c8df4fe65b05265c18504cfe6e72f6c135"
+    )
+    # the hash is of the samples themselves
+    import hashlib
+
+    h = hashlib.sha256(validation_profile(0.1).astype("<f8").tobytes() + b"|").hexdigest()
+    assert profile_sha256(VALIDATION_NAME) == h
+
+
+def test_test_set_draws_no_training_seeds_stream():
+    from twin.references import test_set
+
+    episodes = test_set()
+    for seed in range(200):  # a training env seeds numpy with SeedSequence(seed)
+        train = random_steps(np.random.default_rng(seed), 80.0, 0.1)
+        assert not any(np.array_equal(train, ref) for ref in episodes[:10])
+
+
+def test_test_set_differs_from_validation_and_between_episodes():
+    from twin.references import test_set
+
+    episodes = test_set()
+    val = validation_profile(0.1)
+    assert not any(np.array_equal(val, ref) for ref in episodes)
+    assert len({ref.tobytes() for ref in episodes}) == len(episodes)
+
+
+def test_make_reference_test_kind_and_bad_episode():
+    from twin.references import make_reference, test_set
+
+    rng = np.random.default_rng(0)
+    assert np.array_equal(make_reference("test", rng, 80.0, 0.1, episode=3), test_set()[3])
+    with pytest.raises(ValueError, match="out of range"):
+        make_reference("test", rng, 80.0, 0.1, episode=16)
+    with pytest.raises(ValueError, match="lasts 80 s"):
+        make_reference("test", rng, 90.0, 0.1)
