@@ -76,6 +76,13 @@ from .schema import (
     write_request,
     write_result,
 )
+from .scoring import (
+    EpisodeObjectives,
+    ScoredOn,
+    SetObjectives,
+    comparability_key,
+    set_objectives,
+)
 from .train_config import EXECUTION_FIELDS, TrainConfig
 
 __all__ = [
@@ -104,6 +111,11 @@ __all__ = [
     "ConditioningConfigError",
     "DEFAULT_EVAL_GRID_POINTS",
     "ConfigFieldError",
+    "EpisodeObjectives",
+    "ScoredOn",
+    "SetObjectives",
+    "comparability_key",
+    "set_objectives",
     "FrontPoint",
     "FrontRecord",
     "Lineage",

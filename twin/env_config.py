@@ -319,7 +319,7 @@ class EnvConfig:
         return cls.from_dict({"alpha": alpha, **VALIDATION_SETTINGS, **overrides})
 
     def test_twin(self) -> EnvConfig:
-        """This config's test episodes (:func:`twin.references.test_set`): as
+        """This config's test episodes (:func:`twin.references.held_out_set`): as
         :meth:`validation_twin`, with ``reference="test"``; ``reset(options={"episode": k})``
         plays episode ``k``."""
         return replace(self.validation_twin(), reference="test")

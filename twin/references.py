@@ -11,7 +11,7 @@ reference in force on ``[k dt, (k+1) dt)``), all in radians:
   :data:`TRAIN_HOLD_S` seconds. Seeded through the generator passed in.
 * ``"sine"``: a smooth sinusoid (:func:`sine_profile`), for tracking tests;
   :func:`random_sine` draws its amplitude, period and phase.
-* ``"test"``: the held-out test set (:func:`test_set`): :data:`TEST_SET_EPISODES` fixed
+* ``"test"``: the held-out test set (:func:`held_out_set`): :data:`TEST_SET_EPISODES` fixed
   80 s episodes (random steps, sines and ramps) that nothing trains or selects on; every
   reported objective is a mean over them. The env plays episode ``k`` with
   ``reset(options={"episode": k})``. :data:`TEST_SET_NAME` and :func:`profile_sha256`
@@ -46,7 +46,7 @@ __all__ = [
     "random_steps",
     "reference_set",
     "sine_profile",
-    "test_set",
+    "held_out_set",
     "validation_profile",
 ]
 
@@ -205,7 +205,7 @@ def _test_episode(k: int, dt: float) -> np.ndarray:
     return random_ramps(rng, VALIDATION_DURATION_S, dt)
 
 
-def test_set(dt: float = 0.1) -> tuple[np.ndarray, ...]:
+def held_out_set(dt: float = 0.1) -> tuple[np.ndarray, ...]:
     """The held-out test set :data:`TEST_SET_NAME`: :data:`TEST_SET_EPISODES` references [rad].
 
     Episodes 0-9 are random steps (levels uniform in +-40 deg, held 5-15 s), 10-12 random
@@ -231,7 +231,7 @@ def reference_set(name: str, dt: float = 0.1) -> tuple[np.ndarray, ...]:
     if name == VALIDATION_NAME:
         return (validation_profile(dt),)
     if name == TEST_SET_NAME:
-        return test_set(dt)
+        return held_out_set(dt)
     raise ValueError(f"unknown reference set {name!r}; known: {VALIDATION_NAME}, {TEST_SET_NAME}")
 
 
@@ -255,7 +255,7 @@ def make_reference(
     ``"validation"`` ignores ``rng`` and returns the first
     ``round(duration_s / dt)`` samples of :func:`validation_profile`;
     asking for more than its 80 s raises ``ValueError``. ``"test"`` ignores ``rng``
-    likewise and returns test episode ``episode`` (:func:`test_set`).
+    likewise and returns test episode ``episode`` (:func:`held_out_set`).
     """
     if kind == "train":
         return random_steps(rng, duration_s, dt)

@@ -356,7 +356,7 @@ def test_step_before_reset_fails(make):
 # -- test episodes ---------------------------------------------------------------
 def test_test_env_plays_the_episode_asked_for(make):
     from twin.env_config import EnvConfig
-    from twin.references import test_set
+    from twin.references import held_out_set
 
     env = make(**{**EnvConfig(alpha=0.2).test_twin().to_dict(), "fmu": None})
     try:
@@ -369,7 +369,7 @@ def test_test_env_plays_the_episode_asked_for(make):
                 refs.append(math.radians(info["theta_ref_deg"]))
                 done = term or trunc
             # info carries the reference each action was applied against: episode k, all 800
-            assert np.allclose(refs[1:], test_set()[k], atol=1e-12)
+            assert np.allclose(refs[1:], held_out_set()[k], atol=1e-12)
         with pytest.raises(ValueError, match="episode.*out of range"):
             env.reset(options={"episode": 16})
         with pytest.raises(ValueError, match="episode.*must be an integer"):

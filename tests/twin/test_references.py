@@ -111,9 +111,9 @@ def test_make_reference_dispatch_and_errors():
 
 
 def test_test_set_is_sixteen_80s_episodes_of_steps_sines_and_ramps():
-    from twin.references import TEST_SET_EPISODES, test_set
+    from twin.references import TEST_SET_EPISODES, held_out_set
 
-    episodes = test_set(0.1)
+    episodes = held_out_set(0.1)
     assert TEST_SET_EPISODES == len(episodes) == 16
     for ref in episodes:
         assert ref.shape == (800,)
@@ -140,9 +140,9 @@ def test_test_set_is_sixteen_80s_episodes_of_steps_sines_and_ramps():
 
 
 def test_test_set_is_fixed_and_named_by_its_hash():
-    from twin.references import TEST_SET_NAME, VALIDATION_NAME, profile_sha256, test_set
+    from twin.references import TEST_SET_NAME, VALIDATION_NAME, held_out_set, profile_sha256
 
-    a, b = test_set(), test_set()
+    a, b = held_out_set(), held_out_set()
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
     # pinned: a change of the episodes (or of numpy's generator) must be a new set name
     assert TEST_SET_NAME == "test-v1"
@@ -157,28 +157,28 @@ def test_test_set_is_fixed_and_named_by_its_hash():
 
 
 def test_test_set_draws_no_training_seeds_stream():
-    from twin.references import test_set
+    from twin.references import held_out_set
 
-    episodes = test_set()
+    episodes = held_out_set()
     for seed in range(200):  # a training env seeds numpy with SeedSequence(seed)
         train = random_steps(np.random.default_rng(seed), 80.0, 0.1)
         assert not any(np.array_equal(train, ref) for ref in episodes[:10])
 
 
 def test_test_set_differs_from_validation_and_between_episodes():
-    from twin.references import test_set
+    from twin.references import held_out_set
 
-    episodes = test_set()
+    episodes = held_out_set()
     val = validation_profile(0.1)
     assert not any(np.array_equal(val, ref) for ref in episodes)
     assert len({ref.tobytes() for ref in episodes}) == len(episodes)
 
 
 def test_make_reference_test_kind_and_bad_episode():
-    from twin.references import make_reference, test_set
+    from twin.references import held_out_set, make_reference
 
     rng = np.random.default_rng(0)
-    assert np.array_equal(make_reference("test", rng, 80.0, 0.1, episode=3), test_set()[3])
+    assert np.array_equal(make_reference("test", rng, 80.0, 0.1, episode=3), held_out_set()[3])
     with pytest.raises(ValueError, match="out of range"):
         make_reference("test", rng, 80.0, 0.1, episode=16)
     with pytest.raises(ValueError, match="lasts 80 s"):

@@ -1,0 +1,125 @@
+"""What a score was measured on: the reference set and the plant, in every objectives record.
+
+* :class:`EpisodeObjectives`: the two objectives of one episode of a reference set.
+* :class:`SetObjectives`: the objectives over a named reference set (``"validation-v1"``, one
+  episode, or the held-out ``"test-v1"``, 16 episodes): their mean over the episodes, every
+  episode's values, the set's name and sha256, and the env steps the scoring took.
+* :class:`ScoredOn`: the plant a score comes from: the FMU's sha256 (``None``: the Python
+  plant), the variable map's sha256, the power definition and any fixed plant parameters.
+  Two scores compare only when their :class:`ScoredOn` and their reference set are equal
+  (:func:`comparability_key`).
+
+Standard library and pydantic only.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from typing import Any
+
+from pydantic import Field, field_validator, model_validator
+
+from ._models import Objectives, _Record
+
+__all__ = [
+    "EpisodeObjectives",
+    "ScoredOn",
+    "SetObjectives",
+    "comparability_key",
+    "set_objectives",
+]
+
+_SHA256 = re.compile(r"^[0-9a-f]{64}$")
+
+
+class EpisodeObjectives(Objectives):
+    """The two objectives of one episode of a reference set (its index in the set)."""
+
+    episode: int = Field(ge=0, description="index of the episode in its reference set")
+
+
+class SetObjectives(_Record):
+    """The objectives over a named reference set: the mean over its episodes, and each one."""
+
+    reference_set: str = Field(description="'validation-v1' or 'test-v1' (twin.references)")
+    reference_sha256: str = Field(description="sha256 of the set's samples (profile_sha256)")
+    tracking_error_deg: float = Field(description="mean over the episodes [deg]")
+    power_w: float = Field(description="mean over the episodes [W]")
+    episodes: list[EpisodeObjectives] = Field(description="every episode, in set order")
+    env_steps: int = Field(ge=0, description="env steps the scoring took (every rollout)")
+
+    @field_validator("reference_sha256")
+    @classmethod
+    def _hex(cls, v: str) -> str:
+        if not _SHA256.match(v):
+            raise ValueError(f"must be 64 lowercase hex digits, got {v!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _means(self) -> SetObjectives:
+        if not self.episodes:
+            raise ValueError("needs at least one episode")
+        for name in ("tracking_error_deg", "power_w"):
+            mean = math.fsum(getattr(e, name) for e in self.episodes) / len(self.episodes)
+            if not math.isclose(getattr(self, name), mean, rel_tol=1e-9, abs_tol=1e-12):
+                raise ValueError(
+                    f"{name} {getattr(self, name)!r} is not the mean of its episodes ({mean!r})"
+                )
+        return self
+
+    def as_tuple(self) -> tuple[float, float]:
+        """``(tracking_error_deg, power_w)``, the means."""
+        return self.tracking_error_deg, self.power_w
+
+
+def set_objectives(
+    reference_set: str,
+    reference_sha256: str,
+    episodes: Sequence[tuple[float, float]],
+    env_steps: int,
+) -> SetObjectives:
+    """A :class:`SetObjectives` from per-episode ``(tracking_error_deg, power_w)`` pairs."""
+    eps = [
+        EpisodeObjectives(episode=k, tracking_error_deg=float(e), power_w=float(p))
+        for k, (e, p) in enumerate(episodes)
+    ]
+    n = max(1, len(eps))
+    return SetObjectives(
+        reference_set=reference_set,
+        reference_sha256=reference_sha256,
+        tracking_error_deg=math.fsum(e.tracking_error_deg for e in eps) / n,
+        power_w=math.fsum(e.power_w for e in eps) / n,
+        episodes=eps,
+        env_steps=int(env_steps),
+    )
+
+
+class ScoredOn(_Record):
+    """The plant a score was measured on."""
+
+    fmu_sha256: str | None = Field(description="sha256 of the FMU (None: the Python plant)")
+    variable_map_sha256: str | None = Field(
+        description="sha256 of the variable map the FMU was read through (None: no FMU)"
+    )
+    power_definition: str = Field(
+        description="what power_w averages: 'step_mean', 'sampled' or 'stall'"
+    )
+    plant_params: dict[str, float] | None = Field(
+        None, description="fixed plant parameters of the scoring env (None: the FMU's own)"
+    )
+
+
+def comparability_key(scored_on: ScoredOn | None, reference_set: str | None) -> tuple[Any, ...]:
+    """What two scores must share to be compared: the plant and the reference set."""
+    if scored_on is None:
+        return (None, None, None, None, reference_set)
+    params = tuple(sorted((scored_on.plant_params or {}).items()))
+    return (
+        scored_on.fmu_sha256,
+        scored_on.variable_map_sha256,
+        scored_on.power_definition,
+        params,
+        reference_set,
+    )
