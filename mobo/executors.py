@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from records import utc_now
+from records import open_no_follow, utc_now
 
 from .study import LOG_FILE
 
@@ -221,7 +221,9 @@ class LocalExecutor(Executor):
         spec.trial_dir.mkdir(parents=True, exist_ok=True)
         handle = TrialHandle(spec, time.monotonic(), utc_now())
         argv = spec.argv()
-        log = open(spec.trial_dir / LOG_FILE, "ab")  # noqa: SIM115 - closed in wait/shutdown
+        # not through a link: the log must be the trial folder's own file
+        flags = os.O_WRONLY | os.O_CREAT | os.O_APPEND
+        log = os.fdopen(open_no_follow(spec.trial_dir / LOG_FILE, flags), "ab")
         log.write(f"=== {handle.started_at} {' '.join(argv)}\n".encode())
         log.flush()
         env = dict(os.environ if self.env is None else self.env)

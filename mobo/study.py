@@ -29,13 +29,16 @@ from records import (
     OBJECTIVE_NAMES,
     REQUEST_FILE,
     RESULT_FILE,
+    LinkedPathError,
     RecordError,
     TrialRequest,
     TrialResult,
     check_result_for,
+    open_no_follow,
     read_json,
     read_request,
     read_result,
+    refuse_links,
     utc_now,
     write_json_atomic,
     write_request,
@@ -182,6 +185,7 @@ class Study:
             os.replace(path, aside)
             probe.close()
         path.mkdir(parents=True, exist_ok=True)
+        _refuse_links(path)  # nothing a sweep writes may land outside the study
         study = cls(path, meta)
         study._lock(lock_wait_s)
         try:
@@ -215,13 +219,15 @@ class Study:
         while True:
             fd = None
             try:
-                fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+                fd = open_no_follow(lock, os.O_RDWR | os.O_CREAT, 0o644)
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 held, now = os.fstat(fd), os.stat(lock)
                 if (held.st_dev, held.st_ino) == (now.st_dev, now.st_ino):
                     break  # the study's own lock file, still in place
             except (BlockingIOError, FileNotFoundError):
                 pass  # held by another process, or the folder is being moved aside
+            except LinkedPathError as exc:
+                raise StudyError(exc.path, str(exc).split(": ", 1)[1]) from None
             if fd is not None:
                 os.close(fd)
             if time.monotonic() >= deadline:
@@ -339,6 +345,7 @@ class Study:
         if (d / REQUEST_FILE).exists():
             raise StudyError(d, "trial already exists")
         d.mkdir(parents=True, exist_ok=True)
+        _refuse_links(d.parent)  # trials/ and the trial's folder: made since the sweep began
         for stale in (RESULT_FILE,):  # a folder cut short before its request holds nothing final
             if (d / stale).exists():
                 os.replace(d / stale, d / f"{stale}.stale")
@@ -348,6 +355,16 @@ class Study:
         return TrialRecord(
             number, d, request, None, suggestion, None, self.objective_names, self.constraints
         )
+
+
+def _refuse_links(path: Path) -> None:
+    """:func:`records.refuse_links` as a :class:`StudyError` naming the link."""
+    try:
+        if path.name == TRIALS_DIR and path.is_symlink():
+            raise LinkedPathError(path, f"is a symbolic link (to {os.readlink(path)})")
+        refuse_links(path, "study folder")
+    except LinkedPathError as exc:
+        raise StudyError(exc.path, str(exc).split(": ", 1)[1]) from None
 
 
 def _alive(pid: int) -> bool:

@@ -34,6 +34,7 @@ from typing import Any, TextIO
 
 from records import (
     RESULT_FILE,
+    LinkedPathError,
     RecordError,
     TrialError,
     TrialRequest,
@@ -42,6 +43,7 @@ from records import (
     package_versions,
     read_request,
     read_result,
+    refuse_links,
     utc_now,
     write_json_atomic,
     write_result,
@@ -136,6 +138,10 @@ def materialize_files(trial_dir: Path, files: dict[str, bytes]) -> None:
     import json
 
     trial_dir = Path(trial_dir)
+    try:
+        refuse_links(trial_dir, "trial folder")
+    except LinkedPathError as exc:
+        raise SweepError(str(exc)) from None
     for rel in sorted(files, key=lambda r: r == RESULT_FILE):
         p = Path(rel)
         if p.is_absolute() or ".." in p.parts:

@@ -24,6 +24,7 @@ from .errors import (
     RecordsError,
     TrainConfigError,
 )
+from .folders import LinkedPathError, links_in, open_no_follow, refuse_links
 from .front import (
     FRONT_SCHEMA,
     FRONTS_DIR,
@@ -112,6 +113,10 @@ __all__ = [
     "DEFAULT_EVAL_GRID_POINTS",
     "ConfigFieldError",
     "EpisodeObjectives",
+    "LinkedPathError",
+    "links_in",
+    "open_no_follow",
+    "refuse_links",
     "ScoredOn",
     "SetObjectives",
     "comparability_key",

@@ -29,6 +29,7 @@ from records import (
     check_result_for,
     read_request,
     read_result,
+    refuse_links,
     sha256_file,
     utc_now,
     write_result,
@@ -228,11 +229,13 @@ def run_trial(
 
     Raises:
         RecordError: the request is missing or invalid (no result can be
-            written without its trial id, alpha and seed).
+            written without its trial id, alpha and seed), or the folder holds a symbolic
+            link (:class:`records.LinkedPathError`: nothing is written through it).
     """
     t_start = time.perf_counter()
     started_at = utc_now()
     d = Path(trial_dir)
+    refuse_links(d, "trial folder")  # every file a trial writes stays in its folder
     request = read_request(d)
     existing = _existing_result(d, request)
     if existing is not None and existing.status == "completed" and not force:

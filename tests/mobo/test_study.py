@@ -53,7 +53,7 @@ def test_a_linked_trial_folder_is_refused(tmp_path, fake_config):
     mine = tmp_path / "b" / "trials" / "0002"
     os.rename(mine, tmp_path / "b-0002-moved")
     os.symlink(tmp_path / "a" / "trials" / "0002", mine)
-    with pytest.raises(StudyError, match=r"0002: is a link to .*a/trials/0002"):
+    with pytest.raises(StudyError, match=r"0002: is a symbolic link \(to .*a/trials/0002\)"):
         run_sweep(tmp_path / "b", config, out=None)
 
 
@@ -68,7 +68,7 @@ def test_a_trial_folder_linked_outside_is_refused_not_a_crash(tmp_path, fake_con
     target = tmp_path / "s" / "trials" / "0001"
     os.rename(target, tmp_path / "moved")
     os.symlink(outside, target)
-    with pytest.raises(StudyError, match="is a link to .*outside"):
+    with pytest.raises(StudyError, match=r"is a symbolic link \(to .*outside"):
         run_sweep(tmp_path / "s", config, out=None)
 
 
