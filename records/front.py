@@ -26,6 +26,7 @@ from pydantic import Field, ValidationError, field_validator
 from ._models import ActuatorMetrics, Objectives, _Record
 from .errors import RecordError
 from .io import read_json, write_json_atomic
+from .scoring import ScoredOn, SetObjectives
 
 __all__ = [
     "FRONTS_DIR",
@@ -61,6 +62,9 @@ class FrontPoint(_Record):
         None, description="the rollout's actuator metrics (null in records that predate them)"
     )
     trace: str = Field(description="its validation trace, relative to the trial folder")
+    test: SetObjectives | None = Field(
+        None, description="the same policy at the same weights on the test set (test fronts)"
+    )
 
 
 class UnionPoint(FrontPoint):
@@ -96,6 +100,9 @@ class FrontRecord(_Record):
     label: str = Field(description="names the record and its trace folder")
     front: PolicyFront
     fmu_sha256: str | None = Field(None, description="the FMU evaluated on (null: python plant)")
+    scored_on: ScoredOn | None = Field(
+        None, description="the plant the points were scored on (null in older records)"
+    )
     env_config: dict = Field(
         default_factory=dict, description="the validation EnvConfig (alpha: each point's)"
     )

@@ -32,6 +32,7 @@ from .front import PolicyFront, UnionPoint
 from .io import read_json, write_json_atomic
 from .lineage import Lineage, ParentRef
 from .objectives import METRICS, REWARD_TERMS, term_weights
+from .scoring import ScoredOn, SetObjectives
 
 __all__ = [
     "REQUEST_FILE",
@@ -56,11 +57,15 @@ __all__ = [
 REQUEST_FILE = "request.json"
 RESULT_FILE = "result.json"
 REQUEST_SCHEMA = "aero2-trial-request/1"
-RESULT_SCHEMA = "aero2-trial-result/2"
+RESULT_SCHEMA = "aero2-trial-result/3"
 #: Result versions this reader accepts. In v1 the ``power_w`` objective is the mean of the
 #: power sampled at the end of each step; from v2 on it is the mean of the step-mean power
-#: (the validation energy over the profile's duration), see ``power_definition``.
-RESULT_SCHEMAS = ("aero2-trial-result/1", RESULT_SCHEMA)
+#: (the validation energy over the profile's duration), see ``power_definition``. v3 adds
+#: the held-out test objectives (``test``), the plant they were scored on (``scored_on``),
+#: every evaluation rollout's env steps (``evaluation_steps``) and, for a conditioned
+#: trial, the policy chosen on validation and its test front (``selected_policy``,
+#: ``test_front``).
+RESULT_SCHEMAS = ("aero2-trial-result/1", "aero2-trial-result/2", RESULT_SCHEMA)
 _TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
@@ -168,8 +173,8 @@ class TrialError(_Record):
 class TrialResult(_Record):
     """What a trial reports. ``objectives`` is set exactly when completed."""
 
-    schema_: Literal["aero2-trial-result/1", "aero2-trial-result/2"] = Field(
-        RESULT_SCHEMA, alias="schema"
+    schema_: Literal["aero2-trial-result/1", "aero2-trial-result/2", "aero2-trial-result/3"] = (
+        Field(RESULT_SCHEMA, alias="schema")
     )
     trial_id: str
     status: Literal["completed", "failed", "interrupted"]
@@ -211,7 +216,9 @@ class TrialResult(_Record):
         "step), 'sampled' (the power at the end of each step) or 'stall' (the stall bound); "
         "None in v1 records, whose power is 'sampled'",
     )
-    policy_sha256: str | None = Field(None, description="sha256 of policy.zip (v2)")
+    policy_sha256: str | None = Field(
+        None, description="sha256 of the policy's weights file (policy.zip before v3) (v2)"
+    )
     total_training_steps: int | None = Field(
         None, ge=0, description="training_steps plus those of every ancestor policy (v2)"
     )
@@ -230,6 +237,31 @@ class TrialResult(_Record):
         description="conditioned: the non-dominated union of front and checkpoint_fronts (in "
         "tracking error and power; on the simplex also in voltage total variation)",
     )
+    # -- v3 --------------------------------------------------------------------------------
+    test: SetObjectives | None = Field(
+        None,
+        description="the held-out test objectives ('test-v1': mean over its episodes, and each) "
+        "of the trial's policy at its own weights (v3); what reports show",
+    )
+    scored_on: ScoredOn | None = Field(
+        None, description="the plant every objective of this record was scored on (v3)"
+    )
+    evaluation_steps: int | None = Field(
+        None,
+        ge=0,
+        description="env steps of every evaluation rollout of this trial: validation, learning "
+        "curve, checkpoint and test fronts (v3); its cost beside training_steps",
+    )
+    selected_policy: str | None = Field(
+        None,
+        description="conditioned: the label of the policy ('final' or a checkpoint's) chosen on "
+        "validation (records.conditioning.select_policy) (v3)",
+    )
+    test_front: PolicyFront | None = Field(
+        None,
+        description="conditioned: the selected policy at every eval alpha, each point with its "
+        "validation objectives and its test objectives (v3); the trial's reported front",
+    )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
 
@@ -241,10 +273,14 @@ class TrialResult(_Record):
         return "sampled" if self.schema_ == "aero2-trial-result/1" else "unknown"
 
     def model_post_init(self, __context: Any) -> None:
-        if self.schema_ == "aero2-trial-result/1":
-            v2 = [name for name in _V2_FIELDS if getattr(self, name) not in (None, [])]
-            if v2:
-                raise ValueError(f"{v2} need schema {RESULT_SCHEMA!r}, not 'aero2-trial-result/1'")
+        if self.schema_ != RESULT_SCHEMA:
+            newer = _V3_FIELDS + (_V2_FIELDS if self.schema_ == "aero2-trial-result/1" else ())
+            extra = [name for name in newer if getattr(self, name) not in (None, [])]
+            if extra:
+                need = "aero2-trial-result/2" if set(extra) <= set(_V2_FIELDS) else RESULT_SCHEMA
+                raise ValueError(f"{extra} need schema {need!r}, not {self.schema_!r}")
+        if self.test is not None and self.test.reference_set == "validation-v1":
+            raise ValueError("test objectives must come from the test set, not 'validation-v1'")
         if self.status == "completed" and self.objectives is None:
             raise ValueError("a completed result needs objectives")
         if self.status != "completed" and self.error is None:
@@ -263,6 +299,10 @@ _V2_FIELDS = (
     "checkpoint_fronts",
     "union_front",
 )
+
+
+#: Fields a v2 result record does not have.
+_V3_FIELDS = ("test", "scored_on", "evaluation_steps", "selected_policy", "test_front")
 
 
 def metric_value(result: TrialResult, name: str) -> float | None:
@@ -343,8 +383,10 @@ def dump_result(result: TrialResult) -> dict[str, Any]:
         # only the fields the record holds: a v1 file read and written back is unchanged
         # (fields added within v1 later are not filled in with their defaults)
         return result.model_dump(
-            mode="json", by_alias=True, exclude=set(_V2_FIELDS), exclude_unset=True
+            mode="json", by_alias=True, exclude=set(_V2_FIELDS + _V3_FIELDS), exclude_unset=True
         )
+    if result.schema_ == "aero2-trial-result/2":  # likewise, without the v3 fields
+        return result.model_dump(mode="json", by_alias=True, exclude=set(_V3_FIELDS))
     return result.model_dump(mode="json", by_alias=True)
 
 

@@ -21,7 +21,7 @@ from typing import Any
 
 from pydantic import Field, field_validator, model_validator
 
-from ._models import Objectives, _Record
+from ._models import ActuatorMetrics, Objectives, _Record
 
 __all__ = [
     "EpisodeObjectives",
@@ -38,6 +38,9 @@ class EpisodeObjectives(Objectives):
     """The two objectives of one episode of a reference set (its index in the set)."""
 
     episode: int = Field(ge=0, description="index of the episode in its reference set")
+    actuator: ActuatorMetrics | None = Field(
+        None, description="the episode's actuator metrics (None where not measured)"
+    )
 
 
 class SetObjectives(_Record):
@@ -49,6 +52,11 @@ class SetObjectives(_Record):
     power_w: float = Field(description="mean over the episodes [W]")
     episodes: list[EpisodeObjectives] = Field(description="every episode, in set order")
     env_steps: int = Field(ge=0, description="env steps the scoring took (every rollout)")
+    actuator: ActuatorMetrics | None = Field(
+        None,
+        description="the mean over the episodes of each actuator metric (the largest for "
+        "current_peak_a and max_abs_pitch_deg); None where not measured",
+    )
 
     @field_validator("reference_sha256")
     @classmethod
@@ -74,16 +82,38 @@ class SetObjectives(_Record):
         return self.tracking_error_deg, self.power_w
 
 
+#: Actuator metrics whose set value is the largest over the episodes, not the mean.
+_PEAK_METRICS = ("current_peak_a", "max_abs_pitch_deg")
+
+
+def _pooled_actuator(metrics: Sequence[ActuatorMetrics | None]) -> ActuatorMetrics | None:
+    if not metrics or any(m is None for m in metrics):
+        return None
+    out: dict[str, float | None] = {}
+    for name in ActuatorMetrics.model_fields:
+        values = [getattr(m, name) for m in metrics]
+        if any(v is None for v in values):
+            out[name] = None
+        elif name in _PEAK_METRICS:
+            out[name] = max(values)
+        else:
+            out[name] = math.fsum(values) / len(values)
+    return ActuatorMetrics(**out)
+
+
 def set_objectives(
     reference_set: str,
     reference_sha256: str,
     episodes: Sequence[tuple[float, float]],
     env_steps: int,
+    actuator: Sequence[ActuatorMetrics | None] | None = None,
 ) -> SetObjectives:
-    """A :class:`SetObjectives` from per-episode ``(tracking_error_deg, power_w)`` pairs."""
+    """A :class:`SetObjectives` from per-episode ``(tracking_error_deg, power_w)`` pairs (and
+    each episode's actuator metrics, pooled into the set's)."""
+    acts = list(actuator) if actuator is not None else [None] * len(episodes)
     eps = [
-        EpisodeObjectives(episode=k, tracking_error_deg=float(e), power_w=float(p))
-        for k, (e, p) in enumerate(episodes)
+        EpisodeObjectives(episode=k, tracking_error_deg=float(e), power_w=float(p), actuator=a)
+        for k, ((e, p), a) in enumerate(zip(episodes, acts, strict=True))
     ]
     n = max(1, len(eps))
     return SetObjectives(
@@ -93,6 +123,7 @@ def set_objectives(
         power_w=math.fsum(e.power_w for e in eps) / n,
         episodes=eps,
         env_steps=int(env_steps),
+        actuator=_pooled_actuator(acts) if actuator is not None else None,
     )
 
 

@@ -87,7 +87,7 @@ def test_v1_records_cannot_carry_v2_fields(tmp_path):
 
 def test_unknown_result_version_is_refused(tmp_path):
     raw = json.loads(sorted(PAPER.glob("grid/*/result.json"))[0].read_text())
-    raw["schema"] = "aero2-trial-result/3"
+    raw["schema"] = "aero2-trial-result/9"
     (tmp_path / "result.json").write_text(json.dumps(raw))
     with pytest.raises(RecordError) as exc:
         read_result(tmp_path)
@@ -112,7 +112,7 @@ def test_a_v2_conditioned_result_round_trips(tmp_path):
     )
     write_result(tmp_path, res)
     back = read_result(tmp_path)
-    assert back == res and back.schema_ == "aero2-trial-result/2"
+    assert back == res and back.schema_ == "aero2-trial-result/3"
     # the union: (2.9, 14) and (3.1, 12) trade off; (5.0, 3.5) is dominated by (4.5, 3.0);
     # the two (20, 0) points are equal: the first (the checkpoint's) is kept
     assert [(p.label, p.alpha) for p in back.union_front] == [
@@ -216,3 +216,64 @@ def test_lineage_nests():
         ).parent.parent
         == root
     )
+
+
+# -- v3: test objectives, the plant, evaluation steps, the selected policy ---------------
+
+
+def _set(name, pairs):
+    from records import set_objectives
+
+    return set_objectives(name, "b" * 64, pairs, 800 * len(pairs))
+
+
+def test_a_v3_result_carries_test_objectives_and_round_trips(tmp_path):
+    from records import ScoredOn
+
+    res = TrialResult(
+        trial_id="t",
+        status="completed",
+        alpha=0.3,
+        seed=0,
+        objectives=_obj(4.0, 3.0),
+        test=_set("test-v1", [(3.0, 2.0), (5.0, 4.0)]),
+        scored_on=ScoredOn(
+            fmu_sha256=SHA, variable_map_sha256=SHA, power_definition="step_mean"
+        ),
+        evaluation_steps=800 + 1600,
+    )
+    write_result(tmp_path, res)
+    back = read_result(tmp_path)
+    assert back == res and back.test.as_tuple() == (4.0, 3.0)  # means of the episodes
+    assert [e.episode for e in back.test.episodes] == [0, 1]
+
+
+def test_a_v2_record_cannot_carry_v3_fields_and_keeps_its_own_on_rewrite(tmp_path):
+    raw = {
+        "schema": "aero2-trial-result/2",
+        "trial_id": "t",
+        "status": "completed",
+        "alpha": 0.3,
+        "seed": 0,
+        "objectives": {"tracking_error_deg": 4.0, "power_w": 3.0},
+    }
+    (tmp_path / "result.json").write_text(json.dumps(raw))
+    r = read_result(tmp_path)
+    write_result(tmp_path, r)
+    assert "test" not in json.loads((tmp_path / "result.json").read_text())
+    raw["evaluation_steps"] = 800
+    (tmp_path / "result.json").write_text(json.dumps(raw))
+    with pytest.raises(RecordError, match="aero2-trial-result/3"):
+        read_result(tmp_path)
+
+
+def test_test_objectives_must_come_from_the_test_set():
+    with pytest.raises(ValueError, match="not 'validation-v1'"):
+        TrialResult(
+            trial_id="t",
+            status="completed",
+            alpha=0.3,
+            seed=0,
+            objectives=_obj(4.0, 3.0),
+            test=_set("validation-v1", [(4.0, 3.0)]),
+        )

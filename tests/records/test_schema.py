@@ -36,9 +36,9 @@ def test_a_v1_result_loads_reads_as_sampled_power_and_is_rewritten_as_v1(tmp_pat
     assert back["schema"] == "aero2-trial-result/1" and "power_definition" not in back
 
 
-def test_new_results_are_v2_and_carry_the_power_definition(tmp_path):
+def test_new_results_are_v3_and_carry_the_power_definition(tmp_path):
     r = TrialResult(**{**_V1, "schema": RESULT_SCHEMA}, power_definition="step_mean")
-    assert RESULT_SCHEMA == "aero2-trial-result/2"
+    assert RESULT_SCHEMA == "aero2-trial-result/3"
     write_result(tmp_path, r)
     assert read_result(tmp_path).power_kind == "step_mean"
     assert dump_result(r)["power_definition"] == "step_mean"
