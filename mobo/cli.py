@@ -3,6 +3,7 @@
     python -m mobo sweep --strategy grid|mobo|extremes|ols|... --study runs/grid [--config study.toml] [--workers N] [--fresh]
     python -m mobo compare runs/grid runs/mobo --out runs/report
     python -m mobo status runs/mobo
+    python -m mobo fronts runs/conditioned runs/grid runs/baselines/*.json --out runs/fronts
     python -m mobo repeat --root runs/repeat --repeats 5 [--executor ray --address auto]
     python -m mobo repeat --replay runs/dense/replay_table.json --repeats 20 --root runs/repeat-replay
     python -m mobo repeat --strategies grid,mobo,extremes,ols,mobo-extremes --repeats 30 --replay TABLE
@@ -272,6 +273,19 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="replay table or CSV normalizing both studies, whatever they declare",
     )
+    fr = sub.add_parser(
+        "fronts",
+        help="every front on the held-out test set, beside the PID and the optimal-control limit",
+    )
+    fr.add_argument(
+        "sources", nargs="+", help="study folders and baseline front records (make baselines)"
+    )
+    fr.add_argument("--out", default="runs/fronts", help="report folder (default runs/fronts)")
+    fr.add_argument(
+        "--mix",
+        action="store_true",
+        help="tabulate fronts scored on different plants, each row labelled with its plant",
+    )
     st = sub.add_parser("status", help="print a study's trials and metrics")
     st.add_argument("study")
     _add_repeat_and_dense(sub)
@@ -308,6 +322,15 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fronts(args: argparse.Namespace) -> int:
+    from .fronts_report import fronts_report
+
+    md, path = fronts_report(args.sources, args.out, mix=args.mix)
+    print(md)
+    print(f"report: {path}", file=sys.stderr)
+    return 0
+
+
 def _status(args: argparse.Namespace) -> int:
     from .report import status_text
 
@@ -319,6 +342,7 @@ def _status(args: argparse.Namespace) -> int:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "sweep": _sweep,
     "compare": _compare,
+    "fronts": _fronts,
     "status": _status,
     "repeat": _repeat,
     "dense": _dense,

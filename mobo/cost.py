@@ -10,8 +10,9 @@ conditioned result without a union front, adds its ``objectives`` alone. The
 study's front is the non-dominated set of all points of its completed trials
 (:func:`point_progression` gives the metrics after each trial).
 
-**Cost.** A trial costs its own ``training_steps`` (env steps) and its
-``wall_seconds``. A warm-started trial's ``total_training_steps`` includes its
+**Cost.** A trial costs its own ``training_steps`` plus its ``evaluation_steps``
+(every evaluation rollout: validation, learning curve, checkpoint and test fronts) in env
+steps, and its ``wall_seconds``. A warm-started trial's ``total_training_steps`` includes its
 ancestors', which the study already paid for in their own trials, so the
 study's cost is the sum of ``training_steps``, never of
 ``total_training_steps``. Before a trial runs, its cost is its request's
@@ -75,6 +76,8 @@ def trial_points(rec: TrialRecord, feasible_only: bool = True) -> list[StudyPoin
     res = rec.result
     if rec.objectives is None or res is None:
         return []
+    if rec.scoring == "test" and res.test_front is not None:
+        return _test_front_points(rec, feasible_only)
     if res.union_front and len(rec.objective_names) > 2 and res.front is not None:
         return _front_points(rec, feasible_only)
     if feasible_only and not rec.feasible:
@@ -132,6 +135,30 @@ def _front_points(rec: TrialRecord, feasible_only: bool) -> list[StudyPoint]:
     return out
 
 
+def _test_front_points(rec: TrialRecord, feasible_only: bool) -> list[StudyPoint]:
+    """A conditioned trial's points on the test set: its selected policy's test front, each
+    point feasible as its validation rollout was judged (constraints are a selection)."""
+    from .objectives import objective_values, scored_view
+
+    res = rec.result
+    assert res is not None and res.test_front is not None
+    f = res.test_front
+    out = []
+    for p in f.points:
+        if p.test is None:
+            continue
+        z = objective_values(scored_view(p.test), rec.objective_names)
+        if z is None or (feasible_only and any(c.violation(p) for c in rec.constraints)):
+            continue
+        out.append(
+            StudyPoint(
+                rec.trial_id, float(p.alpha), z, f.label, f.policy, int(f.timesteps),
+                float(p.wear_weight),
+            )
+        )  # fmt: skip
+    return out
+
+
 def study_objectives(records: Sequence[TrialRecord]) -> list[tuple[float, ...]]:
     """The objectives of every point of the completed trials, in trial order."""
     return [p.objectives for r in records for p in trial_points(r)]
@@ -180,15 +207,19 @@ class CostPoint:
 
     Attributes:
         trials: final trials so far (completed or failed).
-        env_steps: sum of their ``training_steps``.
+        env_steps: sum of their ``training_steps`` and ``evaluation_steps``: every env step,
+            every evaluation rollout included.
         wall_seconds: sum of their ``wall_seconds`` [s] (trials run side by side add up).
         metrics: the front's metrics after them (:func:`point_progression`).
+        eval_steps: the part of ``env_steps`` spent on evaluation rollouts (0 for records
+            that predate the count).
     """
 
     trials: int
     env_steps: int
     wall_seconds: float
     metrics: FrontMetrics
+    eval_steps: int = 0
 
 
 def cost_progression(
@@ -200,11 +231,13 @@ def cost_progression(
     """The cost and the front metrics after each final trial, in trial order."""
     recs = [r for r in records if r.final]
     prog = point_progression(recs, reference, normalization, reference_front)
-    out, steps, secs = [], 0, 0.0
+    out, steps, evals, secs = [], 0, 0, 0.0
     for k, (rec, m) in enumerate(zip(recs, prog, strict=True), start=1):
-        steps += int(rec.result.training_steps or 0) if rec.result is not None else 0
-        secs += float(rec.result.wall_seconds or 0.0) if rec.result is not None else 0.0
-        out.append(CostPoint(k, steps, secs, m))
+        if rec.result is not None:
+            steps += int(rec.result.training_steps or 0)
+            evals += int(rec.result.evaluation_steps or 0)
+            secs += float(rec.result.wall_seconds or 0.0)
+        out.append(CostPoint(k, steps + evals, secs, m, evals))
     return out
 
 
@@ -213,13 +246,15 @@ def cost_lines(points: Sequence[CostPoint], title: str | None = None) -> list[st
 
     lines = [title, ""] if title else []
     lines += [
-        "| trials | env steps | trial wall time [s] | points | front | normalized HV | IGD+ | paper HV |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| trials | env steps | of which evaluation | trial wall time [s] | points | front | "
+        "normalized HV | IGD+ | paper HV |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for c in points:
         m = c.metrics
         lines.append(
-            f"| {c.trials} | {c.env_steps} | {c.wall_seconds:.0f} | {m.n_points} | {m.n_front} | "
+            f"| {c.trials} | {c.env_steps} | {c.eval_steps} | {c.wall_seconds:.0f} | {m.n_points} | "
+            f"{m.n_front} | "
             f"{number(m.hypervolume_normalized, 4)} | {number(m.igd_plus, 4)} | {number(m.hypervolume, 2)} |"
         )
     return lines

@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from itertools import combinations
+from types import SimpleNamespace
 from typing import Any
 
 from records import METRICS, OBJECTIVE_NAMES, OBJECTIVES, REWARD_TERMS, metric_value
@@ -45,6 +46,7 @@ __all__ = [
     "objective_values",
     "parse_constraint",
     "request_weights",
+    "scored_view",
     "simplex_distance",
     "weights_of",
 ]
@@ -170,6 +172,12 @@ def weights_of(request: Any, names: Sequence[str]) -> tuple[float, ...]:
     """A request's reward weights in objective order (``(1 - alpha, alpha)`` for the paper's)."""
     rw = request.reward_weights
     return tuple(rw[METRICS[n].reward_term] for n in names)
+
+
+def scored_view(scored: Any) -> Any:
+    """A test :class:`records.SetObjectives` seen as a result: its means as ``objectives``,
+    its pooled actuator metrics as ``actuator`` (what :func:`objective_values` reads)."""
+    return SimpleNamespace(objectives=scored, actuator=scored.actuator)
 
 
 def objective_values(result: Any, names: Sequence[str]) -> tuple[float, ...] | None:

@@ -21,6 +21,7 @@ __all__ = [
     "plot_hv_progression",
     "plot_progression",
     "plot_repeat_progression",
+    "plot_test_fronts",
     "plot_validation_traces",
 ]
 
@@ -461,4 +462,37 @@ def plot_cost_progression(
         ax.legend(fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
+    return _save(fig, path)
+
+
+def plot_test_fronts(fronts: Sequence[Any], path: Path) -> Path:
+    """Every front of a fronts report (:class:`mobo.fronts_report.Front`) on one axes: test
+    power against test tracking error, each front its own colour and marker, the open-loop
+    limit dashed."""
+    plt = _plt()
+    styles = {
+        "rl": [("tab:blue", "o"), ("tab:orange", "^"), ("tab:green", "s"), ("tab:red", "D"),
+               ("tab:purple", "v"), ("tab:brown", "P")],
+        "pid": [("tab:gray", "s"), ("tab:olive", "X")],
+        "lqr": [("tab:pink", "d")],
+        "mpc": [("tab:cyan", "*"), ("teal", "p"), ("darkcyan", "h")],
+        "open_loop": [("black", "")],
+    }  # fmt: skip
+    used: dict[str, int] = {}
+    fig, ax = plt.subplots(figsize=(7.5, 5.0))
+    for f in fronts:
+        k = used.get(f.kind, 0)
+        used[f.kind] = k + 1
+        color, marker = styles.get(f.kind, [("tab:gray", "x")])[k % len(styles.get(f.kind, [1]))]
+        fr = f.front
+        if not len(fr):
+            continue
+        ls = "--" if f.kind == "open_loop" else "-"
+        ax.plot(fr[:, 1], fr[:, 0], ls, color=color, marker=marker or None, ms=5, lw=1.2,
+                label=f"{f.title} ({len(fr)} pts)")  # fmt: skip
+    ax.set_xlabel("mean electrical power on the test set [W]")
+    ax.set_ylabel("mean tracking error on the test set [deg]")
+    ax.set_title("Fronts on the held-out test set (test-v1)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right", framealpha=0.85)
     return _save(fig, path)

@@ -46,11 +46,12 @@ from records import (
 
 from .config import StudyConfig, comparable_train
 from .errors import StudyError, StudyLockedError, StudyMismatchError
-from .objectives import Constraint, objective_values, parse_constraint, weights_of
+from .objectives import Constraint, objective_values, parse_constraint, scored_view, weights_of
 
 __all__ = [
     "LOCK_FILE",
     "LOG_FILE",
+    "SCORINGS",
     "STUDY_FILE",
     "STUDY_SCHEMA",
     "SUGGESTION_FILE",
@@ -65,6 +66,8 @@ TRIALS_DIR = "trials"
 SUGGESTION_FILE = "suggestion.json"
 LOCK_FILE = ".lock"
 LOG_FILE = "trial.log"
+#: What a record's objectives are scored on: the validation profile, or the held-out test set.
+SCORINGS = ("validation", "test")
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,10 @@ class TrialRecord:
     """The study's objectives (:mod:`mobo.objectives`): what :attr:`objectives` holds."""
     constraints: tuple[Constraint, ...] = ()
     """The study's constraints: what :attr:`feasible` checks."""
+    scoring: str = "validation"
+    """Which objectives :attr:`objectives` holds: ``"validation"`` (the profile selection
+    sees: what strategies read) or ``"test"`` (the held-out test set: what reports show;
+    ``None`` objectives for a record scored before the test set existed)."""
 
     @property
     def trial_id(self) -> str:
@@ -107,12 +114,25 @@ class TrialRecord:
     @property
     def objectives(self) -> tuple[float, ...] | None:
         """The study's objectives of a completed trial (``(tracking_error_deg, power_w)`` by
-        default), else ``None``; also ``None`` when the result lacks one of them."""
-        if self.completed and self.result is not None and self.result.objectives is not None:
+        default) on the record's :attr:`scoring` set, else ``None``; also ``None`` when the
+        result lacks one of them."""
+        if not (self.completed and self.result is not None and self.result.objectives is not None):
+            return None
+        if self.scoring == "test":
+            test = self.result.test
+            if test is None:
+                return None
             if self.objective_names == OBJECTIVE_NAMES:
-                return self.result.objectives.as_tuple()
-            return objective_values(self.result, self.objective_names)
-        return None
+                return test.as_tuple()
+            return objective_values(scored_view(test), self.objective_names)
+        if self.objective_names == OBJECTIVE_NAMES:
+            return self.result.objectives.as_tuple()
+        return objective_values(self.result, self.objective_names)
+
+    @property
+    def has_test(self) -> bool:
+        """Completed and scored on the held-out test set (a v3 record)."""
+        return self.completed and self.result is not None and self.result.test is not None
 
     @property
     def weights(self) -> tuple[float, ...]:
@@ -293,15 +313,18 @@ class Study:
     def trial_dir(self, number: int) -> Path:
         return self.path / TRIALS_DIR / f"{number:04d}"
 
-    def records(self) -> list[TrialRecord]:
-        """All trials (folders with a request), by number.
+    def records(self, scoring: str = "validation") -> list[TrialRecord]:
+        """All trials (folders with a request), by number, their objectives on ``scoring``
+        (:attr:`TrialRecord.scoring`).
 
         An unreadable ``result.json`` leaves the trial pending (``result_error``
         says why); a bad ``request.json`` raises :class:`RecordError`.
         """
         out = []
         root = self.path / TRIALS_DIR
-        setup = (self.objective_names, self.constraints)
+        if scoring not in SCORINGS:
+            raise ValueError(f"scoring must be one of {SCORINGS}, got {scoring!r}")
+        setup = (self.objective_names, self.constraints, scoring)
         for d in sorted(root.iterdir()) if root.exists() else []:
             if not (d.is_dir() and d.name.isdigit() and (d / REQUEST_FILE).exists()):
                 continue

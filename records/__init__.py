@@ -8,6 +8,14 @@ sha256, UTC timestamps, package versions). ``docs/records.md`` documents every
 field. Imports only the standard library and pydantic.
 """
 
+from .baseline import (
+    BASELINE_KINDS,
+    BASELINE_SCHEMA,
+    BaselineFront,
+    BaselinePoint,
+    read_baseline,
+    write_baseline,
+)
 from .conditioning import (
     CONDITIONED_TOTAL_TIMESTEPS,
     DEFAULT_BIN_WEIGHTS,
@@ -90,6 +98,12 @@ __all__ = [
     "METRICS",
     "REWARD_TERMS",
     "ActuatorMetrics",
+    "BASELINE_KINDS",
+    "BASELINE_SCHEMA",
+    "BaselineFront",
+    "BaselinePoint",
+    "read_baseline",
+    "write_baseline",
     "Metric",
     "metric_value",
     "EXECUTION_FIELDS",
