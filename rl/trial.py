@@ -302,12 +302,14 @@ def run_trial(
             base["policy_sha256"] = sha256_file(d / artifacts["policy"])
             t_eval = time.perf_counter()
             from twin.env import Aero2PitchEnv
+            from twin.scoring import scored_on
 
             val_env = Aero2PitchEnv(validation_env_config(env_cfg))
             try:
                 model, normalizer = load_policy(d, val_env)  # evaluate what was saved
                 trace = rollout(model, val_env, normalizer, stop)
                 base["power_definition"] = val_env.power_definition
+                base["scored_on"] = scored_on(val_env)
                 limits = amplifier_limits(val_env)
             finally:
                 val_env.close()
@@ -326,6 +328,10 @@ def run_trial(
             fronts = plan.evaluate_fronts(d, outcome, stop)
             front_eval = fronts.pop("front_eval_seconds", None)
             base.update(fronts)
+            # the trial's policy (a conditioned trial's: the one chosen on validation) at its
+            # own weights on the held-out test set: what reports show
+            base["test"] = plan.score_on_test(d, env_cfg, fronts.get("selected_policy"), stop)
+            base["evaluation_steps"] = evaluation_steps(len(trace), outcome, base)
             stop.deferred = True  # the work is done: a signal now must not lose the record
             result = TrialResult(
                 status="completed",
@@ -377,6 +383,21 @@ def run_trial(
         write_result(d, result)
         stop.deferred = False
     return result
+
+
+def evaluation_steps(validation_steps: int, outcome: Any, fields: dict[str, Any]) -> int:
+    """Env steps of every evaluation rollout of a trial: its validation, the learning curve's
+    validations (``outcome.curve``, one validation each), every front point's validation
+    (final and checkpoints), the test front's and its own test scoring."""
+    steps = validation_steps * (1 + len(outcome.curve))
+    fronts = [f for f in [fields.get("front"), *fields.get("checkpoint_fronts", [])] if f]
+    steps += validation_steps * sum(len(f.points) for f in fronts)
+    test_front = fields.get("test_front")
+    if test_front is not None:
+        steps += sum(p.test.env_steps for p in test_front.points if p.test is not None)
+    if fields.get("test") is not None:
+        steps += fields["test"].env_steps
+    return steps
 
 
 def exit_code(result: TrialResult) -> int:

@@ -102,6 +102,7 @@ class TrialPlan:
             return {}
         from .evaluate import validation_env_config
         from .front import evaluate_policy_front
+        from .scoring import select_policy, test_front
         from .train import checkpoint_dir
 
         d = Path(trial_dir)
@@ -114,12 +115,47 @@ class TrialPlan:
             for n in outcome.checkpoints
         ]
         final = evaluate_policy_front(d, d, "final", val, points, outcome.timesteps, should_stop)
+        # one policy, chosen on validation, is scored on the test set at every eval weight
+        wear = self.conditioning.observes_wear
+        chosen = select_policy([*ckpts, final], wear=wear)
+        selected = next(f for f in [*ckpts, final] if f.label == chosen)
         return {
             "front": final,
             "checkpoint_fronts": ckpts,
-            "union_front": union_front([*ckpts, final], wear=self.conditioning.observes_wear),
+            "union_front": union_front([*ckpts, final], wear=wear),
+            "selected_policy": chosen,
+            "test_front": test_front(d, selected, self.env_config.test_twin(), should_stop),
             "front_eval_seconds": round(time.perf_counter() - t0, 3),
         }
+
+    def score_on_test(
+        self,
+        trial_dir: str | os.PathLike[str],
+        env_cfg: Any,
+        selected: str | None = None,
+        should_stop: Callable[[], str | None] | None = None,
+    ) -> Any:
+        """The trial's policy at the trial's own weights on the test set
+        (:class:`records.SetObjectives`): the final policy, or for a conditioned trial the
+        ``selected`` checkpoint (``None``: the final one)."""
+        from twin.env import Aero2PitchEnv
+
+        from .scoring import score_policy
+        from .train import checkpoint_dir, load_policy
+
+        d = Path(trial_dir)
+        policy_dir = d if selected in (None, "final") else checkpoint_dir(d, int(selected))
+        env = Aero2PitchEnv(self.env_config.test_twin())
+        try:
+            model, normalizer = load_policy(policy_dir, env)
+            options = None
+            if self.conditioning is not None:
+                options = {"alpha": env_cfg.alpha}
+                if self.conditioning.observes_wear:
+                    options["wear_weight"] = env_cfg.wear_weight
+            return score_policy(model, env, normalizer, should_stop, options)
+        finally:
+            env.close()
 
 
 def plan_trial(

@@ -60,7 +60,7 @@ def test_conditioned_result_holds_real_rollouts_of_saved_policies(cond_trial):
     from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
     r = read_result(cond_trial)
-    assert r.schema_ == "aero2-trial-result/2" and r.env_config["observe_alpha"] is True
+    assert r.schema_ == "aero2-trial-result/3" and r.env_config["observe_alpha"] is True
     assert r.conditioning["eval_alphas"] == [0.0, 0.5, 1.0]
     assert [f.label for f in r.checkpoint_fronts] == ["0000000128"]
     assert r.front.label == "final" and r.front.timesteps == r.training_steps == 256
@@ -86,6 +86,39 @@ def test_conditioned_result_holds_real_rollouts_of_saved_policies(cond_trial):
     }
     for p in r.union_front:
         assert (cond_trial / p.policy).is_file() and (cond_trial / p.trace).is_file()
+
+
+def test_one_policy_chosen_on_validation_is_scored_on_the_test_set(cond_trial):
+    from pymoo.indicators.hv import HV
+
+    r = read_result(cond_trial)
+    fronts = {f.label: f for f in [*r.checkpoint_fronts, r.front]}
+    # the choice, by hand: each candidate's validation front normalized by every
+    # candidate's points together, its pymoo hypervolume against 1.1 (ties: the later)
+    pts = np.array([p.objectives.as_tuple() for f in fronts.values() for p in f.points])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    hv = {
+        k: HV(ref_point=np.array([1.1, 1.1]))(
+            (np.array([p.objectives.as_tuple() for p in f.points]) - lo) / (hi - lo)
+        )
+        for k, f in fronts.items()
+    }
+    best = max(hv.values())
+    assert r.selected_policy == [k for k, v in hv.items() if v == best][-1]
+    chosen = fronts[r.selected_policy]
+    tf = r.test_front
+    assert tf.label == chosen.label and tf.policy_sha256 == chosen.policy_sha256
+    assert [p.alpha for p in tf.points] == [0.0, 0.5, 1.0]
+    for p, v in zip(tf.points, chosen.points, strict=True):
+        assert p.objectives == v.objectives  # its validation objectives, kept
+        assert p.test.reference_set == "test-v1" and len(p.test.episodes) == 16
+    # the trial's own test objectives: the chosen policy at the trial's alpha (0.5)
+    half = next(p for p in tf.points if p.alpha == 0.5)
+    assert r.test == half.test
+    # every evaluation rollout counted: the trial's own validation and the 6 points of its
+    # 2 validation fronts (3 alphas each), then 16 test episodes for each of the 3 test front
+    # points and for the trial's own test scoring
+    assert r.evaluation_steps == 800 * (1 + 6) + 16 * 800 * (3 + 1)
 
 
 def test_evaluate_front_is_reproducible_and_agrees_with_the_trial(cond_trial):

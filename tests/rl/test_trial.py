@@ -42,7 +42,14 @@ def test_tiny_trial_completes_and_objectives_match_its_trace(make_trial):
         np.mean(np.abs(trace["theta_deg"] - trace["theta_ref_deg"]))
     )
     assert r.objectives.power_w == pytest.approx(np.mean(trace["power_w"]))
-    assert r.schema_ == "aero2-trial-result/2" and r.power_definition == "step_mean"
+    assert r.schema_ == "aero2-trial-result/3" and r.power_definition == "step_mean"
+    # the held-out test set: 16 episodes of 800 steps, each its own rollout; the cost counts
+    # the validation and every test rollout
+    assert r.test.reference_set == "test-v1" and len(r.test.episodes) == 16
+    assert r.test.env_steps == 16 * 800 and r.evaluation_steps == 800 + 16 * 800
+    assert len({e.tracking_error_deg for e in r.test.episodes}) == 16
+    assert r.scored_on.fmu_sha256 == sha256_file(r.env_config["fmu"])
+    assert r.scored_on.power_definition == "step_mean"
     assert (d / "policy.zip").is_file() and (d / "logs" / "progress.csv").is_file()
     assert r.fmu_sha256 == sha256_file(r.env_config["fmu"])
     assert r.versions["stable-baselines3"] and r.wall_seconds >= r.train_seconds + r.eval_seconds
