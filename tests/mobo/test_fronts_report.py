@@ -86,13 +86,20 @@ def _baseline(path, name, kind, pairs, fmu=SHA):
 
 def _test_study(tmp_path, pairs_val, pairs_test):
     study = make_study(
-        tmp_path / "grid", "grid", [(a, "grid", v) for a, v in zip((0.0, 0.5, 1.0), pairs_val)]
+        tmp_path / "grid",
+        "grid",
+        [(a, "grid", v) for a, v in zip((0.0, 0.5, 1.0), pairs_val, strict=True)],
     )
     for rec, t in zip(study.records(), pairs_test, strict=True):
         res = read_result(rec.path)
         test = set_objectives("test-v1", "c" * 64, [t, t], 1600)
         res = res.model_copy(
-            update={"test": test, "scored_on": PLANT, "training_steps": 1000, "evaluation_steps": 2400}
+            update={
+                "test": test,
+                "scored_on": PLANT,
+                "training_steps": 1000,
+                "evaluation_steps": 2400,
+            }
         )
         write_result(rec.path, res)
     return study.path

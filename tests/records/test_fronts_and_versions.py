@@ -237,9 +237,7 @@ def test_a_v3_result_carries_test_objectives_and_round_trips(tmp_path):
         seed=0,
         objectives=_obj(4.0, 3.0),
         test=_set("test-v1", [(3.0, 2.0), (5.0, 4.0)]),
-        scored_on=ScoredOn(
-            fmu_sha256=SHA, variable_map_sha256=SHA, power_definition="step_mean"
-        ),
+        scored_on=ScoredOn(fmu_sha256=SHA, variable_map_sha256=SHA, power_definition="step_mean"),
         evaluation_steps=800 + 1600,
     )
     write_result(tmp_path, res)
