@@ -71,6 +71,9 @@ class StudyData:
     progression: list[FrontMetrics]
     basis: MetricBasis | None = None
     objectives: tuple[str, ...] = OBJECTIVE_NAMES
+    scoring: str = "test"
+    """What the points are scored on: ``"test"`` (the held-out test set) or ``"validation"``
+    (a study whose records predate the test set)."""
 
     @property
     def completed(self) -> list[TrialRecord]:
@@ -132,9 +135,27 @@ def strategy_label(strategy: str) -> str:
     return {"grid": "Grid", "mobo": "MOBO"}.get(strategy, strategy)
 
 
-def _final_objectives(study: Study) -> list[tuple[float, ...]]:
-    """Every point of the feasible completed trials (a conditioned trial's whole union front)."""
-    return study_objectives(study.records())
+def study_scoring(study: Study) -> str:
+    """``"test"`` when every completed trial of ``study`` was scored on the held-out test set
+    (v3 records), else ``"validation"``: what its reports can show."""
+    done = [r for r in study.records("test") if r.completed]
+    return "test" if all(r.has_test for r in done) else "validation"
+
+
+def scoring_text(scoring: str) -> str:
+    """What a report's objectives were measured on, in words."""
+    if scoring == "test":
+        return "on the held-out test set test-v1 (16 episodes of 80 s that nothing trains or selects on)"
+    return (
+        "on the validation profile: these records predate the held-out test set, and the "
+        "validation profile also chose them, so the figures are not held-out"
+    )
+
+
+def _final_objectives(study: Study, scoring: str = "validation") -> list[tuple[float, ...]]:
+    """Every point of the feasible completed trials on ``scoring`` (a conditioned trial's
+    whole union front on validation, its selected policy's front on test)."""
+    return study_objectives(study.records(scoring))
 
 
 def load_study_data(
@@ -142,19 +163,24 @@ def load_study_data(
     label: str | None = None,
     reference: tuple[float, ...] | None = None,
     basis: MetricBasis | None = None,
+    scoring: str | None = None,
 ) -> StudyData:
     """Read a study folder (read-only) and compute its metric progression.
 
     Args:
         basis: normalization and IGD+ front; default the study's declared one,
             else its own trials' front (said so in :attr:`MetricBasis.front_source`).
+        scoring: ``"test"`` or ``"validation"``; default :func:`study_scoring`.
     """
     study = Study.load(path)
+    scoring = scoring or study_scoring(study)
     ref = reference or study.reference_point
-    records = [r for r in study.records() if r.final]
+    records = [r for r in study.records(scoring) if r.final]
     if basis is None:
         basis = metric_basis(
-            study.config, _final_objectives(study), what=f"study {study.path.name}'s own trials"
+            study.config,
+            _final_objectives(study, scoring),
+            what=f"study {study.path.name}'s own trials",
         )
     norm, front = (basis.normalization, basis.front) if basis is not None else (None, None)
     prog = point_progression(records, ref, norm, front)
@@ -168,6 +194,7 @@ def load_study_data(
         prog,
         basis,
         study.objective_names,
+        scoring,
     )
 
 
@@ -253,6 +280,14 @@ def compare(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sg, sm = Study.load(grid_dir), Study.load(mobo_dir)
+    scoring = study_scoring(sg)
+    if study_scoring(sm) != scoring:
+        held = mobo_dir if scoring == "test" else grid_dir
+        raise StudyError(
+            grid_dir if scoring == "test" else mobo_dir,
+            f"is scored on the validation profile only, {held} on the held-out test set: "
+            "the fronts would not compare (re-run the older study to score it on the test set)",
+        )
     if reference is None:
         if sg.reference_point != sm.reference_point:
             raise StudyError(
@@ -261,10 +296,12 @@ def compare(
                 f"{sg.reference_point}: hypervolumes would not be comparable",
             )
         reference = sg.reference_point
-    basis = compare_basis([sg, sm], _final_objectives(sg) + _final_objectives(sm), reference_front)
+    basis = compare_basis(
+        [sg, sm], _final_objectives(sg, scoring) + _final_objectives(sm, scoring), reference_front
+    )
     grid, mobo = (
-        load_study_data(grid_dir, reference=reference, basis=basis),
-        load_study_data(mobo_dir, reference=reference, basis=basis),
+        load_study_data(grid_dir, reference=reference, basis=basis, scoring=scoring),
+        load_study_data(mobo_dir, reference=reference, basis=basis, scoring=scoring),
     )
     if sm.objective_names != sg.objective_names:
         raise StudyError(
@@ -277,7 +314,7 @@ def compare(
     other = "MOBO" if mobo.strategy == "mobo" else strategy_label(mobo.strategy)
     studies = [grid, mobo]
     dt = float(sg.config.env.get("dt", 0.1))
-    pid = classical_reference(dt) if names == OBJECTIVE_NAMES else None
+    pid = classical_reference(dt, scoring) if names == OBJECTIVE_NAMES else None
     norm = basis.normalization if basis is not None else None
     if len(names) == 2:
         plots.plot_front(studies, reference, out / "front.png", pid, norm)
@@ -341,7 +378,7 @@ def compare(
         "",
         *(basis.describe() if basis is not None else ["No completed trial: no normalization."]),
         "",
-        "Objectives, all minimized, on the validation profile with the deterministic policy: "
+        f"Objectives, all minimized, {scoring_text(scoring)}, with the deterministic policy: "
         + "; ".join(
             f"f{i} = {n} [{METRICS[n].unit}], {METRICS[n].definition}"
             for i, n in enumerate(names, start=1)
@@ -410,11 +447,12 @@ def compare(
 def status_text(study_dir: str | Path) -> str:
     """A study's trials and current metrics (the paper's HV, normalized HV, IGD+), as text."""
     study = Study.load(study_dir)
-    recs = study.records()
     data = load_study_data(study_dir)
+    recs = study.records(data.scoring)
     lines = [
         f"{study.path}: strategy {study.meta.get('strategy')}, budget {study.meta.get('budget')}, "
-        f"reference {study.reference_point}"
+        f"reference {study.reference_point}",
+        f"objectives {scoring_text(data.scoring)}",
     ]
     if study.objective_names != OBJECTIVE_NAMES:
         lines.append(f"objectives: {', '.join(study.objective_names)}")
@@ -444,7 +482,10 @@ def status_text(study_dir: str | Path) -> str:
     if cost:
         lines += [
             "",
-            *cost_lines(cost, "Front quality against cost (env steps: sum of training_steps):"),
+            *cost_lines(
+                cost,
+                "Front quality against cost (env steps: training and every evaluation rollout):",
+            ),
         ]
     return "\n".join(lines)
 

@@ -68,18 +68,22 @@ def trace_of(rec: TrialRecord) -> dict[str, np.ndarray] | None:
     return None
 
 
-def classical_reference(dt: float = 0.1) -> dict[str, Any] | None:
-    """Objectives of the classical PID (``twin.control.PitchPID``) on the validation profile; ``None`` if unavailable."""
+def classical_reference(dt: float = 0.1, scoring: str = "validation") -> dict[str, Any] | None:
+    """Objectives of the classical PID (``twin.control.PitchPID``, its default gains) on the
+    validation profile or, with ``scoring="test"``, the mean over the test set; ``None`` if
+    unavailable. Scored on the Python plant (the twin's equations)."""
     try:
-        from twin.closed_loop import run_profile
         from twin.control import PitchPID
-        from twin.references import validation_profile
-        from twin.simulator import PythonPlant
+        from twin.env_config import EnvConfig
+        from twin.references import TEST_SET_NAME, VALIDATION_NAME
+        from twin.scoring import score_controller
     except ImportError:
         return None
-    trace = run_profile(PythonPlant(dt=dt), PitchPID(dt=dt), validation_profile(dt))
+    name = TEST_SET_NAME if scoring == "test" else VALIDATION_NAME
+    cfg = EnvConfig(alpha=0.0, backend="python", dt=dt)
+    s = score_controller(PitchPID(dt=dt), cfg, name)
     return {
-        "tracking_error_deg": trace.mean_abs_error_deg,
-        "power_w": trace.mean_power_w,
+        "tracking_error_deg": s.tracking_error_deg,
+        "power_w": s.power_w,
         "label": "PID (twin.control.PitchPID)",
     }
