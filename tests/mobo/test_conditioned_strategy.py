@@ -347,9 +347,12 @@ def test_a_tiny_conditioned_sweep_through_real_rl(tmp_path, tiny_train):
 
     pts = np.array([*union, tuned.objectives.as_tuple()])
     assert summary.hypervolume == pytest.approx(float(HV(ref_point=np.array([22.0, 105.6]))(pts)))
-    # cost: the two trials' own training steps (not the fine-tune's total with its parent's)
     cost = cost_progression(recs, (22.0, 105.6))
-    assert cost[-1].env_steps == cond.training_steps + tuned.training_steps
+    # cost: the two trials' own training steps (not the fine-tune's total with its parent's)
+    # and every evaluation rollout: the fine-tune's validation and its 16 test episodes
+    assert tuned.evaluation_steps == 800 + 16 * 800
+    assert cost[-1].eval_steps == cond.evaluation_steps + tuned.evaluation_steps
+    assert cost[-1].env_steps == cond.training_steps + tuned.training_steps + cost[-1].eval_steps
     assert tuned.training_steps >= 128 and cond.training_steps >= 256
 
 
