@@ -39,8 +39,10 @@ from .front import (
 )
 from .io import (
     atomic_text_file,
+    keep_aside,
     package_versions,
     read_json,
+    record_lock,
     sha256_file,
     utc_now,
     write_json_atomic,
@@ -73,6 +75,7 @@ from .schema import (
     metric_value,
     read_request,
     read_result,
+    update_result,
     write_request,
     write_result,
 )
@@ -122,6 +125,7 @@ __all__ = [
     "atomic_text_file",
     "dump_result",
     "check_result_for",
+    "keep_aside",
     "package_versions",
     "non_dominated",
     "parse_alphas",
@@ -131,8 +135,10 @@ __all__ = [
     "read_json",
     "read_request",
     "read_result",
+    "record_lock",
     "sha256_file",
     "union_front",
+    "update_result",
     "utc_now",
     "write_front",
     "write_json_atomic",

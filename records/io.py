@@ -4,6 +4,9 @@
   folder, fsync, ``os.replace``, fsync of the folder, so a reader sees the old
   file or the new one, never half of one.
 * :func:`read_json`: errors name the file (and the line for bad JSON).
+* :func:`record_lock`: an advisory lock (``flock``) on a lock file beside a record, held
+  around every read-modify-write of it, so two processes updating one record both land.
+* :func:`keep_aside`: move an unusable record beside itself under a new, time-stamped name.
 * A path ending in ``.gz`` is gzip-compressed JSON for both (a replay table of
   conditioned runs holds every front of every saved policy).
 * :func:`sha256_file`, :func:`utc_now`, :func:`package_versions`: what every
@@ -14,6 +17,8 @@ Standard library only.
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import gzip
 import hashlib
 import json
@@ -31,9 +36,12 @@ from typing import Any
 from .errors import RecordError
 
 __all__ = [
+    "LOCK_SUFFIX",
     "atomic_text_file",
+    "keep_aside",
     "package_versions",
     "read_json",
+    "record_lock",
     "sha256_file",
     "utc_now",
     "write_json_atomic",
@@ -115,7 +123,12 @@ def read_json(path: str | os.PathLike[str]) -> Any:
         raise RecordError(path, "file not found") from None
     try:
         text = (gzip.decompress(raw) if path.suffix == ".gz" else raw).decode("utf-8")
-    except (gzip.BadGzipFile, EOFError, zlib.error) as exc:
+    except EOFError:
+        raise RecordError(
+            path,
+            "truncated gzip file (it ends before its end-of-stream marker): restore or rewrite it",
+        ) from None
+    except (gzip.BadGzipFile, zlib.error) as exc:
         raise RecordError(path, f"not gzip-compressed: {exc}") from None
     except UnicodeDecodeError as exc:
         raise RecordError(path, f"not UTF-8 text: {exc}") from None
@@ -125,6 +138,65 @@ def read_json(path: str | os.PathLike[str]) -> Any:
         raise RecordError(
             path, f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}"
         ) from None
+
+
+#: Suffix of the lock file of a record: ``result.json`` is locked through ``.result.json.lock``.
+LOCK_SUFFIX = ".lock"
+
+
+@contextmanager
+def record_lock(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Hold an exclusive advisory lock on the record ``path`` for the block.
+
+    The lock is ``flock`` on ``.<name>.lock`` beside the record (created if
+    missing, never removed: removing it would let two processes lock two
+    different files). Every read-modify-write of a record takes it, so two
+    processes updating one record (e.g. two ``rl evaluate`` runs) run one after
+    the other and neither update is lost; readers need no lock (writes are
+    atomic). The lock file is opened with ``O_NOFOLLOW``: a link in its place is
+    refused, never followed out of the folder. Blocks until the lock is free; the
+    OS releases it when the holder dies.
+
+    Raises:
+        RecordError: the lock file cannot be opened (a link in its place, a
+            read-only folder, ...), naming it.
+    """
+    path = Path(path)
+    lock = path.with_name(f".{path.name}{LOCK_SUFFIX}")
+    flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC
+    try:
+        fd = os.open(lock, flags, _FILE_MODE)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise RecordError(
+                lock,
+                "is a symbolic link: a record's lock file must be a plain file in its "
+                "folder; remove the link",
+            ) from None
+        raise RecordError(lock, f"cannot open the lock file: {exc.strerror}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def keep_aside(path: str | os.PathLike[str], tag: str) -> Path:
+    """Rename the file ``path`` to ``<name>.<tag>-<UTC time>`` in its folder and return the new path.
+
+    The time is ``YYYYmmddTHHMMSSZ``; ``-1``, ``-2``, ... is appended when that
+    name is taken, so nothing kept aside is overwritten. For a record that
+    cannot be used (e.g. ``result.json.corrupt-20250101T120000Z``).
+    """
+    path = Path(path)
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    dest = path.with_name(f"{path.name}.{tag}-{stamp}")
+    n = 0
+    while dest.exists() or dest.is_symlink():
+        n += 1
+        dest = path.with_name(f"{path.name}.{tag}-{stamp}-{n}")
+    os.rename(path, dest)
+    return dest
 
 
 def sha256_file(path: str | os.PathLike[str]) -> str:

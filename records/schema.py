@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
@@ -29,7 +30,7 @@ from pydantic import ConfigDict, Field, ValidationError, field_validator
 from ._models import ActuatorMetrics, Objectives, _Record
 from .errors import RecordError
 from .front import PolicyFront, UnionPoint
-from .io import read_json, write_json_atomic
+from .io import read_json, record_lock, write_json_atomic
 from .lineage import Lineage, ParentRef
 from .objectives import METRICS, REWARD_TERMS, term_weights
 
@@ -49,6 +50,7 @@ __all__ = [
     "check_result_for",
     "read_request",
     "read_result",
+    "update_result",
     "write_request",
     "write_result",
 ]
@@ -353,3 +355,27 @@ def write_result(trial_dir: str | os.PathLike[str], result: TrialResult) -> Path
     path = Path(trial_dir) / RESULT_FILE
     write_json_atomic(path, dump_result(result))
     return path
+
+
+def update_result(
+    trial_dir: str | os.PathLike[str], change: Callable[[TrialResult], TrialResult]
+) -> TrialResult:
+    """Read ``result.json``, apply ``change`` and write what it returns, under the record's lock.
+
+    The read-modify-write of a result: holding :func:`records.record_lock` from
+    the read to the write, two processes updating one result (e.g. two
+    evaluations adding their entries) run one after the other, so each sees
+    the other's change and neither is lost. ``change`` should be quick (it runs
+    with the lock held); do slow work before and merge its outcome here.
+
+    Returns:
+        The result written.
+
+    Raises:
+        RecordError: the result is missing or invalid, or its lock cannot be taken.
+    """
+    path = Path(trial_dir) / RESULT_FILE
+    with record_lock(path):
+        result = change(read_result(path))
+        write_result(trial_dir, result)
+    return result

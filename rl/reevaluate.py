@@ -7,6 +7,11 @@ statistics) from a trial folder, runs the validation profile on another FMU
 actuator metrics to ``result.extra["evaluations"]`` (one entry per label;
 re-running a label replaces its entry). The original objectives are left
 untouched.
+
+The entry is merged into the record as it is on disk when the evaluation
+ends, under the record's lock (:func:`records.update_result`): evaluations
+of one trial run at the same time (other labels, other processes) all keep
+their entries.
 """
 
 from __future__ import annotations
@@ -18,11 +23,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-from records import ActuatorMetrics, read_request, read_result, sha256_file, utc_now, write_result
+from records import (
+    ActuatorMetrics,
+    TrialResult,
+    read_request,
+    read_result,
+    sha256_file,
+    update_result,
+    utc_now,
+)
 
 from .errors import TrialConfigError
 
-__all__ = ["evaluate_trial"]
+__all__ = ["evaluate_trial", "record_evaluation"]
 
 log = logging.getLogger("rl")
 _LABEL = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
@@ -102,11 +115,7 @@ def evaluate_trial(
         "evaluated_at": utc_now(),
         "trace": trace_file,
     }
-    extra = dict(result.extra)
-    evals = [e for e in extra.get("evaluations", []) if e.get("label") != label]
-    evals.append(entry)
-    extra["evaluations"] = evals
-    write_result(d, result.model_copy(update={"extra": extra}))
+    record_evaluation(d, entry)
     log.info(
         "%s: evaluation '%s': tracking %.3f deg, power %.3f W (original: %s)",
         d,
@@ -116,3 +125,23 @@ def evaluate_trial(
         result.objectives.as_tuple() if result.objectives else "none",
     )
     return entry
+
+
+def record_evaluation(trial_dir: str | os.PathLike[str], entry: dict[str, Any]) -> TrialResult:
+    """Put ``entry`` into ``result.extra["evaluations"]`` of the record on disk, replacing the
+    entry of its ``label``; the read-modify-write holds the record's lock.
+
+    Returns:
+        The result written.
+
+    Raises:
+        RecordError: the result is missing or invalid.
+    """
+
+    def merge(result: TrialResult) -> TrialResult:
+        extra = dict(result.extra)
+        evals = [e for e in extra.get("evaluations", []) if e.get("label") != entry["label"]]
+        extra["evaluations"] = [*evals, entry]
+        return result.model_copy(update={"extra": extra})
+
+    return update_result(trial_dir, merge)

@@ -1,8 +1,10 @@
-"""End to end (slow): ``python -m rl train`` on a few thousand steps, then ``rl evaluate``."""
+"""End to end (slow): ``python -m rl train`` on a few thousand steps, then ``rl evaluate``;
+evaluations recorded by processes at the same time all kept."""
 
 from __future__ import annotations
 
 import csv
+import multiprocessing as mp
 import shutil
 
 import numpy as np
@@ -157,3 +159,55 @@ def test_evaluate_without_policy_fails_cleanly(make_trial):
     p = rl_command("evaluate", str(d))
     out, _ = p.communicate(timeout=120)
     assert p.returncode == 1 and "PolicyNotFoundError" in out
+
+
+@pytest.mark.slow
+def test_two_evaluations_started_together_both_land_in_the_record(trained, tmp_path):
+    """Two ``rl evaluate`` processes on one trial, other labels: neither entry is lost."""
+    d, _, _ = trained
+    copy = tmp_path / "twin_copy.fmu"
+    shutil.copy2(read_result(d).env_config["fmu"], copy)
+    procs = [rl_command("evaluate", str(d), "--fmu", str(copy), "--label", lb) for lb in "LR"]
+    for p in procs:
+        out, _ = p.communicate(timeout=300)
+        assert p.returncode == 0, out
+    labels = [e["label"] for e in read_result(d).extra["evaluations"]]
+    assert {"L", "R"} <= set(labels) and len(labels) == len(set(labels))
+
+
+def _record_many(trial_dir: str, prefix: str, start: mp.synchronize.Event) -> None:
+    from rl.reevaluate import record_evaluation
+
+    start.wait()
+    for i in range(30):
+        record_evaluation(trial_dir, {"label": f"{prefix}{i}", "objectives": {}})
+
+
+def test_evaluations_recorded_by_two_processes_at_once_are_all_kept(tmp_path):
+    """The record step of ``rl evaluate`` from two processes started together, many times."""
+    from records import TrialResult, write_result
+
+    write_result(
+        tmp_path,
+        TrialResult(
+            trial_id="0001",
+            status="completed",
+            alpha=0.5,
+            seed=0,
+            objectives={"tracking_error_deg": 1.0, "power_w": 1.0},
+            extra={"evaluations": [{"label": "a0", "objectives": {"old": 1}}]},
+        ),
+    )
+    ctx = mp.get_context("fork")
+    start = ctx.Event()
+    procs = [ctx.Process(target=_record_many, args=(str(tmp_path), p, start)) for p in "ab"]
+    for p in procs:
+        p.start()
+    start.set()
+    for p in procs:
+        p.join(timeout=120)
+        assert p.exitcode == 0
+    evals = read_result(tmp_path).extra["evaluations"]
+    assert sorted(e["label"] for e in evals) == sorted(f"{p}{i}" for p in "ab" for i in range(30))
+    (a0,) = [e for e in evals if e["label"] == "a0"]
+    assert a0["objectives"] == {}  # re-running a label replaces its entry
