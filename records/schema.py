@@ -66,6 +66,19 @@ RESULT_SCHEMAS = ("aero2-trial-result/1", RESULT_SCHEMA)
 _TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
+def _strict_number(v: Any, what: str = "alpha") -> Any:
+    """A weight as JSON holds it: a finite number (an int or a float), never a string or a bool.
+
+    Runs before pydantic's float coercion, which would accept ``"0.5"`` and ``true``, and
+    before the range check, which would call NaN "out of range".
+    """
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ValueError(f"{what} must be a number, got {type(v).__name__} {v!r}")
+    if not math.isfinite(v):
+        raise ValueError(f"{what} must be a finite number, got {v!r}")
+    return v
+
+
 class TrialRequest(_Record):
     """What the sweep asks one trial to do."""
 
@@ -148,11 +161,17 @@ class TrialRequest(_Record):
             raise ValueError(f"must match {_TRIAL_ID.pattern} (it names a folder), got {v!r}")
         return v
 
-    @field_validator("alpha")
+    @field_validator("alpha", mode="before")
     @classmethod
-    def _finite_alpha(cls, v: float) -> float:
-        if not math.isfinite(v):
-            raise ValueError("must be finite")
+    def _strict_alpha(cls, v: Any) -> Any:
+        return _strict_number(v)
+
+    @field_validator("weights", mode="before")
+    @classmethod
+    def _strict_weights(cls, v: Any) -> Any:
+        if isinstance(v, dict):
+            for term, w in v.items():
+                _strict_number(w, f"weight of {term!r}")
         return v
 
 
@@ -234,6 +253,11 @@ class TrialResult(_Record):
     )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+    @field_validator("alpha", mode="before")
+    @classmethod
+    def _strict_alpha(cls, v: Any) -> Any:
+        return _strict_number(v)
 
     @property
     def power_kind(self) -> str:

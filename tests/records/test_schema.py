@@ -97,3 +97,50 @@ def test_metric_values_come_from_objectives_and_actuator():
     assert {m.reward_term for m in METRICS.values()} >= {"tracking", "energy", "wear"}
     with pytest.raises(KeyError):
         metric_value(r, "nonsense")
+
+
+@pytest.mark.parametrize(
+    ("alpha", "match"),
+    [
+        (float("nan"), "alpha must be a finite number, got nan"),
+        (float("inf"), "alpha must be a finite number, got inf"),
+        ("0.5", "alpha must be a number, got str '0.5'"),
+        (True, "alpha must be a number, got bool True"),
+        (None, "alpha must be a number, got NoneType None"),
+    ],
+)
+@pytest.mark.parametrize("record", ["request", "result"])
+def test_alpha_must_be_a_finite_json_number(tmp_path, alpha, match, record):
+    """NaN is not "out of range", and a string or a bool is not silently read as a number."""
+    from records import read_request
+
+    fields = {"trial_id": "0001", "alpha": alpha, "seed": 0}
+    if record == "request":
+        data, read = {"schema": "aero2-trial-request/1", **fields}, read_request
+    else:
+        data = {**_V1, **fields, "schema": RESULT_SCHEMA}
+        read = read_result
+    # Python's json writes NaN and Infinity, as a hand-edited or foreign record may hold them
+    (tmp_path / f"{record}.json").write_text(json.dumps(data))
+    with pytest.raises(RecordError, match=match) as err:
+        read(tmp_path)
+    assert err.value.field == "alpha" and f"{record}.json" in str(err.value)
+    assert "less than" not in str(err.value) and "greater than" not in str(err.value)
+
+
+@pytest.mark.parametrize("alpha", [0, 1, 0.25])
+def test_alpha_as_an_int_or_a_float_is_accepted(alpha):
+    from records import TrialRequest
+
+    r = TrialRequest(trial_id="0001", alpha=alpha, seed=0)
+    assert r.alpha == alpha and isinstance(r.alpha, float)
+
+
+def test_a_reward_weight_given_as_a_string_is_refused(tmp_path):
+    from records import read_request
+
+    request = {"schema": "aero2-trial-request/1", "trial_id": "0001", "alpha": 0.5, "seed": 0}
+    weights = {"tracking": "0.5", "energy": 0.5}
+    (tmp_path / "request.json").write_text(json.dumps({**request, "weights": weights}))
+    with pytest.raises(RecordError, match="weight of 'tracking' must be a number, got str"):
+        read_request(tmp_path)
