@@ -39,6 +39,7 @@ from records import (
     TrialRequest,
     TrialResult,
     check_result_for,
+    keep_aside,
     package_versions,
     read_request,
     read_result,
@@ -238,9 +239,16 @@ class _Driver:
         self.steps_spent = False  # budget_steps leaves no room for the next suggested trial
 
     def _submit(self, rec: TrialRecord, records: list[TrialRecord], rerun: bool) -> None:
-        if (
-            rec.path / RESULT_FILE
-        ).exists():  # interrupted or unreadable: keep it beside, run again
+        if rec.result_error is not None and (rec.path / RESULT_FILE).exists():
+            # unreadable, or another request's: never trained over without a word
+            kept = keep_aside(rec.path / RESULT_FILE, "corrupt")
+            print(
+                f"{self.progress.tag} warning: trial {rec.number + 1} ({rec.trial_id}): "
+                f"{rec.result_error}; kept it as {kept.name}, running the trial again",
+                file=self.progress.out or sys.stderr,
+                flush=True,
+            )
+        elif (rec.path / RESULT_FILE).exists():  # interrupted: keep it beside, run again
             n = len(list(rec.path.glob(f"{RESULT_FILE}.attempt*")))
             os.replace(rec.path / RESULT_FILE, rec.path / f"{RESULT_FILE}.attempt{n}")
         spec = TrialSpec(

@@ -192,16 +192,34 @@ def _error(exc: BaseException) -> TrialError:
 
 
 def _existing_result(trial_dir: Path, request: TrialRequest) -> TrialResult | None:
-    """The result already in the folder, if it is readable and answers ``request``."""
-    if not (trial_dir / "result.json").exists():
+    """The result already in the folder, if it is readable and answers ``request``.
+
+    One that is not (truncated, invalid, or another request's) is never trained
+    over: it is kept beside as ``result.json.corrupt-<UTC time>``, a warning
+    names both files, and ``None`` is returned (the trial runs again).
+    """
+    from records import RESULT_FILE, keep_aside, record_lock
+
+    path = trial_dir / RESULT_FILE
+
+    def usable() -> TrialResult:
+        result = read_result(path)
+        check_result_for(request, result, path)
+        return result
+
+    if not path.exists():
         return None
     try:
-        result = read_result(trial_dir)
-        check_result_for(request, result, trial_dir / "result.json")
-        return result
-    except RecordError as exc:
-        log.warning("ignoring the result record in the trial folder: %s", exc)
-        return None
+        return usable()
+    except RecordError:
+        pass
+    with record_lock(path):  # read again under the lock: another process may have fixed it
+        try:
+            return usable() if path.exists() else None
+        except RecordError as exc:
+            kept = keep_aside(path, "corrupt")
+            log.warning("%s; kept it as %s, running the trial again", exc, kept.name)
+            return None
 
 
 def run_trial(

@@ -42,7 +42,28 @@ def test_a_result_for_another_request_is_not_accepted_on_resume(tmp_path, fake_c
     r = read_result(d)
     assert (r.trial_id, r.alpha, r.status) == ("0001", 1.0, "completed")
     assert [c for c in calls(tmp_path) if c[0] == "start"].count(("start", "0001")) == 2
-    assert (d / "result.json.attempt0").exists()  # the wrong one kept beside
+    (kept,) = d.glob("result.json.corrupt-*")  # the wrong one kept beside
+    assert all(getattr(read_result(kept), k) == v for k, v in changes.items())
+
+
+def test_a_truncated_result_is_kept_aside_said_and_the_trial_run_again(tmp_path, fake_config):
+    """A resumed sweep never trains over a corrupt record without a word."""
+    import io
+
+    config = fake_config("grid", budget=2)
+    run_sweep(tmp_path / "s", config, out=None)
+    d = tmp_path / "s" / "trials" / "0001"
+    whole = (d / "result.json").read_bytes()
+    (d / "result.json").write_bytes(whole[: len(whole) // 3])
+    out = io.StringIO()
+    run_sweep(tmp_path / "s", config, out=out)
+    (kept,) = d.glob("result.json.corrupt-*")
+    assert kept.read_bytes() == whole[: len(whole) // 3]
+    (line,) = [ln for ln in out.getvalue().splitlines() if "warning" in ln]
+    assert "trial 2 (0001)" in line and "result.json" in line and "not valid JSON" in line
+    assert f"kept it as {kept.name}, running the trial again" in line
+    assert read_result(d).status == "completed"
+    assert [c for c in calls(tmp_path) if c[0] == "start"].count(("start", "0001")) == 2
 
 
 def test_a_linked_trial_folder_is_refused(tmp_path, fake_config):

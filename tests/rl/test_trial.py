@@ -270,10 +270,50 @@ def test_failed_or_interrupted_trial_runs_again(make_trial, status):
     assert run_trial(d).status == "completed"
 
 
-def test_unreadable_result_is_replaced(make_trial):
-    d = make_trial()
-    (d / "result.json").write_text("{ half a rec")
-    assert run_trial(d).status == "completed" and read_result(d).status == "completed"
+def _corrupt_files(d: Path) -> list[Path]:
+    return sorted(d.glob("result.json.corrupt-*"))
+
+
+def test_a_truncated_result_is_kept_aside_with_a_warning_then_trained_again(make_trial, caplog):
+    d = make_trial(alpha=0.5)
+    _fake_completed(d, 0.5)
+    whole = (d / "result.json").read_bytes()
+    (d / "result.json").write_bytes(whole[: len(whole) // 2])  # truncated on disk
+    with caplog.at_level("WARNING", logger="rl"):
+        r = run_trial(d)
+    assert r.status == "completed" and read_result(d) == r
+    (kept,) = _corrupt_files(d)
+    assert kept.read_bytes() == whole[: len(whole) // 2]  # the bytes as they were
+    (warning,) = [m for m in caplog.messages if "corrupt" in m]
+    assert "result.json" in warning and "not valid JSON" in warning and kept.name in warning
+
+
+def test_a_result_for_another_request_is_kept_aside_too(make_trial, caplog):
+    d = make_trial(alpha=0.5)
+    _fake_completed(d, 0.9)
+    before = (d / "result.json").read_bytes()
+    with caplog.at_level("WARNING", logger="rl"):
+        assert run_trial(d).alpha == 0.5
+    (kept,) = _corrupt_files(d)
+    assert kept.read_bytes() == before
+    assert any("alpha 0.9" in m and kept.name in m for m in caplog.messages)
+
+
+def test_rl_train_says_so_on_stderr_when_it_keeps_a_corrupt_result(make_trial, tmp_path):
+    """The command line: a warning line names the kept file; the trial runs (here it fails
+    at once on a missing FMU, so nothing trains) and writes its own record."""
+    from rl_helpers import rl_command
+
+    d = make_trial(fmu=str(tmp_path / "nowhere.fmu"))
+    (d / "result.json").write_text('{"schema": "aero2-trial-result/2", "trial_')
+    p = rl_command("train", str(d))
+    out, _ = p.communicate(timeout=120)
+    assert p.returncode == 1, out
+    (kept,) = _corrupt_files(d)
+    assert kept.read_text() == '{"schema": "aero2-trial-result/2", "trial_'
+    (line,) = [ln for ln in out.splitlines() if "WARNING" in ln]
+    assert f"kept it as {kept.name}, running the trial again" in line
+    assert read_result(d).status == "failed"
 
 
 # -- stopping: SIGTERM during setup, a trial stuck in an FMU call, the exit status -----------
