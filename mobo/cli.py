@@ -14,12 +14,14 @@ Every command that runs sweeps takes ``--executor local|ray``, ``--address``,
 everything else when a command runs, so ``--help`` loads neither torch nor Ax.
 
 Exit codes: 0 done, 1 error (message on stderr; also a sweep whose trials all failed), 2 usage,
-128 + signal when interrupted.
+128 + signal when interrupted, 141 (quietly) when stdout is closed early (e.g. ``| head``).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -326,7 +328,26 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
+def _quiet_broken_pipe(main: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
+    """``main`` exiting 141, quietly, when stdout is closed early (e.g. ``| head -1``)."""
+
+    @functools.wraps(main)
+    def run(argv: Sequence[str] | None = None) -> int:
+        try:
+            try:
+                return main(argv)
+            finally:  # also after --help: a closed pipe fails here, not at interpreter exit
+                sys.stdout.flush()
+        except BrokenPipeError:  # the reader went away: the usual quiet exit, 128 + SIGPIPE
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 141
+
+    return run
+
+
+@_quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the process exit status."""
     args = _parser().parse_args(argv)
     from .errors import MoboError, SweepInterrupted
 
@@ -335,6 +356,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SweepInterrupted as exc:
         print(f"mobo: {exc}", file=sys.stderr)
         return 128 + exc.signum
+    except BrokenPipeError:  # stdout closed early: not an error of the command
+        raise
     except (MoboError, ValueError, OSError) as exc:
         print(f"mobo: error: {exc}", file=sys.stderr)
         return 1

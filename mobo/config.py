@@ -201,6 +201,17 @@ class StudyConfig:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise StudyConfigError("<file>", "config file not found", path) from None
+        except UnicodeDecodeError as exc:
+            raise StudyConfigError(
+                "<file>",
+                f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}): "
+                "TOML files are UTF-8; save it as UTF-8",
+                path,
+            ) from None
+        except OSError as exc:
+            raise StudyConfigError(
+                "<file>", f"cannot read the config file: {exc.strerror}", path
+            ) from None
         except tomllib.TOMLDecodeError as exc:
             raise StudyConfigError("<file>", f"not valid TOML: {exc}", path) from None
         data.update({k: v for k, v in overrides.items() if v is not None})

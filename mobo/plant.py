@@ -24,6 +24,10 @@ def resolve_fmu(config: StudyConfig) -> tuple[str, str]:
         path = default_fmu_path()
     else:
         path = Path(config.fmu)
+        if path.is_dir():
+            raise StudyConfigError(
+                "fmu", f"{path} is a folder, not an FMU: give the .fmu file", config.source
+            )
         if not path.is_file():
             raise StudyConfigError("fmu", f"FMU file not found: {path}", config.source)
     path = path.resolve()

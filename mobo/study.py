@@ -149,8 +149,8 @@ class Study:
             raise StudyError(path, f"not a study folder (no {STUDY_FILE})")
         try:
             meta = read_json(file)
-        except RecordError as exc:
-            raise StudyError(file, str(exc)) from None
+        except RecordError as exc:  # its message names the file already: once is enough
+            raise StudyError(file, str(exc).removeprefix(f"{exc.path}: ")) from None
         if not isinstance(meta, dict) or meta.get("schema") != STUDY_SCHEMA:
             raise StudyError(file, f"not a study record (schema must be {STUDY_SCHEMA!r})")
         return cls(path, meta)

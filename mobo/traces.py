@@ -1,7 +1,7 @@
 """The validation traces of trials, and the classical controller's objectives, for reports.
 
 * :func:`read_trace_csv`: a trial's ``validation_trace.csv`` (degrees, volts,
-  watts; the older radian naming is converted).
+  watts; the older radian naming is converted; ``.gz``: gzip-compressed).
 * :func:`trace_of`: the trace of a trial record, if it has one.
 * :func:`classical_reference`: the objectives of :class:`twin.control.PitchPID`
   on the validation profile (the star of the front figure).
@@ -10,16 +10,19 @@
 from __future__ import annotations
 
 import csv
+import gzip
+import zlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .errors import StudyError
 from .study import TrialRecord
 
 __all__ = ["TRACE_NAMES", "classical_reference", "read_trace_csv", "trace_of"]
 
-TRACE_NAMES = ("validation_trace.csv", "validation.csv")
+TRACE_NAMES = ("validation_trace.csv", "validation.csv", "validation_trace.csv.gz")
 _RAD_COLUMNS = {
     "time": "time_s",
     "theta": "theta_deg",
@@ -31,10 +34,34 @@ _RAD_COLUMNS = {
 
 def read_trace_csv(path: str | Path) -> dict[str, np.ndarray] | None:
     """A validation trace (``time_s, theta_deg, theta_ref_deg, u_v, power_w``; also the
-    radian form ``time, theta, theta_ref, u, power``), or ``None`` if unreadable."""
+    radian form ``time, theta, theta_ref, u, power``; gzip-compressed when the name ends in
+    ``.gz``), or ``None`` if it cannot be opened or lacks those columns.
+
+    Raises:
+        StudyError: the file is damaged (a truncated or invalid gzip file, bytes that are
+            not UTF-8), naming it: a report must not leave out a trace without a word.
+    """
+    path = Path(path)
     try:
-        with open(path, newline="", encoding="utf-8") as f:
+        f = (
+            gzip.open(path, "rt", newline="", encoding="utf-8")
+            if path.suffix == ".gz"
+            else open(path, newline="", encoding="utf-8")
+        )
+        with f:
             rows = list(csv.DictReader(f))
+    except EOFError:
+        raise StudyError(
+            path,
+            "truncated gzip file (it ends before its end-of-stream marker): restore the "
+            "trace, or delete it to report the trial without it",
+        ) from None
+    except (gzip.BadGzipFile, zlib.error) as exc:  # BadGzipFile is an OSError: before it
+        raise StudyError(path, f"not a valid gzip file ({exc}): restore or delete it") from None
+    except UnicodeDecodeError as exc:
+        raise StudyError(
+            path, f"not UTF-8 text (byte offset {exc.start}): restore or delete the trace"
+        ) from None
     except OSError:
         return None
     if not rows:

@@ -12,16 +12,20 @@ commands, so ``--help`` answers at once; ``train`` reacts to SIGTERM / SIGINT
 from before its imports on (:mod:`rl.stopping`). Exit status of ``train``: 0
 completed (or already completed), 1 failed, 2 bad request, 128 + signal when
 interrupted; killed by SIGKILL if still running ``--stop-grace`` seconds after
-the signal. ``evaluate`` gives one line for a bad FMU or variable map.
+the signal. ``evaluate`` gives one line for a bad FMU or variable map; two
+``evaluate`` runs on one trial at once both keep their entries. Every command
+exits 141, quietly, when stdout is closed early (e.g. ``| head -1``).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import logging
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from .stopping import DEFAULT_GRACE_S
@@ -125,6 +129,24 @@ def _evaluate_front(args: argparse.Namespace) -> int:
     return 0
 
 
+def _quiet_broken_pipe(main: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
+    """``main`` exiting 141, quietly, when stdout is closed early (e.g. ``| head -1``)."""
+
+    @functools.wraps(main)
+    def run(argv: Sequence[str] | None = None) -> int:
+        try:
+            try:
+                return main(argv)
+            finally:  # also after --help: a closed pipe fails here, not at interpreter exit
+                sys.stdout.flush()
+        except BrokenPipeError:  # the reader went away: the usual quiet exit, 128 + SIGPIPE
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 141
+
+    return run
+
+
+@_quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = _parser().parse_args(argv)
@@ -171,6 +193,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TrialInterrupted as exc:  # before the request was read: no record to write
         logging.getLogger("rl").warning("%s", exc)
         return 128 + exc.signum
+    except BrokenPipeError:  # stdout closed early: not an error of the command
+        raise
     except (RLError, TwinError, OSError, ValueError) as exc:
         logging.getLogger("rl").error("%s: %s", type(exc).__name__, exc)
         return 1

@@ -10,16 +10,21 @@
 one, reports fmpy's validation of it (warnings; ``--strict`` refuses an FMU
 with findings), drives the 80 s validation profile under
 :class:`twin.control.PitchPID` and writes ``summary.json``, ``trace.csv`` and
-``twin.png`` into ``--out``, all three or none. Heavy modules (fmpy,
-matplotlib, numpy) are imported only inside the commands, so ``--help``
-answers at once.
+``twin.png`` into ``--out``, all three or none; an ``--out`` it cannot write
+into is refused before anything runs. Heavy modules (fmpy, matplotlib, numpy)
+are imported only inside the commands, so ``--help`` answers at once.
+
+Exit status: 0 done, 2 a twin error or a bad value (one line on stderr), 141
+when stdout is closed early (e.g. ``| head``), quietly.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -226,6 +231,34 @@ def _validate(fmu_path: Path, args: argparse.Namespace) -> list[str]:
     return problems
 
 
+def _check_out(out: Path) -> None:
+    """Refuse an ``--out`` folder the outputs cannot be written into, before anything runs.
+
+    Raises:
+        TwinError: ``out`` is a file, or it (or the staging folder beside it) cannot be
+            created or written, naming it and why.
+    """
+    import tempfile
+
+    from .errors import TwinError
+
+    for where in (out, *out.parents):
+        if where.exists():
+            if not where.is_dir():
+                what = "is a file" if where == out else f"{where} is a file"
+                raise TwinError(f"--out {out}: {what}, not a folder: give a folder to write into")
+            break
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        for where in (out.parent, out) if out.is_dir() else (out.parent,):
+            os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.", dir=where))
+    except OSError as exc:
+        bad = f" ({exc.filename})" if exc.filename and str(exc.filename) != str(out) else ""
+        raise TwinError(
+            f"--out {out}: cannot write there{bad}: {exc.strerror}; give a folder you can write to"
+        ) from None
+
+
 def _write_outputs(out: Path, trace, summary: dict[str, Any], title: str) -> None:
     """Write trace, plot and summary into a staging folder beside ``out``, then move them in.
 
@@ -279,6 +312,7 @@ def _run(args: argparse.Namespace) -> int:
     from .references import validation_profile
     from .simulator import FMUPlant
 
+    _check_out(args.out)
     if args.fmu is None:
         built = build_fmu(exporter=args.exporter)
         fmu_path, exporter = built.path, built.exporter
@@ -320,7 +354,12 @@ def _run(args: argparse.Namespace) -> int:
         f"{fmu.model_name} ({exporter}, FMI {summary['fmi_version']}): "
         f"mean |error| {summary['mean_abs_error_deg']:.2f} deg, {power}"
     )
-    _write_outputs(args.out, trace, summary, title)
+    try:
+        _write_outputs(args.out, trace, summary, title)
+    except OSError as exc:
+        from .errors import TwinError
+
+        raise TwinError(f"--out {args.out}: cannot write the outputs: {exc}") from None
     _print_summary(summary, args.out)
     return 0
 
@@ -342,6 +381,24 @@ def _print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"wrote:             {out / SUMMARY_FILE}, {out / TRACE_FILE}, {out / PLOT_FILE}")
 
 
+def _quiet_broken_pipe(main: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
+    """``main`` exiting 141, quietly, when stdout is closed early (e.g. ``| head -1``)."""
+
+    @functools.wraps(main)
+    def run(argv: Sequence[str] | None = None) -> int:
+        try:
+            try:
+                return main(argv)
+            finally:  # also after --help: a closed pipe fails here, not at interpreter exit
+                sys.stdout.flush()
+        except BrokenPipeError:  # the reader went away: the usual quiet exit, 128 + SIGPIPE
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 141
+
+    return run
+
+
+@_quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code (2 on a twin error, with its message)."""
     args = _parser().parse_args(argv)

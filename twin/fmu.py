@@ -230,6 +230,8 @@ class FMU:
         import fmpy
 
         self.path = Path(path)
+        if self.path.is_dir():
+            raise NotAnFMUError(self.path, "is a folder, not an FMU: give the .fmu file")
         if not self.path.is_file():
             raise NotAnFMUError(self.path, "file not found")
         if not zipfile.is_zipfile(self.path):

@@ -172,3 +172,72 @@ def test_a_derived_reference_point_needs_a_plant_that_runs(tmp_path):
     assert out.returncode == 1
     assert "field 'fmu': the reference point is derived" in out.stderr
     assert "give reference_point" in out.stderr and not (tmp_path / "s" / "trials").exists()
+
+
+def test_a_config_that_is_not_utf8_is_named(tmp_path):
+    cfg = tmp_path / "latin1.toml"
+    cfg.write_bytes('strategy = "grid"\n# réglages\n'.encode("latin-1"))
+    out = subprocess.run(
+        [sys.executable, "-m", "mobo", "sweep", "--study", str(tmp_path / "s")]
+        + ["--config", str(cfg)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    (line,) = out.stderr.splitlines()
+    assert line.startswith(f"mobo: error: {cfg}: ") and "not UTF-8 text (byte 0xe9" in line
+    assert "save it as UTF-8" in line and not (tmp_path / "s").exists()
+
+
+def test_a_folder_given_as_the_fmu_is_named_a_folder(tmp_path):
+    (tmp_path / "plant").mkdir()
+    out = _sweep_cli(tmp_path, f'fmu = "{tmp_path / "plant"}/"\n')
+    assert out.returncode == 1
+    (line,) = out.stderr.splitlines()
+    assert "field 'fmu': " in line and "plant is a folder, not an FMU: give the .fmu file" in line
+    assert "not found" not in line
+
+
+def test_a_corrupt_study_json_is_named_once(tmp_path, fake_config):
+    """The file in the message once, not ``study.json: study.json: ...``."""
+    from mobo.sweep import run_sweep
+
+    config = fake_config("grid", budget=2)
+    run_sweep(tmp_path / "s", config, out=None)
+    study_json = tmp_path / "s" / "study.json"
+    study_json.write_bytes(study_json.read_bytes()[:100])
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(
+        f'strategy = "grid"\nbudget = 2\nfmu = "{config.fmu}"\nreference_point = [22.0, 105.6]\n'
+        f'trial_command = ["{{python}}", "{FAKE_TRIAL}", "{{trial_dir}}"]\n'
+    )
+    out = subprocess.run(
+        [sys.executable, "-m", "mobo", "sweep", "--study", str(tmp_path / "s")]
+        + ["--config", str(cfg)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 1
+    (line,) = out.stderr.splitlines()
+    assert line.count("study.json") == 1 and "not valid JSON" in line, line
+
+
+def test_status_into_a_closed_pipe_exits_quietly(tmp_path, fake_config):
+    """``python -m mobo status STUDY | head -1``: no BrokenPipe traceback, 128 + SIGPIPE."""
+    from mobo.sweep import run_sweep
+
+    run_sweep(tmp_path / "s", fake_config("grid", budget=2), out=None)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "mobo", "status", str(tmp_path / "s")],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    p.stdout.close()  # the reader is gone before the first write
+    err = p.stderr.read()
+    p.stderr.close()
+    assert p.wait(60) == 141 and err == b""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,6 +107,62 @@ def test_read_trace_both_namings(tmp_path):
     assert tr["theta_deg"][0] == pytest.approx(math.degrees(0.5)) and tr["power_w"][0] == 3.0
     p.write_text("a,b\n1,2\n")
     assert read_trace_csv(p) is None
+
+
+_TRACE = "time_s,theta_deg,theta_ref_deg,u_v,power_w\n" + "0.1,0.5,1.0,2.0,3.0\n" * 2000
+
+
+def test_a_gzip_compressed_trace_reads_as_the_plain_one(tmp_path):
+    import gzip
+
+    (tmp_path / "t.csv").write_text(_TRACE)
+    (tmp_path / "t.csv.gz").write_bytes(gzip.compress(_TRACE.encode()))
+    plain, packed = read_trace_csv(tmp_path / "t.csv"), read_trace_csv(tmp_path / "t.csv.gz")
+    assert plain.keys() == packed.keys() and len(packed["time_s"]) == 2000
+    assert all(np.array_equal(plain[k], packed[k]) for k in plain)
+
+
+def test_a_truncated_gzip_trace_is_one_error_naming_it(tmp_path):
+    import gzip
+
+    whole = gzip.compress(_TRACE.encode())
+    p = tmp_path / "validation_trace.csv.gz"
+    p.write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(StudyError, match=r"validation_trace\.csv\.gz: truncated gzip file") as e:
+        read_trace_csv(p)
+    assert "\n" not in str(e.value) and "delete it" in str(e.value)
+    p.write_bytes(b"\x1f\x8b" + b"junk" * 10)  # gzip magic, then junk
+    with pytest.raises(StudyError, match="not a valid gzip file"):
+        read_trace_csv(p)
+
+
+def test_a_trace_that_is_not_utf8_is_named(tmp_path):
+    p = tmp_path / "validation_trace.csv"
+    p.write_bytes("time_s,theta_deg\n0.1,\xe9\n".encode("latin-1"))
+    with pytest.raises(StudyError, match=r"validation_trace\.csv: not UTF-8 text"):
+        read_trace_csv(p)
+
+
+def test_compare_names_a_truncated_trace_in_one_line(studies):
+    import gzip
+    import subprocess
+    import sys
+
+    d = studies / "grid" / "trials" / "0000"
+    (d / "validation_trace.csv").unlink()
+    whole = gzip.compress(_TRACE.encode())
+    (d / "validation_trace.csv.gz").write_bytes(whole[: len(whole) // 2])
+    out = subprocess.run(
+        [sys.executable, "-m", "mobo", "compare", str(studies / "grid"), str(studies / "mobo")]
+        + ["--out", str(studies / "r")],
+        cwd=Path(__file__).resolve().parents[2],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    (line,) = out.stderr.splitlines()
+    assert "validation_trace.csv.gz: truncated gzip file" in line
 
 
 def test_status_text(studies):

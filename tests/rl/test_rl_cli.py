@@ -130,3 +130,17 @@ def test_evaluate_gives_one_line_for_a_bad_fmu_or_map(make_trial, tmp_path, what
     lines = [ln for ln in out.splitlines() if ln.strip()]
     assert len(lines) == 1 and named in lines[0] and str(bad) in lines[0], out
     assert "Traceback" not in out
+
+
+def test_defaults_into_a_closed_pipe_exits_quietly():
+    """``python -m rl defaults | head -1``: no BrokenPipe traceback, 128 + SIGPIPE."""
+    p = subprocess.Popen(
+        [sys.executable, "-m", "rl", "defaults"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    p.stdout.close()  # the reader is gone before the first write
+    err = p.stderr.read()
+    p.stderr.close()
+    assert p.wait(60) == 141 and err == b""

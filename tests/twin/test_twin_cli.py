@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import re
 import subprocess
 import sys
@@ -199,3 +200,60 @@ def test_run_reports_bad_input_without_a_traceback(tmp_path, capsys):
         ["run", "--fmu", str(tmp_path / "none.fmu"), "--out", str(tmp_path / "r")], capsys
     )
     assert code == 2 and err.startswith("error: ") and "file not found" in err
+
+
+def _one_line_error(code: int, err: str) -> str:
+    assert code == 2 and err.startswith("error: ") and "Traceback" not in err, err
+    assert err.count("\n") == 1, err  # one line
+    return err
+
+
+@pytest.mark.parametrize(
+    ("out", "says"),
+    [
+        ("afile/run", "afile is a file, not a folder"),
+        ("afile", "is a file, not a folder"),
+        ("/proc/no-such-folder/run", "cannot write there (/proc/no-such-folder)"),
+    ],
+)
+def test_an_out_folder_that_cannot_be_written_is_refused_before_the_run(
+    tmp_path, capsys, monkeypatch, out, says
+):
+    """One line naming --out and why, before the FMU is built or run."""
+    import twin.build
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("a file")
+    monkeypatch.setattr(twin.build, "build_fmu", lambda *a, **k: pytest.fail("ran anyway"))
+    err = _one_line_error(*_run(["run", "--out", out], capsys)[::2])
+    assert f"--out {out}: " in err and says in err
+    assert (tmp_path / "afile").read_text() == "a file"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a read-only folder")
+def test_an_out_folder_without_write_permission_is_refused(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir(0o555)
+    err = _one_line_error(*_run(["run", "--out", str(ro / "run")], capsys)[::2])
+    assert "Permission denied" in err and "give a folder you can write to" in err
+
+
+def test_a_folder_given_as_the_fmu_is_named_a_folder(tmp_path, capsys):
+    folder = tmp_path / "plant"
+    folder.mkdir()
+    err = _one_line_error(
+        *_run(["run", "--fmu", f"{folder}/", "--out", str(tmp_path / "r")], capsys)[::2]
+    )
+    assert f"{folder}: is a folder, not an FMU: give the .fmu file" in err
+    assert "not found" not in err
+
+
+def test_stdout_closed_early_exits_quietly():
+    """``python -m twin modelica | head -1``: no BrokenPipe traceback, 128 + SIGPIPE."""
+    p = subprocess.Popen(
+        [sys.executable, "-m", "twin", "modelica"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    p.stdout.close()  # the reader is gone before the first write
+    err = p.stderr.read()
+    p.stderr.close()
+    assert p.wait(60) == 141 and err == b""
