@@ -4,8 +4,8 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-# The first qLogNEHVI call compiles a C++ extension; keep it in the project.
-export TORCH_EXTENSIONS_DIR := $(CURDIR)/.cache/torch_extensions
+# The first qLogNEHVI call compiles a C++ extension into the user's cache (mobo/strategies/
+# torch_extensions.py); set TORCH_EXTENSIONS_DIR to put it elsewhere.
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
 STUDY_GRID ?= runs/grid

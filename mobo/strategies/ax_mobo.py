@@ -26,6 +26,10 @@ constrained metrics; one that lacks a constrained metric (its feasibility is
 unknown) is marked failed in Ax, as is one that lacks an objective: Ax counts a
 trial as observed only with data for every metric of the optimization config,
 so a trial completed without one would hold the Sobol step forever.
+
+Before the first qLogNEHVI suggestion of a process, BoTorch's C++ kernel is
+built or loaded (:func:`mobo.strategies.torch_extensions.prepare_kernel`: in
+the user's cache, announced on stderr when it compiles).
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from ..study import TrialRecord
 from . import simplex
 from .base import EPS, Observed, Strategy, Suggestion
 from .extremes import select_extreme, select_fill
+from .torch_extensions import prepare_kernel
 
 __all__ = ["BO_OPTIMIZER", "BO_TORCH_THREADS", "MoboExtremesStrategy", "MoboStrategy"]
 
@@ -56,13 +61,6 @@ BO_OPTIMIZER = {"num_restarts": 8, "raw_samples": 256}
 #: with the cores busy (trials, other jobs) more threads made a suggestion
 #: slower, not faster (docs/benchmarks.md, "## Sweep").
 BO_TORCH_THREADS = 1
-
-
-def _ensure_torch_extensions_dir() -> None:
-    """The first qLogNEHVI call compiles a C++ extension; keep it in the project cache."""
-    if "TORCH_EXTENSIONS_DIR" not in os.environ:
-        root = Path(__file__).resolve().parent.parent
-        os.environ["TORCH_EXTENSIONS_DIR"] = str(root / ".cache" / "torch_extensions")
 
 
 def parameter_names(objectives: Sequence[str]) -> tuple[str, ...]:
@@ -109,7 +107,6 @@ class MoboStrategy(Strategy):
         self.k = len(self.objectives)
         self.constraints = tuple(parse_constraint(c) for c in config.constraints)
         self.params = parameter_names(self.objectives)
-        _ensure_torch_extensions_dir()
 
     def build_client(self, records: Sequence[TrialRecord]) -> Any:
         """A fresh Ax ``Client`` holding every record (completed, failed, pending)."""
@@ -266,6 +263,8 @@ class MoboStrategy(Strategy):
         if n < 1:
             return []
         client = self.build_client(records)
+        if sum(r.generator == "Sobol" for r in records) >= self.n_sobol:
+            prepare_kernel()  # the candidates are qLogNEHVI's: its C++ kernel first
         out = self._ask(client, n)
         self._save_snapshot(client)
         return out
@@ -372,6 +371,7 @@ class MoboExtremesStrategy(MoboStrategy):
             return out
         self._scaling(records)
         client = self.build_client(records)
+        prepare_kernel()  # qLogNEHVI from here on: its C++ kernel first
         blocked = [*obs.pending, *obs.failed]
         for s in self._ask(client, n):
             if min((abs(s.alpha - a) for a in blocked), default=1.0) >= self.min_spacing - EPS:
@@ -394,6 +394,7 @@ class MoboExtremesStrategy(MoboStrategy):
             return out
         self._scaling(records)
         client = self.build_client(records)
+        prepare_kernel()  # qLogNEHVI from here on: its C++ kernel first
         blocked = [*obs.pending, *obs.failed]
         for s in self._ask(client, n):
             near = min((simplex_distance(s.point, b) for b in blocked), default=1.0)
