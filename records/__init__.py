@@ -48,8 +48,10 @@ from .front import (
 )
 from .io import (
     atomic_text_file,
+    keep_aside,
     package_versions,
     read_json,
+    record_lock,
     sha256_file,
     utc_now,
     write_json_atomic,
@@ -82,6 +84,7 @@ from .schema import (
     metric_value,
     read_request,
     read_result,
+    update_result,
     write_request,
     write_result,
 )
@@ -153,6 +156,7 @@ __all__ = [
     "atomic_text_file",
     "dump_result",
     "check_result_for",
+    "keep_aside",
     "package_versions",
     "non_dominated",
     "parse_alphas",
@@ -162,8 +166,10 @@ __all__ = [
     "read_json",
     "read_request",
     "read_result",
+    "record_lock",
     "sha256_file",
     "union_front",
+    "update_result",
     "utc_now",
     "write_front",
     "write_json_atomic",

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
@@ -29,7 +30,7 @@ from pydantic import ConfigDict, Field, ValidationError, field_validator
 from ._models import ActuatorMetrics, Objectives, _Record
 from .errors import RecordError
 from .front import PolicyFront, UnionPoint
-from .io import read_json, write_json_atomic
+from .io import read_json, record_lock, write_json_atomic
 from .lineage import Lineage, ParentRef
 from .objectives import METRICS, REWARD_TERMS, term_weights
 from .scoring import ScoredOn, SetObjectives
@@ -50,6 +51,7 @@ __all__ = [
     "check_result_for",
     "read_request",
     "read_result",
+    "update_result",
     "write_request",
     "write_result",
 ]
@@ -67,6 +69,19 @@ RESULT_SCHEMA = "aero2-trial-result/3"
 #: ``test_front``).
 RESULT_SCHEMAS = ("aero2-trial-result/1", "aero2-trial-result/2", RESULT_SCHEMA)
 _TRIAL_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+
+
+def _strict_number(v: Any, what: str = "alpha") -> Any:
+    """A weight as JSON holds it: a finite number (an int or a float), never a string or a bool.
+
+    Runs before pydantic's float coercion, which would accept ``"0.5"`` and ``true``, and
+    before the range check, which would call NaN "out of range".
+    """
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ValueError(f"{what} must be a number, got {type(v).__name__} {v!r}")
+    if not math.isfinite(v):
+        raise ValueError(f"{what} must be a finite number, got {v!r}")
+    return v
 
 
 class TrialRequest(_Record):
@@ -151,11 +166,17 @@ class TrialRequest(_Record):
             raise ValueError(f"must match {_TRIAL_ID.pattern} (it names a folder), got {v!r}")
         return v
 
-    @field_validator("alpha")
+    @field_validator("alpha", mode="before")
     @classmethod
-    def _finite_alpha(cls, v: float) -> float:
-        if not math.isfinite(v):
-            raise ValueError("must be finite")
+    def _strict_alpha(cls, v: Any) -> Any:
+        return _strict_number(v)
+
+    @field_validator("weights", mode="before")
+    @classmethod
+    def _strict_weights(cls, v: Any) -> Any:
+        if isinstance(v, dict):
+            for term, w in v.items():
+                _strict_number(w, f"weight of {term!r}")
         return v
 
 
@@ -264,6 +285,11 @@ class TrialResult(_Record):
     )
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)
+
+    @field_validator("alpha", mode="before")
+    @classmethod
+    def _strict_alpha(cls, v: Any) -> Any:
+        return _strict_number(v)
 
     @property
     def power_kind(self) -> str:
@@ -395,3 +421,27 @@ def write_result(trial_dir: str | os.PathLike[str], result: TrialResult) -> Path
     path = Path(trial_dir) / RESULT_FILE
     write_json_atomic(path, dump_result(result))
     return path
+
+
+def update_result(
+    trial_dir: str | os.PathLike[str], change: Callable[[TrialResult], TrialResult]
+) -> TrialResult:
+    """Read ``result.json``, apply ``change`` and write what it returns, under the record's lock.
+
+    The read-modify-write of a result: holding :func:`records.record_lock` from
+    the read to the write, two processes updating one result (e.g. two
+    evaluations adding their entries) run one after the other, so each sees
+    the other's change and neither is lost. ``change`` should be quick (it runs
+    with the lock held); do slow work before and merge its outcome here.
+
+    Returns:
+        The result written.
+
+    Raises:
+        RecordError: the result is missing or invalid, or its lock cannot be taken.
+    """
+    path = Path(trial_dir) / RESULT_FILE
+    with record_lock(path):
+        result = change(read_result(path))
+        write_result(trial_dir, result)
+    return result
