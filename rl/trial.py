@@ -289,6 +289,8 @@ def run_trial(
             base.update(plan.record_fields())
             fmu = _fmu_file(env_cfg)
             if fmu is not None:
+                if fmu.is_dir():
+                    raise FileNotFoundError(f"{fmu}: is a folder, not an FMU: give the .fmu file")
                 if not fmu.is_file():
                     raise FileNotFoundError(f"FMU not found: {fmu}")
                 base["fmu_sha256"] = sha256_file(fmu)
@@ -396,11 +398,20 @@ def run_trial(
                 "%s: %s: %s: %s", d, status, type(exc).__name__, exc
             )
             if not isinstance(exc, Exception | TrialInterrupted):
-                write_result(d, result)
+                _write_locked(d, result)
                 raise
-        write_result(d, result)
+        _write_locked(d, result)
         stop.deferred = False
     return result
+
+
+def _write_locked(trial_dir: Path, result: TrialResult) -> None:
+    """``write_result`` under the record's lock: an ``rl evaluate`` adding its entry at the same
+    time works on the record before or after this one, never on a copy this one replaces."""
+    from records import RESULT_FILE, record_lock
+
+    with record_lock(trial_dir / RESULT_FILE):
+        write_result(trial_dir, result)
 
 
 def evaluation_steps(validation_steps: int, outcome: Any, fields: dict[str, Any]) -> int:
