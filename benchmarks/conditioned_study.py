@@ -525,7 +525,7 @@ def main() -> None:
     w = sub.add_parser("warm")
     w.add_argument("--name", required=True)
     w.add_argument("--parent", required=True)
-    w.add_argument("--policy", default="policy.zip")
+    w.add_argument("--policy", default="policy.safetensors")
     w.add_argument("--alphas", required=True)
     w.add_argument("--seeds", default="0")
     w.add_argument("--steps", type=int, default=204_800)

@@ -4,8 +4,9 @@ A warm-started trial's request names its parent (``records.ParentRef``): the
 parent's trial folder, a policy file in it and that file's sha256; rl checks
 all three before training. The parent is a completed trial of the same study:
 
-* a one-alpha trial: its ``policy.zip`` and ``result.policy_sha256``; the
-  child observes what the parent observed (no ``env.observe_alpha``);
+* a one-alpha trial: its policy file (``artifacts["policy"]``) and
+  ``result.policy_sha256``; the child observes what the parent observed (no
+  ``env.observe_alpha``);
 * a conditioned trial: the union-front point nearest the child's alpha, its
   policy file (the final policy or a checkpoint) and that policy's sha256 from
   the matching ``front`` / ``checkpoint_fronts`` entry; the child sets
@@ -90,7 +91,7 @@ def _policy_sha(rec: TrialRecord, policy: str, label: str) -> str:
     for f in fronts:
         if f.label == label and f.policy == policy:
             return f.policy_sha256
-    if policy == "policy.zip" and res.policy_sha256:
+    if policy == res.artifacts.get("policy", "policy.zip") and res.policy_sha256:
         return res.policy_sha256
     raise WarmStartError(rec.path, f"no sha256 recorded for its policy {policy!r} ({label})")
 

@@ -28,9 +28,10 @@ class ParentRef(_Record):
     )
     policy_sha256: str = Field(description="sha256 of the parent's policy file, checked")
     policy: str = Field(
-        "policy.zip",
+        "policy.safetensors",
         description="the policy file inside the parent's folder (a checkpoint's, e.g. "
-        "'checkpoints/0000491520/policy.zip')",
+        "'checkpoints/0000491520/policy.safetensors'; 'policy.zip' in requests written "
+        "before policies were data only)",
     )
 
     @field_validator("policy_sha256")

@@ -211,7 +211,10 @@ class TrialResult(_Record):
         "step), 'sampled' (the power at the end of each step) or 'stall' (the stall bound); "
         "None in v1 records, whose power is 'sampled'",
     )
-    policy_sha256: str | None = Field(None, description="sha256 of policy.zip (v2)")
+    policy_sha256: str | None = Field(
+        None,
+        description="sha256 of the policy file (policy.safetensors; policy.zip in older records) (v2)",
+    )
     total_training_steps: int | None = Field(
         None, ge=0, description="training_steps plus those of every ancestor policy (v2)"
     )

@@ -17,6 +17,8 @@ __all__ = [
     "NonFiniteError",
     "NotConditionedError",
     "ParentPolicyError",
+    "PickledPolicyError",
+    "PolicyFileError",
     "PolicyNotFoundError",
     "RLError",
     "TrainConfig",

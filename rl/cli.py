@@ -6,13 +6,17 @@
     python -m rl evaluate <trial_dir> [--fmu other.fmu] [--map other.toml] [--label NAME]
     python -m rl evaluate-front <trial_dir> [--alphas 0:1:0.01 | simplex:11] [--label NAME] [--policy FILE]
     python -m rl defaults [--authors]        # the TrainConfig defaults as JSON
+    python -m rl convert <trial_dir>... [--keep]  # pickled policies -> data only (trusted folders)
 
 Heavy imports (torch, stable-baselines3, fmpy) happen only inside the
 commands, so ``--help`` answers at once; ``train`` reacts to SIGTERM / SIGINT
 from before its imports on (:mod:`rl.stopping`). Exit status of ``train``: 0
 completed (or already completed), 1 failed, 2 bad request, 128 + signal when
 interrupted; killed by SIGKILL if still running ``--stop-grace`` seconds after
-the signal. ``evaluate`` gives one line for a bad FMU or variable map.
+the signal. ``evaluate`` and ``evaluate-front`` give one line (exit 1) for a
+bad FMU or variable map and for a damaged policy file or one saved as pickle
+(never unpickled; the line names ``convert``, the only command that unpickles,
+:mod:`rl.convert`).
 """
 
 from __future__ import annotations
@@ -66,6 +70,18 @@ def _parser() -> argparse.ArgumentParser:
         "--label", default=None, help="name of this evaluation (default: the FMU's stem)"
     )
     _add_evaluate_front(sub)
+    c = sub.add_parser(
+        "convert",
+        help="rewrite a trial folder's pickled policies (policy.zip, vecnormalize.pkl, also of "
+        "its checkpoints) as data only (policy.json, policy.safetensors); this unpickles them, "
+        "which runs any code they hold: only for folders you trust",
+    )
+    c.add_argument("trial_dir", nargs="+")
+    c.add_argument(
+        "--keep",
+        action="store_true",
+        help="keep the pickled files (default: removed once converted)",
+    )
     d = sub.add_parser("defaults", help="print the default TrainConfig as JSON")
     d.add_argument(
         "--authors", action="store_true", help="the authors' setup (SB3 PPO defaults, 150k steps)"
@@ -158,6 +174,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return exit_code(result)
         if args.command == "evaluate-front":
             return _evaluate_front(args)
+        if args.command == "convert":
+            from .convert import convert_trial
+
+            for t in args.trial_dir:
+                done = convert_trial(t, keep=args.keep)
+                print(json.dumps({"trial_dir": t, "converted": [str(p) for p in done]}))
+            return 0
         from .reevaluate import evaluate_trial
 
         entry = evaluate_trial(

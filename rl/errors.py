@@ -11,6 +11,8 @@ __all__ = [
     "NonFiniteError",
     "NotConditionedError",
     "ParentPolicyError",
+    "PickledPolicyError",
+    "PolicyFileError",
     "PolicyNotFoundError",
     "RLError",
     "TrainingTimeoutError",
@@ -102,6 +104,43 @@ class PolicyNotFoundError(RLError):
         super().__init__(f"{self.path}: no saved policy (train the trial first)")
 
 
+class PolicyFileError(RLError):
+    """A saved policy's file is missing beside its partner, damaged, or not of this format.
+
+    Attributes:
+        path: the file (or the policy's folder).
+        reason: what is wrong, and what to do.
+    """
+
+    def __init__(self, path: str | Path, reason: str):
+        self.path = Path(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")
+
+
+class PickledPolicyError(PolicyFileError):
+    """A policy saved in the old, pickled format (``policy.zip``, ``vecnormalize.pkl``).
+
+    It is never loaded: unpickling runs whatever code the file names.
+    ``python -m rl convert`` rewrites it once, on the user's word.
+
+    Attributes:
+        path: the policy's folder.
+        files: the pickled files found there.
+        trial_dir: the trial folder to convert.
+    """
+
+    def __init__(self, path: str | Path, files: list[str], trial_dir: str | Path):
+        self.files = list(files)
+        self.trial_dir = Path(trial_dir)
+        super().__init__(
+            path,
+            f"a policy saved as pickle ({', '.join(self.files)}) is not loaded, since unpickling "
+            f"runs code; if you trust this folder, convert it once with "
+            f"`python -m rl convert {self.trial_dir}`",
+        )
+
+
 class NotConditionedError(RLError):
     """A front was asked of a policy that does not observe alpha.
 
@@ -121,8 +160,8 @@ class ParentPolicyError(RLError):
 
     Attributes:
         path: the parent's policy file.
-        problem: ``"missing"``, ``"sha256"``, ``"observation"``, ``"network"``,
-            ``"normalize"`` or ``"record"``.
+        problem: ``"missing"``, ``"sha256"``, ``"format"`` (a damaged or pickled policy
+            file), ``"observation"``, ``"network"``, ``"normalize"`` or ``"record"``.
         expected, actual: what the request or this trial needs, and what the parent has
             (sha256 digests, observation shapes, network widths; ``None`` when not applicable).
     """

@@ -1,7 +1,7 @@
 """Fronts of alpha-conditioned policies: one saved policy, one validation rollout per alpha.
 
 :func:`evaluate_policy_front` loads a saved policy (the trial's
-``policy.zip`` or a checkpoint's) and runs the validation profile once per
+``policy.safetensors`` or a checkpoint's, :mod:`rl.policy_io`) and runs the validation profile once per
 alpha, the alpha passed at reset (``reset(options={"alpha": a})``) and seen
 in the observation; for a policy conditioned on the weight simplex, once per
 ``(alpha, wear_weight)`` point, both passed and seen. Each rollout's trace
@@ -70,7 +70,7 @@ def evaluate_policy_front(
 
     Args:
         trial_dir: the trial folder (trace and policy paths are relative to it).
-        policy_dir: the folder holding ``policy.zip`` (and ``vecnormalize.pkl``).
+        policy_dir: the folder holding ``policy.json`` and ``policy.safetensors``.
         label: names the trace folder ``fronts/<label>/``.
         val_env_cfg: the validation :class:`twin.env.EnvConfig`, with ``observe_alpha``
             (and ``observe_wear`` for points of the simplex).
@@ -82,13 +82,15 @@ def evaluate_policy_front(
     Raises:
         NotConditionedError: ``val_env_cfg`` does not observe alpha.
         PolicyNotFoundError: no policy in ``policy_dir``.
+        PolicyFileError: a damaged policy file, or one saved as pickle
+            (:class:`~rl.errors.PickledPolicyError`).
         NonFiniteError, TrialInterrupted: from the rollouts.
     """
     from twin.env import Aero2PitchEnv
 
     from .actuator import amplifier_limits
     from .evaluate import rollout
-    from .train import POLICY_FILE, load_policy
+    from .policy_io import POLICY_FILE, load_policy
 
     if not val_env_cfg.observe_alpha:
         raise NotConditionedError(
@@ -102,7 +104,7 @@ def evaluate_policy_front(
     env = Aero2PitchEnv(val_env_cfg)
     points = []
     try:
-        model, normalizer = load_policy(pdir, env)
+        model, normalizer, saved = load_policy(pdir, env)
         for a, w in at:
             options = {"alpha": a} if w is None else {"alpha": a, "wear_weight": w}
             trace = rollout(model, env, normalizer, should_stop, options=options)
@@ -121,11 +123,10 @@ def evaluate_policy_front(
             )
     finally:
         env.close()
-    policy = pdir / POLICY_FILE
     return PolicyFront(
         label=label,
-        policy=os.path.relpath(policy, d),
-        policy_sha256=sha256_file(policy),
+        policy=os.path.relpath(pdir / POLICY_FILE, d),
+        policy_sha256=saved.sha256,  # of the bytes evaluated
         timesteps=timesteps,
         points=points,
     )
@@ -182,7 +183,9 @@ def evaluate_front(
         label: names the record and its trace folder (file-name safe; not one of the
             trial's own front labels, whose traces the result record names).
         policy: the policy file relative to the trial folder (a checkpoint's, e.g.
-            ``checkpoints/0000491520/policy.zip``); default ``policy.zip``.
+            ``checkpoints/0000491520/policy.safetensors``); default ``policy.safetensors``.
+            ``policy.zip`` (an older record's name) names the same folder, which must
+            have been converted (``python -m rl convert``).
         fmu, variable_map: evaluate on another FMU; default: the trial's own.
 
     Returns:
@@ -194,8 +197,11 @@ def evaluate_front(
             fit the policy (single alphas for a simplex policy, or the reverse).
         NotConditionedError: the trial's policy does not observe alpha.
         PolicyNotFoundError: no saved policy there.
+        PolicyFileError: a damaged policy file, or one saved as pickle
+            (:class:`~rl.errors.PickledPolicyError`, naming the convert command).
     """
     from .evaluate import validation_env_config
+    from .policy_io import PICKLE_FILES, POLICY_FILE
     from .trial import _fmu_file, build_env_config, package_versions
     from .trial_plan import training_env_config
 
@@ -212,11 +218,12 @@ def evaluate_front(
             "label", f"{label!r} is one of the trial's own fronts ({', '.join(sorted(own))})"
         )
     alpha_set = _eval_points(alphas)
-    policy_rel = Path(policy) if policy is not None else Path("policy.zip")
+    policy_rel = Path(policy) if policy is not None else Path(POLICY_FILE)
     policy_path = (d / policy_rel).resolve()
-    if policy_path.name != "policy.zip" or not policy_path.is_relative_to(d.resolve()):
+    names = (POLICY_FILE, PICKLE_FILES[0])
+    if policy_path.name not in names or not policy_path.is_relative_to(d.resolve()):
         raise TrialConfigError(
-            "policy", f"must be a policy.zip inside the trial folder, got {policy!r}"
+            "policy", f"must be a {POLICY_FILE} inside the trial folder, got {policy!r}"
         )
     fmu_s = str(Path(fmu).resolve()) if fmu is not None else None
     map_s = str(Path(variable_map).resolve()) if variable_map is not None else None

@@ -1,8 +1,8 @@
 """Re-evaluation of a saved policy, e.g. on a vendor FMU (a sim-to-sim transfer check).
 
-:func:`evaluate_trial` loads ``policy.zip`` (and the normalization
-statistics) from a trial folder, runs the validation profile on another FMU
-(or the same one), writes that trace beside the original
+:func:`evaluate_trial` loads the saved policy and its normalization
+statistics from a trial folder (:mod:`rl.policy_io`: nothing is unpickled),
+runs the validation profile on another FMU (or the same one), writes that trace beside the original
 (``validation_trace.<label>.csv``) and appends the objectives and the
 actuator metrics to ``result.extra["evaluations"]`` (one entry per label;
 re-running a label replaces its entry). The original objectives are left
@@ -37,7 +37,8 @@ def evaluate_trial(
     """Re-evaluate the trial's saved policy on the validation profile.
 
     Args:
-        trial_dir: a trial folder with ``request.json``, ``result.json`` and ``policy.zip``.
+        trial_dir: a trial folder with ``request.json``, ``result.json`` and the policy
+            (``policy.json``, ``policy.safetensors``).
         fmu: the FMU to evaluate on; default: the trial's own.
         variable_map: its variable-map TOML; default: the TOML beside it.
         label: names the evaluation (file-name safe); default: the FMU's stem or ``"twin"``.
@@ -48,6 +49,8 @@ def evaluate_trial(
     Raises:
         RecordError: request or result missing or invalid.
         PolicyNotFoundError: no saved policy.
+        PolicyFileError: a damaged policy file, or one saved as pickle
+            (:class:`~rl.errors.PickledPolicyError`, naming the convert command).
         TrialConfigError: a bad label.
         twin.errors.TwinError: the FMU cannot be loaded or fails.
     """

@@ -5,8 +5,9 @@
 (``logs/progress.csv``, plus TensorBoard event files when tensorboard is
 installed, so no empty ``SB3-<time>`` folder is left in the temp directory),
 and trains with the callbacks of :mod:`rl.callbacks`. :func:`save_policy`
-and :func:`load_policy` handle the policy zip and the ``VecNormalize``
-statistics.
+and :func:`load_policy` save and load the policy, its Adam state and the
+``VecNormalize`` statistics as data only (:mod:`rl.policy_io`:
+``policy.json`` and ``policy.safetensors``; nothing is unpickled).
 
 A conditioned trial (``conditioning``) trains on the vector env of
 :func:`rl.conditioned.make_conditioned_vec_env` (alpha drawn per episode and
@@ -35,14 +36,13 @@ from .callbacks import (
     ValidationCurveCallback,
 )
 from .config import TrainConfig
-from .errors import PolicyNotFoundError
+from .policy_io import POLICY_FILE, save_policy_files
 
 __all__ = [
     "CHECKPOINT_DIR",
     "CURVE_FILE",
     "LOG_DIR",
     "POLICY_FILE",
-    "VECNORM_FILE",
     "TrainOutcome",
     "checkpoint_dir",
     "load_policy",
@@ -51,8 +51,6 @@ __all__ = [
     "train_policy",
 ]
 
-POLICY_FILE = "policy.zip"
-VECNORM_FILE = "vecnormalize.pkl"
 LOG_DIR = "logs"
 CURVE_FILE = "validation_curve.csv"
 CHECKPOINT_DIR = "checkpoints"
@@ -245,59 +243,33 @@ def train_policy(
         vec.close()
 
 
-def _replace_atomic(save: Callable[[Path], None], path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        save(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def _save_model(model: Any, vecnormalize: Any | None, d: Path) -> dict[str, str]:
     d.mkdir(parents=True, exist_ok=True)
-    # model.save appends ".zip" to names without it: save under a .zip temp name
-    tmp = d / f".tmp-{POLICY_FILE}"
-    try:
-        model.save(tmp)
-        os.replace(tmp, d / POLICY_FILE)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    artifacts = {"policy": POLICY_FILE}
-    if vecnormalize is not None:
-        _replace_atomic(lambda p: vecnormalize.save(str(p)), d / VECNORM_FILE)
-        artifacts["vecnormalize"] = VECNORM_FILE
-    return artifacts
+    return save_policy_files(model, vecnormalize, d)
 
 
 def save_policy(outcome: TrainOutcome, trial_dir: str | os.PathLike[str]) -> dict[str, str]:
-    """Save the policy (and the normalization statistics); returns artifact name -> file."""
+    """Save the policy, its Adam state and the normalization statistics (:mod:`rl.policy_io`);
+    returns artifact name -> file (``policy``: ``policy.safetensors``, ``policy_meta``:
+    ``policy.json``)."""
     return _save_model(outcome.model, outcome.vecnormalize, Path(trial_dir))
 
 
 def load_policy(
     trial_dir: str | os.PathLike[str], env: Any
 ) -> tuple[Any, Callable[[np.ndarray], np.ndarray] | None]:
-    """Load a trial's policy and its observation normalizer.
+    """Load a trial's policy (an SB3 ``PPO``) and its observation normalizer; nothing is unpickled.
 
     Args:
-        trial_dir: the trial folder.
-        env: a gymnasium env of the same spaces (needed to restore ``VecNormalize``).
+        trial_dir: the trial folder, or a checkpoint's folder.
+        env: a gymnasium env of the policy's spaces (the normalizer wraps it).
 
     Raises:
-        PolicyNotFoundError: no ``policy.zip`` in ``trial_dir``.
+        PolicyNotFoundError: no saved policy in ``trial_dir``.
+        PickledPolicyError: only the old, pickled files (``policy.zip``) are there.
+        PolicyFileError: a policy file is damaged or does not fit ``env``.
     """
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from .policy_io import load_policy as load
 
-    d = Path(trial_dir)
-    if not (d / POLICY_FILE).is_file():
-        raise PolicyNotFoundError(d / POLICY_FILE)
-    model = PPO.load(d / POLICY_FILE, device="cpu")
-    normalizer = None
-    if (d / VECNORM_FILE).is_file():
-        vecnorm = VecNormalize.load(str(d / VECNORM_FILE), DummyVecEnv([lambda: env]))
-        normalizer = _frozen_normalizer(vecnorm)
+    model, normalizer, _ = load(trial_dir, env)
     return model, normalizer

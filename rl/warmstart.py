@@ -1,11 +1,13 @@
 """Warm starts: a trial that starts from another trial's saved policy.
 
 A request's ``parent`` (:class:`records.ParentRef`) names the parent's trial
-folder, its policy file (``policy.zip`` or a checkpoint's) and that file's
-sha256. :func:`resolve_parent` checks, before anything is trained, that the
-file exists and has that sha256, that the parent's record is a completed
-trial, and that the parent's network and normalization fit this trial's
-``TrainConfig``; :meth:`ParentPolicy.load_into` then checks the observation
+folder, its policy file (``policy.safetensors`` or a checkpoint's) and that
+file's sha256. :func:`resolve_parent` checks, before anything is trained,
+that the file exists and has that sha256, reads the policy from the bytes it
+hashed (:mod:`rl.policy_io`: data only, nothing is unpickled; a parent saved
+as pickle is refused with the ``python -m rl convert`` line), that the
+parent's record is a completed trial, and that the parent's network and
+normalization fit this trial's ``TrainConfig``; :meth:`ParentPolicy.load_into` then checks the observation
 layout against the model built for this trial (a conditioned parent observes
 alpha: 4 entries; a one-alpha parent 3) and loads the parent's weights, its
 exploration ``log_std`` and its Adam state into it, so training continues
@@ -13,19 +15,24 @@ from exactly the parent's policy (``tests/rl/test_warmstart.py`` compares the
 parameters before the first update). With ``normalize`` the parent's
 ``VecNormalize`` statistics are loaded too. The result keeps the lineage
 (:class:`records.Lineage`), back to a cold start.
+
+A request written before policies were data only names ``policy.zip`` and
+its sha256; once the parent is converted (:mod:`rl.convert`) it resolves to
+the converted slot, whose ``policy.json`` records that sha256.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
-import pickle
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from records import Lineage, ParentRef, RecordError, read_result, sha256_file
+from records import Lineage, ParentRef, RecordError, read_result
 
-from .errors import ParentPolicyError
+from .errors import ParentPolicyError, PolicyFileError, PolicyNotFoundError
+from .policy_io import PICKLE_FILES, POLICY_FILE, SavedPolicy, read_policy
 
 __all__ = ["ParentPolicy", "resolve_parent"]
 
@@ -35,7 +42,7 @@ class ParentPolicy:
     """A checked parent policy, ready to load into this trial's model."""
 
     policy_file: Path
-    vecnormalize_file: Path | None
+    saved: SavedPolicy
     lineage: Lineage
     observe_alpha: bool
 
@@ -45,10 +52,7 @@ class ParentPolicy:
         Raises:
             ParentPolicyError: the observation layouts or the networks differ.
         """
-        from stable_baselines3.common.save_util import load_from_zip_file
-
-        data, params, _ = load_from_zip_file(self.policy_file, device="cpu")
-        theirs = tuple(data["observation_space"].shape)
+        theirs = tuple(self.saved.meta.observation_space.shape)
         ours = tuple(model.observation_space.shape)
         if theirs != ours:
             seen = "observes" if self.observe_alpha else "does not observe"
@@ -62,30 +66,60 @@ class ParentPolicy:
                 actual=theirs,
             )
         try:
-            model.set_parameters(params, exact_match=True, device="cpu")
-        except (RuntimeError, ValueError) as exc:
+            model.set_parameters(self.saved.parameters(), exact_match=True, device="cpu")
+        except (KeyError, RuntimeError, ValueError) as exc:
             raise ParentPolicyError(
                 self.policy_file, "network", f"its parameters do not fit this trial's: {exc}"
             ) from None
 
     def load_normalization(self, vecnorm: Any) -> None:
         """Start ``vecnorm`` from the parent's ``VecNormalize`` statistics."""
-        if self.vecnormalize_file is None:
-            return
-        with open(self.vecnormalize_file, "rb") as f:
-            saved = pickle.load(f)  # noqa: S301 - the parent's own file, checked by the trial
-        vecnorm.obs_rms = saved.obs_rms
-        vecnorm.ret_rms = saved.ret_rms
+        self.saved.load_normalization(vecnorm)
 
 
 def _timesteps_of(result: Any, policy: str) -> int:
-    if policy == "policy.zip":
+    slot = os.path.dirname(os.path.normpath(policy))
+    if not slot:  # the final policy, in the trial folder
         return result.training_steps
     for f in result.checkpoint_fronts:
-        if os.path.normpath(f.policy) == os.path.normpath(policy):
+        if os.path.dirname(os.path.normpath(f.policy)) == slot:
             return f.timesteps
-    stem = Path(policy).parent.name
+    stem = os.path.basename(slot)
     return int(stem) if stem.isdigit() else 0
+
+
+def _read_parent(policy: Path, expected_sha: str) -> tuple[SavedPolicy | None, str]:
+    """The parent's policy and the sha256 to compare with the request's: ``policy.safetensors``'s
+    (the policy is then read from the bytes hashed, and not at all if they differ), or for a
+    request naming ``policy.zip``, the one its conversion recorded."""
+    slot = policy.parent
+    try:
+        if policy.name == POLICY_FILE:
+            if not policy.is_file():
+                read_policy(slot)  # the old format gives the convert line, else "missing"
+            raw = policy.read_bytes()
+            actual = hashlib.sha256(raw).hexdigest()
+            if actual != expected_sha:
+                return None, actual
+            return read_policy(slot, tensors=raw), actual
+        if policy.name != PICKLE_FILES[0]:
+            raise ParentPolicyError(
+                policy, "format", f"not a policy file (a slot's policy is its {POLICY_FILE})"
+            )
+        saved = read_policy(slot)  # a request older than data-only policies: policy.zip
+    except (PolicyNotFoundError, FileNotFoundError):
+        raise ParentPolicyError(policy, "missing", "no such file") from None
+    except PolicyFileError as exc:
+        raise ParentPolicyError(policy, "format", str(exc)) from None
+    source = saved.meta.converted_from
+    if source is None:
+        raise ParentPolicyError(
+            policy,
+            "format",
+            f"this policy was saved as {POLICY_FILE}, not converted from {policy.name}: "
+            f"name {POLICY_FILE} and its sha256 ({saved.sha256})",
+        )
+    return saved, source.policy_zip
 
 
 def resolve_parent(
@@ -105,21 +139,17 @@ def resolve_parent(
 
     Raises:
         ParentPolicyError: the policy file is missing (``problem="missing"``), its sha256
-            differs (``"sha256"``), the parent's record is missing or not completed
+            differs (``"sha256"``), it is damaged or saved as pickle (``"format"``), the parent's record is missing or not completed
             (``"record"``), it observes the pitch otherwise (``"observation"``), its
             network widths (``"network"``) or its use of ``normalize`` (``"normalize"``)
             differ from this trial's.
     """
-    from stable_baselines3.common.save_util import load_from_zip_file
-
     trial = Path(ref.trial)
     if not trial.is_absolute():
         trial = Path(trial_dir) / trial
     trial = trial.resolve()
     policy = (trial / ref.policy).resolve()
-    if not policy.is_file():
-        raise ParentPolicyError(policy, "missing", "no such file")
-    actual = sha256_file(policy)
+    saved, actual = _read_parent(policy, ref.policy_sha256)
     if actual != ref.policy_sha256:
         raise ParentPolicyError(
             policy,
@@ -128,6 +158,7 @@ def resolve_parent(
             expected=ref.policy_sha256,
             actual=actual,
         )
+    assert saved is not None
     try:
         result = read_result(trial)
     except RecordError as exc:
@@ -147,11 +178,9 @@ def resolve_parent(
             expected=pitch_observation,
             actual=theirs,
         )
-    data, _, _ = load_from_zip_file(policy, load_data=True, device="cpu")
-    arch = (data.get("policy_kwargs") or {}).get("net_arch")
-    if isinstance(arch, dict):
-        arch = arch.get("pi")
-    if arch is not None and tuple(arch) != tuple(cfg.net_arch):
+    arch = saved.meta.policy.net_arch
+    arch = arch if isinstance(arch, list) else arch.pi
+    if tuple(arch) != tuple(cfg.net_arch):
         raise ParentPolicyError(
             policy,
             "network",
@@ -160,8 +189,7 @@ def resolve_parent(
             expected=list(cfg.net_arch),
             actual=list(arch),
         )
-    vecnorm = policy.parent / "vecnormalize.pkl"
-    has_norm = vecnorm.is_file()
+    has_norm = saved.meta.normalization is not None
     if has_norm != cfg.normalize:
         raise ParentPolicyError(
             policy,
@@ -187,7 +215,7 @@ def resolve_parent(
     )
     return ParentPolicy(
         policy_file=policy,
-        vecnormalize_file=vecnorm if has_norm else None,
+        saved=saved,
         lineage=lineage,
         observe_alpha=bool(result.env_config.get("observe_alpha", False)),
     )

@@ -177,7 +177,7 @@ def test_parent_ref_in_a_request(tmp_path):
         seed=0,
         parent={"trial": "../0003", "policy_sha256": SHA.upper()},
     )
-    assert req.parent == ParentRef(trial="../0003", policy_sha256=SHA, policy="policy.zip")
+    assert req.parent == ParentRef(trial="../0003", policy_sha256=SHA, policy="policy.safetensors")
     from records import write_request
 
     write_request(tmp_path, req)

@@ -223,10 +223,9 @@ def test_a_training_whose_multiplier_stays_zero_is_the_unconstrained_one(
     if conditioned:
         assert a.front is not None and b.front is not None and len(a.front.points) == 6
         assert a.front.points == b.front.points  # 6 lattice weights (3 per edge)
-    from stable_baselines3 import PPO
+    from safetensors.torch import load_file
 
-    pa = PPO.load(plain / "policy.zip", device="cpu").policy.state_dict()
-    pb = PPO.load(bound / "policy.zip", device="cpu").policy.state_dict()
+    pa, pb = load_file(plain / "policy.safetensors"), load_file(bound / "policy.safetensors")
     assert pa.keys() == pb.keys() and all((pa[k] == pb[k]).all() for k in pa)
 
 
@@ -376,7 +375,6 @@ def test_saturation_profiles_recomputes_the_validation_share(make_trial, tiny_tr
     import importlib.util
 
     import torch
-    from stable_baselines3 import PPO
 
     from records import read_result
     from rl.actuator import actuator_metrics
@@ -394,10 +392,12 @@ def test_saturation_profiles_recomputes_the_validation_share(make_trial, tiny_tr
     env_cfg = dict(res.env_config)
     (recorded,) = mod.episode_shares(d, [0], {**env_cfg, **VALIDATION_SETTINGS})
     assert recorded == res.actuator.saturation_share
-    model = PPO.load(d / "policy.zip", device="cpu")
+    from rl.policy_io import read_policy, save_policy_files
+
+    model = read_policy(d).build_model()
     with torch.no_grad():
         model.policy.action_net.bias.fill_(2.0)
-    model.save(d / "policy.zip")
+    save_policy_files(model, None, d)  # the trial trained without normalization
     (again,) = mod.episode_shares(d, [0], {**env_cfg, **VALIDATION_SETTINGS})
     val = Aero2PitchEnv(EnvConfig.from_dict({**env_cfg, **VALIDATION_SETTINGS}))
     try:

@@ -64,7 +64,9 @@ def test_conditioned_result_holds_real_rollouts_of_saved_policies(cond_trial):
     assert r.conditioning["eval_alphas"] == [0.0, 0.5, 1.0]
     assert [f.label for f in r.checkpoint_fronts] == ["0000000128"]
     assert r.front.label == "final" and r.front.timesteps == r.training_steps == 256
-    assert r.policy_sha256 == r.front.policy_sha256 == sha256_file(cond_trial / "policy.zip")
+    assert (
+        r.policy_sha256 == r.front.policy_sha256 == sha256_file(cond_trial / "policy.safetensors")
+    )
     everything = []
     for f in [*r.checkpoint_fronts, r.front]:
         assert f.policy_sha256 == sha256_file(cond_trial / f.policy)
@@ -128,7 +130,7 @@ def test_evaluate_front_command(cond_trial):
         ({"label": "a/b"}, "label"),
         ({"alphas": "0:1:-1"}, "alphas"),
         ({"alphas": [0.5, 2.0]}, "alphas"),
-        ({"policy": "../elsewhere/policy.zip"}, "policy"),
+        ({"policy": "../elsewhere/policy.safetensors"}, "policy"),
         ({"policy": "result.json"}, "policy"),
     ],
 )
@@ -170,7 +172,9 @@ def test_a_one_alpha_trial_has_no_front(make_trial):
     assert run_trial(d).status == "completed"
     r = read_result(d)
     assert r.front is None and r.conditioning is None and r.env_config["observe_alpha"] is False
-    assert r.policy_sha256 == sha256_file(d / "policy.zip") and r.total_training_steps == 256
+    assert (
+        r.policy_sha256 == sha256_file(d / "policy.safetensors") and r.total_training_steps == 256
+    )
     with pytest.raises(NotConditionedError):
         evaluate_front(d, "0:1:0.5")
 

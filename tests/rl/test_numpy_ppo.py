@@ -109,7 +109,7 @@ def _assert_same_update(stock, fast, case):
         # abs: the losses are means of O(1) terms that cancel to ~1e-4, float32 rounding is ~1e-6
         assert float(b[key]) == pytest.approx(float(value), rel=1e-4, abs=1e-6), key
 
-    # Adam's state went back into the torch optimizer (saved in policy.zip)
+    # Adam's state went back into the torch optimizer (what the saved policy holds)
     sa, sb = stock.policy.optimizer.state, fast.policy.optimizer.state
     for pa, pb in zip(stock.policy.parameters(), fast.policy.parameters(), strict=True):
         assert float(sb[pb]["step"]) == float(sa[pa]["step"]) > 0
@@ -407,16 +407,18 @@ def test_numpy_rollout_loop_stops_when_a_callback_says_so(twin_fmu):
 
 
 def test_saved_policy_is_a_plain_sb3_policy(tmp_path, twin_fmu):
-    """policy.zip loads with stock ``PPO.load``, acts the same, and holds the numpy Adam's state."""
-    from stable_baselines3 import PPO
+    """The saved policy (rl.policy_io) rebuilds as a stock SB3 ``PPO``, acts the same, and holds
+    the numpy Adam's state."""
+    from rl.policy_io import read_policy, save_policy_files
 
     fast = NumpyPPO(
         "MlpPolicy", _fmu_vec(twin_fmu)(2), n_steps=64, batch_size=64, n_epochs=1, seed=0
     )
     fast.learn(256)
     assert fast._np_engine.step == 4  # 2 rollouts of 128 samples, 2 minibatches each, 1 epoch
-    fast.save(tmp_path / "policy.zip")
-    loaded = PPO.load(tmp_path / "policy.zip", device="cpu")
+    save_policy_files(fast, None, tmp_path)
+    loaded = read_policy(tmp_path).build_model()
+    assert type(loaded).__name__ == "PPO"
     assert type(loaded.policy).__name__ == "ActorCriticPolicy"
     obs = np.random.default_rng(1).uniform(-1, 1, (16, 3)).astype(np.float32)
     assert np.array_equal(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import pytest
 
@@ -39,8 +40,10 @@ def test_same_seed_same_policy_other_seed_other_policy(make_trial):
 def test_normalize_saves_and_uses_the_statistics(make_trial, tiny_train):
     d = make_trial(train={**tiny_train, "normalize": True})
     r = run_trial(d)
-    assert r.status == "completed" and r.artifacts["vecnormalize"] == "vecnormalize.pkl"
-    assert (d / "vecnormalize.pkl").is_file()
+    assert r.status == "completed" and r.artifacts["policy_meta"] == "policy.json"
+    saved = json.loads((d / "policy.json").read_text())["normalization"]
+    assert saved["norm_obs"] and saved["norm_reward"] and saved["obs_rms"]["count"] > 256
+    assert not (d / "vecnormalize.pkl").exists()
 
 
 def test_wall_time_bound_fails_the_trial(make_trial, tiny_train):

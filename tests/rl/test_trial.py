@@ -43,7 +43,7 @@ def test_tiny_trial_completes_and_objectives_match_its_trace(make_trial):
     )
     assert r.objectives.power_w == pytest.approx(np.mean(trace["power_w"]))
     assert r.schema_ == "aero2-trial-result/2" and r.power_definition == "step_mean"
-    assert (d / "policy.zip").is_file() and (d / "logs" / "progress.csv").is_file()
+    assert (d / "policy.safetensors").is_file() and (d / "logs" / "progress.csv").is_file()
     assert r.fmu_sha256 == sha256_file(r.env_config["fmu"])
     assert r.versions["stable-baselines3"] and r.wall_seconds >= r.train_seconds + r.eval_seconds
     assert r.versions["blas"].startswith("openblas ")  # the kernels its numbers depend on
@@ -85,14 +85,14 @@ def test_a_trial_trains_and_validates_on_the_pitchs_sine_and_cosine(
 ):
     """The policy sees 3 entries + cos theta (+ alpha), in training and in validation: a
     validation env of another layout could not run the saved policy at all."""
-    from stable_baselines3 import PPO
+    from rl.policy_io import read_policy
 
     fields = {} if conditioning is None else {"conditioning": conditioning}
     d = make_trial(alpha=0.3, env={"pitch_observation": "sincos"}, **fields)
     r = run_trial(d)
     assert r.status == "completed", r.error
     assert r.env_config["pitch_observation"] == "sincos"
-    assert PPO.load(d / "policy.zip", device="cpu").observation_space.shape == shape
+    assert read_policy(d).build_model().observation_space.shape == shape
     assert len(np.genfromtxt(d / TRACE_FILE, delimiter=",", names=True)) == 800
 
 
@@ -121,7 +121,7 @@ def test_broken_fmu_gives_failed_record(make_trial, tmp_path):
     assert r.status == "failed" and read_result(d) == r
     assert r.error.type == "NotAnFMUError" and "broken.fmu" in r.error.message
     assert "Traceback" in r.error.traceback
-    assert r.objectives is None and not (d / "policy.zip").exists()
+    assert r.objectives is None and not (d / "policy.safetensors").exists()
 
 
 def test_missing_fmu_gives_failed_record(make_trial, tmp_path):
@@ -133,7 +133,7 @@ def test_sha256_mismatch_fails_before_training(make_trial, twin_fmu):
     d = make_trial(fmu_sha256="0" * 64)
     r = run_trial(d)
     assert r.status == "failed" and r.error.type == "FMUChecksumError"
-    assert r.fmu_sha256 == sha256_file(twin_fmu) and not (d / "policy.zip").exists()
+    assert r.fmu_sha256 == sha256_file(twin_fmu) and not (d / "policy.safetensors").exists()
 
 
 def test_the_variable_map_used_is_recorded_and_checked(make_trial, twin_fmu, tmp_path):
@@ -152,7 +152,7 @@ def test_the_variable_map_used_is_recorded_and_checked(make_trial, twin_fmu, tmp
     r = run_trial(d)
     assert r.status == "failed" and r.error.type == "VariableMapChecksumError"
     assert r.variable_map == str(beside.resolve()) and "copy.toml" in r.error.message
-    assert not (d / "policy.zip").exists()
+    assert not (d / "policy.safetensors").exists()
 
 
 def test_matching_sha256_is_accepted(make_trial, twin_fmu):
@@ -238,7 +238,7 @@ def test_completed_trial_is_a_no_op(make_trial):
     before = (d / "result.json").stat().st_mtime_ns
     assert run_trial(d) == fake
     assert (d / "result.json").stat().st_mtime_ns == before
-    assert not (d / "policy.zip").exists()
+    assert not (d / "policy.safetensors").exists()
 
 
 @pytest.mark.parametrize(("alpha", "trial_id"), [(0.9, None), (0.5, "other")])
@@ -247,7 +247,7 @@ def test_a_completed_result_for_another_request_does_not_count(make_trial, alpha
     _fake_completed(d, alpha, trial_id)
     r = run_trial(d)
     assert r.status == "completed" and (r.alpha, r.trial_id) == (0.5, read_request(d).trial_id)
-    assert (d / "policy.zip").is_file()
+    assert (d / "policy.safetensors").is_file()
 
 
 def test_force_reruns_a_completed_trial(make_trial):
@@ -255,7 +255,7 @@ def test_force_reruns_a_completed_trial(make_trial):
     fake = _fake_completed(d, 0.5)
     r = run_trial(d, force=True)
     assert r.status == "completed" and r != fake and r.objectives != fake.objectives
-    assert read_result(d) == r and (d / "policy.zip").is_file()
+    assert read_result(d) == r and (d / "policy.safetensors").is_file()
 
 
 @pytest.mark.parametrize("status", ["failed", "interrupted"])

@@ -1,7 +1,7 @@
 """Warm starts: a trial starts from its parent's weights, keeps the lineage, refuses a parent that does not fit.
 
-Expected values: the parent's saved parameters read back with
-stable-baselines3 (``PPO.load``), compared with the child's before its first
+Expected values: the parent's saved tensors read back with safetensors itself
+(``safetensors.torch.load_file``), compared with the child's before its first
 update; a cold start from the same seed shows the comparison can fail.
 """
 
@@ -19,7 +19,7 @@ from rl.trial_plan import plan_trial
 
 
 def _parent_ref(d: Path, **kw) -> dict:
-    return {"trial": str(d), "policy_sha256": sha256_file(d / "policy.zip"), **kw}
+    return {"trial": str(d), "policy_sha256": sha256_file(d / "policy.safetensors"), **kw}
 
 
 @pytest.fixture
@@ -90,15 +90,16 @@ def _train_child(d: Path, parent: Path | None, **train) -> tuple:
 
 @pytest.mark.parametrize("backend", ["numpy", "sb3"])
 def test_a_warm_start_really_starts_from_the_parents_weights(make_trial, one_alpha_parent, backend):
-    from stable_baselines3 import PPO
+    from safetensors.torch import load_file
 
-    saved = PPO.load(one_alpha_parent / "policy.zip", device="cpu").policy
-    theirs = torch.nn.utils.parameters_to_vector(saved.parameters()).detach()
+    saved = load_file(one_alpha_parent / "policy.safetensors")
     child = make_trial(alpha=0.7, seed=9, parent=_parent_ref(one_alpha_parent))
     cap, out = _train_child(child, one_alpha_parent, backend=backend)
+    names = [n for n, _ in out.model.policy.named_parameters()]  # the optimizer's order
+    theirs = torch.cat([saved[f"policy/{n}"].flatten() for n in names])
     assert torch.equal(cap.at_start, theirs)
-    adam = saved.optimizer.state[saved.log_std]
-    assert torch.equal(cap.optimizer_at_start["exp_avg"], adam["exp_avg"])
+    adam = saved[f"optimizer/{names.index('log_std')}/exp_avg"]
+    assert torch.equal(cap.optimizer_at_start["exp_avg"], adam) and adam.abs().max() > 0
     if backend == "numpy":  # the numpy engine acts with the parent's weights too
         assert np.array_equal(cap.engine_at_first_rollout, theirs.numpy())
     after = torch.nn.utils.parameters_to_vector(out.model.policy.parameters()).detach()
@@ -142,7 +143,7 @@ def test_a_conditioned_parent_is_fine_tuned_at_one_alpha(make_trial, conditioned
 def test_a_checkpoint_can_be_the_parent(make_trial):
     parent = make_trial(conditioning={"eval_alphas": [0.0], "checkpoint_every": 128})
     assert run_trial(parent).status == "completed"
-    ck = "checkpoints/0000000128/policy.zip"
+    ck = "checkpoints/0000000128/policy.safetensors"
     ref = {"trial": str(parent), "policy": ck, "policy_sha256": sha256_file(parent / ck)}
     r = run_trial(make_trial(alpha=0.1, env={"observe_alpha": True}, parent=ref))
     assert r.status == "completed", r.error
@@ -159,7 +160,7 @@ def _failed(r):
 def test_a_parent_whose_sha256_differs_fails_the_trial(make_trial, one_alpha_parent):
     ref = _parent_ref(one_alpha_parent, policy_sha256="0" * 64)
     msg = _failed(run_trial(make_trial(parent=ref)))
-    assert "0" * 64 in msg and sha256_file(one_alpha_parent / "policy.zip") in msg
+    assert "0" * 64 in msg and sha256_file(one_alpha_parent / "policy.safetensors") in msg
 
 
 def test_a_missing_parent_fails_the_trial(make_trial, tmp_path):
@@ -212,7 +213,7 @@ def test_parent_errors_carry_the_problem_and_both_values(make_trial, one_alpha_p
     with pytest.raises(ParentPolicyError) as exc:
         resolve_parent(req.parent, one_alpha_parent.parent, TrainConfig())
     assert exc.value.problem == "sha256" and exc.value.expected == "f" * 64
-    assert exc.value.actual == sha256_file(one_alpha_parent / "policy.zip")
+    assert exc.value.actual == sha256_file(one_alpha_parent / "policy.safetensors")
     ok = read_request(make_trial(parent=_parent_ref(one_alpha_parent)))
     with pytest.raises(ParentPolicyError) as exc:
         resolve_parent(ok.parent, one_alpha_parent.parent, TrainConfig(net_arch=(8,)))
