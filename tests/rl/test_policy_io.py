@@ -17,29 +17,11 @@ import numpy as np
 import pytest
 import torch
 from box_env import BoxEnv, box_vec
+from rl_helpers import planted, sb3_zip_with
 
 from rl.errors import PickledPolicyError, PolicyFileError, PolicyNotFoundError
 from rl.policy_io import read_policy, save_policy_files
 from rl.train import load_policy
-
-
-class Plant:
-    """Unpickling this creates the file ``marker`` (``open(marker, "w")``): code run on load."""
-
-    def __init__(self, marker: Path):
-        self.marker = str(marker)
-
-    def __reduce__(self):
-        return (open, (self.marker, "w"))
-
-
-def planted(marker: Path) -> bytes:
-    """A pickle that creates ``marker`` when unpickled (checked: it does)."""
-    payload = pickle.dumps(Plant(marker))
-    pickle.loads(payload)  # noqa: S301 - the control: this payload does run code
-    assert marker.exists()
-    marker.unlink()
-    return payload
 
 
 def _trained(cls_name: str = "PPO", normalize: bool = True):
@@ -249,23 +231,6 @@ def _sha(path: Path) -> str:
 
 
 # -- planted pickles --------------------------------------------------------------------------
-def _sb3_zip_with(payload: bytes, path: Path) -> None:
-    """A ``policy.zip`` as SB3 writes it, whose ``data`` holds the planted pickle as SB3's
-    cloudpickled entries do (``:serialized:``)."""
-    import base64
-    import zipfile
-
-    data = {
-        "policy_class": {
-            ":type:": "<class 'x'>",
-            ":serialized:": base64.b64encode(payload).decode(),
-        }
-    }
-    with zipfile.ZipFile(path, "w") as z:
-        z.writestr("data", json.dumps(data))
-        z.writestr("_stable_baselines3_version", "2.9.2")
-
-
 @pytest.mark.parametrize(
     "slot", ["policy.zip", "vecnormalize.pkl", "policy.json", "policy.safetensors"]
 )
@@ -280,7 +245,7 @@ def test_no_planted_pickle_runs_on_load(saved_slot, tmp_path, slot):
     else:
         d.mkdir()
         if slot == "policy.zip":
-            _sb3_zip_with(payload, d / slot)
+            sb3_zip_with(payload, d / slot)
             from stable_baselines3.common.save_util import load_from_zip_file
 
             load_from_zip_file(d / slot, device="cpu")  # the control: SB3's reader runs it
@@ -303,7 +268,7 @@ def test_stray_pickles_beside_the_files_are_never_read(saved_slot, tmp_path):
     payload = planted(marker)
     d = _copy(saved_slot, tmp_path / "slot")
     (d / "vecnormalize.pkl").write_bytes(payload)
-    _sb3_zip_with(payload, d / "policy.zip")
+    sb3_zip_with(payload, d / "policy.zip")
     model, normalize = load_policy(d, BoxEnv())
     assert normalize is not None and not marker.exists()
 

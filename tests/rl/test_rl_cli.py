@@ -130,3 +130,146 @@ def test_evaluate_gives_one_line_for_a_bad_fmu_or_map(make_trial, tmp_path, what
     lines = [ln for ln in out.splitlines() if ln.strip()]
     assert len(lines) == 1 and named in lines[0] and str(bad) in lines[0], out
     assert "Traceback" not in out
+
+
+# -- policy files: a planted pickle in any slot runs nothing and gives one line ----------------
+CKPT = "checkpoints/0000000128"
+
+
+@pytest.fixture(scope="module")
+def saved_trial(tmp_path_factory, twin_fmu, tiny_train_shared):
+    """A tiny conditioned trial with a checkpoint after its first rollout."""
+    from records import TrialRequest, write_request
+    from rl.trial import run_trial
+
+    d = tmp_path_factory.mktemp("saved") / "t"
+    req = TrialRequest(
+        trial_id="t",
+        alpha=0.5,
+        seed=2,
+        fmu=str(twin_fmu),
+        train=dict(tiny_train_shared),
+        conditioning={"eval_alphas": [0.0, 1.0], "checkpoint_every": 128},
+    )
+    write_request(d, req)
+    assert run_trial(d).status == "completed"
+    return d
+
+
+def _plant(saved_trial, tmp_path, slot: str, where: str):
+    """A copy of the trial with ``where``'s ``slot`` file planted; ``(trial, marker, policy
+    file to name, its sha256)``."""
+    import shutil
+
+    from rl_helpers import planted, sb3_zip_with
+
+    from records import sha256_file
+
+    d = tmp_path / "trial"
+    shutil.copytree(saved_trial, d)
+    marker = tmp_path / "marker"
+    payload = planted(marker)
+    s = d / where
+    if slot in ("policy.zip", "vecnormalize.pkl"):  # a folder of the old format
+        (s / "policy.json").unlink()
+        (s / "policy.safetensors").unlink()
+    if slot == "policy.zip":
+        sb3_zip_with(payload, s / slot)
+    else:
+        (s / slot).write_bytes(payload)
+    named = f"{where}/policy.zip" if slot == "policy.zip" else f"{where}/policy.safetensors"
+    sha = sha256_file(d / named) if (d / named).is_file() else "1" * 64
+    return d, marker, named.removeprefix("./"), sha
+
+
+def _one_line(p, out: str) -> str:
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert p.returncode == 1 and len(lines) == 1 and "Traceback" not in out, out
+    return lines[0]
+
+
+SLOTS = ["policy.zip", "vecnormalize.pkl", "policy.json", "policy.safetensors"]
+
+
+@pytest.mark.parametrize("slot", SLOTS)
+def test_evaluate_runs_no_planted_pickle(saved_trial, tmp_path, slot):
+    d, marker, _, _ = _plant(saved_trial, tmp_path, slot, ".")
+    p = rl_command("evaluate", str(d))
+    line = _one_line(p, p.communicate(timeout=120)[0])
+    assert not marker.exists()
+    assert ("PickledPolicyError" if slot in SLOTS[:2] else "PolicyFileError") in line
+    if slot in SLOTS[:2]:
+        assert f"python -m rl convert {d}`" in line
+    else:
+        assert str(d / slot) in line and "re-train the trial" in line
+
+
+@pytest.mark.parametrize("where", [".", CKPT])
+@pytest.mark.parametrize("slot", SLOTS)
+def test_evaluate_front_runs_no_planted_pickle(saved_trial, tmp_path, slot, where):
+    d, marker, named, _ = _plant(saved_trial, tmp_path, slot, where)
+    p = rl_command("evaluate-front", str(d), "--alphas", "0,1", "--policy", named)
+    line = _one_line(p, p.communicate(timeout=120)[0])
+    assert not marker.exists() and str(d / where) in line
+    if slot in SLOTS[:2]:
+        assert f"python -m rl convert {d}`" in line
+
+
+@pytest.mark.parametrize("where", [".", CKPT])
+@pytest.mark.parametrize("slot", SLOTS)
+def test_a_warm_start_runs_no_planted_pickle(
+    saved_trial, tmp_path, slot, where, tiny_train, twin_fmu
+):
+    from records import TrialRequest, write_request
+
+    d, marker, named, sha = _plant(saved_trial, tmp_path, slot, where)
+    child = tmp_path / "child"
+    parent = {"trial": str(d), "policy": named, "policy_sha256": sha}
+    req = TrialRequest(
+        trial_id="c",
+        alpha=0.2,
+        seed=0,
+        fmu=str(twin_fmu),
+        train=tiny_train,
+        env={"observe_alpha": True},
+        parent=parent,
+    )
+    write_request(child, req)
+    p = rl_command("train", str(child))
+    line = _one_line(p, p.communicate(timeout=120)[0])
+    assert not marker.exists() and "ParentPolicyError" in line
+    r = read_result(child)
+    assert r.status == "failed" and r.error.type == "ParentPolicyError" and r.training_steps == 0
+    if slot in SLOTS[:2]:
+        assert f"python -m rl convert {d}`" in line
+
+
+@pytest.mark.parametrize("name", ["policy.safetensors", "policy.json"])
+def test_evaluate_gives_one_line_for_a_truncated_policy_file(saved_trial, tmp_path, name):
+    import shutil
+
+    d = tmp_path / "trial"
+    shutil.copytree(saved_trial, d)
+    raw = (d / name).read_bytes()
+    (d / name).write_bytes(raw[: len(raw) // 2])
+    p = rl_command("evaluate", str(d))
+    line = _one_line(p, p.communicate(timeout=120)[0])
+    assert f"PolicyFileError: {d / name}: " in line and "re-train the trial" in line
+
+
+def test_pickles_beside_the_policy_files_are_never_read(saved_trial, tmp_path):
+    import shutil
+
+    from rl_helpers import planted, sb3_zip_with
+
+    d = tmp_path / "trial"
+    shutil.copytree(saved_trial, d)
+    marker = tmp_path / "marker"
+    payload = planted(marker)
+    (d / "vecnormalize.pkl").write_bytes(payload)
+    sb3_zip_with(payload, d / "policy.zip")
+    p = rl_command("evaluate", str(d), "--label", "again")
+    out, _ = p.communicate(timeout=300)
+    assert p.returncode == 0, out
+    assert json.loads(out.splitlines()[-1]) == read_result(saved_trial).objectives.model_dump()
+    assert not marker.exists()

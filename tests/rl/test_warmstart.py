@@ -221,3 +221,93 @@ def test_parent_errors_carry_the_problem_and_both_values(make_trial, one_alpha_p
     with pytest.raises(ParentPolicyError) as exc:
         resolve_parent(ok.parent, one_alpha_parent.parent, TrainConfig(normalize=True))
     assert exc.value.problem == "normalize"
+
+
+def _box_ppo(cls_name: str, seed: int, load=None):
+    """A PPO (stock or numpy) on the box env with VecNormalize; ``load(vecnorm, model)`` runs
+    where :func:`rl.train.train_policy` loads a parent (statistics, then parameters)."""
+    from box_env import box_vec
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from rl.numpy_backend import NumpyPPO
+
+    vec = VecNormalize(box_vec(2, seed=seed), gamma=0.9)
+    cls = {"PPO": PPO, "NumpyPPO": NumpyPPO}[cls_name]
+    make = lambda: cls(  # noqa: E731
+        "MlpPolicy",
+        vec,
+        n_steps=32,
+        batch_size=16,
+        n_epochs=2,
+        seed=seed,
+        device="cpu",
+        policy_kwargs={"net_arch": {"pi": [16, 16], "vf": [16, 16]}},
+    )
+    if load is None:
+        model = make()
+    else:
+        load(vec, None)
+        model = make()
+        load(None, model)
+    model.learn(128)
+    return model, vec
+
+
+@pytest.mark.parametrize("cls_name", ["PPO", "NumpyPPO"])
+def test_a_warm_start_from_the_files_trains_as_one_from_the_old_pickles(tmp_path, cls_name):
+    """The old loader (SB3's zip reader and pickle, as rl.warmstart was) against ParentPolicy on
+    the same parent saved both ways: the children's weights, Adam state and statistics after
+    training are equal to the bit."""
+    import pickle
+
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    from records import Lineage
+    from rl.policy_io import read_policy, save_policy_files
+    from rl.warmstart import ParentPolicy
+
+    parent, pvec = _box_ppo(cls_name, 1)
+    parent.save(tmp_path / "policy.zip")
+    pvec.save(str(tmp_path / "vecnormalize.pkl"))
+    slot = tmp_path / "new"
+    save_policy_files(parent, pvec, slot)
+
+    def old(vec, model):
+        if vec is not None:
+            with open(tmp_path / "vecnormalize.pkl", "rb") as f:
+                saved = pickle.load(f)  # noqa: S301 - the test's own file
+            vec.obs_rms, vec.ret_rms = saved.obs_rms, saved.ret_rms
+        if model is not None:
+            _, params, _ = load_from_zip_file(tmp_path / "policy.zip", device="cpu")
+            model.set_parameters(params, exact_match=True, device="cpu")
+
+    lineage = Lineage(
+        trial=str(slot),
+        trial_id="p",
+        policy="policy.safetensors",
+        policy_sha256="0" * 64,
+        alpha=0.0,
+        seed=1,
+        conditioned=False,
+        training_steps=128,
+        total_training_steps=128,
+    )
+    pp = ParentPolicy(slot / "policy.safetensors", read_policy(slot), lineage, False)
+
+    def new(vec, model):
+        if vec is not None:
+            pp.load_normalization(vec)
+        if model is not None:
+            pp.load_into(model)
+
+    (a, va), (b, vb) = _box_ppo(cls_name, 5, old), _box_ppo(cls_name, 5, new)
+    cold, _ = _box_ppo(cls_name, 5)
+    vec_of = torch.nn.utils.parameters_to_vector
+    pa, pb = vec_of(a.policy.parameters()).detach(), vec_of(b.policy.parameters()).detach()
+    assert torch.equal(pa, pb) and not torch.equal(pa, vec_of(cold.policy.parameters()).detach())
+    sa, sb = a.policy.optimizer.state_dict()["state"], b.policy.optimizer.state_dict()["state"]
+    assert all(torch.equal(sa[i][k], sb[i][k]) for i in sa for k in sa[i])
+    for x, y in ((va.obs_rms, vb.obs_rms), (va.ret_rms, vb.ret_rms)):
+        assert np.array_equal(x.mean, y.mean) and np.array_equal(x.var, y.var)
+        assert x.count == y.count
