@@ -18,8 +18,8 @@ value loss, entropy bonus), the learning-rate and clip-range schedules, the
 joint gradient-norm clipping over all parameters, torch's Adam arithmetic
 (bias corrections, ``eps`` outside the square root), the logged ``train/*``
 values, the initialization (the torch policy is built by SB3 and its
-parameters read from it), and the saved ``policy.zip``, a plain SB3 PPO
-policy with its Adam state.
+parameters read from it), and the saved policy (:mod:`rl.policy_io`), a
+plain SB3 PPO policy with its Adam state.
 
 What differs: the action noise in collection comes from a numpy generator
 seeded with the model's seed, not from torch's generator (a run is

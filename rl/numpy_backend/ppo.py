@@ -1,7 +1,7 @@
 """``NumpyPPO``: stable-baselines3's ``PPO`` with its rollout loop and update computed in numpy.
 
 The algorithm class, the rollout buffer and its GAE, the callbacks, the
-logger and the saved ``policy.zip`` are SB3's; what runs without torch is
+logger and the saved policy (its torch state) are SB3's; what runs without torch is
 the rollout's forward pass (:meth:`NumpyPPO._collect_rollouts_numpy`, a copy
 of SB3's loop that calls the compiled forward pass on numpy arrays and
 writes the buffer rows in place) and PPO's update (:meth:`NumpyPPO.train`,
