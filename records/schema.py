@@ -238,7 +238,8 @@ class TrialResult(_Record):
         "None in v1 records, whose power is 'sampled'",
     )
     policy_sha256: str | None = Field(
-        None, description="sha256 of the policy's weights file (policy.zip before v3) (v2)"
+        None,
+        description="sha256 of the policy file (policy.safetensors; policy.zip in older records) (v2)",
     )
     total_training_steps: int | None = Field(
         None, ge=0, description="training_steps plus those of every ancestor policy (v2)"

@@ -1,7 +1,7 @@
 """Warm starts: a trial starts from its parent's weights, keeps the lineage, refuses a parent that does not fit.
 
-Expected values: the parent's saved parameters read back with
-stable-baselines3 (``PPO.load``), compared with the child's before its first
+Expected values: the parent's saved tensors read back with safetensors itself
+(``safetensors.torch.load_file``), compared with the child's before its first
 update; a cold start from the same seed shows the comparison can fail.
 """
 
@@ -19,7 +19,7 @@ from rl.trial_plan import plan_trial
 
 
 def _parent_ref(d: Path, **kw) -> dict:
-    return {"trial": str(d), "policy_sha256": sha256_file(d / "policy.zip"), **kw}
+    return {"trial": str(d), "policy_sha256": sha256_file(d / "policy.safetensors"), **kw}
 
 
 @pytest.fixture
@@ -90,15 +90,16 @@ def _train_child(d: Path, parent: Path | None, **train) -> tuple:
 
 @pytest.mark.parametrize("backend", ["numpy", "sb3"])
 def test_a_warm_start_really_starts_from_the_parents_weights(make_trial, one_alpha_parent, backend):
-    from stable_baselines3 import PPO
+    from safetensors.torch import load_file
 
-    saved = PPO.load(one_alpha_parent / "policy.zip", device="cpu").policy
-    theirs = torch.nn.utils.parameters_to_vector(saved.parameters()).detach()
+    saved = load_file(one_alpha_parent / "policy.safetensors")
     child = make_trial(alpha=0.7, seed=9, parent=_parent_ref(one_alpha_parent))
     cap, out = _train_child(child, one_alpha_parent, backend=backend)
+    names = [n for n, _ in out.model.policy.named_parameters()]  # the optimizer's order
+    theirs = torch.cat([saved[f"policy/{n}"].flatten() for n in names])
     assert torch.equal(cap.at_start, theirs)
-    adam = saved.optimizer.state[saved.log_std]
-    assert torch.equal(cap.optimizer_at_start["exp_avg"], adam["exp_avg"])
+    adam = saved[f"optimizer/{names.index('log_std')}/exp_avg"]
+    assert torch.equal(cap.optimizer_at_start["exp_avg"], adam) and adam.abs().max() > 0
     if backend == "numpy":  # the numpy engine acts with the parent's weights too
         assert np.array_equal(cap.engine_at_first_rollout, theirs.numpy())
     after = torch.nn.utils.parameters_to_vector(out.model.policy.parameters()).detach()
@@ -142,7 +143,7 @@ def test_a_conditioned_parent_is_fine_tuned_at_one_alpha(make_trial, conditioned
 def test_a_checkpoint_can_be_the_parent(make_trial):
     parent = make_trial(conditioning={"eval_alphas": [0.0], "checkpoint_every": 128})
     assert run_trial(parent).status == "completed"
-    ck = "checkpoints/0000000128/policy.zip"
+    ck = "checkpoints/0000000128/policy.safetensors"
     ref = {"trial": str(parent), "policy": ck, "policy_sha256": sha256_file(parent / ck)}
     r = run_trial(make_trial(alpha=0.1, env={"observe_alpha": True}, parent=ref))
     assert r.status == "completed", r.error
@@ -159,7 +160,7 @@ def _failed(r):
 def test_a_parent_whose_sha256_differs_fails_the_trial(make_trial, one_alpha_parent):
     ref = _parent_ref(one_alpha_parent, policy_sha256="0" * 64)
     msg = _failed(run_trial(make_trial(parent=ref)))
-    assert "0" * 64 in msg and sha256_file(one_alpha_parent / "policy.zip") in msg
+    assert "0" * 64 in msg and sha256_file(one_alpha_parent / "policy.safetensors") in msg
 
 
 def test_a_missing_parent_fails_the_trial(make_trial, tmp_path):
@@ -212,7 +213,7 @@ def test_parent_errors_carry_the_problem_and_both_values(make_trial, one_alpha_p
     with pytest.raises(ParentPolicyError) as exc:
         resolve_parent(req.parent, one_alpha_parent.parent, TrainConfig())
     assert exc.value.problem == "sha256" and exc.value.expected == "f" * 64
-    assert exc.value.actual == sha256_file(one_alpha_parent / "policy.zip")
+    assert exc.value.actual == sha256_file(one_alpha_parent / "policy.safetensors")
     ok = read_request(make_trial(parent=_parent_ref(one_alpha_parent)))
     with pytest.raises(ParentPolicyError) as exc:
         resolve_parent(ok.parent, one_alpha_parent.parent, TrainConfig(net_arch=(8,)))
@@ -220,3 +221,93 @@ def test_parent_errors_carry_the_problem_and_both_values(make_trial, one_alpha_p
     with pytest.raises(ParentPolicyError) as exc:
         resolve_parent(ok.parent, one_alpha_parent.parent, TrainConfig(normalize=True))
     assert exc.value.problem == "normalize"
+
+
+def _box_ppo(cls_name: str, seed: int, load=None):
+    """A PPO (stock or numpy) on the box env with VecNormalize; ``load(vecnorm, model)`` runs
+    where :func:`rl.train.train_policy` loads a parent (statistics, then parameters)."""
+    from box_env import box_vec
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from rl.numpy_backend import NumpyPPO
+
+    vec = VecNormalize(box_vec(2, seed=seed), gamma=0.9)
+    cls = {"PPO": PPO, "NumpyPPO": NumpyPPO}[cls_name]
+    make = lambda: cls(  # noqa: E731
+        "MlpPolicy",
+        vec,
+        n_steps=32,
+        batch_size=16,
+        n_epochs=2,
+        seed=seed,
+        device="cpu",
+        policy_kwargs={"net_arch": {"pi": [16, 16], "vf": [16, 16]}},
+    )
+    if load is None:
+        model = make()
+    else:
+        load(vec, None)
+        model = make()
+        load(None, model)
+    model.learn(128)
+    return model, vec
+
+
+@pytest.mark.parametrize("cls_name", ["PPO", "NumpyPPO"])
+def test_a_warm_start_from_the_files_trains_as_one_from_the_old_pickles(tmp_path, cls_name):
+    """The old loader (SB3's zip reader and pickle, as rl.warmstart was) against ParentPolicy on
+    the same parent saved both ways: the children's weights, Adam state and statistics after
+    training are equal to the bit."""
+    import pickle
+
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    from records import Lineage
+    from rl.policy_io import read_policy, save_policy_files
+    from rl.warmstart import ParentPolicy
+
+    parent, pvec = _box_ppo(cls_name, 1)
+    parent.save(tmp_path / "policy.zip")
+    pvec.save(str(tmp_path / "vecnormalize.pkl"))
+    slot = tmp_path / "new"
+    save_policy_files(parent, pvec, slot)
+
+    def old(vec, model):
+        if vec is not None:
+            with open(tmp_path / "vecnormalize.pkl", "rb") as f:
+                saved = pickle.load(f)  # noqa: S301 - the test's own file
+            vec.obs_rms, vec.ret_rms = saved.obs_rms, saved.ret_rms
+        if model is not None:
+            _, params, _ = load_from_zip_file(tmp_path / "policy.zip", device="cpu")
+            model.set_parameters(params, exact_match=True, device="cpu")
+
+    lineage = Lineage(
+        trial=str(slot),
+        trial_id="p",
+        policy="policy.safetensors",
+        policy_sha256="0" * 64,
+        alpha=0.0,
+        seed=1,
+        conditioned=False,
+        training_steps=128,
+        total_training_steps=128,
+    )
+    pp = ParentPolicy(slot / "policy.safetensors", read_policy(slot), lineage, False)
+
+    def new(vec, model):
+        if vec is not None:
+            pp.load_normalization(vec)
+        if model is not None:
+            pp.load_into(model)
+
+    (a, va), (b, vb) = _box_ppo(cls_name, 5, old), _box_ppo(cls_name, 5, new)
+    cold, _ = _box_ppo(cls_name, 5)
+    vec_of = torch.nn.utils.parameters_to_vector
+    pa, pb = vec_of(a.policy.parameters()).detach(), vec_of(b.policy.parameters()).detach()
+    assert torch.equal(pa, pb) and not torch.equal(pa, vec_of(cold.policy.parameters()).detach())
+    sa, sb = a.policy.optimizer.state_dict()["state"], b.policy.optimizer.state_dict()["state"]
+    assert all(torch.equal(sa[i][k], sb[i][k]) for i in sa for k in sa[i])
+    for x, y in ((va.obs_rms, vb.obs_rms), (va.ret_rms, vb.ret_rms)):
+        assert np.array_equal(x.mean, y.mean) and np.array_equal(x.var, y.var)
+        assert x.count == y.count
