@@ -24,16 +24,31 @@ The default gains (``wn = 2.5 rad/s``, ``zeta = 0.9``, integrating within
 the nominal plant, and no steady-state error with the alternative parameter
 set of plant.md (``K_sp = 0.0130``, ``D_p = 0.00172``) or a 40 % larger
 ``k_f``.
+
+Two simpler controllers to compare it with:
+
+* :class:`VoltagePID`: a plain PID on the voltage, no feed-forward, no thrust inversion,
+  the same saturation and conditional-integration anti-windup.
+* :class:`Prefiltered`: any controller behind a first-order setpoint prefilter.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from .plant import Aero2Params
 
-__all__ = ["PIDGains", "PitchPID", "equilibrium_voltage", "rotor_gain"]
+__all__ = [
+    "PIDGains",
+    "PitchPID",
+    "Prefiltered",
+    "VoltagePID",
+    "VoltagePIDGains",
+    "equilibrium_voltage",
+    "rotor_gain",
+]
 
 
 def rotor_gain(p: Aero2Params) -> float:
@@ -121,3 +136,97 @@ class PitchPID:
             if abs(error) < g.integral_band:
                 self.integral += error * self.dt
         return u
+
+
+@dataclass(frozen=True)
+class VoltagePIDGains:
+    """Gains of the plain voltage PID ``u = kp e + ki integral(e) - kd omega`` [V]."""
+
+    kp: float
+    """proportional gain [V/rad]"""
+    ki: float
+    """integral gain [V/(rad s)]"""
+    kd: float
+    """derivative gain on the measured pitch rate [V s/rad]"""
+
+
+class VoltagePID:
+    """A plain discrete PID on the voltage, saturating, with conditional-integration anti-windup.
+
+    ``u = kp e + ki I - kd omega`` with ``e = theta_ref - theta`` [rad] and ``I`` the forward-Euler
+    integral of ``e`` over the previous samples [rad s], clipped to ``[-u_max, u_max]``. While
+    the unclipped ``u`` is at or beyond the limit in the direction of the error, ``I`` is held;
+    otherwise ``I += e dt`` after the output is computed. No feed-forward and no thrust
+    inversion: the loop gain of the quadratic thrust map vanishes at ``u = 0``.
+
+    Args:
+        dt: sample time [s].
+        gains: the gains.
+        u_max: the voltage limit [V] (the plant's, 24 V).
+    """
+
+    def __init__(self, dt: float, gains: VoltagePIDGains, u_max: float = 24.0):
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        for name in ("kp", "ki", "kd"):
+            value = getattr(gains, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"VoltagePIDGains.{name} must be finite and >= 0, got {value!r}")
+        if not (u_max > 0 and math.isfinite(u_max)):
+            raise ValueError(f"u_max must be a positive voltage, got {u_max!r}")
+        self.dt = float(dt)
+        self.gains = gains
+        self.u_max = float(u_max)
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the integrator."""
+        self.integral = 0.0
+
+    def __call__(self, theta: float, omega: float, theta_ref: float) -> float:
+        """The voltage [V] for this sample."""
+        g = self.gains
+        error = theta_ref - theta
+        u = g.kp * error + g.ki * self.integral - g.kd * omega
+        if abs(u) >= self.u_max and math.copysign(1.0, u) == math.copysign(1.0, error):
+            return math.copysign(self.u_max, u)  # saturated toward the error: hold
+        self.integral += error * self.dt
+        return min(max(u, -self.u_max), self.u_max)
+
+
+class Prefiltered:
+    """A controller behind a first-order setpoint prefilter of time constant ``tau`` [s].
+
+    The controller sees ``r_f[k] = a r_f[k-1] + (1 - a) theta_ref[k]`` with
+    ``a = exp(-dt / tau)`` (the exact zero-order-hold discretization of ``tau r_f' = r - r_f``)
+    instead of the reference; ``r_f[-1]`` is the pitch measured at the first sample of the
+    episode, so the first setpoint step is filtered too.
+
+    Args:
+        controller: ``u = controller(theta, omega, theta_ref)`` [V]; its ``reset()``, if any,
+            is called by :meth:`reset`.
+        tau: prefilter time constant [s] (> 0).
+        dt: sample time [s].
+    """
+
+    def __init__(self, controller: Callable[[float, float, float], float], tau: float, dt: float):
+        if not (tau > 0 and math.isfinite(tau)):
+            raise ValueError(f"tau must be a positive number of seconds, got {tau!r}")
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        self.controller = controller
+        self.tau = float(tau)
+        self.a = math.exp(-float(dt) / self.tau)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the filter state and reset the controller."""
+        self.filtered: float | None = None
+        if hasattr(self.controller, "reset"):
+            self.controller.reset()
+
+    def __call__(self, theta: float, omega: float, theta_ref: float) -> float:
+        """The controller's voltage [V] for the filtered reference."""
+        start = theta if self.filtered is None else self.filtered
+        self.filtered = self.a * start + (1.0 - self.a) * theta_ref
+        return self.controller(theta, omega, self.filtered)
