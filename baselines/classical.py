@@ -56,7 +56,7 @@ CONTROLLER_KINDS: tuple[str, ...] = ("pid_ff", "pid_v", "lqi", "zero")
 _PARAMS: dict[str, tuple[str, ...]] = {
     "pid_ff": ("kp", "ki", "kd", "integral_band"),
     "pid_v": ("kp", "ki", "kd"),
-    "lqi": ("r", "q_z", "integral_band", "scheduled"),
+    "lqi": ("r", "q_omega", "q_z", "integral_band", "scheduled"),
     "zero": (),
 }
 _PREFILTERED = ("pid_ff", "pid_v")
@@ -79,7 +79,7 @@ def make_controller(kind: str, params: Mapping[str, float], env_config: EnvConfi
         kind: one of :data:`CONTROLLER_KINDS`.
         params: its parameters by name (``"pid_ff"``: ``kp`` [1/s^2], ``ki`` [1/s^3], ``kd``
             [1/s], ``integral_band`` [rad]; ``"pid_v"``: ``kp`` [V/rad], ``ki`` [V/(rad s)],
-            ``kd`` [V s/rad]; ``"lqi"``: ``r``, ``q_z``, ``integral_band`` [rad], ``scheduled``
+            ``kd`` [V s/rad]; ``"lqi"``: ``r``, ``q_omega``, ``q_z``, ``integral_band`` [rad], ``scheduled``
             (0 or 1), see :mod:`baselines.lqr`; ``"zero"``: none), and for a PID optionally
             ``tau_prefilter`` [s].
         env_config: the env the controller drives (its ``dt`` and fixed plant parameters).
@@ -110,7 +110,7 @@ def make_controller(kind: str, params: Mapping[str, float], env_config: EnvConfi
     else:
         from .lqr import LQIController, LQIWeights
 
-        weights = LQIWeights(params["r"], params["q_z"])
+        weights = LQIWeights(params["r"], params["q_z"], params["q_omega"])
         return LQIController(dt, weights, params["integral_band"], bool(params["scheduled"]), plant)
     if "tau_prefilter" in params:
         c = Prefiltered(c, params["tau_prefilter"], dt)

@@ -11,7 +11,7 @@ about the reference ``r`` (the feed-forward cancels ``K_sp sin r``; rotor lag ne
 
 discretized with a zero-order hold at the env's ``dt``, and augmented with the controller's
 integral ``z[k+1] = z[k] + dt e[k]`` (forward Euler, as the PID integrates). The state
-``x = (e, omega, z)`` and the cost ``sum e^2 + q_z z^2 + r v^2`` give the gain
+``x = (e, omega, z)`` and the cost ``sum e^2 + q_omega omega^2 + q_z z^2 + r v^2`` give the gain
 ``K = (r + B' P B)^-1 B' P A`` of the discrete algebraic Riccati equation
 (:func:`scipy.linalg.solve_discrete_are`); ``v = -K x`` is a PID with ``kp = K_e``,
 ``kd = K_omega``, ``ki = K_z`` (torque space, :class:`twin.control.PIDGains`), run by
@@ -19,7 +19,7 @@ integral ``z[k+1] = z[k] + dt e[k]`` (forward Euler, as the PID integrates). The
 (``integral_band``). Scheduled, the gains follow ``cos(theta_ref)`` (interpolated on a 10-degree
 grid of ``|theta_ref|``); else they are those of 0 deg.
 
-:func:`lqi_front` sweeps the input weight ``r`` (and ``q_z``, the band) on a grid, scores
+:func:`lqi_front` sweeps the input weight ``r`` (and ``q_omega``, ``q_z``, the band) on a grid, scores
 every design on validation and the non-dominated ones on the test set.
 """
 
@@ -61,18 +61,27 @@ _SCHEDULE_DEG: tuple[float, ...] = tuple(float(d) for d in range(0, 91, 10))
 
 @dataclass(frozen=True)
 class LQIWeights:
-    """The cost ``sum e^2 + q_z z^2 + r v^2`` (``e`` [rad], ``z`` [rad s], ``v`` [rad/s^2])."""
+    """The cost ``sum e^2 + q_omega omega^2 + q_z z^2 + r v^2`` per step.
+
+    ``e`` [rad], ``omega`` [rad/s], ``z`` [rad s], ``v`` [rad/s^2]; the error's weight is 1.
+    """
 
     r: float
-    """the input weight [s^4]"""
+    """the input weight [s^4] (> 0)"""
     q_z: float
-    """the integral's weight [1/s^2]"""
+    """the integral's weight [1/s^2] (> 0: the integrator's mode must be seen by the cost)"""
+    q_omega: float = 0.0
+    """the pitch rate's weight [s^2] (>= 0): more damping"""
 
     def __post_init__(self) -> None:
-        for name in ("r", "q_z"):
+        for name in ("r", "q_z", "q_omega"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise BaselineInputError(f"LQIWeights.{name}", f"must be positive, got {value!r}")
+            low_ok = value >= 0 if name == "q_omega" else value > 0
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and low_ok):
+                raise BaselineInputError(
+                    f"LQIWeights.{name}",
+                    f"must be {'>= 0' if name == 'q_omega' else 'positive'}, got {value!r}",
+                )
 
 
 def dlqr(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -141,7 +150,7 @@ def _gains(
     weights: LQIWeights, dt: float, theta_ref: float, params: Aero2Params
 ) -> tuple[float, float, float]:
     a, b = torque_space_model(dt, theta_ref, params)
-    k = dlqr(a, b, np.diag([1.0, 0.0, weights.q_z]), np.array([[weights.r]]))[0]
+    k = dlqr(a, b, np.diag([1.0, weights.q_omega, weights.q_z]), np.array([[weights.r]]))[0]
     return float(k[0]), float(k[2]), float(k[1])
 
 
@@ -208,8 +217,9 @@ def lqi_front(
     *,
     scheduled: bool = True,
     r_values: Sequence[float] = R_VALUES,
+    q_omega_values: Sequence[float] = (0.0, 0.1, 1.0),
     q_z_values: Sequence[float] = (0.01, 0.1, 1.0),
-    integral_bands: Sequence[float] = (0.05, 0.2, 1.5),
+    integral_bands: Sequence[float] = (0.05, 0.2),
     include_zero: bool = True,
 ) -> ClassicalFront:
     """Sweep the LQI's weights on a grid, score each design on validation, the front on test.
@@ -218,6 +228,7 @@ def lqi_front(
         env_config: any config of the plant.
         scheduled: gain-schedule on the reference (else the 0-deg design).
         r_values: the input weights swept [s^4].
+        q_omega_values: the pitch-rate weights swept [s^2].
         q_z_values: the integral weights swept [1/s^2].
         integral_bands: the anti-windup bands swept [rad].
         include_zero: ``u = 0`` is a candidate too.
@@ -226,15 +237,22 @@ def lqi_front(
         The validation non-dominated designs, each scored on ``test-v1`` (``seed`` None: the
         grid is deterministic).
     """
-    grid = [(r, q, band) for r in r_values for q in q_z_values for band in integral_bands]
+    grid = [
+        (r, qw, qz, band)
+        for r in r_values
+        for qw in q_omega_values
+        for qz in q_z_values
+        for band in integral_bands
+    ]
     if not grid:
         raise BaselineInputError("r_values", "the grid is empty")
     t0 = time.perf_counter()
     candidates, steps = [], 0
-    for r, q, band in grid:
+    for r, qw, qz, band in grid:
         params = {
             "r": float(r),
-            "q_z": float(q),
+            "q_omega": float(qw),
+            "q_z": float(qz),
             "integral_band": float(band),
             "scheduled": float(scheduled),
         }
@@ -255,6 +273,7 @@ def lqi_front(
         prefilter=False,
         bounds={
             "r": (min(r_values), max(r_values)),
+            "q_omega": (min(q_omega_values), max(q_omega_values)),
             "q_z": (min(q_z_values), max(q_z_values)),
             "integral_band": (min(integral_bands), max(integral_bands)),
         },
@@ -262,5 +281,5 @@ def lqi_front(
         seed=None,
         search_env_steps=steps,
         search_seconds=search_seconds,
-        extra={"scheduled": scheduled, "grid": "r x q_z x integral_band"},
+        extra={"scheduled": scheduled, "grid": "r x q_omega x q_z x integral_band"},
     )

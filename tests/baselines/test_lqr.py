@@ -96,11 +96,15 @@ def test_the_schedule_interpolates_between_its_grid_points():
 def test_bad_weights_are_named():
     with pytest.raises(BaselineInputError, match="LQIWeights.r: must be positive"):
         LQIWeights(0.0, 1.0)
+    with pytest.raises(BaselineInputError, match="LQIWeights.q_omega: must be >= 0"):
+        LQIWeights(1.0, 1.0, -0.1)
 
 
 def test_a_tiny_grid_gives_a_scored_front(twin_fmu):
     cfg = EnvConfig(alpha=0.0, fmu=str(twin_fmu))
-    front = lqi_front(cfg, r_values=(0.01, 1.0), q_z_values=(0.1,), integral_bands=(0.1,))
+    front = lqi_front(
+        cfg, r_values=(0.01, 1.0), q_omega_values=(0.0,), q_z_values=(0.1,), integral_bands=(0.1,)
+    )
     assert front.kind == "lqi" and front.seed is None and front.budget == {"evaluations": 2}
     assert front.search_env_steps == 3 * 800  # two designs and u = 0
     f = front.objectives(VALIDATION_NAME)
