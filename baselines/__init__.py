@@ -1,0 +1,8 @@
+"""baselines: the fronts every policy front is scored against.
+
+The optimal-control limit fronts (:mod:`baselines.open_loop`, :mod:`baselines.mpc`) are
+computed from the twin's own equations (:mod:`baselines.step_map`) with CasADi and IPOPT;
+``import baselines`` does not import casadi (the modules that need it import it), torch or Ax.
+"""
+
+__all__: list[str] = []
