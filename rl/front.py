@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from records import (
+    refuse_links,
     FRONTS_DIR,
     FrontPoint,
     FrontRecord,
@@ -206,6 +207,7 @@ def evaluate_front(
     from .trial_plan import training_env_config
 
     d = Path(trial_dir)
+    refuse_links(d, "trial folder")  # what it writes (traces, the record) stays inside
     request = read_request(d)
     result = read_result(d)
     if not _LABEL.match(label):

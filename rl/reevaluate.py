@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from records import (
+    refuse_links,
     ActuatorMetrics,
     TrialResult,
     read_request,
@@ -76,6 +77,7 @@ def evaluate_trial(
     from .trial_plan import training_env_config
 
     d = Path(trial_dir)
+    refuse_links(d, "trial folder")  # what it writes (traces, the record) stays inside
     request = read_request(d)
     result = read_result(d)
     fmu_s = str(Path(fmu).resolve()) if fmu is not None else None

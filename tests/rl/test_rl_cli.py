@@ -287,3 +287,32 @@ def test_pickles_beside_the_policy_files_are_never_read(saved_trial, tmp_path):
     assert p.returncode == 0, out
     assert json.loads(out.splitlines()[-1]) == read_result(saved_trial).objectives.model_dump()
     assert not marker.exists()
+
+
+@pytest.mark.parametrize(
+    "command", [("evaluate", "--label", "again"), ("evaluate-front", "--alphas", "0,1")]
+)
+def test_evaluations_write_nothing_through_a_link_in_the_trial_folder(
+    saved_trial, tmp_path, command
+):
+    """A trial folder from elsewhere holding a link (here ``fronts/`` and the trace an
+    evaluation would write) is refused with one line naming the link, exit 2, nothing written."""
+    import shutil
+
+    d = tmp_path / "trial"
+    shutil.copytree(saved_trial, d)
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "precious.csv").write_text("keep me\n")
+    shutil.rmtree(d / "fronts", ignore_errors=True)
+    (d / "fronts").symlink_to(outside)
+    (d / "validation_trace.again.csv").symlink_to(outside / "precious.csv")
+    before = (d / "result.json").read_bytes()
+    p = rl_command(command[0], str(d), *command[1:])
+    out, _ = p.communicate(timeout=120)
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(lines) == 1, out
+    assert "symbolic link" in lines[0] and str(d) in lines[0]
+    assert [x.name for x in outside.iterdir()] == ["precious.csv"]
+    assert (outside / "precious.csv").read_text() == "keep me\n"
+    assert (d / "result.json").read_bytes() == before
