@@ -1,0 +1,91 @@
+"""``python -m baselines``: build the baseline fronts of a plant (``make baselines``).
+
+    python -m baselines build [--only pid-ff,lqi,...] [--out runs/baselines] [--fmu P.fmu]
+                              [--cache DIR]
+    python -m baselines list
+
+``build`` writes one :class:`records.BaselineFront` per front into ``--out`` and prints a
+table (the tracking error at 1, 2, 4 and 6 W on the test set, the points, the env steps,
+the wall time, whether it came from the cache); progress goes to stderr. A second build of
+the same plant takes its fronts from the cache (:mod:`baselines.build`). Exit status: 0
+done, 2 bad arguments, 1 a failed build (what was finished stays in the cache).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+
+__all__ = ["main"]
+
+_POWERS_W = (1.0, 2.0, 4.0, 6.0)
+
+
+def _parser() -> argparse.ArgumentParser:
+    from .build import DEFAULT_FRONTS
+
+    ap = argparse.ArgumentParser(prog="python -m baselines", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    b = sub.add_parser("build", help="build (or take from the cache) the baseline fronts")
+    b.add_argument(
+        "--only",
+        default=",".join(DEFAULT_FRONTS),
+        help=f"comma-separated fronts (default: all: {','.join(DEFAULT_FRONTS)})",
+    )
+    b.add_argument("--out", default="runs/baselines", help="folder for <name>.json records")
+    b.add_argument("--fmu", default=None, help="the plant's FMU (default: the built-in twin)")
+    b.add_argument("--cache", default=None, help="cache folder (default: the user's cache)")
+    sub.add_parser("list", help="the fronts build knows")
+    return ap
+
+
+def _error_at(points: list[tuple[float, float]], power_w: float) -> float:
+    from records import non_dominated
+
+    nd = sorted((points[i] for i in non_dominated(points)), key=lambda p: p[1])
+    if not nd or not nd[0][1] <= power_w <= nd[-1][1]:
+        return math.nan
+    import numpy as np
+
+    return float(np.interp(power_w, [p[1] for p in nd], [p[0] for p in nd]))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    from .build import FRONTS, build_fronts
+    from .errors import BaselineError, BaselineInputError
+
+    if args.command == "list":
+        for spec in FRONTS.values():
+            print(f"{spec.name:10s} {spec.kind:9s} {spec.title}")
+        return 0
+    names = [n.strip() for n in args.only.split(",") if n.strip()]
+    try:
+        results = build_fronts(
+            names,
+            out=args.out,
+            fmu=args.fmu,
+            cache=args.cache,
+            progress=lambda line: print(line, file=sys.stderr, flush=True),
+        )
+    except BaselineInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except (BaselineError, OSError) as exc:
+        print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+    head = " | ".join(f"err@{w:g}W" for w in _POWERS_W)
+    print(f"| front | points | {head} | env steps | seconds | |")
+    print("|---|---:|" + "---:|" * len(_POWERS_W) + "---:|---:|---|")
+    for r in results:
+        pts = r.record.test_objectives
+        cells = " | ".join(
+            "-" if math.isnan(e := _error_at(pts, w)) else f"{e:.2f}" for w in _POWERS_W
+        )
+        print(
+            f"| {r.record.name} | {len(pts)} | {cells} | {r.record.env_steps} | "
+            f"{r.record.seconds:.0f} | {'cached' if r.cached else 'built'} |"
+        )
+    return 0
