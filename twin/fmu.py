@@ -24,7 +24,6 @@ import tempfile
 import weakref
 import zipfile
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,10 +38,10 @@ from .errors import (
 )
 from .fmu_binding import Binding
 from .fmu_log import LogSink, fmi2_callbacks, fmi3_logger, release
+from .fmu_variable import Variable
 
 __all__ = ["FMU", "Binding", "Variable", "fmpy_version", "validate_fmu"]
 
-_REAL_TYPES = {"Real", "Float64", "Float32"}
 log = logging.getLogger(__name__)
 # Instances left in a fatal state are never freed (see _cleanup); their slave
 # objects (library, callbacks struct, logger) are kept for the process's lifetime.
@@ -86,24 +85,6 @@ class _Lifecycle:
     def __init__(self) -> None:
         self.phase = "none"
         self.log_key: int | None = None
-
-
-@dataclass(frozen=True)
-class Variable:
-    """One model variable as the model description declares it."""
-
-    name: str
-    value_reference: int
-    type: str
-    causality: str
-    variability: str | None
-    unit: str | None
-    description: str | None
-    start: Any
-
-    @property
-    def is_real(self) -> bool:
-        return self.type in _REAL_TYPES
 
 
 def fmpy_version() -> str:

@@ -8,14 +8,33 @@ from __future__ import annotations
 
 import ctypes
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from .errors import FMUCallError
-
-if TYPE_CHECKING:
-    from .fmu import FMU, Variable
+from .fmu_variable import Variable
 
 __all__ = ["Binding"]
+
+
+class _Adapter(Protocol):
+    """What a binding uses of the :class:`twin.fmu.FMU` that made it: the adapter's own state.
+
+    A protocol rather than the class, so that this module stays below :mod:`twin.fmu`.
+    """
+
+    _slave: Any
+    _life: Any
+    _label: str
+    time: float
+
+    @property
+    def is_fmi3(self) -> bool: ...
+
+    def _check_alive(self, call: str) -> None: ...
+
+    def _not_initialized(self) -> str: ...
+
+    def _wrap(self, call: str, exc: Exception) -> FMUCallError: ...
 
 
 class _StatusError(RuntimeError):
@@ -59,7 +78,7 @@ class Binding:
     :class:`FMUCallError` with the simulation time).
     """
 
-    def __init__(self, fmu: FMU, inputs: Sequence[Variable], outputs: Sequence[Variable]):
+    def __init__(self, fmu: _Adapter, inputs: Sequence[Variable], outputs: Sequence[Variable]):
         self._fmu = fmu
         self.inputs = [v.name for v in inputs]
         self.outputs = [v.name for v in outputs]
