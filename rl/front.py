@@ -203,8 +203,7 @@ def evaluate_front(
     """
     from .evaluate import validation_env_config
     from .policy_io import PICKLE_FILES, POLICY_FILE
-    from .trial import _fmu_file, build_env_config, package_versions
-    from .trial_plan import training_env_config
+    from .trial_config import _fmu_file, build_env_config, package_versions, training_env_config
 
     d = Path(trial_dir)
     refuse_links(d, "trial folder")  # what it writes (traces, the record) stays inside

@@ -73,8 +73,7 @@ def evaluate_trial(
     from .actuator import amplifier_limits
     from .evaluate import rollout, validation_env_config
     from .train import load_policy
-    from .trial import build_env_config
-    from .trial_plan import training_env_config
+    from .trial_config import build_env_config, training_env_config
 
     d = Path(trial_dir)
     refuse_links(d, "trial folder")  # what it writes (traces, the record) stays inside
@@ -106,7 +105,7 @@ def evaluate_trial(
     trace.to_csv(d / trace_file)
     sha = None
     if env_cfg.backend == "fmu":
-        from .trial import _fmu_file
+        from .trial_config import _fmu_file
 
         sha = sha256_file(_fmu_file(env_cfg))
     entry = {

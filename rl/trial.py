@@ -22,7 +22,6 @@ from records import (
     TRACE_FILE,
     ActuatorMetrics,
     RecordError,
-    TrainConfigError,
     TrialError,
     TrialRequest,
     TrialResult,
@@ -34,18 +33,25 @@ from records import (
     utc_now,
     write_result,
 )
-from records import package_versions as _package_versions
 
-from .config import TrainConfig
 from .errors import (
     FMUChecksumError,
-    TrialConfigError,
     TrialInterrupted,
     VariableMapChecksumError,
 )
 from .stopping import StopFlag
+from .trial_config import (
+    _fmu_file,
+    _variable_map_file,
+    build_env_config,
+    build_train_config,
+    numeric_kernels,
+    package_versions,
+)
 from .trial_plan import plan_trial
 
+# build_env_config, build_train_config, package_versions and numeric_kernels live in
+# rl/trial_config.py (below rl.trial, rl.trial_plan and rl.front) and are re-exported here
 __all__ = [
     "build_env_config",
     "build_train_config",
@@ -56,131 +62,9 @@ __all__ = [
 
 log = logging.getLogger("rl")
 
-_PACKAGES = (
-    "aero2-mobo-rl",
-    "stable-baselines3",
-    "torch",
-    "gymnasium",
-    "numpy",
-    "numba",
-    "fmpy",
-    "pythonfmu",
-    "pydantic",
-)
-_ENV_OWNED = ("alpha", "fmu", "variable_map", "wear_weight")
-
-
-def package_versions() -> dict[str, str]:
-    """Versions of Python and of the packages a trial's numbers depend on, and the CPU
-    kernels they run (:func:`numeric_kernels`)."""
-    return {**_package_versions(_PACKAGES), **numeric_kernels()}
-
-
-def numeric_kernels() -> dict[str, str]:
-    """The CPU kernels a training's arithmetic runs, which its numbers depend on bit for bit.
-
-    OpenBLAS chooses its kernels for the CPU model when it loads (``OPENBLAS_CORETYPE``
-    overrides that), and torch's CPU operators dispatch on the CPU's vector extensions;
-    other kernels sum in another order, and a training diverges from the first differing
-    bit. ``blas``: numpy's BLAS, its version and kernels (threadpoolctl, a dependency of
-    botorch); ``torch_cpu``: torch's CPU capability, when torch is loaded. Entries that
-    cannot be read are left out.
-    """
-    out: dict[str, str] = {}
-    try:
-        import numpy as np
-        from threadpoolctl import threadpool_info
-    except ImportError:  # pragma: no cover - both are dependencies
-        return out
-    libs = [lib for lib in threadpool_info() if lib.get("user_api") == "blas"]
-    home = str(Path(np.__file__).resolve().parent)  # numpy's own, not scipy's or torch's
-    own = [lib for lib in libs if str(lib.get("filepath", "")).startswith(home)] or libs
-    if own:
-        lib = own[0]
-        parts = (lib.get("internal_api"), lib.get("version"), lib.get("architecture"))
-        out["blas"] = " ".join(str(x) for x in parts if x)
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        with contextlib.suppress(Exception):
-            out["torch_cpu"] = str(torch.backends.cpu.get_cpu_capability())
-    return out
-
 
 def _peak_rss_mb() -> float:
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1)  # Linux: KiB
-
-
-def build_env_config(
-    request: TrialRequest, fmu: str | None = None, variable_map: str | None = None
-) -> Any:
-    """The training :class:`twin.env.EnvConfig` of a request.
-
-    ``request.env`` holds EnvConfig fields; ``alpha``, ``fmu`` and
-    ``variable_map`` come from the request's top level (``fmu`` /
-    ``variable_map`` arguments override them, for re-evaluation), and
-    ``wear_weight`` from the request's reward weights (``weights["wear"]``;
-    the env's tracking weight is then ``1 - alpha - wear_weight``, the
-    request's ``weights["tracking"]``).
-
-    Raises:
-        TrialConfigError: a bad env field (``field`` is ``"env.<name>"``), or
-            ``env`` repeats a top-level field with another value.
-    """
-    from twin.env import EnvConfig
-
-    d = dict(request.env)
-    top = {
-        "alpha": request.alpha,
-        "fmu": fmu or request.fmu,
-        "variable_map": variable_map or request.variable_map,
-        "wear_weight": request.reward_weights["wear"],
-    }
-    for key in _ENV_OWNED:
-        if key in d and d[key] != top[key] and not (fmu or variable_map):
-            source = "weights.wear" if key == "wear_weight" else f"top-level {key}"
-            raise TrialConfigError(
-                f"env.{key}", f"{d[key]!r} conflicts with the request's {source} {top[key]!r}"
-            )
-        d[key] = top[key]
-    try:
-        return EnvConfig.from_dict(d)
-    except TrialConfigError:
-        raise
-    except (TypeError, ValueError) as exc:
-        name = getattr(exc, "field", None) or getattr(exc, "key", None)
-        raise TrialConfigError(f"env.{name}" if name else "env", str(exc)) from exc
-
-
-def build_train_config(request: TrialRequest) -> TrainConfig:
-    """The resolved :class:`TrainConfig` of a request.
-
-    Raises:
-        TrialConfigError: a bad train field (``field`` is ``"train.<name>"``).
-    """
-    try:
-        return TrainConfig.from_dict(request.train, prefix="train.")
-    except TrainConfigError as exc:
-        raise TrialConfigError(exc.field, exc.reason) from None
-
-
-def _fmu_file(env_cfg: Any) -> Path | None:
-    """The FMU the env will load (``None`` for the pure-Python backend)."""
-    if getattr(env_cfg, "backend", "fmu") != "fmu":
-        return None
-    if env_cfg.fmu is not None:
-        return Path(env_cfg.fmu)
-    from twin.build import default_fmu_path
-
-    return default_fmu_path()
-
-
-def _variable_map_file(env_cfg: Any, fmu: Path) -> Path:
-    """The variable map the env will use, as twin resolves it (explicit, else beside the FMU,
-    else the built-in one). Raises twin's ``VariableMapError`` for a missing or bad map."""
-    from twin.simulator import resolve_fmu
-
-    _, vmap = resolve_fmu(fmu, env_cfg.variable_map)
-    return Path(vmap.source).resolve()
 
 
 def _error(exc: BaseException) -> TrialError:

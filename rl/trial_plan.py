@@ -12,7 +12,6 @@ request gives an empty plan: nothing changes for it.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -29,31 +28,10 @@ from records import (
 )
 
 from .errors import TrialConfigError
+from .trial_config import training_env_config
 
+# training_env_config lives in rl/trial_config.py (below rl.front) and is re-exported here
 __all__ = ["TrialPlan", "plan_trial", "training_env_config"]
-
-
-def training_env_config(request: TrialRequest, env_cfg: Any) -> Any:
-    """``env_cfg`` as a conditioned request trains on it: ``observe_alpha`` turned on (and
-    ``observe_wear`` for ``distribution = "simplex"``).
-
-    Raises:
-        TrialConfigError: a conditioned request sets ``env.observe_alpha`` (or, on the
-            simplex, ``env.observe_wear``) to false.
-    """
-    if request.conditioning is None:
-        return env_cfg
-    if request.env.get("observe_alpha") is False:
-        raise TrialConfigError(
-            "env.observe_alpha", "a conditioned trial observes alpha; drop the field or set true"
-        )
-    simplex = request.conditioning.get("distribution") == "simplex"
-    if simplex and request.env.get("observe_wear") is False:
-        raise TrialConfigError(
-            "env.observe_wear",
-            "a trial conditioned on the simplex observes the wear weight; drop the field or set true",
-        )
-    return dataclasses.replace(env_cfg, observe_alpha=True, observe_wear=simplex)
 
 
 @dataclass(frozen=True)
