@@ -14,7 +14,7 @@ A classical front is a set of controllers of one kind, chosen on the validation 
 
 The kinds (``CONTROLLER_KINDS``): ``"pid_ff"`` (:class:`twin.control.PitchPID`, PID in torque
 space with gravity feed-forward), ``"pid_v"`` (:class:`twin.control.VoltagePID`), ``"lqi"``
-(:class:`baselines.lqr.LQIController`) and ``"zero"`` (``u = 0``: no power, the error is the
+(:class:`baselines.lqi.LQIController`) and ``"zero"`` (``u = 0``: no power, the error is the
 mean ``|theta_ref|``). A parameter ``tau_prefilter`` [s] puts a PID behind a first-order
 setpoint prefilter (:class:`twin.control.Prefiltered`).
 """
@@ -80,7 +80,7 @@ def make_controller(kind: str, params: Mapping[str, float], env_config: EnvConfi
         params: its parameters by name (``"pid_ff"``: ``kp`` [1/s^2], ``ki`` [1/s^3], ``kd``
             [1/s], ``integral_band`` [rad]; ``"pid_v"``: ``kp`` [V/rad], ``ki`` [V/(rad s)],
             ``kd`` [V s/rad]; ``"lqi"``: ``r``, ``q_omega``, ``q_z``, ``integral_band`` [rad], ``scheduled``
-            (0 or 1), see :mod:`baselines.lqr`; ``"zero"``: none), and for a PID optionally
+            (0 or 1), see :mod:`baselines.lqi`; ``"zero"``: none), and for a PID optionally
             ``tau_prefilter`` [s].
         env_config: the env the controller drives (its ``dt`` and fixed plant parameters).
 
@@ -108,7 +108,7 @@ def make_controller(kind: str, params: Mapping[str, float], env_config: EnvConfi
     elif kind == "pid_v":
         c = VoltagePID(dt, VoltagePIDGains(params["kp"], params["ki"], params["kd"]), plant.u_max)
     else:
-        from .lqr import LQIController, LQIWeights
+        from .lqi import LQIController, LQIWeights
 
         weights = LQIWeights(params["r"], params["q_z"], params["q_omega"])
         return LQIController(dt, weights, params["integral_band"], bool(params["scheduled"]), plant)
