@@ -26,10 +26,11 @@ DENSE_SEEDS  ?= 5
 EXECUTOR   ?= local
 ADDRESS    ?= auto
 
-.PHONY: help venv test test-fast lint twin sweep sweep-grid sweep-mobo compare report benchmark bench repeat dense clean
+.PHONY: help venv test test-fast lint twin baselines fronts sweep sweep-grid sweep-mobo compare report benchmark bench repeat dense clean
 
 help:
 	@echo "make twin         build + validate the FMU, run the 80 s validation profile under PID, plot"
+	@echo "make baselines    the PID, LQI, NMPC and open-loop limit fronts on the test set (cached by plant)"
 	@echo "make sweep-grid   the paper's 11-point grid over alpha (real PPO)"
 	@echo "make sweep-mobo   the paper's MOBO sweep: 5 Sobol + 6 qLogNEHVI trials (real PPO)"
 	@echo "make sweep        any strategy, STRATEGY=grid|grid-coarse|mobo|extremes|ols|mobo-extremes|conditioned (runs/<name>, CONFIG=study.toml)"
@@ -62,6 +63,11 @@ lint: $(STAMP)
 
 twin: $(STAMP)
 	$(BIN)/python -m twin run --out runs/twin
+
+# The PID, LQI, NMPC and open-loop limit fronts of the built-in twin, scored on test-v1, cached
+# by plant (a second run is instant): runs/baselines/<name>.json.
+baselines: $(STAMP)
+	$(BIN)/python -m baselines build --out runs/baselines
 
 sweep: $(STAMP)
 	$(BIN)/python -m mobo sweep --strategy $(STRATEGY) --study $(STUDY) --workers $(WORKERS) $(if $(CONFIG),--config $(CONFIG))

@@ -45,7 +45,6 @@ from records import (
     BaselineFront,
     BaselinePoint,
     ScoredOn,
-    SetObjectives,
     non_dominated,
     read_baseline,
     set_objectives,

@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 from records import (
-    refuse_links,
     FRONTS_DIR,
     FrontPoint,
     FrontRecord,
@@ -33,6 +32,7 @@ from records import (
     parse_alphas,
     read_request,
     read_result,
+    refuse_links,
     sha256_file,
     simplex_eval_points,
     utc_now,

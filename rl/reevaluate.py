@@ -24,11 +24,11 @@ from pathlib import Path
 from typing import Any
 
 from records import (
-    refuse_links,
     ActuatorMetrics,
     TrialResult,
     read_request,
     read_result,
+    refuse_links,
     sha256_file,
     update_result,
     utc_now,

@@ -45,7 +45,6 @@ from .trial_config import (
     _variable_map_file,
     build_env_config,
     build_train_config,
-    numeric_kernels,
     package_versions,
 )
 from .trial_plan import plan_trial
