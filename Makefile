@@ -79,7 +79,7 @@ sweep-mobo: $(STAMP)
 	$(BIN)/python -m mobo sweep --strategy mobo --study $(STUDY_MOBO) --workers $(WORKERS)
 
 compare report: $(STAMP)
-	$(BIN)/python -m mobo compare $(STUDY_GRID) $(STUDY_MOBO) --out runs/report
+	$(BIN)/python -m mobo compare $(STUDY_GRID) $(STUDY_MOBO) --out runs/report $(if $(wildcard runs/baselines/*.json),--baselines $(wildcard runs/baselines/*.json))
 
 repeat: $(STAMP)
 	$(BIN)/python -m mobo repeat --strategies $(STRATEGIES) --repeats $(REPEATS) --workers $(WORKERS) --executor $(EXECUTOR) --address $(ADDRESS) $(if $(REPLAY),--replay $(REPLAY))

@@ -230,7 +230,9 @@ def build_fronts(
         else:
             t0 = time.perf_counter()
             record = _BUILDERS[spec.kind](spec, settings, cfg, on, root / f"{stem}.jsonl", say)
-            record = record.model_copy(update={"seconds": time.perf_counter() - t0})
+            # the wall time of the build; for a resumed limit front, at least its solves'
+            seconds = max(time.perf_counter() - t0, record.config.get("solve_seconds", 0.0))
+            record = record.model_copy(update={"seconds": seconds})
             write_baseline(path, record)
             record = read_baseline(path)  # what a later build reads back
         dest = path
@@ -472,7 +474,8 @@ def _mpc(spec, settings, cfg, on, work, say) -> BaselineFront:
                 },
             )
         )
-    return _record(spec, settings, on, points)
+    solve_seconds = math.fsum(p.solver["seconds"] for p in points)
+    return _record(spec, settings, on, points, config={"solve_seconds": solve_seconds})
 
 
 def _open_loop(spec, settings, cfg, on, work, say) -> BaselineFront:

@@ -26,6 +26,7 @@ import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 from .strategies import STRATEGIES
@@ -275,6 +276,12 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="replay table or CSV normalizing both studies, whatever they declare",
     )
+    c.add_argument(
+        "--baselines",
+        nargs="*",
+        default=[],
+        help="baseline front records (make baselines) to report beside the studies",
+    )
     fr = sub.add_parser(
         "fronts",
         help="every front on the held-out test set, beside the PID and the optimal-control limit",
@@ -319,7 +326,20 @@ def _sweep(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from .report import compare
 
+    if args.baselines:  # before the report: a study scored on validation only is refused
+        from .fronts_report import load_front
+
+        for s in (args.grid, args.mobo):
+            load_front(s)
     md = compare(args.grid, args.mobo, args.out, reference_front=args.reference_front)
+    if args.baselines:
+        from records import atomic_text_file
+
+        from .fronts_report import compare_section
+
+        md = md + "\n" + "\n".join(compare_section(args.grid, args.mobo, args.baselines, args.out))
+        with atomic_text_file(Path(args.out) / "report.md") as f:
+            f.write(md)
     print(md)
     return 0
 

@@ -51,6 +51,7 @@ __all__ = [
     "Front",
     "FrontsError",
     "add_raises_hv",
+    "compare_section",
     "error_at_power",
     "fronts_report",
     "load_front",
@@ -328,6 +329,20 @@ def _verdicts(summary: dict[str, Any]) -> list[str]:
                 verdict += "normalization changes the verdict"
             lines.append(f"- **{row['name']}** {verdict} (adding {c}: {text}).")
     return lines
+
+
+def compare_section(
+    grid_dir: str | Path, mobo_dir: str | Path, baselines: Sequence[str | Path], out: str | Path
+) -> list[str]:
+    """``mobo compare --baselines``: the two studies beside the baseline fronts on the test set,
+    as report lines (the fronts report goes into ``out/fronts/``).
+
+    Raises:
+        FrontsError: a study scored on validation only, or fronts that do not compare.
+    """
+    md, _ = fronts_report([grid_dir, mobo_dir, *baselines], Path(out) / "fronts")
+    body = md.split("\n", 2)[2].replace("](fronts.png)", "](fronts/fronts.png)")
+    return ["## Beside the classical controllers and the optimal-control limit", "", body]
 
 
 def fronts_report(

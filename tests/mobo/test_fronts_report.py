@@ -140,3 +140,37 @@ def test_a_study_scored_before_the_test_set_is_refused(tmp_path):
     study = make_study(tmp_path / "old", "grid", [(0.0, "grid", (3.0, 9.0))])
     with pytest.raises(FrontsError, match="no test-set objectives"):
         load_front(study.path)
+
+
+def test_compare_reports_two_studies_beside_baseline_fronts(tmp_path):
+    """``mobo compare A B --baselines ...``: Table 1 and the fronts section in one report;
+    a study scored on validation only is refused with one line and no report."""
+    import shutil
+
+    from mobo.cli import main
+
+    grid = _test_study(
+        tmp_path, [(3.0, 9.0), (5.0, 3.0), (20.0, 0.0)], [(2.0, 8.0), (4.0, 4.0), (18.0, 0.5)]
+    )
+    other = tmp_path / "other"
+    shutil.copytree(grid, other)
+    pid = _baseline(tmp_path, "pid", "pid", [(3.0, 6.0), (6.0, 2.0)])
+    lim = _baseline(tmp_path, "limit", "open_loop", [(0.5, 8.0), (1.0, 2.0), (5.0, 0.2)])
+    out = tmp_path / "report"
+    args = ["compare", str(grid), str(other), "--out", str(out), "--baselines", str(pid), str(lim)]
+    assert main(args) == 0
+    md = (out / "report.md").read_text()
+    assert "## Table 1" in md and "## Beside the classical controllers" in md
+    assert (
+        "| PID |" in md
+        and "](fronts/fronts.png)" in md
+        and (out / "fronts" / "fronts.png").is_file()
+    )
+    old = make_study(tmp_path / "old", "grid", [(0.0, "grid", (3.0, 9.0))]).path
+    assert (
+        main(
+            ["compare", str(old), str(grid), "--out", str(tmp_path / "r2"), "--baselines", str(pid)]
+        )
+        == 1
+    )
+    assert not (tmp_path / "r2" / "report.md").exists()
