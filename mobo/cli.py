@@ -282,6 +282,11 @@ def _parser() -> argparse.ArgumentParser:
         default=[],
         help="baseline front records (make baselines) to report beside the studies",
     )
+    c.add_argument(
+        "--mix",
+        action="store_true",
+        help="compare studies scored on different plants, each labelled with its plant",
+    )
     fr = sub.add_parser(
         "fronts",
         help="every front on the held-out test set, beside the PID and the optimal-control limit",
@@ -331,13 +336,14 @@ def _compare(args: argparse.Namespace) -> int:
 
         for s in (args.grid, args.mobo):
             load_front(s)
-    md = compare(args.grid, args.mobo, args.out, reference_front=args.reference_front)
+    md = compare(args.grid, args.mobo, args.out, reference_front=args.reference_front, mix=args.mix)
     if args.baselines:
         from records import atomic_text_file
 
         from .fronts_report import compare_section
 
-        md = md + "\n" + "\n".join(compare_section(args.grid, args.mobo, args.baselines, args.out))
+        section = compare_section(args.grid, args.mobo, args.baselines, args.out, mix=args.mix)
+        md = md + "\n" + "\n".join(section)
         with atomic_text_file(Path(args.out) / "report.md") as f:
             f.write(md)
     print(md)

@@ -332,7 +332,11 @@ def _verdicts(summary: dict[str, Any]) -> list[str]:
 
 
 def compare_section(
-    grid_dir: str | Path, mobo_dir: str | Path, baselines: Sequence[str | Path], out: str | Path
+    grid_dir: str | Path,
+    mobo_dir: str | Path,
+    baselines: Sequence[str | Path],
+    out: str | Path,
+    mix: bool = False,
 ) -> list[str]:
     """``mobo compare --baselines``: the two studies beside the baseline fronts on the test set,
     as report lines (the fronts report goes into ``out/fronts/``).
@@ -340,7 +344,7 @@ def compare_section(
     Raises:
         FrontsError: a study scored on validation only, or fronts that do not compare.
     """
-    md, _ = fronts_report([grid_dir, mobo_dir, *baselines], Path(out) / "fronts")
+    md, _ = fronts_report([grid_dir, mobo_dir, *baselines], Path(out) / "fronts", mix=mix)
     body = md.split("\n", 2)[2].replace("](fronts.png)", "](fronts/fronts.png)")
     return ["## Beside the classical controllers and the optimal-control limit", "", body]
 

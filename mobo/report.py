@@ -232,6 +232,35 @@ def _declared(config: Any) -> tuple[Any, Any, Any]:
     return config.ideal_point, config.nadir_point, config.reference_front
 
 
+def study_plants(study: Study) -> set[tuple[Any, ...]]:
+    """The plants (:func:`records.comparability_key` without the set) of a study's completed
+    trials; records that predate ``scored_on`` name their FMU's sha256 and power only."""
+    from records import comparability_key
+
+    out = set()
+    for r in study.records():
+        res = r.result
+        if res is None or not r.completed:
+            continue
+        if res.scored_on is not None:
+            out.add(comparability_key(res.scored_on, None)[:4])
+        else:
+            out.add((res.fmu_sha256, res.variable_map_sha256, res.power_definition, ()))
+    return out
+
+
+def plant_text(plants: set[tuple[Any, ...]]) -> str:
+    """Plants of :func:`study_plants` in words."""
+
+    def one(k: tuple[Any, ...]) -> str:
+        fmu = f"FMU {k[0][:10]}" if k[0] else "python plant"
+        vmap = f", map {k[1][:10]}" if k[1] else ""
+        params = f", params {dict(k[3])}" if k[3] else ""
+        return f"{fmu}{vmap}, power {k[2]}{params}"
+
+    return " and ".join(sorted(one(k) for k in plants)) or "no completed trial"
+
+
 def compare_basis(
     studies: list[Study], points: list[Any], reference_front: str | Path | None = None
 ) -> MetricBasis | None:
@@ -265,11 +294,14 @@ def compare(
     out: str | Path,
     reference: tuple[float, ...] | None = None,
     reference_front: str | Path | None = None,
+    mix: bool = False,
 ) -> str:
     """Build the report of a grid study against another study (MOBO or any strategy); returns the Markdown.
 
     ``reference_front`` (a replay table or CSV, :func:`mobo.normalization.load_front`)
-    normalizes both studies, whatever they declare.
+    normalizes both studies, whatever they declare. Studies whose trials were scored on
+    different plants (FMU, variable map, power definition, fixed parameters) are refused
+    unless ``mix``, which names each study's plant under Table 1.
 
     Raises:
         StudyError: the studies' reference points (or declared normalizations) differ
@@ -287,6 +319,15 @@ def compare(
             grid_dir if scoring == "test" else mobo_dir,
             f"is scored on the validation profile only, {held} on the held-out test set: "
             "the fronts would not compare (re-run the older study to score it on the test set)",
+        )
+    plants = {d: study_plants(st) for d, st in ((grid_dir, sg), (mobo_dir, sm))}
+    mixed = len(set().union(*plants.values())) > 1
+    if mixed and not mix:
+        raise StudyError(
+            mobo_dir,
+            f"scored on another plant than {grid_dir} ({plant_text(plants[mobo_dir])} against "
+            f"{plant_text(plants[grid_dir])}): the fronts would not compare (pass --mix to "
+            "report them anyway, each study labelled with its plant)",
         )
     if reference is None:
         if sg.reference_point != sm.reference_point:
@@ -407,7 +448,13 @@ def compare(
             else ""
         )
         + f"; front sizes {grid.final.n_front} and {mobo.final.n_front}. "
-        "The share is the part of the paper's hypervolume in the box that the lowest-error front point "
+        + (
+            f"**Different plants** (--mix): {grid.path.name}: {plant_text(plants[grid_dir])}; "
+            f"{mobo.path.name}: {plant_text(plants[mobo_dir])}. "
+            if mixed
+            else ""
+        )
+        + "The share is the part of the paper's hypervolume in the box that the lowest-error front point "
         "dominates alone (up to r): with a far reference point it is most of the figure.",
         "",
         "## Sample efficiency",

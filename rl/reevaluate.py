@@ -58,7 +58,9 @@ def evaluate_trial(
         label: names the evaluation (file-name safe); default: the FMU's stem or ``"twin"``.
 
     Returns:
-        The evaluation entry written into ``result.extra["evaluations"]``.
+        The evaluation entry written into ``result.extra["evaluations"]``: the validation
+        objectives, the held-out test set's (``test``, :class:`records.SetObjectives`), and
+        the plant they were scored on (``scored_on``: FMU and map sha256, power definition).
 
     Raises:
         RecordError: request or result missing or invalid.
@@ -69,9 +71,12 @@ def evaluate_trial(
         twin.errors.TwinError: the FMU cannot be loaded or fails.
     """
     from twin.env import Aero2PitchEnv
+    from twin.references import VALIDATION_NAME
+    from twin.scoring import scored_on
 
     from .actuator import amplifier_limits
     from .evaluate import rollout, validation_env_config
+    from .scoring import score_policy
     from .train import load_policy
     from .trial_config import build_env_config, training_env_config
 
@@ -97,8 +102,14 @@ def evaluate_trial(
         model, normalizer = load_policy(d, env)
         trace = rollout(model, env, normalizer)
         limits = amplifier_limits(env)
+        plant = scored_on(env).model_dump(mode="json")
     finally:
         env.close()
+    test_env = Aero2PitchEnv(env_cfg.test_twin())
+    try:  # the held-out test set on the same plant: what every report compares
+        test = score_policy(model, test_env, normalizer).model_dump(mode="json")
+    finally:
+        test_env.close()
     objectives = trace.objectives()
     actuator = ActuatorMetrics(**trace.actuator_metrics(**limits)).model_dump()
     trace_file = f"validation_trace.{label}.csv"
@@ -114,6 +125,9 @@ def evaluate_trial(
         "fmu_sha256": sha,
         "variable_map": map_s,
         "objectives": objectives,
+        "reference_set": VALIDATION_NAME,
+        "test": test,
+        "scored_on": plant,
         "actuator": actuator,
         "eval_seconds": round(time.perf_counter() - t0, 3),
         "evaluated_at": utc_now(),

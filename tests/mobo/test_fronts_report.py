@@ -174,3 +174,25 @@ def test_compare_reports_two_studies_beside_baseline_fronts(tmp_path):
         == 1
     )
     assert not (tmp_path / "r2" / "report.md").exists()
+
+
+def test_compare_refuses_studies_of_other_plants_unless_mixed(tmp_path):
+    """Two studies whose trials were scored on different FMUs: one line, no report; with
+    ``--mix`` the report names each study's plant."""
+    import shutil
+
+    from mobo.cli import main
+
+    grid = _test_study(tmp_path, [(3.0, 9.0), (5.0, 3.0), (20.0, 0.0)], [(2.0, 8.0)] * 3)
+    other = tmp_path / "other"
+    shutil.copytree(grid, other)
+    for res_path in (other / "trials").glob("*/result.json"):
+        res = read_result(res_path.parent)
+        plant = res.scored_on.model_copy(update={"fmu_sha256": "cd" * 32})
+        write_result(res_path.parent, res.model_copy(update={"scored_on": plant}))
+    out = tmp_path / "r"
+    assert main(["compare", str(grid), str(other), "--out", str(out)]) == 1
+    assert not (out / "report.md").exists()
+    assert main(["compare", str(grid), str(other), "--out", str(out), "--mix"]) == 0
+    md = (out / "report.md").read_text()
+    assert "**Different plants** (--mix)" in md and "FMU cdcdcdcdcd" in md and "FMU abababab" in md

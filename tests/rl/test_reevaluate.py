@@ -112,6 +112,13 @@ def test_evaluate_on_a_copy_of_the_twin_reproduces_the_objectives(trained, tmp_p
     )
     assert entry["objectives"]["power_w"] == pytest.approx(original.objectives.power_w, rel=1e-9)
     assert entry["fmu_sha256"] == original.fmu_sha256 and (d / entry["trace"]).is_file()
+    # named plant and sets: the same FMU bytes, so the same plant, and the same test scores
+    assert entry["scored_on"] == original.scored_on.model_dump(mode="json")
+    assert entry["reference_set"] == "validation-v1"
+    assert entry["test"]["reference_set"] == "test-v1" and len(entry["test"]["episodes"]) == 16
+    assert entry["test"]["tracking_error_deg"] == pytest.approx(
+        original.test.tracking_error_deg, rel=1e-9
+    )
     for name, value in original.actuator.model_dump().items():
         assert entry["actuator"][name] == pytest.approx(value, rel=1e-9), name
 
@@ -128,6 +135,8 @@ def test_evaluate_on_a_vendor_fmi3_fmu(trained, fmi3_fmu, pitchdeg_map):
     assert p.returncode == 0, out
     (entry,) = [e for e in read_result(d).extra["evaluations"] if e["label"] == "vendor"]
     assert entry["fmu_sha256"] == sha256_file(fmi3_fmu) != original.fmu_sha256
+    assert entry["scored_on"]["fmu_sha256"] == entry["fmu_sha256"]
+    assert entry["scored_on"]["variable_map_sha256"] == sha256_file(pitchdeg_map)
     assert entry["objectives"]["tracking_error_deg"] == pytest.approx(
         original.objectives.tracking_error_deg, rel=1e-3
     )
