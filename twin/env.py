@@ -22,8 +22,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
+from .control import PitchPID
 from .env_config import (
+    ERROR_INTEGRAL_SCALE_RAD_S,
     P_MAX_W,
+    ROTOR_SPEED_MAX_RAD_S,
     THETA_SCALE_RAD,
     U_MAX_V,
     WEIGHT_TOLERANCE,
@@ -112,6 +115,11 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     0    motor voltage ``u``           V       ``u = 24 a``; rotor 0 gets u, rotor 1 gets -u
     ===  ============================  ======  ============================
 
+    With ``action_mode="residual_pid"`` the action corrects a :class:`twin.control.PitchPID`
+    (default gains, reset at every reset, fed with the pitch, rate and reference at the start
+    of the step): ``u = clip(u_pid + residual_v a, -24, 24)`` (``info["u_pid_v"]`` is ``u_pid``);
+    ``a = 0`` is the PID's closed loop.
+
     Observation (``Box(-1, 1, (3,), float32)``, ``(4,)`` with ``observe_alpha``, ``(5,)`` with
     ``observe_wear`` too, one entry more each with ``pitch_observation="sincos"``; each entry
     clipped to [-1, 1]):
@@ -125,6 +133,12 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     3    the episode's ``alpha``       1       ``2 alpha - 1`` (only with ``observe_alpha``)
     4    the episode's wear weight     1       ``2 w - 1`` (only with ``observe_wear``)
     ===  ============================  ======  ============================
+
+    ``observe_extra`` inserts entries after the reference, before alpha, in this order
+    (each only when named): the error integral ``sum_j (theta_ref[j] - theta((j+1) dt)) dt /
+    1 rad s`` over the steps taken (0 at reset), the previous action (clipped to [-1, 1],
+    before the safety layer; 0 at reset), and the two rotor speeds ``w0 / 450``, ``w1 / 450``
+    [rad/s] at the end of the last step; each clipped to [-1, 1].
 
     With ``pitch_observation="sincos"`` entry 0 is ``sin theta`` and a new entry 1
     ``cos theta`` follows it (the others move up by one): past +-90 deg the clipped
@@ -229,7 +243,20 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = None
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self._sincos = config.pitch_observation == "sincos"
-        n_obs = 3 + self._sincos + config.observe_alpha + config.observe_wear
+        extra = config.observe_extra
+        self._obs_integral = "error_integral" in extra
+        self._obs_prev_action = "prev_action" in extra
+        self._obs_speeds = "rotor_speed" in extra
+        self._has_extra = bool(extra)
+        n_obs = (
+            3
+            + self._sincos
+            + self._obs_integral
+            + self._obs_prev_action
+            + 2 * self._obs_speeds
+            + config.observe_alpha
+            + config.observe_wear
+        )
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(n_obs,), dtype=np.float32)
         self._alpha = config.alpha
         self._wear = config.wear_weight
@@ -244,6 +271,13 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self._ranges = sorted((config.param_ranges or {}).items())
         self._fixed = dict(config.params or {})
         self._k: int | None = None
+        self._integral = 0.0  # integral of theta_ref - theta over the episode [rad s]
+        self._prev_a = 0.0  # the previous (clipped) action
+        self._residual_v = config.residual_v
+        #: ``action_mode="residual_pid"``: the PID whose voltage the action corrects.
+        self.pid: PitchPID | None = (
+            PitchPID(config.dt) if config.action_mode == "residual_pid" else None
+        )
         self._ref = np.zeros(self._n)
         self._ref_list: list[float] = []
         self.plant_params: dict[str, float] = {}
@@ -268,7 +302,11 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
     def _make_plant(self, cfg: EnvConfig) -> FMUPlant | PythonPlant:
         if cfg.backend == "python":
             return PythonPlant(dt=cfg.dt, params=self._fixed)
-        speeds = cfg.current_limit_a is not None or cfg.actuator_info  # else never used
+        speeds = (  # else never used
+            cfg.current_limit_a is not None
+            or cfg.actuator_info
+            or "rotor_speed" in cfg.observe_extra
+        )
         plant = FMUPlant(cfg.fmu, cfg.variable_map, dt=cfg.dt, params=self._fixed, speeds=speeds)
         try:
             missing = [name for name, _ in self._ranges if name not in plant.vmap.parameters]
@@ -293,6 +331,14 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
                     "right after a voltage step depends on them): map both in [signals] of "
                     f"{plant.vmap.source or 'the variable map'} (speed0, speed1 [rad/s]), or "
                     "leave current_limit_a unset",
+                )
+            if "rotor_speed" in cfg.observe_extra and not plant.vmap.has_speeds:
+                missing = [k for k in ("speed0", "speed1") if getattr(plant.vmap, k) is None]
+                raise EnvConfigError(
+                    "observe_extra",
+                    f"{plant.path.name}: 'rotor_speed' observes the rotor speeds, but "
+                    f"{plant.vmap.source or 'the variable map'} maps no {' and no '.join(missing)} "
+                    "in [signals] (the rotor speeds [rad/s]); map them or drop 'rotor_speed'",
                 )
             model = cfg.power_model
             if model == "measured" and not plant.power_available:
@@ -363,6 +409,10 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         sig = self._plant.reset(theta0, 0.0, drawn)
         self._prev = sig
         self._k = 0
+        self._integral = 0.0
+        self._prev_a = 0.0
+        if self.pid is not None:
+            self.pid.reset()
         info = self._info(sig, self._ref_list[0])
         if self._actuator_info:
             self._add_actuator_info(info, sig, sig)
@@ -370,9 +420,11 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             info["d_norm"] = 0.0
         if self._safety is not None:
             info.update(u_cmd_v=0.0, rate_clip_v=0.0, current_clip_v=0.0)
+        if self.pid is not None:
+            info["u_pid_v"] = 0.0
         info["plant_params"] = dict(self.plant_params)
         info["power_definition"] = self.power_definition
-        return self._obs(sig.theta, sig.omega, self._ref_list[0]), info
+        return self._obs(sig, self._ref_list[0]), info
 
     def step(self, action):
         k = self._k
@@ -388,7 +440,13 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action is NaN at step {k}")
         a = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
         prev = self._prev
-        u = a * U_MAX_V
+        if self.pid is None:
+            u = a * U_MAX_V
+        else:
+            u_pid = self.pid(prev.theta, prev.omega, self._ref_list[k])
+            u = u_pid + self._residual_v * a
+            u = -U_MAX_V if u < -U_MAX_V else (U_MAX_V if u > U_MAX_V else u)
+        self._prev_a = a
         if self._safety is not None:
             u_cmd = u
             u, rate_clip, current_clip = self._safety.apply(u, prev.u, prev.w0, prev.w1)
@@ -401,6 +459,10 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             self._add_actuator_info(info, sig, prev)
         if self._safety is not None:
             info.update(u_cmd_v=u_cmd, rate_clip_v=rate_clip, current_clip_v=current_clip)
+        if self.pid is not None:
+            info["u_pid_v"] = u_pid
+        if self._obs_integral:
+            self._integral += (ref - sig.theta) * self._dt
         if self._wear:
             d = info["d_norm"] = abs(sig.u - prev.u) / _D_SCALE_V
             reward = (
@@ -413,7 +475,7 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         self._k = k = k + 1
         truncated = k >= self._n
         next_ref = self._ref_list[k if not truncated else k - 1]
-        return self._obs(sig.theta, sig.omega, next_ref), reward, False, truncated, info
+        return self._obs(sig, next_ref), reward, False, truncated, info
 
     def __getstate__(self):
         raise TypeError(
@@ -487,8 +549,9 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
         else:
             info["i0_start_a"] = info["i1_start_a"] = _NAN
 
-    def _obs(self, theta: float, omega: float, ref: float) -> np.ndarray:
-        w = omega / self._omega_max
+    def _obs(self, sig: Signals, ref: float) -> np.ndarray:
+        theta = sig.theta
+        w = sig.omega / self._omega_max
         r = ref / THETA_SCALE_RAD
         if self._sincos:
             obs = [math.sin(theta), math.cos(theta)]
@@ -499,11 +562,24 @@ class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):
             -1.0 if w < -1.0 else (1.0 if w > 1.0 else w),
             -1.0 if r < -1.0 else (1.0 if r > 1.0 else r),
         ]
+        if self._has_extra:
+            obs += self._extra_obs(sig)
         if self._observe_alpha:
             obs.append(2.0 * self._alpha - 1.0)
             if self._observe_wear:
                 obs.append(2.0 * self._wear - 1.0)
         return np.array(obs, dtype=np.float32)
+
+    def _extra_obs(self, sig: Signals) -> list[float]:
+        """The ``observe_extra`` entries, in the order of :data:`twin.env_config.OBSERVE_EXTRA`."""
+        out = []
+        if self._obs_integral:
+            out.append(self._integral / ERROR_INTEGRAL_SCALE_RAD_S)
+        if self._obs_prev_action:
+            out.append(self._prev_a)
+        if self._obs_speeds:
+            out += [sig.w0 / ROTOR_SPEED_MAX_RAD_S, sig.w1 / ROTOR_SPEED_MAX_RAD_S]
+        return [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in out]
 
 
 if ENV_ID not in gym.registry:

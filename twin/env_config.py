@@ -19,14 +19,19 @@ from .plant import PARAMETER_DOC
 from .references import REFERENCE_KINDS, VALIDATION_DURATION_S
 
 __all__ = [
+    "ACTION_MODES",
     "BACKENDS",
+    "ERROR_INTEGRAL_SCALE_RAD_S",
     "EnvConfig",
     "EnvConfigError",
     "I_MAX_A",
+    "OBSERVE_EXTRA",
     "OMEGA_MAX_RAD_S",
     "PITCH_OBSERVATIONS",
     "POWER_MODELS",
     "P_MAX_W",
+    "RESIDUAL_V",
+    "ROTOR_SPEED_MAX_RAD_S",
     "THETA_SCALE_RAD",
     "U_MAX_V",
     "VALIDATION_SETTINGS",
@@ -62,6 +67,20 @@ POWER_MODELS: tuple[str, ...] = ("measured", "step_mean", "sampled", "stall")
 BACKENDS: tuple[str, ...] = ("fmu", "python")
 #: How the env observes the pitch (``EnvConfig.pitch_observation``).
 PITCH_OBSERVATIONS: tuple[str, ...] = ("clipped", "sincos")
+#: The optional observation entries (``EnvConfig.observe_extra``), in the order the observation
+#: holds them whatever order the config names them in; ``"rotor_speed"`` is two entries.
+OBSERVE_EXTRA: tuple[str, ...] = ("error_integral", "prev_action", "rotor_speed")
+#: The observed error integral is ``integral(theta_ref - theta) dt / this``, clipped [rad s]:
+#: 1 rad s is e.g. a 0.1 rad (5.7 deg) error held for 10 s.
+ERROR_INTEGRAL_SCALE_RAD_S: float = 1.0
+#: The observed rotor speeds are ``w / this``, clipped [rad/s]: above the steady speed of the
+#: nominal rotor at 24 V (``rotor_gain * 24 V`` = 414 rad/s, :func:`twin.control.rotor_gain`).
+ROTOR_SPEED_MAX_RAD_S: float = 450.0
+#: What the action means (``EnvConfig.action_mode``): ``"direct"`` (``u = 24 a``) or
+#: ``"residual_pid"`` (``u = clip(u_pid + residual_v a, -24, 24)``).
+ACTION_MODES: tuple[str, ...] = ("direct", "residual_pid")
+#: Default ``EnvConfig.residual_v`` [V]: the bound of the policy's correction to the PID.
+RESIDUAL_V: float = 6.0
 
 
 class EnvConfigError(TwinError, ValueError):
@@ -174,6 +193,23 @@ class EnvConfig:
     observe_wear: bool = False
     """Also append the episode's wear weight, as ``2 wear_weight - 1``, after alpha (for policies
     conditioned on a point of the weight simplex; needs ``observe_alpha``): 5 entries."""
+    observe_extra: tuple[str, ...] = ()
+    """Extra observation entries, any of :data:`OBSERVE_EXTRA`, each at most once; they follow
+    the reference (before alpha) in the order of :data:`OBSERVE_EXTRA` whatever order they are
+    given in (stored in that order). ``"error_integral"``: the integral of
+    ``theta_ref - theta`` over the episode [rad s] (the pairs the reward scores, 0 at reset) over
+    :data:`ERROR_INTEGRAL_SCALE_RAD_S`, clipped to [-1, 1]. ``"prev_action"``: the previous
+    action after clipping to [-1, 1] (before the safety layer and, with ``"residual_pid"``, the
+    policy's action, not the voltage), 0 after reset. ``"rotor_speed"``: both rotor speeds at the
+    end of the step over :data:`ROTOR_SPEED_MAX_RAD_S`, clipped (two entries; needs the speeds
+    in the variable map)."""
+    action_mode: str = "direct"
+    """``"direct"``: the voltage is ``u = 24 a``. ``"residual_pid"``: ``u = clip(u_pid + residual_v
+    a, -24, 24)`` with ``u_pid`` the voltage of a :class:`twin.control.PitchPID` (default gains,
+    nominal plant, reset at every env reset) fed with the pitch, rate and reference at the start
+    of the step; ``a = 0`` reproduces the PID's closed loop. The safety layer acts on ``u``."""
+    residual_v: float = RESIDUAL_V
+    """``action_mode="residual_pid"``: the bound of the policy's correction [V] (> 0)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -238,6 +274,29 @@ class EnvConfig:
                 "observe_wear",
                 "needs observe_alpha (the observed weights are alpha, then the wear weight)",
             )
+        self._check_levers()
+
+    def _check_levers(self) -> None:
+        """``observe_extra``, ``action_mode`` and ``residual_v``."""
+        extra = self.observe_extra
+        if isinstance(extra, (str, bytes)) or not isinstance(extra, (list, tuple)):
+            raise EnvConfigError(
+                "observe_extra",
+                f"must be a list of names out of {', '.join(map(repr, OBSERVE_EXTRA))}, got "
+                f"{extra!r}",
+            )
+        for name in extra:
+            if name not in OBSERVE_EXTRA:
+                raise EnvConfigError(
+                    "observe_extra",
+                    f"unknown entry {name!r}; known: {', '.join(map(repr, OBSERVE_EXTRA))}",
+                )
+        if len(set(extra)) != len(extra):
+            twice = sorted({n for n in extra if list(extra).count(n) > 1})
+            raise EnvConfigError("observe_extra", f"names {twice} more than once")
+        object.__setattr__(self, "observe_extra", tuple(n for n in OBSERVE_EXTRA if n in extra))
+        _choice("action_mode", self.action_mode, ACTION_MODES)
+        object.__setattr__(self, "residual_v", _positive("residual_v", self.residual_v))
 
     def _check_actuator_fields(self) -> None:
         """The wear weight (with alpha) and the safety-layer limits."""
@@ -337,6 +396,7 @@ class EnvConfig:
             out["param_ranges"] = {k: [lo, hi] for k, (lo, hi) in self.param_ranges.items()}
         if self.params is not None:
             out["params"] = dict(self.params)
+        out["observe_extra"] = list(self.observe_extra)
         return out
 
     @classmethod
