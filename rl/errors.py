@@ -161,7 +161,7 @@ class ParentPolicyError(RLError):
     Attributes:
         path: the parent's policy file.
         problem: ``"missing"``, ``"sha256"``, ``"format"`` (a damaged or pickled policy
-            file), ``"observation"``, ``"network"``, ``"normalize"`` or ``"record"``.
+            file), ``"observation"``, ``"action"``, ``"network"``, ``"normalize"`` or ``"record"``.
         expected, actual: what the request or this trial needs, and what the parent has
             (sha256 digests, observation shapes, network widths; ``None`` when not applicable).
     """

@@ -166,6 +166,11 @@ def plan_trial(
         from .warmstart import resolve_parent
 
         parent = resolve_parent(
-            request.parent, trial_dir, cfg, pitch_observation=env_cfg.pitch_observation
+            request.parent,
+            trial_dir,
+            cfg,
+            pitch_observation=env_cfg.pitch_observation,
+            observe_extra=env_cfg.observe_extra,
+            action_mode=env_cfg.action_mode,
         )
     return TrialPlan(env_config=env_cfg, train_config=cfg, conditioning=conditioning, parent=parent)

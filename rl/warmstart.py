@@ -60,7 +60,7 @@ class ParentPolicy:
                 self.policy_file,
                 "observation",
                 f"its observation has shape {theirs} (it {seen} alpha), this trial's {ours}; "
-                "a warm start needs the same layout (env.observe_alpha, env.observe_wear, "
+                "a warm start needs the same layout (env.observe_alpha, env.observe_wear, env.observe_extra, "
                 "env.pitch_observation)",
                 expected=ours,
                 actual=theirs,
@@ -128,6 +128,8 @@ def resolve_parent(
     cfg: Any,
     *,
     pitch_observation: str = "clipped",
+    observe_extra: tuple[str, ...] = (),
+    action_mode: str = "direct",
 ) -> ParentPolicy:
     """Check the parent a request names (before training) and build its lineage.
 
@@ -136,13 +138,16 @@ def resolve_parent(
         trial_dir: this trial's folder (a relative ``ref.trial`` resolves against it).
         cfg: this trial's :class:`records.TrainConfig`.
         pitch_observation: this trial's ``env.pitch_observation``.
+        observe_extra: this trial's ``env.observe_extra`` (the extra observation entries).
+        action_mode: this trial's ``env.action_mode`` (what the action means).
 
     Raises:
         ParentPolicyError: the policy file is missing (``problem="missing"``), its sha256
             differs (``"sha256"``), it is damaged or saved as pickle (``"format"``), the parent's record is missing or not completed
             (``"record"``), it observes the pitch otherwise (``"observation"``), its
             network widths (``"network"``) or its use of ``normalize`` (``"normalize"``)
-            differ from this trial's.
+            differ from this trial's; its ``env.observe_extra`` (``"observation"``) or its
+            ``env.action_mode`` (``"action"``) differ from this trial's.
     """
     trial = Path(ref.trial)
     if not trial.is_absolute():
@@ -177,6 +182,28 @@ def resolve_parent(
             f"is {pitch_observation!r}; a warm start needs the same observation layout",
             expected=pitch_observation,
             actual=theirs,
+        )
+    # Older records have neither: no extra entries, direct actions.
+    theirs_extra = tuple(result.env_config.get("observe_extra", ()))
+    if theirs_extra != tuple(observe_extra):
+        raise ParentPolicyError(
+            policy,
+            "observation",
+            f"the parent observed the extra entries {list(theirs_extra)}, this trial's "
+            f"env.observe_extra is {list(observe_extra)}; a warm start needs the same "
+            "observation layout",
+            expected=list(observe_extra),
+            actual=list(theirs_extra),
+        )
+    theirs_mode = result.env_config.get("action_mode", "direct")
+    if theirs_mode != action_mode:
+        raise ParentPolicyError(
+            policy,
+            "action",
+            f"the parent's actions were {theirs_mode!r}, this trial's env.action_mode is "
+            f"{action_mode!r}; a warm start needs actions of the same meaning",
+            expected=action_mode,
+            actual=theirs_mode,
         )
     arch = saved.meta.policy.net_arch
     arch = arch if isinstance(arch, list) else arch.pi

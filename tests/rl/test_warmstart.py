@@ -221,6 +221,27 @@ def test_parent_errors_carry_the_problem_and_both_values(make_trial, one_alpha_p
     with pytest.raises(ParentPolicyError) as exc:
         resolve_parent(ok.parent, one_alpha_parent.parent, TrainConfig(normalize=True))
     assert exc.value.problem == "normalize"
+    # the parent saw no extra entries and acted directly
+    with pytest.raises(ParentPolicyError) as exc:
+        resolve_parent(
+            ok.parent, one_alpha_parent.parent, TrainConfig(), observe_extra=("prev_action",)
+        )
+    assert (exc.value.problem, exc.value.expected, exc.value.actual) == (
+        "observation",
+        ["prev_action"],
+        [],
+    )
+    assert "env.observe_extra" in str(exc.value)
+    with pytest.raises(ParentPolicyError) as exc:
+        resolve_parent(
+            ok.parent, one_alpha_parent.parent, TrainConfig(), action_mode="residual_pid"
+        )
+    assert (exc.value.problem, exc.value.expected, exc.value.actual) == (
+        "action",
+        "residual_pid",
+        "direct",
+    )
+    resolve_parent(ok.parent, one_alpha_parent.parent, TrainConfig())  # the same layout fits
 
 
 def _box_ppo(cls_name: str, seed: int, load=None):
