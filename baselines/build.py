@@ -85,6 +85,9 @@ class FrontSpec:
 
 
 _MPC_ALPHAS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9)
+#: The other horizons' weights: the ends and two between (a 4 s horizon costs about 4 times
+#: the 1 s one per episode).
+_MPC_ALPHAS_FEW = (0.0, 0.2, 0.5, 0.9)
 _OPEN_LOOP_BOUNDS = (10.0, 8.0, 6.0, 5.0, 4.0, 3.0, 2.5, 2.0, 1.5, 1.0)
 
 #: Every front :func:`build_fronts` knows, by name.
@@ -112,7 +115,7 @@ FRONTS: dict[str, FrontSpec] = {
                 "mpc",
                 f"NMPC, perfect model, no preview, {h:g} s horizon",
                 True,
-                {"horizon_s": h, "alphas": list(_MPC_ALPHAS)},
+                {"horizon_s": h, "alphas": list(_MPC_ALPHAS if h == 2.0 else _MPC_ALPHAS_FEW)},
             )
             for h in (1.0, 2.0, 4.0)
         ),

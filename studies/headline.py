@@ -24,6 +24,12 @@ from importlib.metadata import version
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+COMMANDS = (
+    "make sweep-grid sweep-mobo baselines",
+    "make sweep STRATEGY=conditioned CONFIG=configs/conditioned.toml",
+    "python studies/headline.py --studies runs/grid runs/mobo runs/conditioned "
+    "--baselines runs/baselines --out docs/results/headline",
+)
 POWERS = ("2", "4", "6")
 
 
@@ -49,14 +55,17 @@ def _row(f: dict) -> str:
     )
     share = (f.get("limit_share") or {}).get("union")
     share_s = "—" if share is None else f"{share:.3f}"
-    return f"| {f['title']} | {errs} | {share_s} | {f['env_steps']:,} |"
+    adds = (f.get("classical_raises_hv") or {}).get("pid-ff", {}).get("union")
+    adds_s = "—" if adds is None else f"{adds:.3f}"
+    return f"| {f['title']} | {errs} | {share_s} | {adds_s} | {f['env_steps']:,} |"
 
 
 def table(summary: dict) -> list[str]:
     head = " | ".join(f"error at {p} W [deg]" for p in POWERS)
     lines = [
-        f"| front (test-v1, 16 episodes) | {head} | HV share of the limit | env steps |",
-        "|---|" + "---:|" * (len(POWERS) + 2),
+        f"| front (test-v1, 16 episodes) | {head} | HV share of the limit | the PID adds "
+        "| env steps |",
+        "|---|" + "---:|" * (len(POWERS) + 3),
     ]
     return lines + [_row(f) for f in summary["fronts"]]
 
@@ -108,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
         f"aero2-mobo-rl {version('aero2-mobo-rl')}, {made}, built-in twin (C FMU), "
         "scored on test-v1 (16 episodes of 80 s that nothing trains or selects on). Made by:",
         "",
-        *("    " + ln for ln in __doc__.split("\n")[3:6]),
+        *("    " + ln.strip() for ln in COMMANDS),
         "",
         "The raw fronts are committed: every trial's request and result under "
         f"[{rel}/records/]({rel}/records/), every baseline point under "
@@ -123,6 +132,9 @@ def main(argv: list[str] | None = None) -> int:
         "",
         *table(summary),
         "",
+        "HV share: each front's hypervolume as a share of the open-loop limit's, under the "
+        "normalization of every front of the table; the PID adds: how much adding the tuned "
+        "PID front raises the RL front's (0 when it weakly dominates the PID). "
         f"Measured {made}; the page with every normalization and verdict: "
         "[docs/results/headline.md](docs/results/headline.md).",
         "",
