@@ -84,10 +84,12 @@ class FrontSpec:
     settings: dict[str, Any] = field(default_factory=dict)
 
 
-_MPC_ALPHAS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9)
-#: The other horizons' weights: the ends and two between (a 4 s horizon costs about 4 times
+#: The 2 s horizon's weights: from the least error (alpha 0, about 6 W on the test set) to
+#: about 2 W (alpha 0.7).
+_MPC_ALPHAS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.7)
+#: The other horizons' weights: the ends and one between (a 4 s horizon costs about 4 times
 #: the 1 s one per episode).
-_MPC_ALPHAS_FEW = (0.0, 0.2, 0.5, 0.9)
+_MPC_ALPHAS_FEW = (0.0, 0.3, 0.7)
 _OPEN_LOOP_BOUNDS = (10.0, 8.0, 6.0, 5.0, 4.0, 3.0, 2.5, 2.0, 1.5, 1.0)
 
 #: Every front :func:`build_fronts` knows, by name.
