@@ -7,6 +7,7 @@
     python -m rl evaluate-front <trial_dir> [--alphas 0:1:0.01 | simplex:11] [--label NAME] [--policy FILE]
     python -m rl defaults [--authors]        # the TrainConfig defaults as JSON
     python -m rl convert <trial_dir>... [--keep]  # pickled policies -> data only (trusted folders)
+    python -m rl export <trial_dir> --format onnx|fmu [--out FILE] [--policy FILE]
 
 Heavy imports (torch, stable-baselines3, fmpy) happen only inside the
 commands, so ``--help`` answers at once; ``train`` reacts to SIGTERM / SIGINT
@@ -86,6 +87,7 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="keep the pickled files (default: removed once converted)",
     )
+    _add_export(sub)
     d = sub.add_parser("defaults", help="print the default TrainConfig as JSON")
     d.add_argument(
         "--authors", action="store_true", help="the authors' setup (SB3 PPO defaults, 150k steps)"
@@ -116,6 +118,27 @@ def _add_evaluate_front(sub: Any) -> None:
     )
     f.add_argument("--fmu", default=None, help="FMU to evaluate on (default: the trial's own)")
     f.add_argument("--map", dest="variable_map", default=None, help="variable-map TOML of that FMU")
+
+
+def _add_export(sub: Any) -> None:
+    x = sub.add_parser(
+        "export",
+        help="write the trial's deterministic policy (normalization and action scaling inside: "
+        "raw observation -> volts) as ONNX or as a C co-simulation FMU (docs/rl.md, 'Export')",
+    )
+    x.add_argument("trial_dir")
+    x.add_argument("--format", dest="fmt", choices=("onnx", "fmu"), required=True)
+    x.add_argument(
+        "--out",
+        default=None,
+        help="file to write (default: policy.onnx or policy_controller.fmu in the trial folder)",
+    )
+    x.add_argument(
+        "--policy",
+        default=None,
+        help="policy file in the trial folder, e.g. checkpoints/0000491520/policy.safetensors "
+        "(default: policy.safetensors)",
+    )
 
 
 def _evaluate_front(args: argparse.Namespace) -> int:
@@ -196,6 +219,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return exit_code(result)
         if args.command == "evaluate-front":
             return _evaluate_front(args)
+        if args.command == "export":
+            from .export import export_policy
+
+            print(json.dumps(export_policy(args.trial_dir, args.fmt, args.out, args.policy)))
+            return 0
         if args.command == "convert":
             from .convert import convert_trial
 

@@ -43,6 +43,7 @@ __all__ = [
     "EnvConfigError",
     "NonFiniteStateError",
     "ResetOptionError",
+    "observation_layout",
 ]
 
 #: The gymnasium id: ``gymnasium.make(ENV_ID, alpha=...)``.
@@ -93,6 +94,36 @@ def _episode_weight(name: str, value: Any) -> float:
     if not 0.0 <= weight <= 1.0:  # (NaN fails this too)
         raise ResetOptionError(name, f"must lie in [0, 1], got {weight!r}")
     return weight
+
+
+def observation_layout(config: EnvConfig) -> tuple[tuple[str, str], ...]:
+    """``(name, definition)`` of each observation entry of an env built from ``config``, in order.
+
+    The names are those of the class docstring's table: ``pitch`` (or ``sin_pitch``,
+    ``cos_pitch`` with ``pitch_observation="sincos"``), ``pitch_rate``, ``reference``, then
+    ``alpha`` and ``wear_weight`` where observed. Every entry is a float32, dimensionless.
+    Exported controllers (``python -m rl export``) name their inputs after them.
+    """
+    pitch = (
+        (("sin_pitch", "sin(theta), theta the pitch [rad]"), ("cos_pitch", "cos(theta)"))
+        if config.pitch_observation == "sincos"
+        else (("pitch", "theta / (pi/2), theta the pitch [rad], clipped to [-1, 1]"),)
+    )
+    rest = [
+        (
+            "pitch_rate",
+            f"omega / {config.omega_max!r}, omega the pitch rate [rad/s], clipped to [-1, 1]",
+        ),
+        (
+            "reference",
+            "theta_ref / (pi/2), theta_ref the reference of the step [rad], clipped to [-1, 1]",
+        ),
+    ]
+    if config.observe_alpha:
+        rest.append(("alpha", "2 alpha - 1, alpha the episode's energy weight in [0, 1]"))
+        if config.observe_wear:
+            rest.append(("wear_weight", "2 w - 1, w the episode's wear weight in [0, 1]"))
+    return (*pitch, *rest)
 
 
 class Aero2PitchEnv(gym.Env[np.ndarray, np.ndarray]):

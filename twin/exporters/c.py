@@ -37,7 +37,10 @@ __all__ = [
     "Toolchain",
     "c_model_description",
     "c_model_header",
+    "compiler_version",
     "find_c_compiler",
+    "fmi2_include_dir",
+    "no_compiler_reason",
     "toolchain",
 ]
 
@@ -93,6 +96,7 @@ def find_c_compiler(
 
 
 def _no_compiler(environ: dict[str, str] | None = None) -> str:
+    """Why :func:`find_c_compiler` found none, as a sentence."""
     env = os.environ if environ is None else environ
     cc = env.get("CC", "").strip()
     why = f"$CC={cc!r} is not on PATH" if cc else "$CC is not set"
@@ -298,6 +302,20 @@ def _fmi2_include_dir() -> Path:
             "c",
         )
     return folder
+
+
+#: Public names of the helpers other C FMU builders share (``rl.export_fmu``).
+no_compiler_reason = _no_compiler
+compiler_version = _compiler_version
+
+
+def fmi2_include_dir() -> Path:
+    """The folder of the FMI 2 headers (fmpy's ``c-code``), checked to hold them.
+
+    Raises:
+        BuildError: a header is missing.
+    """
+    return _fmi2_include_dir()
 
 
 def toolchain() -> Toolchain:
