@@ -2,7 +2,7 @@
 
 The FMU is ``rl/_fmu/policy_controller.c`` (the FMI functions; what it computes
 and when: the comment at its top) with ``policy_network.c`` generated here
-from an :class:`~rl.export.ExportedPolicy`: every weight, bias and
+from an :class:`~rl.exported_policy.ExportedPolicy`: every weight, bias and
 normalization constant as a C double written with Python's ``repr`` (the
 shortest decimal that reads back as the same double, so the C arrays hold the
 saved float32 values exactly), the activation, and the variable table. It is
@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .export import ExportedPolicy, ExportError
+from .exported_policy import ExportedPolicy, ExportError
 
 __all__ = [
     "CONTROLLER_SOURCE",
@@ -101,7 +101,9 @@ def controller_variables(policy: ExportedPolicy) -> list[ControllerVariable]:
             )
         else:
             inputs.append(
-                ControllerVariable(name, "input", f"observation entry {k}: {definition}", "1", 0.0, k)
+                ControllerVariable(
+                    name, "input", f"observation entry {k}: {definition}", "1", 0.0, k
+                )
             )
     out = ControllerVariable(
         "u",
@@ -314,7 +316,11 @@ def build_controller_fmu(policy: ExportedPolicy, dest: str | os.PathLike[str]) -
     for part in (shell, network_source(policy).encode(), " ".join((*C_FLAGS, *C_LIBS)).encode()):
         h.update(hashlib.sha256(part).digest())
     h.update(f"{version}\0{fmpy.platform}".encode())
-    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"aero2-mobo-rl/{MODEL_NAME}/{h.hexdigest()}")) + "}"
+    guid = (
+        "{"
+        + str(uuid.uuid5(uuid.NAMESPACE_URL, f"aero2-mobo-rl/{MODEL_NAME}/{h.hexdigest()}"))
+        + "}"
+    )
     network = network_source(policy, guid)
     dest = Path(dest)
     with tempfile.TemporaryDirectory(prefix="aero2_policy_cc_") as tmp:

@@ -9,6 +9,7 @@
  * computes (docs/rl.md, "Export"), in double:
  *
  *   x   = clip((obs - mean) / std, -clip_obs, clip_obs)   (where the trial normalized)
+ *   x   = (double)(float)x                                 (SB3 feeds the network float32)
  *   h   = act(W_k h + b_k) for each hidden layer, mean = W_out h + b_out
  *   u   = u_max * clip(mean, low, high)                    [V]
  *
@@ -105,7 +106,10 @@ static double policy_u(const double *obs) {
     double *x = buf_a, *y = buf_b, *t;
     int i, j, k;
     for (i = 0; i < PC_N_OBS; i++)
-        x[i] = PC_NORMALIZE ? clip((obs[i] - PC_OBS_MEAN[i]) / PC_OBS_STD[i], -PC_CLIP_OBS, PC_CLIP_OBS) : obs[i];
+        /* rounded to float32 like SB3's network input (VecNormalize returns float32) */
+        x[i] = (double)(float)(PC_NORMALIZE ? clip((obs[i] - PC_OBS_MEAN[i]) / PC_OBS_STD[i], -PC_CLIP_OBS,
+                                                   PC_CLIP_OBS)
+                                            : obs[i]);
     for (k = 0; k < PC_N_LAYERS; k++) {
         const int n_in = PC_WIDTH[k], n_out = PC_WIDTH[k + 1];
         const double *w = PC_W[k], *b = PC_B[k];
