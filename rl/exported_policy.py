@@ -93,6 +93,8 @@ class ExportedPolicy:
     alpha: float
     """The trial's alpha (a conditioned policy's FMU starts its ``alpha`` parameter there)."""
     wear_weight: float
+    omega_max: float
+    """The env's pitch-rate scale [rad/s] (``pitch_rate = omega / omega_max``, clipped)."""
     safety_layer: dict[str, float] | None = None
     """The trial env's safety-layer limits (not part of the controller), or ``None``."""
     extra: dict[str, Any] = field(default_factory=dict)
@@ -125,6 +127,7 @@ class ExportedPolicy:
             "observation_names": json.dumps(list(self.observation_names)),
             "observation_definitions": json.dumps([d for _, d in self.observations]),
             "observation_unit": "1",
+            "omega_max_rad_s": repr(self.omega_max),
             "output": "u",
             "output_unit": "V",
             "output_definition": f"u = {self.u_max_v!r} * clip(action, {self.action_low!r}, "
@@ -239,6 +242,7 @@ def read_exported_policy(
         u_max_v=float(U_MAX_V),
         alpha=float(env_cfg.alpha),
         wear_weight=float(env_cfg.wear_weight),
+        omega_max=float(env_cfg.omega_max),
         safety_layer=safety or None,
     )
 

@@ -5,8 +5,13 @@
     python -m twin build [--exporter auto|openmodelica|c|pythonfmu] [--force]
     python -m twin modelica [--write]
     python -m twin run --out runs/twin [--fmu F --map M] [--strict | --skip-validation]
+    python -m twin cosim --controller C.fmu [--plant P.fmu --map M] [--reference validation|test]
+                         [--episode K] [--alpha A] [--wear-weight W] [--out DIR]
 
-``run`` builds (or reuses) the built-in FMU unless ``--fmu`` names another
+``cosim`` steps a plant FMU and a controller FMU (e.g. ``python -m rl export
+--format fmu``) together with a fixed master algorithm (:mod:`twin.cosim`),
+prints the objectives as JSON and, with ``--out``, writes ``cosim_trace.csv``
+and ``cosim.json`` there. ``run`` builds (or reuses) the built-in FMU unless ``--fmu`` names another
 one, reports fmpy's validation of it (warnings; ``--strict`` refuses an FMU
 with findings), drives the 80 s validation profile under
 :class:`twin.control.PitchPID` and writes ``summary.json``, ``trace.csv`` and
@@ -96,7 +101,48 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--skip-validation", action="store_true", help="do not run fmpy's validation at all"
     )
+    c = sub.add_parser(
+        "cosim",
+        help="co-simulate a plant FMU and a controller FMU (python -m rl export --format fmu) "
+        "over the validation or a test episode; objectives and trace",
+    )
+    c.add_argument("--controller", type=Path, required=True, help="the controller FMU")
+    c.add_argument(
+        "--plant", type=Path, default=None, help="the plant FMU (default: the built-in twin)"
+    )
+    c.add_argument(
+        "--map",
+        type=Path,
+        default=None,
+        help="variable map (TOML) of --plant (default: the .toml beside it, else built-in names)",
+    )
+    c.add_argument("--reference", choices=("validation", "test"), default="validation")
+    c.add_argument("--episode", type=int, default=0, help="the test episode (default: 0)")
+    c.add_argument(
+        "--alpha", type=float, default=None, help="the controller's alpha (default: its own)"
+    )
+    c.add_argument("--wear-weight", type=float, default=None, help="the controller's wear weight")
+    c.add_argument(
+        "--out", type=Path, default=None, help="write cosim_trace.csv and cosim.json here"
+    )
     return ap
+
+
+def _cosim(args: argparse.Namespace) -> int:
+    import json
+
+    from .cosim import cosimulate, write_cosim
+
+    weights = {
+        k: v for k, v in (("alpha", args.alpha), ("wear_weight", args.wear_weight)) if v is not None
+    }
+    result = cosimulate(
+        args.controller, args.plant, args.map, args.reference, args.episode, weights
+    )
+    if args.out is not None:
+        write_cosim(result, args.out)
+    print(json.dumps(result.objectives()))
+    return 0
 
 
 def _build(args: argparse.Namespace) -> int:
@@ -405,7 +451,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .errors import TwinError
 
     try:
-        return {"build": _build, "modelica": _modelica, "run": _run}[args.command](args)
+        commands = {"build": _build, "modelica": _modelica, "run": _run, "cosim": _cosim}
+        return commands[args.command](args)
     except (TwinError, ValueError) as exc:  # BuildError is a TwinError
         print(f"error: {exc}", file=sys.stderr)
         return 2
