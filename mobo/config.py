@@ -3,7 +3,7 @@
 A config file holds the study's own fields at top level and two tables passed
 verbatim to every trial request::
 
-    strategy = "mobo"        # a name of mobo.strategies.STRATEGIES: grid, mobo, extremes, ols, ...
+    strategy = "mobo"        # a name of STRATEGY_FIELDS: grid, mobo, extremes, ols, ...
     budget = 11
     n_sobol = 5
     seed = 0
@@ -38,6 +38,7 @@ __all__ = [
     "FEASIBILITY_GUARDS",
     "FINETUNE_STRATEGIES",
     "IDENTITY_FIELDS",
+    "STRATEGY_FIELDS",
     "WARM_STARTS",
     "WARM_START_TIMESTEPS",
     "StudyConfig",
@@ -68,6 +69,28 @@ IDENTITY_FIELDS = (
     "finetune_strategy",
     "finetune_timesteps",
 )
+#: The strategies by name, each with the study config fields it reads beyond ``budget`` and
+#: ``seed``: those are part of the identity of its studies only (:meth:`StudyConfig.identity`).
+#: ``strategy`` must be one of these names; :data:`mobo.strategies.STRATEGIES` builds one
+#: strategy for each, in this order.
+STRATEGY_FIELDS: dict[str, tuple[str, ...]] = {
+    "grid": ("grid_points",),
+    "grid-coarse": ("grid_points",),
+    "mobo": ("n_sobol", "feasibility_guard", "reseed"),
+    "extremes": ("min_spacing", "feasibility_guard", "reseed"),
+    "ols": ("min_spacing", "feasibility_guard", "reseed"),
+    "mobo-extremes": ("min_spacing", "feasibility_guard", "reseed"),
+    "conditioned": (
+        "conditioning",
+        "finetune_strategy",
+        "finetune_timesteps",
+        "lowend_timesteps",
+        "min_spacing",
+        "restarts",
+        "restart_error_deg",
+        "finetunes",
+    ),
+}
 #: Per-alpha strategies that can choose the fine-tuning alphas of the ``conditioned`` strategy.
 FINETUNE_STRATEGIES = ("extremes", "ols")
 #: ``feasibility_guard`` values: ``"none"`` (suggestions as the strategy makes them),
@@ -85,7 +108,7 @@ class StudyConfig:
     """One sweep over alpha. Defaults are the paper's experiment (Sect. 4.3)."""
 
     strategy: str = "mobo"
-    """A name of :data:`mobo.strategies.STRATEGIES`: ``"grid"``, ``"mobo"`` (the paper's), ``"extremes"``, ..."""
+    """A name of :data:`STRATEGY_FIELDS` (:data:`mobo.strategies.STRATEGIES`): ``"grid"``, ``"mobo"`` (the paper's), ``"extremes"``, ..."""
     budget: int = 11
     """Trials with a final record (completed or failed); interrupted trials are re-run, not counted."""
     n_sobol: int = 5
@@ -256,12 +279,8 @@ class StudyConfig:
             out["feasibility_guard"] = self.feasibility_guard
         if self.reseed:  # added later: left out at its default, as above
             out["reseed"] = self.reseed
-        from .strategies import STRATEGIES
-
-        used = STRATEGIES[
-            self.strategy
-        ].fields  # a strategy's own settings: only where it uses them
-        for name in {f for info in STRATEGIES.values() for f in info.fields} - set(used):
+        used = STRATEGY_FIELDS[self.strategy]  # a strategy's own settings: only where it uses them
+        for name in {f for fields in STRATEGY_FIELDS.values() for f in fields} - set(used):
             out.pop(name, None)
         return out
 
@@ -288,10 +307,8 @@ class StudyConfig:
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 bad(name, f"must be an integer >= {lo}, got {v!r}")
 
-        from .strategies import STRATEGIES
-
-        if self.strategy not in STRATEGIES:
-            bad("strategy", f"must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+        if self.strategy not in STRATEGY_FIELDS:
+            bad("strategy", f"must be one of {', '.join(STRATEGY_FIELDS)}, got {self.strategy!r}")
         integer("budget", 1)
         integer("n_sobol", 1)
         integer("seed", 0)

@@ -26,7 +26,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config import StudyConfig
+from ..config import STRATEGY_FIELDS, StudyConfig
 from .ax_mobo import BO_OPTIMIZER, BO_TORCH_THREADS, MoboExtremesStrategy, MoboStrategy
 from .base import Observed, Strategy, Suggestion, free_points
 from .conditioned import ConditionedStrategy
@@ -87,40 +87,41 @@ class StrategyInfo:
     summary: str
 
 
-#: The strategies, by name. The one place a strategy is registered.
+#: The strategies, by name: one for each entry of :data:`mobo.config.STRATEGY_FIELDS` (the
+#: names a study config may choose and the config fields each reads), in its order.
 STRATEGIES: dict[str, StrategyInfo] = {
     "grid": StrategyInfo(
         lambda c, r, d: GridStrategy(c.budget, k=len(c.objectives), points_per_edge=c.grid_points),
-        ("grid_points",),
+        STRATEGY_FIELDS["grid"],
         "the paper's grid: budget equally spaced alpha in [0, 1], ascending (a simplex lattice)",
     ),
     "grid-coarse": StrategyInfo(
         lambda c, r, d: GridStrategy(
             c.budget, "coarse-to-fine", len(c.objectives), points_per_edge=c.grid_points
         ),
-        ("grid_points",),
+        STRATEGY_FIELDS["grid-coarse"],
         "the same grid values, coarse to fine (0, 1, 0.5, ...)",
     ),
     "mobo": StrategyInfo(
         lambda c, r, d: MoboStrategy(c, r, _snapshot(d)),
-        ("n_sobol", "feasibility_guard", "reseed"),
+        STRATEGY_FIELDS["mobo"],
         "the paper's MOBO: Ax, n_sobol Sobol then qLogNEHVI, the fixed reference point",
     ),
     "extremes": StrategyInfo(
         lambda c, r, d: ExtremesStrategy(c.min_spacing, k=len(c.objectives)),
-        ("min_spacing", "feasibility_guard", "reseed"),
+        STRATEGY_FIELDS["extremes"],
         "alpha 0 and 1, then bisect the largest normalized gap between front points",
     ),
     "ols": StrategyInfo(
         lambda c, r, d: OLSStrategy(
             c.min_spacing, objectives=c.objectives, dt=float(c.env.get("dt", 0.1))
         ),
-        ("min_spacing", "feasibility_guard", "reseed"),
+        STRATEGY_FIELDS["ols"],
         "alpha 0 and 1, then optimistic linear support corner weights (then gaps)",
     ),
     "mobo-extremes": StrategyInfo(
         lambda c, r, d: MoboExtremesStrategy(c, r, _snapshot(d)),
-        ("min_spacing", "feasibility_guard", "reseed"),
+        STRATEGY_FIELDS["mobo-extremes"],
         "alpha 0 and 1, then qLogNEHVI on normalized objectives (reference from the data)",
     ),
     "conditioned": StrategyInfo(
@@ -136,16 +137,7 @@ STRATEGIES: dict[str, StrategyInfo] = {
             restart_error_deg=c.restart_error_deg,
             finetunes=c.finetunes,
         ),
-        (
-            "conditioning",
-            "finetune_strategy",
-            "finetune_timesteps",
-            "lowend_timesteps",
-            "min_spacing",
-            "restarts",
-            "restart_error_deg",
-            "finetunes",
-        ),
+        STRATEGY_FIELDS["conditioned"],
         "one alpha-conditioned training (its union front), then warm-started fine-tuning trials",
     ),
 }

@@ -9,7 +9,7 @@ import pytest
 from mobo_helpers import make_study
 
 import mobo.sweep
-from mobo.config import StudyConfig
+from mobo.config import STRATEGY_FIELDS, StudyConfig
 from mobo.errors import StudyConfigError, StudyMismatchError
 from mobo.strategies import (
     STRATEGIES,
@@ -195,6 +195,9 @@ def test_mobo_extremes_waits_for_data_and_fills_after_failures(tmp_path):
 
 
 def test_registry_builds_every_strategy_and_the_config_names_them():
+    # the config's table of names and fields is the registry's, entry for entry, in order
+    assert list(STRATEGIES) == list(STRATEGY_FIELDS)
+    assert {n: i.fields for n, i in STRATEGIES.items()} == STRATEGY_FIELDS
     for name, info in STRATEGIES.items():
         s = make_strategy(StudyConfig(strategy=name), REF)
         assert s.name == name, name
