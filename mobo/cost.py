@@ -26,9 +26,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from .labels import number
 from .metrics import FrontMetrics, Normalization, front_metrics
 from .study import TrialRecord
-from .text import number
 
 __all__ = [
     "CostPoint",

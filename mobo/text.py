@@ -1,12 +1,13 @@
-"""How mobo writes numbers and time in text: NaN-safe numbers, ``h:mm:ss`` durations, and the
-sweep's progress lines."""
+"""How mobo writes numbers and time in text: NaN-safe numbers (:func:`mobo.labels.number`),
+``h:mm:ss`` durations, and the sweep's progress lines."""
 
 from __future__ import annotations
 
-import math
 import time
 from typing import TYPE_CHECKING, TextIO
 
+from .cost import study_objectives
+from .labels import number
 from .metrics import hypervolume
 from .objectives import DEFAULT_OBJECTIVES, describe_point
 
@@ -15,11 +16,6 @@ if TYPE_CHECKING:
     from .study import Study, TrialRecord
 
 __all__ = ["Progress", "hms", "number", "weights_text"]
-
-
-def number(x: float | None, nd: int = 2) -> str:
-    """``x`` with ``nd`` decimals; ``"n/a"`` for ``None`` or NaN (a metric with no value)."""
-    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
 
 
 def hms(seconds: float) -> str:
@@ -58,8 +54,6 @@ class Progress:
             if left
             else "0:00:00"
         )
-        from .cost import study_objectives  # mobo.cost uses this module's number()
-
         pts = study_objectives([r for r in records if r.objectives is not None and r.feasible])
         return (
             f"elapsed {hms(elapsed)}, remaining {remaining} | HV {hypervolume(pts, self.ref):.2f}"
