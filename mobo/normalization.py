@@ -33,6 +33,7 @@ from records import METRICS, OBJECTIVE_NAMES
 from .config import StudyConfig
 from .errors import MoboError
 from .metrics import Normalization, pareto_front
+from .replay_table import ReplayTable
 
 __all__ = ["MetricBasis", "ReferenceFrontError", "load_front", "metric_basis"]
 
@@ -56,11 +57,9 @@ def load_front(
     path = Path(path)
     if not path.is_file():
         raise ReferenceFrontError(path, "reference front file not found")
-    gz = path.suffix.lower() == ".gz"  # a gzip-compressed replay table (mobo.replay)
+    gz = path.suffix.lower() == ".gz"  # a gzip-compressed replay table (mobo.replay_table)
     text = "" if gz else path.read_text(encoding="utf-8", errors="replace")
     if gz or path.suffix.lower() == ".json" or text.lstrip().startswith("{"):
-        from .replay import ReplayTable
-
         if not gz:
             try:
                 json.loads(text)
