@@ -23,7 +23,7 @@ from records import atomic_text_file
 from .policies import summary_columns
 
 if TYPE_CHECKING:
-    from .report import StudyData
+    from .records_view import StudyData
 
 __all__ = ["summary_rows", "write_summary_csv"]
 

@@ -58,9 +58,11 @@ from .metrics import hypervolume
 from .objectives import objective_specs, request_weights
 from .parents import nearest_parent
 from .plant import check_plant, resolve_fmu, resolve_variable_map
+from .records_view import load_study_data
 from .reference import derive_reference_point
 from .strategies import Suggestion, make_strategy
 from .study import LOG_FILE, STUDY_SCHEMA, Study, TrialRecord
+from .summary import summary_rows, write_summary_csv
 from .text import Progress, hms
 
 __all__ = [
@@ -501,8 +503,6 @@ def run_sweep(
             len(infeasible),
         )
         try:
-            from .report import load_study_data, summary_rows, write_summary_csv
-
             write_summary_csv(summary_rows(load_study_data(study.path)), study.path / "summary.csv")
         except Exception as exc:  # a convenience copy: the records are already safe
             driver.progress.say(f"could not write summary.csv: {exc}")
