@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import json
 import os
 import signal
 import subprocess
@@ -38,8 +39,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from records import open_no_follow, utc_now
+from records import (
+    RESULT_FILE,
+    LinkedPathError,
+    open_no_follow,
+    refuse_links,
+    utc_now,
+    write_json_atomic,
+)
 
+from .errors import SweepError
 from .study import LOG_FILE
 
 __all__ = [
@@ -51,6 +60,7 @@ __all__ = [
     "TrialSpec",
     "die_with_parent",
     "format_command",
+    "materialize_files",
     "stop_group",
 ]
 
@@ -295,3 +305,27 @@ class LocalExecutor(Executor):
                 p.popen.wait()
             p.log.close()
             del self._procs[tid]
+
+
+def materialize_files(trial_dir: Path, files: dict[str, bytes]) -> None:
+    """Write a remote trial folder's content into ``trial_dir``; ``result.json`` last, atomically
+    (what the driver does with :attr:`Completion.files`)."""
+    trial_dir = Path(trial_dir)
+    try:
+        refuse_links(trial_dir, "trial folder")
+    except LinkedPathError as exc:
+        raise SweepError(str(exc)) from None
+    for rel in sorted(files, key=lambda r: r == RESULT_FILE):
+        p = Path(rel)
+        if p.is_absolute() or ".." in p.parts:
+            raise SweepError(
+                f"{trial_dir}: refusing to write file outside the trial folder: {rel!r}"
+            )
+        dest = trial_dir / p
+        if rel == RESULT_FILE:
+            write_json_atomic(dest, json.loads(files[rel]))
+            continue
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = dest.with_name(f".{dest.name}.tmp")
+        tmp.write_bytes(files[rel])
+        os.replace(tmp, dest)

@@ -52,6 +52,7 @@ from .executors import (
     TrialHandle,
     TrialSpec,
     format_command,
+    materialize_files,
     stop_group,
 )
 from .study import LOG_FILE
@@ -293,8 +294,6 @@ class RayExecutor(Executor):
                     for ref in refs:
                         ray.cancel(ref, force=True)  # kills the worker; the trial gets SIGTERM
                 else:  # let them finish, and keep their files where the driver would have put them
-                    from .sweep import materialize_files
-
                     for task in self._tasks.values():
                         c = self._completion(ray, task)
                         if c.files is not None:

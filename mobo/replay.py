@@ -92,6 +92,7 @@ from .replay_table import (
     ReplayTableError,
     weights_point,
 )
+from .sweep import run_sweep
 
 __all__ = [
     "TABLE_FILE",
@@ -341,8 +342,6 @@ def build_dense(
     ``strategy`` and ``budget`` are set here). With ``k > 2`` objectives each sweep is the
     simplex lattice with ``alphas`` points per edge (21 and 3 objectives: 231 trials).
     """
-    from .sweep import run_sweep
-
     if alphas < 2 or seeds < 1:
         raise ReplayTableError(
             root, f"need alphas >= 2 and seeds >= 1, got alphas={alphas}, seeds={seeds}"

@@ -34,7 +34,6 @@ from typing import Any, TextIO
 
 from records import (
     RESULT_FILE,
-    LinkedPathError,
     RecordError,
     TrialError,
     TrialRequest,
@@ -44,16 +43,14 @@ from records import (
     package_versions,
     read_request,
     read_result,
-    refuse_links,
     utc_now,
-    write_json_atomic,
     write_result,
 )
 
 from .config import StudyConfig
 from .cost import requested_steps, study_objectives
 from .errors import StudyConfigError, SweepError, SweepInterrupted
-from .executors import Completion, Executor, LocalExecutor, TrialSpec
+from .executors import Completion, Executor, LocalExecutor, TrialSpec, materialize_files
 from .metrics import hypervolume
 from .objectives import objective_specs, request_weights
 from .parents import nearest_parent
@@ -134,31 +131,6 @@ def study_meta(
         "identity": identity,
         "versions": _versions(),
     }
-
-
-def materialize_files(trial_dir: Path, files: dict[str, bytes]) -> None:
-    """Write a remote trial folder's content into ``trial_dir``; ``result.json`` last, atomically."""
-    import json
-
-    trial_dir = Path(trial_dir)
-    try:
-        refuse_links(trial_dir, "trial folder")
-    except LinkedPathError as exc:
-        raise SweepError(str(exc)) from None
-    for rel in sorted(files, key=lambda r: r == RESULT_FILE):
-        p = Path(rel)
-        if p.is_absolute() or ".." in p.parts:
-            raise SweepError(
-                f"{trial_dir}: refusing to write file outside the trial folder: {rel!r}"
-            )
-        dest = trial_dir / p
-        if rel == RESULT_FILE:
-            write_json_atomic(dest, json.loads(files[rel]))
-            continue
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        tmp = dest.with_name(f".{dest.name}.tmp")
-        tmp.write_bytes(files[rel])
-        os.replace(tmp, dest)
 
 
 @contextmanager

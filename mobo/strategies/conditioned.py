@@ -55,6 +55,7 @@ from typing import Any
 
 from records import METRICS, OBJECTIVE_NAMES, term_weights
 
+from ..cost import trial_points
 from ..errors import ConditionedTrialError
 from ..objectives import request_weights
 from ..parents import parent_at
@@ -138,8 +139,6 @@ class ConditionedStrategy(Strategy):
     def best_error(self, rec: TrialRecord) -> float:
         """The lowest tracking error [deg] of any rollout of a completed conditioned trial
         (every saved policy's, feasible or not); ``inf`` without one."""
-        from ..cost import trial_points
-
         j = self.objectives.index("tracking_error_deg")
         errors = [float(sp.objectives[j]) for sp in trial_points(rec, feasible_only=False)]
         return min(errors, default=math.inf)
@@ -151,8 +150,6 @@ class ConditionedStrategy(Strategy):
     def observed_points(self, records: Sequence[TrialRecord]) -> simplex.Points:
         """``k > 2``: every feasible point of the conditioned trials' fronts as seeded points
         (at its weights, in objective order), the fine-tuning trials as tried weights."""
-        from ..cost import trial_points
-
         terms = [METRICS[n].reward_term for n in self.objectives]
         conditioned = self.conditioned_trials(records)
         seeds = []
