@@ -1,5 +1,6 @@
-"""The import layers: pyproject.toml's import-linter contracts are kept, the packages import
-each other only downwards, and no package but mobo has an import cycle among its modules.
+"""The import layers: pyproject.toml's import-linter contracts are kept (among them mobo's own
+layers), the packages import each other only downwards, and no package has an import cycle
+among its modules.
 
 Imports inside functions count (grimp reads every ``import`` statement of a module).
 """
@@ -25,37 +26,6 @@ ALLOWED = {
     "mobo": {"records", "twin"},
     "baselines": {"records", "twin"},
 }
-#: mobo's import cycle as measured (issue 36): 24 of its modules import each other in a ring.
-#: Remaining work: break it (e.g. mobo.config -> mobo.strategies, mobo.replay -> mobo.sweep,
-#: mobo.summary -> mobo.report, mobo.cost <-> mobo.text); until then no module may join it.
-MOBO_CYCLE = frozenset(
-    {
-        "mobo.config",
-        "mobo.cost",
-        "mobo.executors",
-        "mobo.normalization",
-        "mobo.parents",
-        "mobo.plant",
-        "mobo.policies",
-        "mobo.replay",
-        "mobo.report",
-        "mobo.strategies",
-        "mobo.strategies.ax_mobo",
-        "mobo.strategies.base",
-        "mobo.strategies.conditioned",
-        "mobo.strategies.extremes",
-        "mobo.strategies.grid",
-        "mobo.strategies.guard",
-        "mobo.strategies.ols",
-        "mobo.strategies.reseed",
-        "mobo.strategies.simplex",
-        "mobo.study",
-        "mobo.summary",
-        "mobo.sweep",
-        "mobo.text",
-        "mobo.traces",
-    }
-)
 
 
 def _env() -> dict[str, str]:
@@ -163,6 +133,10 @@ def test_import_linter_contracts_are_kept():
     with open(ROOT / "pyproject.toml", "rb") as f:
         contracts = tomllib.load(f)["tool"]["importlinter"]["contracts"]
     assert any(c["type"] == "layers" for c in contracts)
+    # mobo's modules in layers of their own (cli on top, config near the bottom)
+    (mobo,) = [c for c in contracts if c["type"] == "layers" and c.get("containers") == ["mobo"]]
+    assert mobo["layers"].index("cli") < mobo["layers"].index("sweep")
+    assert mobo["layers"].index("strategies") < mobo["layers"].index("config")
     code = "from importlinter.cli import lint_imports_command; lint_imports_command()"
     done = subprocess.run(
         [sys.executable, "-c", code, "--no-cache", "--config", str(ROOT / "pyproject.toml")],
@@ -190,20 +164,9 @@ def test_a_package_imports_only_the_packages_below_it(graph, package):
 @pytest.mark.parametrize("package", PACKAGES)
 def test_no_import_cycle_inside_a_package(graph, package):
     comps = _cycles(graph, package)
-    if package == "mobo":
-        # Remaining work (issue 36): mobo's 24-module cycle (MOBO_CYCLE). Checked here only
-        # not to grow (test_mobo_cycle_does_not_grow); the no-cycle check waits for its refactor.
-        pytest.skip("mobo still has its import cycle of 24 modules (issue 36, not yet broken)")
     assert not comps, "import cycles:\n" + "\n\n".join(
         _describe(graph, _a_cycle(graph, c)) for c in comps
     )
-
-
-def test_mobo_cycle_does_not_grow(graph):
-    comps = _cycles(graph, "mobo")
-    joined = set().union(*comps) - MOBO_CYCLE
-    assert not joined, f"modules joined mobo's import cycle: {sorted(joined)}"
-    assert all(set(c) <= MOBO_CYCLE for c in comps)
 
 
 def test_the_cycle_finder_finds_a_cycle():
