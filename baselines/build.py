@@ -419,7 +419,12 @@ def _check_nominal(cfg: EnvConfig) -> None:
 def _mpc(spec, settings, cfg, on, work, say) -> BaselineFront:
     from .mpc import mpc_front
 
-    header = {"front": spec.name, "build": BUILD_VERSION, "settings": settings}
+    # the lines are per (alpha, episode): a build with more or fewer weights reuses them
+    header = {
+        "front": spec.name,
+        "build": BUILD_VERSION,
+        "settings": {k: v for k, v in settings.items() if k != "alphas"},
+    }
     lines = _work_lines(work, header)
     append = _appender(work)
     eps = _episodes(settings)

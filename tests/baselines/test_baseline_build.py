@@ -113,7 +113,7 @@ def test_a_build_writes_records_takes_them_from_the_cache_and_resumes(tmp_path):
     work.with_suffix(".json").unlink()
     lines = work.read_text().splitlines()
     header = json.loads(lines[0])
-    header["settings"]["alphas"] = [0.9]
+    header["settings"]["horizon_s"] = 4.0
     work.write_text("\n".join([json.dumps(header), *lines[1:]]) + "\n")
     build_fronts(["mpc-2s"], cache=cache, overrides=SMALL)
     assert work.with_name(work.name + ".stale-0").is_file()
