@@ -58,8 +58,8 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow"
 
 lint: $(STAMP)
-	$(BIN)/ruff check records twin rl mobo tests benchmarks
-	$(BIN)/ruff format --check records twin rl mobo tests benchmarks
+	$(BIN)/ruff check records twin rl mobo baselines tests benchmarks studies
+	$(BIN)/ruff format --check records twin rl mobo baselines tests benchmarks studies
 
 twin: $(STAMP)
 	$(BIN)/python -m twin run --out runs/twin

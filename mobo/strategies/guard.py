@@ -34,7 +34,7 @@ well, and moves suggestions only to points that are certified and not
 refuted (to the nearest certified one when every certified point is
 refuted). It gives up part of the certified set, mostly next to the
 constraint's boundary, for fewer infeasible trials
-(``benchmarks/certification_rules.py`` measures both on a replay table).
+(``studies/certification_rules.py`` measures both on a replay table).
 
 Initial designs, vertices and fills are never moved: they are how a study
 finds its first feasible trials. The guard is a wrapper, so every strategy

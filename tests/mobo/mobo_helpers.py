@@ -7,11 +7,11 @@ from pathlib import Path
 from types import ModuleType
 
 FAKE_TRIAL = Path(__file__).with_name("fake_trial.py")
-BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
+BENCHMARKS = Path(__file__).resolve().parents[2] / "studies"
 
 
 def load_benchmark(name: str) -> ModuleType:
-    """The script ``benchmarks/<name>.py`` as a module (its ``main`` not run)."""
+    """The script ``studies/<name>.py`` as a module (its ``main`` not run)."""
     spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)

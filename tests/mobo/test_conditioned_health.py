@@ -1,4 +1,4 @@
-"""benchmarks/conditioned_health.py: spinning rollouts and the first tracking policy, by hand."""
+"""studies/conditioned_health.py: spinning rollouts and the first tracking policy, by hand."""
 
 from __future__ import annotations
 

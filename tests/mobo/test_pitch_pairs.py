@@ -1,4 +1,4 @@
-"""benchmarks/pitch_pairs.py: spinning trainings of two sweeps paired by weight, by hand."""
+"""studies/pitch_pairs.py: spinning trainings of two sweeps paired by weight, by hand."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""benchmarks/pool_pairs.py: per-seed finals of cost_pairs reports pooled into one comparison."""
+"""studies/pool_pairs.py: per-seed finals of cost_pairs reports pooled into one comparison."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "pool_pairs.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "studies" / "pool_pairs.py"
 NORM = "- Normalization (normalized HV, IGD+): ideal (1, 2), nadir (3, 4)"
 
 

@@ -1,4 +1,4 @@
-"""benchmarks/reproduced.py: trials paired by weights and seed, against a study or a table."""
+"""studies/reproduced.py: trials paired by weights and seed, against a study or a table."""
 
 from __future__ import annotations
 

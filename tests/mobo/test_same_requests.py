@@ -1,4 +1,4 @@
-"""benchmarks/same_requests.py: a changed config checked against finished fake studies."""
+"""studies/same_requests.py: a changed config checked against finished fake studies."""
 
 from __future__ import annotations
 

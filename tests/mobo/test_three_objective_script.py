@@ -1,4 +1,4 @@
-"""benchmarks/three_objective.py: strategies against each seed's full grid, from repeat CSVs."""
+"""studies/three_objective.py: strategies against each seed's full grid, from repeat CSVs."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "three_objective.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "studies" / "three_objective.py"
 FIELDS = ("mode", "strategy", "seed", "trials", "hypervolume_normalized", "weights", "feasible")
 
 

@@ -368,7 +368,7 @@ def test_a_real_conditioned_training_pays_and_updates_each_cell_s_multiplier(
 
 
 def test_saturation_profiles_recomputes_the_validation_share(make_trial, tiny_train):
-    """benchmarks/saturation_profiles.py rolls the saved policy out itself: on the validation
+    """studies/saturation_profiles.py rolls the saved policy out itself: on the validation
     profile it must find the share that the trial's own path (rl.evaluate.rollout, then
     rl.actuator) gives, for a policy moved to saturate most of the time; and it reads the
     multiplier log a constrained training wrote."""
@@ -381,7 +381,7 @@ def test_saturation_profiles_recomputes_the_validation_share(make_trial, tiny_tr
     from rl.evaluate import rollout
     from twin.env_config import VALIDATION_SETTINGS
 
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "saturation_profiles.py"
+    path = Path(__file__).resolve().parents[2] / "studies" / "saturation_profiles.py"
     spec = importlib.util.spec_from_file_location("saturation_profiles", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

@@ -29,7 +29,7 @@ computed earlier bounds the current one); the result is plain greedy's.
 
 Usage::
 
-    python benchmarks/replay_ceiling.py docs/results/three/dense/replay_table.json \\
+    python studies/replay_ceiling.py docs/results/three/dense/replay_table.json \\
         --config docs/results/three/study.toml --seeds 30 --budget 22 \\
         --grid-runs docs/results/three/replay/three-replay-grid/repeat_runs.csv \\
         --runs docs/results/three/replay/three-guard/repeat_runs.csv=guard \\
@@ -179,7 +179,7 @@ def main() -> int:
         per_seed.append((s, goal, len(feas), m, greedy, revisits))
 
     summary = format_interval
-    cmd = " ".join(["python benchmarks/replay_ceiling.py", *sys.argv[1:]])
+    cmd = " ".join(["python studies/replay_ceiling.py", *sys.argv[1:]])
     goals = {s: g for s, g, *_ in per_seed}
     lines = [
         f"# What {args.budget} replayed trials can reach against the full grid",

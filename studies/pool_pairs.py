@@ -1,7 +1,7 @@
 """Pool the per-seed finals of several ``cost_pairs.py`` reports into one paired comparison.
 
 Real paired studies grow a few seeds at a time, and their study folders need
-not outlive the report that measured them. ``benchmarks/cost_pairs.py`` writes,
+not outlive the report that measured them. ``studies/cost_pairs.py`` writes,
 per strategy, the line ``final normalized HV per seed (this strategy / the
 baseline): <seed>: <x> / <g>, ...``; this script reads that line from each
 report given, for the strategies asked for, and prints the pooled comparison:
@@ -35,7 +35,7 @@ interval of the median difference, and the wins.
 
 Usage::
 
-    python benchmarks/pool_pairs.py docs/results/three/real/sweeps.md \\
+    python studies/pool_pairs.py docs/results/three/real/sweeps.md \\
         docs/results/three/real/sweeps-s3-5.md --strategy conditioned \\
         --out docs/results/three/real/pooled.md
 """
@@ -190,7 +190,7 @@ def main() -> int:
             "the reports measure with different normalizations:\n"
             + "\n".join(f"  {p}: {n}" for p, n in norms.items())
         )
-    cmd = " ".join(["python benchmarks/pool_pairs.py", *sys.argv[1:]])
+    cmd = " ".join(["python studies/pool_pairs.py", *sys.argv[1:]])
     lines = [
         "# Paired seeds pooled over reports",
         "",

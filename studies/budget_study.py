@@ -6,12 +6,12 @@ objectives every N steps. Because PPO's learning rate is constant, the policy
 after ``B`` steps of a longer run is the policy a ``B``-step run returns.
 
     # run (bounded, niced, in the background if you like)
-    python benchmarks/budget_study.py run --config authors --steps 150000 --eval-every 10000
-    python benchmarks/budget_study.py run --config default --steps 100000 --eval-every 5000
+    python studies/budget_study.py run --config authors --steps 150000 --eval-every 10000
+    python studies/budget_study.py run --config default --steps 100000 --eval-every 5000
     # table: the smallest budget of each config within 5 % of the reference
-    python benchmarks/budget_study.py report --reference authors
+    python studies/budget_study.py report --reference authors
     # against the 500k-step reference, its value = the mean of its last 5 evaluations
-    python benchmarks/budget_study.py report --reference authors500k_fu --ref-last 5 --tag 500k
+    python studies/budget_study.py report --reference authors500k_fu --ref-last 5 --tag 500k
 
 Configs: ``authors`` (SB3 PPO defaults), ``default`` (``rl.TrainConfig()``),
 plus ``--set key=value`` overrides under a ``--name``.

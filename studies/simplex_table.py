@@ -18,7 +18,7 @@ P --config <objectives>``: the simplex lattice x S seeds) and a study config
 
 Usage::
 
-    python benchmarks/simplex_table.py docs/results/three/dense/replay_table.json \\
+    python studies/simplex_table.py docs/results/three/dense/replay_table.json \\
         --config docs/results/three/study.toml --out docs/results/three/dense
 """
 
@@ -95,7 +95,7 @@ def main() -> int:
     def objs(r) -> tuple[float, ...]:
         return tuple(float(metric_value(r, n)) for n in names)
 
-    cmd = " ".join(["python benchmarks/simplex_table.py", *sys.argv[1:]])
+    cmd = " ".join(["python studies/simplex_table.py", *sys.argv[1:]])
     lines = [
         f"# The simplex table: {len(points)} weight points x {len(seeds)} seeds",
         "",

@@ -11,14 +11,14 @@ with the recorded request; after the last trial it asks whether the strategy
 would have gone on (below the budget and not :meth:`finished`). A study that
 passes is what that config would have produced, trial for trial, on the same
 CPU kernels (rl trains a request bit for bit there: docs/rl.md,
-``benchmarks/reproduced.py``).
+``studies/reproduced.py``).
 
 The request fields are built by ``mobo.sweep.request_fields``, as a sweep
 builds them; ``budget_steps`` is not checked.
 
 Usage::
 
-    python benchmarks/same_requests.py --config docs/results/three/conditioned-restart.toml \\
+    python studies/same_requests.py --config docs/results/three/conditioned-restart.toml \\
         runs/three-cond/s6 runs/three-cond/s7
 """
 

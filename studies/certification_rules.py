@@ -33,7 +33,7 @@ feasible trial ``f`` and a point ``w``:
 
 Usage::
 
-    python benchmarks/certification_rules.py docs/results/three/dense/replay_table.json \\
+    python studies/certification_rules.py docs/results/three/dense/replay_table.json \\
         --config docs/results/three/study.toml --out docs/results/three/replay/certification_rules.md
 """
 
@@ -146,7 +146,7 @@ def main() -> int:
         rows.append((name, checked, failed, sizes, low))
 
     levels = sorted({round(p[j], 6) for p in points for j in axes})
-    cmd = " ".join(["python benchmarks/certification_rules.py", *sys.argv[1:]])
+    cmd = " ".join(["python studies/certification_rules.py", *sys.argv[1:]])
     lines = [
         "# Certification rules on the replay table",
         "",

@@ -15,11 +15,11 @@ IGD+ front, ``--reference-front`` (default: the dense table).
 Without ``--baseline`` the report has each strategy's progression and its
 per-seed finals only (the line ``final normalized HV per seed (this
 strategy): ...``), for seeds that have no baseline of their own;
-``benchmarks/pool_pairs.py`` holds such seeds against replayed baselines.
+``studies/pool_pairs.py`` holds such seeds against replayed baselines.
 
 Usage::
 
-    python benchmarks/cost_pairs.py --baseline runs/real-repeat/grid --seeds 0,1,2,3,4 \\
+    python studies/cost_pairs.py --baseline runs/real-repeat/grid --seeds 0,1,2,3,4 \\
         --strategy conditioned=runs/cond-sweeps/s --out docs/results/conditioned/sweeps.md
 """
 
@@ -147,7 +147,7 @@ def main() -> int:
         StudyConfig(reference_front=str(args.reference_front), objectives=names), []
     )
     base = {s: _progress(d, basis) for s, d in base_dirs.items()}
-    cmd = " ".join(["python benchmarks/cost_pairs.py", *sys.argv[1:]])
+    cmd = " ".join(["python studies/cost_pairs.py", *sys.argv[1:]])
     if base:
         baseline = (
             f"- Baseline: `{args.baseline}` seeds {', '.join(map(str, seeds))}: "

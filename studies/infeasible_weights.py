@@ -13,7 +13,7 @@ folder's strategies ``<strategy>+<label>``.
 
 Usage::
 
-    python benchmarks/infeasible_weights.py docs/results/three/dense/replay_table.json \\
+    python studies/infeasible_weights.py docs/results/three/dense/replay_table.json \\
         --config docs/results/three/study.toml \\
         --runs docs/results/three/replay/three-replay,docs/results/three/replay/three-replay-bo-a,docs/results/three/replay/three-replay-bo-b \\
         --study real-extremes+guard=runs/three-real/guard-extremes-s0

@@ -18,7 +18,7 @@ comes only in the second half of the training.
 
 Usage::
 
-    python benchmarks/conditioned_health.py --trials runs/three-cond/s --seeds 6,7,8 \\
+    python studies/conditioned_health.py --trials runs/three-cond/s --seeds 6,7,8 \\
         --out docs/results/three/real/conditioned_health.md
 """
 
@@ -81,7 +81,7 @@ def main() -> int:
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
-    cmd = " ".join(["python benchmarks/conditioned_health.py", *sys.argv[1:]])
+    cmd = " ".join(["python studies/conditioned_health.py", *sys.argv[1:]])
     lines = [
         "# Simplex-conditioned trainings: spinning policies per seed",
         "",

@@ -26,7 +26,7 @@ paired with ``X+guard``.
 
 Usage::
 
-    python benchmarks/three_objective.py --runs runs/three-replay,runs/three-replay-bo \\
+    python studies/three_objective.py --runs runs/three-replay,runs/three-replay-bo \\
         --out docs/results/three/replay
 """
 
@@ -230,7 +230,7 @@ def main() -> int:
     k = len(first["weights"].split("/")) if first.get("weights") else 2
     what = {2: "Two objectives", 3: "Three objectives"}.get(k, f"{k} objectives")
     grid = "simplex grid" if k > 2 else "grid"
-    cmd = " ".join(["python benchmarks/three_objective.py", *sys.argv[1:]])
+    cmd = " ".join(["python studies/three_objective.py", *sys.argv[1:]])
     lines = [
         f"# {what}: strategies against the {args.grid_trials}-point {grid} ({mode})",
         "",

@@ -1,7 +1,7 @@
 """One policy for the whole three-objective front: a simplex-conditioned training against the grid.
 
 Each seed ``s`` has one real conditioned trial (``<trials><s>``: a trial folder,
-e.g. run by ``benchmarks/conditioned_study.py run --cond distribution='"simplex"'``,
+e.g. run by ``studies/conditioned_study.py run --cond distribution='"simplex"'``,
 or a ``conditioned`` sweep's study folder, whose first trial it is): one
 PPO policy trained with the three reward weights drawn per episode on the
 simplex, its final policy and every checkpoint evaluated at the lattice of
@@ -20,7 +20,7 @@ the grid's normalized HV.
 
 Usage::
 
-    python benchmarks/conditioned_simplex.py --trials runs/cond3/simplex/s --seeds 0,1,2 \\
+    python studies/conditioned_simplex.py --trials runs/cond3/simplex/s --seeds 0,1,2 \\
         --baseline runs/dense3/seed --config docs/results/three/study.toml \\
         --out docs/results/three/conditioned.md
 """
@@ -104,7 +104,7 @@ def main() -> int:
     curves = {s: budget_curve(Path(f"{args.trials}{s}"), names, constraints) for s in seeds}
     first = read_result(trial_dir(Path(f"{args.trials}{seeds[0]}")))
     cond = first.conditioning or {}
-    cmd = " ".join(["python benchmarks/conditioned_simplex.py", *sys.argv[1:]])
+    cmd = " ".join(["python studies/conditioned_simplex.py", *sys.argv[1:]])
     grid_steps = statistics.mean(g.env_steps for g in grid.values())
     lines = [
         "# One simplex-conditioned training against the 66-point grid, paired by seed",

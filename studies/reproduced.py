@@ -13,9 +13,9 @@ metrics, every digit):
 
 Usage::
 
-    python benchmarks/reproduced.py trials runs/three-real/coarse-s0 runs/dense3/seed0
-    python benchmarks/reproduced.py trials runs/repro/s0 docs/results/three/dense/replay_table.json
-    python benchmarks/reproduced.py front runs/three-cond/s0/trials/0000 0003000320 runs/cond3/c553/s0 final
+    python studies/reproduced.py trials runs/three-real/coarse-s0 runs/dense3/seed0
+    python studies/reproduced.py trials runs/repro/s0 docs/results/three/dense/replay_table.json
+    python studies/reproduced.py front runs/three-cond/s0/trials/0000 0003000320 runs/cond3/c553/s0 final
 """
 
 from __future__ import annotations
