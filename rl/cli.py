@@ -117,6 +117,12 @@ def _add_evaluate_front(sub: Any) -> None:
         "(default: policy.safetensors)",
     )
     f.add_argument("--fmu", default=None, help="FMU to evaluate on (default: the trial's own)")
+    f.add_argument(
+        "--no-test",
+        dest="test",
+        action="store_false",
+        help="skip scoring every point on the held-out test set (16 rollouts a point)",
+    )
     f.add_argument("--map", dest="variable_map", default=None, help="variable-map TOML of that FMU")
 
 
@@ -161,6 +167,7 @@ def _evaluate_front(args: argparse.Namespace) -> int:
         policy=args.policy,
         fmu=args.fmu,
         variable_map=args.variable_map,
+        test=args.test,
     )
     print(
         json.dumps([{"alpha": p.alpha, **p.objectives.model_dump()} for p in record.front.points])

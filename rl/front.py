@@ -173,8 +173,13 @@ def evaluate_front(
     policy: str | None = None,
     fmu: str | os.PathLike[str] | None = None,
     variable_map: str | os.PathLike[str] | None = None,
+    test: bool = True,
 ) -> FrontRecord:
     """Evaluate a trained conditioned trial's policy at ``alphas``; write ``front.<label>.json``.
+
+    Every point is scored on the validation profile and (``test``) on the held-out test
+    set at the same weights (``FrontPoint.test``, 16 rollouts a point); the record names the
+    plant it was scored on (``scored_on``).
 
     Args:
         trial_dir: a trial folder with ``request.json``, ``result.json`` and the policy.
@@ -188,6 +193,7 @@ def evaluate_front(
             ``policy.zip`` (an older record's name) names the same folder, which must
             have been converted (``python -m rl convert``).
         fmu, variable_map: evaluate on another FMU; default: the trial's own.
+        test: also score every point on the test set.
 
     Returns:
         The record written.
@@ -243,6 +249,11 @@ def evaluate_front(
     t0 = time.perf_counter()
     try:
         front = evaluate_policy_front(d, policy_path.parent, label, val_cfg, alpha_set, timesteps)
+        if test:
+            from .scoring import test_front
+
+            front = test_front(d, front, val_cfg.test_twin())
+        plant = _plant_of(val_cfg)
     finally:
         torch.set_num_threads(threads)
     fmu_file = _fmu_file(val_cfg)
@@ -251,6 +262,7 @@ def evaluate_front(
         label=label,
         front=front,
         fmu_sha256=sha256_file(fmu_file) if fmu_file is not None else None,
+        scored_on=plant,
         env_config={k: v for k, v in val_cfg.to_dict().items() if k != "alpha"},
         evaluated_at=utc_now(),
         eval_seconds=round(time.perf_counter() - t0, 3),
@@ -266,3 +278,15 @@ def evaluate_front(
         path.name,
     )
     return record
+
+
+def _plant_of(env_cfg: Any) -> Any:
+    """The :class:`records.ScoredOn` of an env config's plant."""
+    from twin.env import Aero2PitchEnv
+    from twin.scoring import scored_on
+
+    env = Aero2PitchEnv(env_cfg)
+    try:
+        return scored_on(env)
+    finally:
+        env.close()

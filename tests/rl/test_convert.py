@@ -152,9 +152,11 @@ def test_a_converted_checkpoint_evaluates_like_the_original(new_trial, old_trial
 
     convert_trial(old_trial)
     a = evaluate_front(
-        new_trial, "0:1:0.5", label="ck_new", policy=f"{SLOTS[1]}/policy.safetensors"
+        new_trial, "0:1:0.5", label="ck_new", policy=f"{SLOTS[1]}/policy.safetensors", test=False
     )
-    b = evaluate_front(old_trial, "0:1:0.5", label="ck_old", policy=f"{SLOTS[1]}/policy.zip")
+    b = evaluate_front(
+        old_trial, "0:1:0.5", label="ck_old", policy=f"{SLOTS[1]}/policy.zip", test=False
+    )
     assert b.front.policy == f"{SLOTS[1]}/policy.safetensors"
     assert [p.objectives for p in a.front.points] == [p.objectives for p in b.front.points]
     assert np.isfinite([p.objectives.power_w for p in b.front.points]).all()

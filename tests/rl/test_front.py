@@ -125,8 +125,14 @@ def test_one_policy_chosen_on_validation_is_scored_on_the_test_set(cond_trial):
 
 def test_evaluate_front_is_reproducible_and_agrees_with_the_trial(cond_trial):
     a = evaluate_front(cond_trial, "0:1:0.25", label="rep-a")
-    b = evaluate_front(cond_trial, [0.0, 0.25, 0.5, 0.75, 1.0], label="rep-b")
+    b = evaluate_front(cond_trial, [0.0, 0.25, 0.5, 0.75, 1.0], label="rep-b", test=False)
     assert [p.objectives for p in a.front.points] == [p.objectives for p in b.front.points]
+    # every point on the test set too, on the plant the trial was scored on
+    assert a.scored_on == read_result(cond_trial).scored_on and b.front.points[0].test is None
+    assert all(
+        p.test.reference_set == "test-v1" and len(p.test.episodes) == 16 for p in a.front.points
+    )
+    assert len({p.test.tracking_error_deg for p in a.front.points}) > 1
     assert read_front(cond_trial / "front.rep-a.json") == a
     own = {p.alpha: p.objectives for p in read_result(cond_trial).front.points}
     for p in a.front.points:
@@ -140,7 +146,7 @@ def test_evaluate_front_is_reproducible_and_agrees_with_the_trial(cond_trial):
 def test_evaluate_front_of_a_checkpoint(cond_trial):
     r = read_result(cond_trial)
     ck = r.checkpoint_fronts[0]
-    rec = evaluate_front(cond_trial, "0:1:0.5", label="ck", policy=ck.policy)
+    rec = evaluate_front(cond_trial, "0:1:0.5", label="ck", policy=ck.policy, test=False)
     assert rec.front.timesteps == 128 and rec.front.policy_sha256 == ck.policy_sha256
     assert [p.objectives for p in rec.front.points] == [p.objectives for p in ck.points]
 
@@ -184,7 +190,7 @@ def test_evaluate_front_command_reports_bad_alphas(cond_trial):
 def test_a_failed_evaluation_leaves_the_previous_record(cond_trial, monkeypatch):
     import rl.evaluate
 
-    before = evaluate_front(cond_trial, "0:1:1", label="keep")
+    before = evaluate_front(cond_trial, "0:1:1", label="keep", test=False)
     calls = []
     real = rl.evaluate.rollout
 
@@ -265,7 +271,9 @@ def test_a_small_conditioned_training_by_command_writes_a_valid_front_record(tmp
             assert p.objectives.as_tuple() == _objectives_of(d / p.trace)
     outs = []
     for label in ("x", "y"):
-        proc = rl_command("-q", "evaluate-front", str(d), "--alphas", "0:1:0.125", "--label", label)
+        proc = rl_command(
+            "-q", "evaluate-front", str(d), "--alphas", "0:1:0.125", "--label", label, "--no-test"
+        )
         o, _ = proc.communicate(timeout=600)
         assert proc.returncode == 0, o
         outs.append(read_front(d / f"front.{label}.json"))
@@ -342,7 +350,7 @@ def test_a_simplex_trial_evaluates_every_lattice_point_from_its_own_trace(simple
 def test_evaluate_front_of_a_simplex_policy_takes_the_lattice_and_refuses_single_alphas(
     simplex_trial,
 ):
-    rec = evaluate_front(simplex_trial, "simplex:3", label="again")
+    rec = evaluate_front(simplex_trial, "simplex:3", label="again", test=False)
     own = {(p.alpha, p.wear_weight): p.objectives for p in read_result(simplex_trial).front.points}
     assert {(p.alpha, p.wear_weight): p.objectives for p in rec.front.points} == own
     with pytest.raises(TrialConfigError, match="wear_weight") as exc:
