@@ -4,6 +4,7 @@
     python -m mobo compare runs/grid runs/mobo --out runs/report
     python -m mobo status runs/mobo
     python -m mobo fronts runs/conditioned runs/grid runs/baselines/*.json --out runs/fronts
+    python -m mobo select runs/conditioned runs/baselines/pid-ff.json --max-power 3 > selection.json
     python -m mobo repeat --root runs/repeat --repeats 5 [--executor ray --address auto]
     python -m mobo repeat --replay runs/dense/replay_table.json --repeats 20 --root runs/repeat-replay
     python -m mobo repeat --strategies grid,mobo,extremes,ols,mobo-extremes --repeats 30 --replay TABLE
@@ -300,6 +301,7 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="tabulate fronts scored on different plants, each row labelled with its plant",
     )
+    add_select_parser(sub)
     st = sub.add_parser("status", help="print a study's trials and metrics")
     st.add_argument("study")
     _add_repeat_and_dense(sub)
@@ -359,6 +361,72 @@ def _fronts(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_select_parser(sub: Any) -> argparse.ArgumentParser:
+    """The ``select`` subcommand's arguments (also ``python -m deploy select``)."""
+    sl = sub.add_parser(
+        "select",
+        help="choose the controller that meets a requirement best on the test objectives",
+        description="Choose, among every point of the given fronts (study folders: each "
+        "completed trial, each point of a conditioned trial's test front; baseline records: "
+        "each point), the one that meets the requirement best on the held-out test set. "
+        "Prints the choice as JSON on stdout and one line on stderr; exit 1 (naming the "
+        "closest point) where no point meets the bounds.",
+    )
+    sl.add_argument("sources", nargs="+", help="study folders and baseline front records")
+    add_requirement_args(sl)
+    sl.add_argument("--out", help="also write the JSON to this file")
+    return sl
+
+
+def add_requirement_args(p: argparse.ArgumentParser) -> None:
+    """``--max-power``, ``--max-error``, ``--weight``, ``--mix``."""
+    g = p.add_argument_group("the requirement (at least one)")
+    g.add_argument("--max-power", type=float, metavar="W", help="mean test power at most W")
+    g.add_argument(
+        "--max-error", type=float, metavar="DEG", help="mean test tracking error at most DEG"
+    )
+    g.add_argument(
+        "--weight",
+        type=float,
+        metavar="W",
+        help="minimize (1 - W) e / 90 deg + W p / 96 W (the reward's scales)",
+    )
+    p.add_argument(
+        "--mix", action="store_true", help="choose among points scored on different plants"
+    )
+
+
+def requirement_from_args(args: argparse.Namespace) -> Any:
+    """The :class:`mobo.select.Requirement` of the options."""
+    from .select import Requirement
+
+    return Requirement(args.max_power, args.max_error, args.weight)
+
+
+def run_select(args: argparse.Namespace, prog: str = "mobo") -> int:
+    """``select``: JSON on stdout (and ``--out``), one line on stderr; 1 where nothing meets."""
+    from .select import NothingMeets, choice_text, dumps, select
+
+    try:
+        choice, record = select(args.sources, requirement_from_args(args), mix=args.mix)
+    except NothingMeets as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 1
+    text = dumps(record)
+    if args.out:
+        from records import atomic_text_file
+
+        with atomic_text_file(Path(args.out)) as f:
+            f.write(text + "\n")
+    print(text)
+    print(f"{prog}: {choice_text(choice)}", file=sys.stderr)
+    return 0
+
+
+def _select(args: argparse.Namespace) -> int:
+    return run_select(args)
+
+
 def _status(args: argparse.Namespace) -> int:
     from .report import status_text
 
@@ -372,6 +440,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "compare": _compare,
     "fronts": _fronts,
     "status": _status,
+    "select": _select,
     "repeat": _repeat,
     "dense": _dense,
     "table": _table,
