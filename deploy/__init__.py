@@ -1,0 +1,1 @@
+"""deploy: choose a controller for a requirement and write its datasheet."""
