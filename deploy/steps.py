@@ -174,10 +174,13 @@ def episode_steps(
     return out
 
 
-def summarize(steps: Sequence[StepMetrics], min_size_deg: float = 0.0) -> dict[str, dict]:
+def summarize(
+    steps: Sequence[StepMetrics], min_size_deg: float = 0.0, min_hold_s: float = 0.0
+) -> dict[str, dict]:
     """Median, mean and largest of each metric over the steps at least ``min_size_deg`` in
-    size, and how many steps have no value (``None``: never rose to 90 %, never settled)."""
-    use = [s for s in steps if abs(s.size_deg) >= min_size_deg]
+    size and held at least ``min_hold_s``, and how many of them have no value (``None``:
+    never rose to 90 %, never settled)."""
+    use = [s for s in steps if abs(s.size_deg) >= min_size_deg and s.hold_s >= min_hold_s - 1e-9]
     out: dict[str, dict] = {}
     for name in ("rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_deg"):
         vals = [getattr(s, name) for s in use]

@@ -183,9 +183,7 @@ class ControllerSubject(_Subject):
 
     def how(self) -> str:
         gains = ", ".join(f"{k} = {v:.6g}" for k, v in self.gains.items())
-        return (
-            f"`baselines.classical.make_controller({self.kind!r}, {{{gains}}}, env_config)`"
-        )
+        return f"`baselines.classical.make_controller({self.kind!r}, {{{gains}}}, env_config)`"
 
 
 def subject_of(selection: dict[str, Any], twin: str | None = None) -> _Subject:

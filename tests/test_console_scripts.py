@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-EXPECTED = {"aero2-twin": "twin", "aero2-rl": "rl", "aero2-mobo": "mobo"}
+EXPECTED = {"aero2-twin": "twin", "aero2-rl": "rl", "aero2-mobo": "mobo", "aero2-deploy": "deploy"}
 
 
 def _scripts() -> dict[str, str]:

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("records", "twin", "rl", "mobo", "baselines")
+PACKAGES = ("records", "twin", "rl", "mobo", "baselines", "deploy")
 #: the project's packages each package may import (docs/architecture.md)
 ALLOWED = {
     "records": set(),
@@ -25,6 +25,7 @@ ALLOWED = {
     "rl": {"records", "twin"},
     "mobo": {"records", "twin"},
     "baselines": {"records", "twin"},
+    "deploy": {"records", "twin", "rl", "mobo", "baselines"},
 }
 
 
