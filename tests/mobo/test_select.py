@@ -253,3 +253,14 @@ def test_read_selection_refuses_other_records(tmp_path, sources):
     with pytest.raises(SelectError, match="not a selection record"):
         read_selection(sources[1])
     assert choose(candidates(sources), Requirement(weight=0.0)).chosen.error_deg == 1.0
+
+
+def test_the_selection_reads_records_only():
+    code = (
+        "import sys, mobo.select; print(sorted(m for m in ('rl', 'torch', 'baselines', "
+        "'matplotlib', 'stable_baselines3', 'ax') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert out.stdout.strip() == "[]", out.stderr
