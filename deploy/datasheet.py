@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from records import atomic_text_file, package_versions, utc_now
-from twin.references import TRAIN_HOLD_S
+from twin.references import TEST_SET_EPISODES, TRAIN_HOLD_S
 
 from .steps import SETTLING_BAND, STEADY_STATE_WINDOW_S, episode_steps, summarize
 from .subjects import DatasheetError, subject_of
@@ -95,8 +95,10 @@ class DatasheetOptions:
     twin: str | None = None
 
     def __post_init__(self) -> None:
-        if not 1 <= self.robust_episodes <= 16:
-            raise DatasheetError(f"robust_episodes must lie in 1-16, got {self.robust_episodes}")
+        if not 1 <= self.robust_episodes <= TEST_SET_EPISODES:
+            raise DatasheetError(
+                f"robust_episodes must lie in 1-{TEST_SET_EPISODES}, got {self.robust_episodes}"
+            )
 
 
 def _stats(values: Sequence[float]) -> dict[str, float]:
@@ -474,7 +476,7 @@ def write_datasheet(
     t0 = time.perf_counter()
     subject = subject_of(selection, twin=opts.twin)
     cfg = subject.env_config()
-    traces, limits = subject.rollouts(cfg, range(16))
+    traces, limits = subject.rollouts(cfg, range(TEST_SET_EPISODES))
     spread = objective_spread(traces)
     rec = selection["chosen"]["test_objectives"]
     diff = max(
