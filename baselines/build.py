@@ -87,9 +87,9 @@ class FrontSpec:
 #: The 2 s horizon's weights: from the least error (alpha 0, about 6 W on the test set) to
 #: about 2 W (alpha 0.7).
 _MPC_ALPHAS = (0.0, 0.1, 0.2, 0.3, 0.5, 0.7)
-#: The other horizons' weights: the ends and one between (a 4 s horizon costs about 4 times
-#: the 1 s one per episode).
-_MPC_ALPHAS_FEW = (0.0, 0.3, 0.7)
+#: Each horizon's weights: six at 2 s; at 1 s the ends and one between; at 4 s (about four
+#: times the 1 s horizon's cost per episode) the least-error end and alpha 0.3.
+_MPC_ALPHAS_BY_HORIZON = {1.0: (0.0, 0.3, 0.7), 2.0: _MPC_ALPHAS, 4.0: (0.0, 0.3)}
 _OPEN_LOOP_BOUNDS = (10.0, 8.0, 6.0, 5.0, 4.0, 3.0, 2.5, 2.0, 1.5, 1.0)
 
 #: Every front :func:`build_fronts` knows, by name.
@@ -117,7 +117,7 @@ FRONTS: dict[str, FrontSpec] = {
                 "mpc",
                 f"NMPC, perfect model, no preview, {h:g} s horizon",
                 True,
-                {"horizon_s": h, "alphas": list(_MPC_ALPHAS if h == 2.0 else _MPC_ALPHAS_FEW)},
+                {"horizon_s": h, "alphas": list(_MPC_ALPHAS_BY_HORIZON[h])},
             )
             for h in (1.0, 2.0, 4.0)
         ),
