@@ -60,6 +60,24 @@ def _row(f: dict) -> str:
     return f"| {f['title']} | {errs} | {share_s} | {adds_s} | {f['env_steps']:,} |"
 
 
+#: Table rows: RL fronts first, then the classical ones, the NMPC, the limit.
+KIND_ORDER = ("rl", "pid", "lqr", "mpc", "open_loop")
+#: What each study of the headline is, in the tables.
+STUDY_TITLES = {
+    "grid": "grid: 11 PPO trials over alpha (the paper's baseline)",
+    "mobo": "MOBO: 5 Sobol + 6 qLogNEHVI trials (the default strategy)",
+    "conditioned": "conditioned: one alpha-conditioned PPO + 4 fine-tunings",
+}
+
+
+def ordered(summary: dict) -> list[dict]:
+    rows = [dict(f) for f in summary["fronts"]]
+    for f in rows:
+        if f["kind"] == "rl":
+            f["title"] = STUDY_TITLES.get(f["name"], f["title"])
+    return sorted(rows, key=lambda f: KIND_ORDER.index(f["kind"]))
+
+
 def table(summary: dict) -> list[str]:
     head = " | ".join(f"error at {p} W [deg]" for p in POWERS)
     lines = [
@@ -67,7 +85,25 @@ def table(summary: dict) -> list[str]:
         "| env steps |",
         "|---|" + "---:|" * (len(POWERS) + 3),
     ]
-    return lines + [_row(f) for f in summary["fronts"]]
+    return lines + [_row(f) for f in ordered(summary)]
+
+
+def verdict(summary: dict) -> str:
+    """One sentence: the best front of each kind at 4 W."""
+    best: dict[str, tuple[float, str]] = {}
+    for f in ordered(summary):
+        e = f["error_at_power_deg"].get("4")
+        if e is not None and (f["kind"] not in best or e < best[f["kind"]][0]):
+            best[f["kind"]] = (e, f["name"])
+    names = {
+        "rl": "the best RL front",
+        "pid": "the best tuned PID",
+        "lqr": "the LQI",
+        "mpc": "the causal NMPC",
+        "open_loop": "the open-loop limit",
+    }
+    parts = [f"{names[k]} ({best[k][1]}) {best[k][0]:.2f} deg" for k in KIND_ORDER if k in best]
+    return "At 4 W mean power: " + ", ".join(parts) + "."
 
 
 def replace_block(path: Path, tag: str, body: list[str]) -> None:
@@ -131,6 +167,8 @@ def main(argv: list[str] | None = None) -> int:
     short = [
         "",
         *table(summary),
+        "",
+        verdict(summary),
         "",
         "HV share: each front's hypervolume as a share of the open-loop limit's, under the "
         "normalization of every front of the table; the PID adds: how much adding the tuned "
