@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         f"aero2-mobo-rl {version('aero2-mobo-rl')}, built-in twin, test-v1 (16 episodes). "
         f"Seeds with every lever finished: {', '.join(map(str, seeds)) or 'none'}. Made by:",
         "",
-        *("    " + ln for ln in __doc__.split("\n")[3:8]),
+        *__doc__.split("\n")[3:8],
         "",
         "HV under one normalization shared by every front of the table (ideal "
         f"{_f(norm.ideal[0])} deg, {_f(norm.ideal[1])} W; nadir {_f(norm.nadir[0])} deg, "
