@@ -3,10 +3,12 @@
     python -m deploy select runs/conditioned runs/baselines/pid-ff.json --max-power 3 > selection.json
     python -m deploy datasheet selection.json --out runs/datasheet
     python -m deploy datasheet runs/conditioned --max-error 4 --out runs/datasheet --fmu fmus/Vendor.fmu
+    python -m deploy front [--study runs/mobo] [--max-power 3] [--out runs/front]
 
 ``select`` is ``python -m mobo select`` (:mod:`mobo.select`); ``datasheet`` reads a selection
 (or makes one from the same arguments) and writes ``datasheet.md``, ``datasheet.json``,
-``steps.png`` and ``front.png`` (:mod:`deploy.datasheet`).
+``steps.png`` and ``front.png`` (:mod:`deploy.datasheet`). ``front`` runs the whole job,
+sweep to co-simulated controller FMU (:mod:`deploy.front`; exit 1 names the failed step).
 
 Exit codes: 0 done, 1 error or no point meets the requirement (message on stderr), 2 usage.
 """
@@ -57,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
         "--twin",
         help="a baseline controller's nominal plant FMU (default: the built-in twin)",
     )
+    from .front import add_front_parser
+
+    add_front_parser(sub)
     return p
 
 
@@ -118,7 +123,19 @@ def _datasheet(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args, extra = parser.parse_known_args(argv)
+    if args.command == "front":
+        from .front import run_front
+
+        if extra:
+            print(
+                f"deploy front: error: unrecognized arguments: {' '.join(extra)}", file=sys.stderr
+            )
+            return 2
+        return run_front(args, argv)
+    if extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     from mobo.errors import MoboError
 
     from .subjects import DatasheetError
