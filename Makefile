@@ -14,8 +14,10 @@ WORKERS    ?= 1
 # make sweep STRATEGY=<name>: any strategy of mobo.strategies.STRATEGIES, into runs/<name>.
 STRATEGY   ?= mobo
 STUDY      ?= runs/$(STRATEGY)
-# CONFIG=<study.toml>: a study config for make sweep (e.g. configs/conditioned.toml).
+# CONFIG=<study.toml>: a study config for make sweep and make front (e.g. configs/conditioned.toml).
 CONFIG     ?=
+# make front: the controller for a mean test power of at most MAX_POWER watts.
+MAX_POWER  ?= 3
 # make repeat: R paired sweeps of each of STRATEGIES; REPLAY=<table> replays a dense table instead
 # of training; EXECUTOR=ray ADDRESS=auto runs the trials on a Ray cluster.
 STRATEGIES ?= grid,mobo
@@ -26,7 +28,7 @@ DENSE_SEEDS  ?= 5
 EXECUTOR   ?= local
 ADDRESS    ?= auto
 
-.PHONY: help venv test test-fast lint twin baselines fronts sweep sweep-grid sweep-mobo compare report benchmark bench repeat dense clean
+.PHONY: help venv test test-fast lint twin baselines front fronts sweep sweep-grid sweep-mobo compare report benchmark bench repeat dense clean
 
 help:
 	@echo "make twin         build + validate the FMU, run the 80 s validation profile under PID, plot"
@@ -34,6 +36,7 @@ help:
 	@echo "make sweep-grid   the paper's 11-point grid over alpha (real PPO)"
 	@echo "make sweep-mobo   the paper's MOBO sweep: 5 Sobol + 6 qLogNEHVI trials (real PPO)"
 	@echo "make sweep        any strategy, STRATEGY=grid|grid-coarse|mobo|extremes|ols|mobo-extremes|conditioned (runs/<name>, CONFIG=study.toml)"
+	@echo "make front        the whole job: sweep, PID + open-loop baselines, choice for MAX_POWER=3 W, datasheet, ONNX/FMU export, cosim (runs/front)"
 	@echo "make compare      report (Table 1 + figures) from the grid and MOBO studies"
 	@echo "make repeat       R paired sweeps per strategy, metrics with intervals (STRATEGIES=grid,mobo, REPEATS=5, REPLAY=table, EXECUTOR=ray)"
 	@echo "make dense        train the dense replay table, 41 alpha x 5 seeds (real PPO, 205 trials)"
@@ -78,6 +81,12 @@ sweep-grid: $(STAMP)
 
 sweep-mobo: $(STAMP)
 	$(BIN)/python -m mobo sweep --strategy mobo --study $(STUDY_MOBO) --workers $(WORKERS)
+
+# The whole job in one command (docs/deploy.md, "One command"): the sweep of STRATEGY into STUDY
+# (resumed), the pid-ff and open-loop baselines (cached), the choice under MAX_POWER, its
+# datasheet, the best policy exported as ONNX and FMU and co-simulated: runs/front/front.md.
+front: $(STAMP)
+	$(BIN)/python -m deploy front --strategy $(STRATEGY) --study $(STUDY) --max-power $(MAX_POWER) --workers $(WORKERS) --out runs/front $(if $(CONFIG),--config $(CONFIG))
 
 compare report: $(STAMP)
 	$(BIN)/python -m mobo compare $(STUDY_GRID) $(STUDY_MOBO) --out runs/report $(if $(wildcard runs/baselines/*.json),--baselines $(wildcard runs/baselines/*.json))
