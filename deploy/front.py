@@ -20,7 +20,8 @@ stderr), in this order:
    (:mod:`mobo.select`); the limit fronts (open-loop, NMPC) are no controllers to run and
    are reported beside it only. Writes ``selection.json``;
 4. ``datasheet``: ``python -m deploy datasheet selection.json`` of the winner, into
-   ``datasheet/``;
+   ``datasheet/`` (a classical controller on the config's FMU, if it names one: the plant
+   the baselines were built for);
 5. ``policy``: the best *policy* that meets the requirement (the winner if a policy won),
    written as ``policy_selection.json``: what can be exported;
 6. ``export-onnx`` and ``export-fmu``: ``python -m rl export`` of that policy as
@@ -33,7 +34,8 @@ stderr), in this order:
 Every file written is printed on stdout, one ``step: path`` line each, and
 ``<out>/front.md`` (with ``front.json``, the same in data) summarizes the run, also when a
 step failed. Exit status: 0 done, 1 a failed step (named on stderr; what earlier steps
-wrote stays), 2 bad input (one line on stderr).
+wrote stays), 2 bad input (one line on stderr), 128 + signal when interrupted (SIGINT or
+SIGTERM: the running step is let stop on its own, then the summary is written).
 """
 
 from __future__ import annotations
@@ -156,7 +158,8 @@ class _Run:
     exports: dict[str, dict[str, Any]] = field(default_factory=dict)
     cosim: dict[str, Any] | None = None
     policy_error: str | None = None
-    interrupted: bool = False
+    interrupted: int = 0
+    """128 + the signal that stopped the run, else 0"""
 
     def wrote(self, step: str, path: Path) -> None:
         self.files.append((step, path))
@@ -171,24 +174,65 @@ def _child_env() -> dict[str, str]:
     return env
 
 
+class _Interrupted(Exception):
+    """SIGINT or SIGTERM while a step ran (the step was let stop on its own)."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(f"interrupted by signal {signum}")
+
+
 def _step(step: str, argv: list[str], capture: bool = False) -> str:
     """Run ``python -m argv`` (stderr passes through); its stdout, returned when ``capture``,
-    else copied to stderr. Raises :class:`StepFailed` on a non-zero exit."""
+    else copied to stderr. Raises :class:`StepFailed` on a non-zero exit.
+
+    A SIGINT reaches the step too (the same process group), a SIGTERM is passed on to it;
+    either way the step is waited for (a sweep records its trials as interrupted, and a
+    later run resumes it) and :class:`_Interrupted` raised."""
+    import signal
+    import tempfile
+
+    got: list[int] = []
+    procs: list[subprocess.Popen] = []
+
+    def forward(signum: int, _frame: Any) -> None:
+        got.append(signum)
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signum)
+
+    try:
+        old = signal.signal(signal.SIGTERM, forward)
+    except ValueError:  # not the main thread: no handler
+        old = None
     print(f"deploy front: {step}: python -m {' '.join(argv)}", file=sys.stderr, flush=True)
-    done = subprocess.run(
-        [sys.executable, "-m", *argv],
-        stdout=subprocess.PIPE,
-        stderr=None,
-        text=True,
-        env=_child_env(),
-        check=False,
-    )
-    if not capture and done.stdout:
-        sys.stderr.write(done.stdout)
+    try:
+        with tempfile.TemporaryFile("w+", encoding="utf-8") as stdout:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", *argv], stdout=stdout, text=True, env=_child_env()
+            )
+            procs.append(proc)
+            if got:  # a SIGTERM before the step started
+                proc.send_signal(got[0])
+            while True:
+                try:
+                    rc = proc.wait()
+                    break
+                except KeyboardInterrupt:  # the step got it too: wait for it to stop
+                    got.append(signal.SIGINT)
+            stdout.seek(0)
+            text = stdout.read()
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+    if not capture and text:
+        sys.stderr.write(text)
         sys.stderr.flush()
-    if done.returncode != 0:
-        raise StepFailed(step, f"python -m {argv[0]} {argv[1]} exited {done.returncode}")
-    return done.stdout
+    if got:
+        raise _Interrupted(got[0])
+    if rc != 0:
+        raise StepFailed(step, f"python -m {argv[0]} {argv[1]} exited {rc}")
+    return text
 
 
 def _requirement(args: argparse.Namespace) -> Any:
@@ -303,10 +347,12 @@ def _select(run: _Run, args: argparse.Namespace) -> None:
         run.policy_error = str(exc)
 
 
-def _datasheet(run: _Run, args: argparse.Namespace) -> None:
+def _datasheet(run: _Run, args: argparse.Namespace, config: Any) -> None:
     d = run.out / "datasheet"
     argv = ["deploy", "datasheet", str(run.out / "selection.json"), "--out", str(d)]
     argv += ["--robust-episodes", str(args.robust_episodes)]
+    if config.fmu and run.winner.load["type"] == "baseline":  # the plant the fronts were built for
+        argv += ["--twin", str(config.fmu)]
     if args.no_robustness:
         argv.append("--no-robustness")
     _step("datasheet", argv)
@@ -393,7 +439,7 @@ def run_front(args: argparse.Namespace, argv: Sequence[str] | None = None) -> in
         "sweep": lambda: _sweep(run, args, config),
         "baselines": lambda: _baselines(run, args, names, config),
         "select": lambda: _select(run, args),
-        "datasheet": lambda: _datasheet(run, args),
+        "datasheet": lambda: _datasheet(run, args, config),
         "policy": lambda: _policy(run),
         "export-onnx": lambda: _export(run, "onnx"),
         "export-fmu": lambda: _export(run, "fmu"),
@@ -403,7 +449,7 @@ def run_front(args: argparse.Namespace, argv: Sequence[str] | None = None) -> in
         for name in STEPS:
             try:
                 steps[name]()
-            except StepFailed:
+            except (StepFailed, _Interrupted, KeyboardInterrupt):
                 raise
             except Exception as exc:  # noqa: BLE001 - any failure is the step's, named
                 raise StepFailed(name, f"{type(exc).__name__}: {exc}") from exc
@@ -411,12 +457,15 @@ def run_front(args: argparse.Namespace, argv: Sequence[str] | None = None) -> in
     except StepFailed as exc:
         run.failed = exc
         print(f"deploy front: error: {exc}", file=sys.stderr)
-    except KeyboardInterrupt:
-        run.failed = StepFailed(next(s for s in STEPS if s not in run.done), "interrupted")
-        run.interrupted = True
+    except (_Interrupted, KeyboardInterrupt) as exc:
+        signum = exc.signum if isinstance(exc, _Interrupted) else 2
+        run.failed = StepFailed(
+            next(s for s in STEPS if s not in run.done), str(exc) or "interrupted"
+        )
+        run.interrupted = 128 + signum
         print(f"deploy front: error: {run.failed}", file=sys.stderr)
     for path in write_summary(run):
         run.wrote("summary", path)
     if run.interrupted:
-        return 130
+        return run.interrupted
     return 0 if run.failed is None else 1

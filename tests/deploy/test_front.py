@@ -182,6 +182,8 @@ def test_the_whole_job_on_a_tiny_sweep(tmp_path, twin_fmu, tiny_train, capsys):
     assert "[policy_controller.fmu](policy_controller.fmu)" in md
     sheet = json.loads((out / "datasheet" / "datasheet.json").read_text())
     assert sheet["selection"]["chosen"]["label"] == data["winner"]["label"]
+    assert sheet["env_config"]["fmu"] == str(twin_fmu)  # the study's plant, also for a PID
+    assert sheet["reproduction_difference"] < 1e-9
     onnx = json.loads((out / "policy_selection.json").read_text())
     assert onnx["chosen"]["trial_id"] == best_id
 
@@ -274,3 +276,37 @@ def test_a_conditioned_policy_is_co_simulated_at_its_alpha_and_wear(tmp_path, mo
     (step, argv), *_ = calls
     assert step == "export-onnx" and argv[:3] == ["rl", "export", str(d)]
     assert argv[argv.index("--policy") + 1] == load["policy"]
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_a_sigterm_stops_the_running_step_and_the_summary_is_written(tmp_path, twin_fmu):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[2]
+    config = tmp_path / "c.toml"
+    config.write_text(
+        f'strategy = "mobo"\nbudget = 2\nn_sobol = 2\nfmu = {json.dumps(str(twin_fmu))}\n'
+        "\n[train]\ntotal_timesteps = 100000\nn_envs = 2\nn_steps = 64\nbatch_size = 64\n"
+        'progress = "none"\n'
+    )
+    out = tmp_path / "front"
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    cmd = [sys.executable, "-m", "deploy", "front", "--study", str(tmp_path / "study"),
+           "--config", str(config), "--baselines", str(tmp_path / "b"), "--baselines-only", "",
+           "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stderr=subprocess.PIPE, text=True)
+    seen = []
+    for line in proc.stderr:
+        seen.append(line)
+        if line.startswith("deploy front: sweep: python -m mobo sweep"):
+            break
+    proc.send_signal(signal.SIGTERM)
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=300) == 128 + signal.SIGTERM, "".join(seen) + rest
+    assert "step 'sweep' failed: interrupted by signal 15" in rest
+    data = json.loads((out / "front.json").read_text())
+    assert data["failed"]["step"] == "sweep" and data["steps"]["select"] == "not run"
