@@ -312,7 +312,14 @@ def _baselines(run: _Run, args: argparse.Namespace, names: list[str], config: An
 
 def _select(run: _Run, args: argparse.Namespace) -> None:
     from mobo.errors import MoboError
-    from mobo.select import NothingMeets, candidates, choose, dumps, selection_record
+    from mobo.select import (
+        NothingMeets,
+        candidates,
+        choice_text,
+        choose,
+        dumps,
+        selection_record,
+    )
     from records import atomic_text_file
 
     sources = [str(run.study), *(str(p) for p in run.baselines)]
@@ -334,6 +341,8 @@ def _select(run: _Run, args: argparse.Namespace) -> None:
     except MoboError as exc:
         raise StepFailed("select", str(exc)) from None
     run.winner = run.winner_choice.chosen
+    who = "a policy" if run.winner.load["type"] == "policy" else "a classical controller"
+    print(f"deploy front: {who} won: {choice_text(run.winner_choice)}", file=sys.stderr)
     path = run.out / "selection.json"
     with atomic_text_file(path) as f:
         f.write(dumps(selection_record(run.winner_choice, used)) + "\n")
@@ -422,6 +431,12 @@ def _cosim(run: _Run) -> None:
     }
     for name in ("cosim.json", "cosim_trace.csv"):
         run.wrote("cosim", d / name)
+    print(
+        f"deploy front: cosim of test episode 0: {got['tracking_error_deg']:.6f} deg, "
+        f"{got['power_w']:.6f} W; recorded {recorded['tracking_error_deg']:.6f} deg, "
+        f"{recorded['power_w']:.6f} W",
+        file=sys.stderr,
+    )
 
 
 def run_front(args: argparse.Namespace, argv: Sequence[str] | None = None) -> int:

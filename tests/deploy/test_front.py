@@ -177,6 +177,9 @@ def test_the_whole_job_on_a_tiny_sweep(tmp_path, twin_fmu, tiny_train, capsys):
     )
     assert data["policy"]["trial_id"] == best_id  # a policy is exported even if the PID won
     assert data["limits"]["open-loop"]["label"] == "open-loop: bound 0 W"  # beside, not chosen
+    assert (
+        "a classical controller won: chose pid-ff" if pid_won else "a policy won"
+    ) in captured.err
     md = (out / "front.md").read_text()
     assert ("**a classical controller**" if pid_won else "**a policy**") in md
     assert "[policy_controller.fmu](policy_controller.fmu)" in md
@@ -213,6 +216,23 @@ def test_the_whole_job_on_a_tiny_sweep(tmp_path, twin_fmu, tiny_train, capsys):
     assert failed["steps"]["sweep"] == "done" and failed["steps"]["datasheet"] == "not run"
     assert "**Failed**: step 'select' failed" in (out2 / "front.md").read_text()
     assert sorted(p.name for p in (study / "trials").iterdir()) == sorted(trials)
+
+    # an error bound only the PID meets: its datasheet is written, then no policy to export
+    if pid_won:
+        bound = (pid_test.tracking_error_deg + best.tracking_error_deg) / 2
+        out3 = tmp_path / "front3"
+        rc = main([*common, "--max-error", repr(bound), "--out", str(out3)])
+        captured = capsys.readouterr()
+        assert rc == 1
+        assert "step 'policy' failed: none of the 2 points meets" in captured.err
+        assert (out3 / "datasheet" / "datasheet.md").is_file()
+        steps3 = json.loads((out3 / "front.json").read_text())["steps"]
+        assert (steps3["datasheet"], steps3["policy"], steps3["cosim"]) == (
+            "done",
+            "failed",
+            "not run",
+        )
+        assert not (out3 / "policy.onnx").exists()
 
 
 def test_a_conditioned_policy_is_co_simulated_at_its_alpha_and_wear(tmp_path, monkeypatch):
