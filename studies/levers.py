@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         for n in ("pid-ff", "mpc-2s", "open-loop")
         if (Path(a.baselines) / f"{n}.json").is_file()
     }
-    seeds = sorted({s for (_, s) in fronts if all((lv, s) in fronts for lv in LEVERS)})
+    seeds = sorted({s for (lv, s) in fronts if lv == "grid"})
     every = np.vstack([f.points for f in fronts.values()] + [b.points for b in base.values()])
     norm = Normalization.from_front(every, "shared", "ideal and nadir of every front of the table")
     limit = base.get("open-loop")
@@ -110,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         "over seeds)",
         "",
         f"aero2-mobo-rl {version('aero2-mobo-rl')}, built-in twin, test-v1 (16 episodes). "
-        f"Seeds with every lever finished: {', '.join(map(str, seeds)) or 'none'}. Made by:",
+        f"Seeds of the reference grid: {', '.join(map(str, seeds)) or 'none'}; each lever is "
+        "paired with the grid on the seeds both ran. Made by:",
         "",
         *__doc__.split("\n")[3:8],
         "",
@@ -142,22 +143,23 @@ def main(argv: list[str] | None = None) -> int:
     lines += ["| lever | ΔHV | Δ error at 4 W [deg] | seeds |", "|---|---|---|---:|"]
     summary = {}
     for lever in LEVERS:
-        if lever == "grid" or not seeds:
+        both = [s for s in seeds if (lever, s) in rows]
+        if lever == "grid" or not both:
             continue
-        dhv = [rows[(lever, s)]["hv"] - rows[("grid", s)]["hv"] for s in seeds]
+        dhv = [rows[(lever, s)]["hv"] - rows[("grid", s)]["hv"] for s in both]
         de = [
             rows[(lever, s)]["error_at_power_deg"]["4"]
             - rows[("grid", s)]["error_at_power_deg"]["4"]
-            for s in seeds
+            for s in both
             if rows[(lever, s)]["error_at_power_deg"]["4"] is not None
             and rows[("grid", s)]["error_at_power_deg"]["4"] is not None
         ]
         m, lo, hi = _ci(dhv)
         me, loe, hie = _ci(de) if de else (math.nan,) * 3
-        summary[lever] = {"d_hv": [m, lo, hi], "d_error_4w": [me, loe, hie], "seeds": seeds}
+        summary[lever] = {"d_hv": [m, lo, hi], "d_error_4w": [me, loe, hie], "seeds": both}
         lines.append(
             f"| {lever} | {m:+.4f} [{_f(lo, 4)}, {_f(hi, 4)}] | {me:+.2f} [{_f(loe)}, {_f(hie)}] | "
-            f"{len(seeds)} |"
+            f"{len(both)} |"
         )
     lines.append("")
     (out / "levers.json").write_text(
