@@ -5,7 +5,8 @@
     python -m baselines list
 
 ``build`` writes one :class:`records.BaselineFront` per front into ``--out`` and prints a
-table (the tracking error at 1, 2, 4 and 6 W on the test set, the points, the env steps,
+table (the tracking error at 1, 2, 4 and 6 W on the test set, read off the front as
+``python -m mobo fronts`` does, the points, the env steps,
 the wall time, whether it came from the cache); progress goes to stderr. A second build of
 the same plant takes its fronts from the cache (:mod:`baselines.build`). Exit status: 0
 done, 2 bad arguments, 1 a failed build (what was finished stays in the cache).
@@ -45,8 +46,10 @@ def _error_at(points: list[tuple[float, float]], power_w: float) -> float:
     from records import non_dominated
 
     nd = sorted((points[i] for i in non_dominated(points)), key=lambda p: p[1])
-    if not nd or not nd[0][1] <= power_w <= nd[-1][1]:
-        return math.nan
+    if not nd or power_w < nd[0][1]:
+        return math.nan  # every point draws more
+    if power_w >= nd[-1][1]:
+        return nd[-1][0]  # the front's least error, at less power (as python -m mobo fronts)
     import numpy as np
 
     return float(np.interp(power_w, [p[1] for p in nd], [p[0] for p in nd]))
