@@ -45,6 +45,7 @@ from .trial_config import (
     _variable_map_file,
     build_env_config,
     build_train_config,
+    numeric_kernels,
     package_versions,
 )
 from .trial_plan import plan_trial
@@ -55,6 +56,7 @@ __all__ = [
     "build_env_config",
     "build_train_config",
     "exit_code",
+    "numeric_kernels",
     "package_versions",
     "run_trial",
 ]
