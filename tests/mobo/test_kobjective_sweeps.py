@@ -157,7 +157,8 @@ def test_three_objective_sweeps_are_reproducible_and_resume_after_a_cut(
     tmp_path, config3, strategy
 ):
     grid = {"grid_points": 4} if strategy.startswith("grid") else {}  # the first 7 of 10 points
-    config = config3(strategy, 7, seed=2, **grid)
+    # Ax's strategies: 3 Sobol + 3 guided trials (each guided one fits qLogNEHVI's model)
+    config = config3(strategy, 6 if strategy in SLOW_AX else 7, seed=2, **grid)
     run_sweep(tmp_path / "full", config, out=None)
     full = _weights(tmp_path / "full")
     run_sweep(tmp_path / "again", config, out=None)
@@ -169,7 +170,8 @@ def test_three_objective_sweeps_are_reproducible_and_resume_after_a_cut(
     run_sweep(tmp_path / "cut", config, out=None)
     np.testing.assert_allclose(_weights(tmp_path / "cut"), full, rtol=0, atol=1e-9)
     if strategy == "mobo":  # a seed is a seed: another one draws other Sobol points
-        run_sweep(tmp_path / "other", config.replace(seed=3), out=None)
+        # its Sobol trials only: the guided ones follow from them
+        run_sweep(tmp_path / "other", config.replace(seed=3, budget=3), out=None)
         assert _weights(tmp_path / "other")[:3] != full[:3]
 
 
