@@ -22,13 +22,13 @@ Exit codes: 0 done, 1 error (message on stderr; also a sweep whose trials all fa
 from __future__ import annotations
 
 import argparse
-import functools
-import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+from twin.cli_exit import quiet_broken_pipe
 
 from .strategies import STRATEGIES
 
@@ -447,24 +447,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 }
 
 
-def _quiet_broken_pipe(main: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
-    """``main`` exiting 141, quietly, when stdout is closed early (e.g. ``| head -1``)."""
-
-    @functools.wraps(main)
-    def run(argv: Sequence[str] | None = None) -> int:
-        try:
-            try:
-                return main(argv)
-            finally:  # also after --help: a closed pipe fails here, not at interpreter exit
-                sys.stdout.flush()
-        except BrokenPipeError:  # the reader went away: the usual quiet exit, 128 + SIGPIPE
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            return 141
-
-    return run
-
-
-@_quiet_broken_pipe
+@quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = _parser().parse_args(argv)

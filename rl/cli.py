@@ -25,13 +25,13 @@ entries. Every command exits 141, quietly, when stdout is closed early (e.g.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import logging
-import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
+
+from twin.cli_exit import quiet_broken_pipe
 
 from .stopping import DEFAULT_GRACE_S
 
@@ -175,24 +175,7 @@ def _evaluate_front(args: argparse.Namespace) -> int:
     return 0
 
 
-def _quiet_broken_pipe(main: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
-    """``main`` exiting 141, quietly, when stdout is closed early (e.g. ``| head -1``)."""
-
-    @functools.wraps(main)
-    def run(argv: Sequence[str] | None = None) -> int:
-        try:
-            try:
-                return main(argv)
-            finally:  # also after --help: a closed pipe fails here, not at interpreter exit
-                sys.stdout.flush()
-        except BrokenPipeError:  # the reader went away: the usual quiet exit, 128 + SIGPIPE
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            return 141
-
-    return run
-
-
-@_quiet_broken_pipe
+@quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit status."""
     args = _parser().parse_args(argv)

@@ -26,12 +26,13 @@ when stdout is closed early (e.g. ``| head``), quietly.
 from __future__ import annotations
 
 import argparse
-import functools
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+from twin.cli_exit import quiet_broken_pipe
 
 __all__ = ["main"]
 
@@ -427,24 +428,7 @@ def _print_summary(s: dict[str, Any], out: Path) -> None:
     print(f"wrote:             {out / SUMMARY_FILE}, {out / TRACE_FILE}, {out / PLOT_FILE}")
 
 
-def _quiet_broken_pipe(main: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
-    """``main`` exiting 141, quietly, when stdout is closed early (e.g. ``| head -1``)."""
-
-    @functools.wraps(main)
-    def run(argv: Sequence[str] | None = None) -> int:
-        try:
-            try:
-                return main(argv)
-            finally:  # also after --help: a closed pipe fails here, not at interpreter exit
-                sys.stdout.flush()
-        except BrokenPipeError:  # the reader went away: the usual quiet exit, 128 + SIGPIPE
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            return 141
-
-    return run
-
-
-@_quiet_broken_pipe
+@quiet_broken_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code (2 on a twin error, with its message)."""
     args = _parser().parse_args(argv)
