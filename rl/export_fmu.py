@@ -205,6 +205,8 @@ def model_description(
     policy: ExportedPolicy, guid: str = _GUID_PLACEHOLDER, generation_tool: str = "rl.export_fmu"
 ) -> str:
     """``modelDescription.xml`` (FMI 2.0 co-simulation) of the controller FMU."""
+    from twin.exporters.c import cosimulation_element
+
     variables = controller_variables(policy)
     meta = policy.metadata()
     root = ET.Element(
@@ -222,25 +224,7 @@ def model_description(
             "numberOfEventIndicators": "0",
         },
     )
-    cs = ET.SubElement(
-        root,
-        "CoSimulation",
-        {
-            "modelIdentifier": MODEL_NAME,
-            "needsExecutionTool": "false",
-            "canHandleVariableCommunicationStepSize": "true",
-            "canInterpolateInputs": "false",
-            "maxOutputDerivativeOrder": "0",
-            "canRunAsynchronuously": "false",  # sic: the FMI 2.0 schema's spelling
-            "canBeInstantiatedOnlyOncePerProcess": "false",
-            "canNotUseMemoryManagementFunctions": "true",
-            "canGetAndSetFMUstate": "false",
-            "canSerializeFMUstate": "false",
-            "providesDirectionalDerivative": "false",
-        },
-    )
-    files = ET.SubElement(cs, "SourceFiles")
-    ET.SubElement(files, "File", name=CONTROLLER_SOURCE.name)
+    cosimulation_element(root, MODEL_NAME, CONTROLLER_SOURCE.name)
     units = ET.SubElement(root, "UnitDefinitions")
     for unit in sorted({v.unit for v in variables}):
         ET.SubElement(units, "Unit", name=unit)

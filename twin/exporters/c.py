@@ -72,6 +72,31 @@ _LOG_CATEGORIES = (  # errors are always sent: they say why a call failed
 _C_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
+#: The co-simulation capabilities of the project's hand-written C FMUs (the plant, and the
+#: controller ``python -m rl export --format fmu`` writes), in modelDescription.xml's order.
+_CS_CAPABILITIES = {
+    "needsExecutionTool": "false",
+    "canHandleVariableCommunicationStepSize": "true",
+    "canInterpolateInputs": "false",
+    "maxOutputDerivativeOrder": "0",
+    "canRunAsynchronuously": "false",  # sic: the FMI 2.0 schema's spelling
+    "canBeInstantiatedOnlyOncePerProcess": "false",
+    "canNotUseMemoryManagementFunctions": "true",
+    "canGetAndSetFMUstate": "false",
+    "canSerializeFMUstate": "false",
+    "providesDirectionalDerivative": "false",
+}
+
+
+def cosimulation_element(root: ET.Element, model_identifier: str, source: str) -> ET.Element:
+    """The ``CoSimulation`` element of a hand-written C FMU, with its one source file."""
+    cs = ET.SubElement(
+        root, "CoSimulation", {"modelIdentifier": model_identifier, **_CS_CAPABILITIES}
+    )
+    ET.SubElement(ET.SubElement(cs, "SourceFiles"), "File", name=source)
+    return cs
+
+
 def find_c_compiler(
     which: Which = shutil.which, environ: dict[str, str] | None = None
 ) -> list[str] | None:
@@ -194,25 +219,7 @@ def c_model_description(guid: str = _GUID_PLACEHOLDER, generation_tool: str = "t
             "numberOfEventIndicators": "0",
         },
     )
-    cs = ET.SubElement(
-        root,
-        "CoSimulation",
-        {
-            "modelIdentifier": MODEL_NAME,
-            "needsExecutionTool": "false",
-            "canHandleVariableCommunicationStepSize": "true",
-            "canInterpolateInputs": "false",
-            "maxOutputDerivativeOrder": "0",
-            "canRunAsynchronuously": "false",  # sic: the FMI 2.0 schema's spelling
-            "canBeInstantiatedOnlyOncePerProcess": "false",
-            "canNotUseMemoryManagementFunctions": "true",
-            "canGetAndSetFMUstate": "false",
-            "canSerializeFMUstate": "false",
-            "providesDirectionalDerivative": "false",
-        },
-    )
-    files = ET.SubElement(cs, "SourceFiles")
-    ET.SubElement(files, "File", name=C_SOURCE.name)
+    cosimulation_element(root, MODEL_NAME, C_SOURCE.name)
     units = ET.SubElement(root, "UnitDefinitions")
     for unit in sorted({v.unit for v in variables}):
         ET.SubElement(units, "Unit", name=unit)
