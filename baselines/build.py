@@ -147,14 +147,9 @@ def cache_root(explicit: str | os.PathLike[str] | None = None) -> Path:
 
 
 def _scored_on(env_config: EnvConfig) -> ScoredOn:
-    from twin.env import Aero2PitchEnv
-    from twin.scoring import scored_on, scoring_config
+    from twin.scoring import scored_on_config, scoring_config
 
-    env = Aero2PitchEnv(scoring_config(env_config, TEST_SET_NAME))
-    try:
-        return scored_on(env)
-    finally:
-        env.close()
+    return scored_on_config(scoring_config(env_config, TEST_SET_NAME))
 
 
 def plant_key(scored_on: ScoredOn, dt: float) -> str:
@@ -219,13 +214,10 @@ def build_fronts(
     for name in names:
         spec = FRONTS[name]
         settings = {**spec.settings, **(overrides or {}).get(name, {})}
-        if spec.kind in ("mpc", "open_loop"):
-            if fmu is not None:
-                say(f"{name}: skipped: the limit fronts model the built-in twin's equations")
-                continue
-            if not nominal_checked:
-                _check_nominal(cfg)
-                nominal_checked = True
+        limit = spec.kind in ("mpc", "open_loop")
+        if limit and fmu is not None:
+            say(f"{name}: skipped: the limit fronts model the built-in twin's equations")
+            continue
         tag = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:8]
         stem = name if settings == spec.settings else f"{name}.{tag}"
         path = root / f"{stem}.json"
@@ -233,6 +225,9 @@ def build_fronts(
         if cached:
             record = read_baseline(path)
         else:
+            if limit and not nominal_checked:  # only before computing: a cached front was
+                _check_nominal(cfg)  # checked when it was built
+                nominal_checked = True
             t0 = time.perf_counter()
             record = _BUILDERS[spec.kind](spec, settings, cfg, on, root / f"{stem}.jsonl", say)
             # the wall time of the build; for a resumed limit front, at least its solves'

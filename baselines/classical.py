@@ -34,7 +34,7 @@ from twin.control import PIDGains, PitchPID, Prefiltered, VoltagePID, VoltagePID
 from twin.env_config import EnvConfig
 from twin.plant import Aero2Params
 from twin.references import TEST_SET_NAME, VALIDATION_NAME
-from twin.scoring import score_controller, scored_on, scoring_config
+from twin.scoring import score_controller, scored_on_config, scoring_config
 
 from .errors import BaselineInputError
 
@@ -217,13 +217,7 @@ def _on(p: FrontPoint, name: str) -> SetObjectives:
 
 
 def _scored_on(env_config: EnvConfig) -> ScoredOn:
-    from twin.env import Aero2PitchEnv
-
-    env = Aero2PitchEnv(scoring_config(env_config, TEST_SET_NAME))
-    try:
-        return scored_on(env)
-    finally:
-        env.close()
+    return scored_on_config(scoring_config(env_config, TEST_SET_NAME))
 
 
 def finish_front(

@@ -207,6 +207,8 @@ def evaluate_front(
         PolicyFileError: a damaged policy file, or one saved as pickle
             (:class:`~rl.errors.PickledPolicyError`, naming the convert command).
     """
+    from twin.scoring import scored_on_config
+
     from .evaluate import validation_env_config
     from .policy_io import PICKLE_FILES, POLICY_FILE
     from .trial_config import _fmu_file, build_env_config, package_versions, training_env_config
@@ -253,7 +255,7 @@ def evaluate_front(
             from .scoring import test_front
 
             front = test_front(d, front, val_cfg.test_twin())
-        plant = _plant_of(val_cfg)
+        plant = scored_on_config(val_cfg)
     finally:
         torch.set_num_threads(threads)
     fmu_file = _fmu_file(val_cfg)
@@ -278,15 +280,3 @@ def evaluate_front(
         path.name,
     )
     return record
-
-
-def _plant_of(env_cfg: Any) -> Any:
-    """The :class:`records.ScoredOn` of an env config's plant."""
-    from twin.env import Aero2PitchEnv
-    from twin.scoring import scored_on
-
-    env = Aero2PitchEnv(env_cfg)
-    try:
-        return scored_on(env)
-    finally:
-        env.close()

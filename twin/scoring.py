@@ -35,6 +35,7 @@ __all__ = [
     "score_controller",
     "score_inputs",
     "scored_on",
+    "scored_on_config",
     "scoring_config",
 ]
 
@@ -203,3 +204,14 @@ def scored_on(env: Any) -> ScoredOn:
         power_definition=env.power_definition,
         plant_params=dict(env.config.params) if env.config.params else None,
     )
+
+
+def scored_on_config(env_config: Any) -> ScoredOn:
+    """:func:`scored_on` of the env ``env_config`` builds (opened for it, then closed)."""
+    from .env import Aero2PitchEnv
+
+    env = Aero2PitchEnv(env_config)
+    try:
+        return scored_on(env)
+    finally:
+        env.close()
