@@ -107,6 +107,21 @@ def twin_fmu(tmp_path_factory) -> Path:
     return build_fmu(tmp_path_factory.mktemp("fmu"), exporter="auto").path
 
 
+def _build_slave(builder: Any, script: Path, project_files: list[Path], out: Path) -> Path:
+    """``builder.build_FMU(script, dest=out, project_files=...)`` (pythonfmu or pythonfmu3),
+    then the modules and the ``sys.path`` entry the builder's import of the script left behind
+    removed, so the test process imports none of the FMU's code (its copies of the plant)."""
+    src = script.parent
+    try:
+        return Path(builder.build_FMU(script, dest=out, project_files=project_files))
+    finally:
+        names = {script.stem} | {p.stem for p in project_files}
+        for mod in [m for m in sys.modules if m.split(".")[0] in names]:
+            sys.modules.pop(mod, None)
+        while str(src) in sys.path:
+            sys.path.remove(str(src))
+
+
 @pytest.fixture(scope="session")
 def fmi3_fmu(tmp_path_factory) -> Path:
     """``PitchDeg.fmu``: FMI 3.0 co-simulation built by pythonfmu3 (another exporter).
@@ -118,20 +133,10 @@ def fmi3_fmu(tmp_path_factory) -> Path:
     from pythonfmu3 import FmuBuilder
 
     src = tmp_path_factory.mktemp("fmi3_src")
-    script = src / "pitchdeg_fmi3_slave.py"
-    shutil.copy2(TWIN_DATA / script.name, script)
-    plant = src / "pitchdeg_plant.py"
-    shutil.copy2(ROOT / "twin" / "plant.py", plant)
-    try:
-        built = FmuBuilder.build_FMU(
-            script, dest=tmp_path_factory.mktemp("fmi3"), project_files=[plant]
-        )
-    finally:  # the builder imports the script; keep the test process clean
-        for mod in ("pitchdeg_fmi3_slave", "pitchdeg_plant"):
-            sys.modules.pop(mod, None)
-        while str(src) in sys.path:
-            sys.path.remove(str(src))
-    return Path(built)
+    shutil.copy2(TWIN_DATA / "pitchdeg_fmi3_slave.py", src / "pitchdeg_fmi3_slave.py")
+    shutil.copy2(ROOT / "twin" / "plant.py", src / "pitchdeg_plant.py")
+    script, plant = src / "pitchdeg_fmi3_slave.py", src / "pitchdeg_plant.py"
+    return _build_slave(FmuBuilder, script, [plant], tmp_path_factory.mktemp("fmi3"))
 
 
 @pytest.fixture(scope="session")
@@ -165,16 +170,32 @@ def vendor_fmu(tmp_path_factory) -> tuple[str, str]:
     src = tmp_path_factory.mktemp("vendor_src")
     shutil.copy2(TWIN_DATA / "vendor_pitch_slave.py", src / "vendor_pitch_slave.py")
     shutil.copy2(ROOT / "twin" / "plant.py", src / "vendor_pitch_plant.py")
-    out = tmp_path_factory.mktemp("vendor")
-    try:
-        fmu = FmuBuilder.build_FMU(
-            src / "vendor_pitch_slave.py", dest=out, project_files=[src / "vendor_pitch_plant.py"]
-        )
-    finally:
-        for mod in ("vendor_pitch_slave", "vendor_pitch_plant"):
-            sys.modules.pop(mod, None)
-        while str(src) in sys.path:
-            sys.path.remove(str(src))
+    script, plant = src / "vendor_pitch_slave.py", src / "vendor_pitch_plant.py"
+    fmu = _build_slave(FmuBuilder, script, [plant], tmp_path_factory.mktemp("vendor"))
     vmap = Path(fmu).with_suffix(".toml")
     vmap.write_text(VENDOR_MAP)
     return str(fmu), str(vmap)
+
+
+@pytest.fixture(scope="session")
+def vendor_fmu_2dof(tmp_path_factory) -> tuple[Path, Path]:
+    """``VendorPitchYaw.fmu``: a pythonfmu FMI 2.0 FMU of the 2-DoF plant as a vendor would
+    export it (degrees, rpm, currents and no power, its own names; see
+    ``data/vendor_pitchyaw_slave.py``, which ships copies of twin/plant.py and
+    twin/plant_2dof.py), and its map ``VendorPitchYaw.toml`` beside it (a copy of
+    ``data/vendor_pitchyaw.toml``)."""
+    from pythonfmu import FmuBuilder
+
+    src = tmp_path_factory.mktemp("vendor2_src")
+    shutil.copy2(TWIN_DATA / "vendor_pitchyaw_slave.py", src / "vendor_pitchyaw_slave.py")
+    physics = src / "vendor_pitchyaw_physics"
+    physics.mkdir()
+    (physics / "__init__.py").write_text("")
+    for name in ("plant.py", "plant_2dof.py"):  # plant_2dof imports .plant: a package keeps it
+        shutil.copy2(ROOT / "twin" / name, physics / name)
+    fmu = _build_slave(
+        FmuBuilder, src / "vendor_pitchyaw_slave.py", [physics], tmp_path_factory.mktemp("vendor2")
+    )
+    vmap = fmu.with_suffix(".toml")
+    shutil.copy2(TWIN_DATA / "vendor_pitchyaw.toml", vmap)
+    return fmu, vmap
