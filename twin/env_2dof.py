@@ -242,7 +242,8 @@ class Aero2PitchYawEnv(gym.Env[np.ndarray, np.ndarray]):
     Reward ``-(w_p e_theta + w_y e_psi + w_P p)``, in [-1, 0], with
     ``e_theta = min(|theta - theta_ref| / (pi/2), 1)``, ``e_psi = min(|psi - psi_ref| / (pi/2),
     1)``, ``p = min(P / 96 W, 1)``, ``P`` the step-mean electrical power ``|u0 i0| + |u1 i1|``
-    (energy over the step / dt) and ``(w_p, w_y, w_P)`` the config's weights or the
+    (energy over the step / dt; at the step's end on an FMU whose map gives no energy or mean
+    power, :attr:`power_definition`) and ``(w_p, w_y, w_P)`` the config's weights or the
     ``reset(options={"weights": ...})`` of the episode.
 
     Timing as in the 1-DoF env: step ``k`` holds the voltages on ``[k dt, (k+1) dt)`` and scores
@@ -259,8 +260,6 @@ class Aero2PitchYawEnv(gym.Env[np.ndarray, np.ndarray]):
     """
 
     metadata = {"render_modes": [], "render_fps": 10}
-    #: What ``info["power_w"]`` is: the step's electrical energy over ``dt``.
-    power_definition = "step_mean"
 
     def __init__(
         self,
@@ -291,6 +290,11 @@ class Aero2PitchYawEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(n_obs,), dtype=np.float32)
         self.plant_params = Aero2PitchYawParams(**(config.params or {}))
         self._plant = self._make_plant(config)
+        #: What ``info["power_w"]`` (the reward's power) is: ``"step_mean"``, the step's electrical
+        #: energy over ``dt`` (the Python plant; an FMU whose map names its energy or a mean
+        #: power), or ``"sampled"``, the power at the step's end (a map with a sampled power or
+        #: only the currents, as the FMU's :attr:`PitchYawFMUPlant.power_definition` says).
+        self.power_definition: str = getattr(self._plant, "power_definition", "step_mean")
         self._weights = config.weights
         self._n = config.n_steps
         self._dt = config.dt

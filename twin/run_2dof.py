@@ -1,7 +1,8 @@
 """``python -m twin run --plant aero2-2dof``: the 2-DoF twin's validation flight under the LQI.
 
 Builds (or reuses) ``Aero2PitchYaw.fmu`` unless ``--fmu`` names a 2-DoF FMU (with ``--map``,
-else the TOML beside it), reports fmpy's validation of it, flies the 80 s validation profiles
+else the TOML beside it), opens it through its map (a bad map or a variable the FMU lacks is
+refused before anything else), reports fmpy's validation of it, flies the 80 s validation profiles
 of :class:`twin.env_2dof.Aero2PitchYawEnv` (the 1-DoF pitch profile and the yaw setpoints)
 through the env on that FMU under :class:`twin.lqr_2dof.PitchYawLQI`, and writes
 ``summary.json``, ``trace.csv`` and ``twin.png`` into ``--out``, all three or none. Called by
@@ -73,7 +74,7 @@ def fly_validation(
             "fmi_version": plant.fmu.fmi_version if env.backend == "fmu" else None,
             "generation_tool": plant.fmu.generation_tool if env.backend == "fmu" else None,
             "variable_map": str(plant.vmap.source) if env.backend == "fmu" else None,
-            "power_definition": plant.power_definition if env.backend == "fmu" else "step_mean",
+            "power_definition": env.power_definition,
             "cost_per_step_us": cost,
         }
     finally:
@@ -123,6 +124,10 @@ def run_2dof(args: argparse.Namespace, validate) -> int:
         print(f"build:             {built.describe()}")
     else:
         fmu_path, exporter = Path(args.fmu), "external"
+    from .simulator_2dof import PitchYawFMUPlant
+
+    # the FMU and its map first: a bad map or a missing variable is one line, before fmpy's report
+    PitchYawFMUPlant(fmu_path, args.map).close()
     problems = validate(Path(fmu_path), args)
     trace, about = fly_validation(fmu_path, args.map, args.dt)
     err = np.degrees(np.abs(trace[:, [1, 3]] - trace[:, [2, 4]])).mean(axis=0)
