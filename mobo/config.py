@@ -1,14 +1,17 @@
 """The study config: a frozen dataclass read from TOML, with the paper's defaults.
 
-A config file holds the study's own fields at top level and two tables passed
-verbatim to every trial request::
+A config file holds the study's own fields at top level, its strategy's settings at top
+level or in the strategy's table (:mod:`mobo.settings`), and two tables passed verbatim to
+every trial request::
 
-    strategy = "mobo"        # a name of STRATEGY_FIELDS: grid, mobo, extremes, ols, ...
+    strategy = "mobo"        # a name of STRATEGY_SETTINGS: grid, mobo, extremes, ols, ...
     budget = 11
-    n_sobol = 5
     seed = 0
     reference_point = [22.0, 105.6]   # optional; default: derived from the plant
     trial_command = ["{python}", "-m", "rl", "train", "{trial_dir}"]
+
+    [mobo]                   # the mobo strategy's own fields (mobo.settings.MoboSettings)
+    n_sobol = 5
 
     [train]                  # rl's training config (records.TrainConfig fields)
     total_timesteps = 150000
@@ -33,7 +36,15 @@ from typing import Any
 from records import DEFAULT_PLANT, PLANT_OBJECTIVES, plant_metrics
 
 from .errors import StudyConfigError
-from .objectives import DEFAULT_OBJECTIVES, check_objectives, lattice_size, parse_constraint
+from .objectives import DEFAULT_OBJECTIVES, check_objectives, parse_constraint
+from .settings import (
+    FEASIBILITY_GUARDS,
+    FINETUNE_STRATEGIES,
+    STRATEGY_FIELDS,
+    STRATEGY_SETTINGS,
+    Settings,
+    section_fields,
+)
 
 __all__ = [
     "DEFAULT_TRIAL_COMMAND",
@@ -71,33 +82,6 @@ IDENTITY_FIELDS = (
     "finetune_strategy",
     "finetune_timesteps",
 )
-#: The strategies by name, each with the study config fields it reads beyond ``budget`` and
-#: ``seed``: those are part of the identity of its studies only (:meth:`StudyConfig.identity`).
-#: ``strategy`` must be one of these names; :data:`mobo.strategies.STRATEGIES` builds one
-#: strategy for each, in this order.
-STRATEGY_FIELDS: dict[str, tuple[str, ...]] = {
-    "grid": ("grid_points",),
-    "grid-coarse": ("grid_points",),
-    "mobo": ("n_sobol", "feasibility_guard", "reseed"),
-    "extremes": ("min_spacing", "feasibility_guard", "reseed"),
-    "ols": ("min_spacing", "feasibility_guard", "reseed"),
-    "mobo-extremes": ("min_spacing", "feasibility_guard", "reseed"),
-    "conditioned": (
-        "conditioning",
-        "finetune_strategy",
-        "finetune_timesteps",
-        "lowend_timesteps",
-        "min_spacing",
-        "restarts",
-        "restart_error_deg",
-        "finetunes",
-    ),
-}
-#: Per-alpha strategies that can choose the fine-tuning alphas of the ``conditioned`` strategy.
-FINETUNE_STRATEGIES = ("extremes", "ols")
-#: ``feasibility_guard`` values: ``"none"`` (suggestions as the strategy makes them),
-#: ``"monotone"`` or ``"unrefuted"`` (:mod:`mobo.strategies.guard`).
-FEASIBILITY_GUARDS = ("none", "monotone", "unrefuted")
 #: ``warm_start`` values: ``"none"`` (every trial from scratch) or ``"nearest"``.
 WARM_STARTS = ("none", "nearest")
 #: Training steps of a warm-started trial (fine-tuning, ``warm_start = "nearest"``) by default:
@@ -214,12 +198,12 @@ class StudyConfig:
     def from_dict(cls, data: dict[str, Any], source: str | Path | None = None) -> StudyConfig:
         """A config from a mapping (e.g. parsed TOML); unknown keys are errors."""
         names = {f.name for f in dataclasses.fields(cls)} - {"source"}
-        for key in data:
+        values = _flatten_sections(data, source)
+        for key in values:
             if key not in names:
                 raise StudyConfigError(
                     key, f"unknown field (known: {', '.join(sorted(names))})", source
                 )
-        values = dict(data)
         if "trial_command" in values and isinstance(values["trial_command"], list):
             values["trial_command"] = tuple(values["trial_command"])
         for name in ("reference_point", "ideal_point", "nadir_point", "objectives", "constraints"):
@@ -325,12 +309,9 @@ class StudyConfig:
         if self.strategy not in STRATEGY_FIELDS:
             bad("strategy", f"must be one of {', '.join(STRATEGY_FIELDS)}, got {self.strategy!r}")
         integer("budget", 1)
-        integer("n_sobol", 1)
         integer("seed", 0)
         integer("workers", 1)
         integer("max_lost_retries", 0)
-        if self.strategy == "mobo" and self.n_sobol > self.budget:
-            bad("n_sobol", f"must not exceed budget ({self.budget}), got {self.n_sobol}")
         if not isinstance(self.seed_per_trial, bool):
             bad("seed_per_trial", f"must be true or false, got {self.seed_per_trial!r}")
         cmd = self.trial_command
@@ -378,81 +359,39 @@ class StudyConfig:
                 bad(name, f"must be a table, got {getattr(self, name)!r}")
         self._validate_fronts(bad)
         self._validate_warm_starts(bad)
+        self._validate_sections(bad)
         check_trial_tables(self)
 
     def _validate_warm_starts(self, bad: Any) -> None:
-        """``budget_steps``, ``warm_start``, and the ``conditioned`` strategy's fields."""
-        for name in ("warm_start_timesteps", "finetune_timesteps", "lowend_timesteps"):
-            v = getattr(self, name)
-            if name == "lowend_timesteps" and v is None:
-                continue
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                bad(name, f"must be an integer >= 1 (training env steps), got {v!r}")
+        """``budget_steps`` and ``warm_start``."""
+        v = self.warm_start_timesteps
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            bad("warm_start_timesteps", f"must be an integer >= 1 (training env steps), got {v!r}")
         b = self.budget_steps
         if b is not None and (isinstance(b, bool) or not isinstance(b, int) or b < 1):
             bad("budget_steps", f"must be an integer >= 1 (training env steps), got {b!r}")
         if self.warm_start not in WARM_STARTS:
             bad("warm_start", f"must be one of {', '.join(WARM_STARTS)}, got {self.warm_start!r}")
-        conditioned = self.strategy == "conditioned"
-        if conditioned and self.warm_start != "none":
-            bad("warm_start", "the conditioned strategy warm-starts its fine-tuning trials itself")
-        if conditioned and len(self.objectives) == 2 and self.constraints:
-            bad(
-                "constraints",
-                "the two-objective conditioned strategy's union front is not filtered by "
-                "constraints; use three objectives, or no constraints",
-            )
-        if conditioned and len(self.objectives) > 2 and self.conditioning:
-            dist = self.conditioning.get("distribution", "simplex")
-            if dist != "simplex":  # (three objectives are the three reward terms' metrics)
-                bad(
-                    "conditioning.distribution",
-                    f"three objectives need distribution 'simplex', got {dist!r}",
-                )
-        r = self.restarts
-        if isinstance(r, bool) or not isinstance(r, int) or r < 0:
-            bad("restarts", f"must be an integer >= 0 (conditioned trainings), got {r!r}")
-        e = self.restart_error_deg
-        if isinstance(e, bool) or not isinstance(e, (int, float)) or not (0 < e < math.inf):
-            bad("restart_error_deg", f"must be a number > 0 (deg), got {e!r}")
-        f = self.finetunes
-        if f is not None and (isinstance(f, bool) or not isinstance(f, int) or f < 0):
-            bad("finetunes", f"must be an integer >= 0 (fine-tuning trials), got {f!r}")
-        if conditioned and r and "tracking_error_deg" not in self.objectives:
-            bad("restarts", "needs tracking_error_deg among the objectives (what tracks)")
-        if conditioned and f is not None and 1 + r + f > self.budget:
-            bad(
-                "budget",
-                f"{self.budget} has no room for the conditioned trial, its {r} restart(s) "
-                f"and {f} fine-tuning trial(s): {1 + r + f} trials",
-            )
-        if self.finetune_strategy not in FINETUNE_STRATEGIES:
-            bad(
-                "finetune_strategy",
-                f"must be one of {', '.join(FINETUNE_STRATEGIES)}, got {self.finetune_strategy!r}",
-            )
-        c = self.conditioning
-        if c is None:
-            return
-        from records import ConditioningConfig, ConditioningConfigError
 
-        if conditioned and len(self.objectives) > 2:
-            c = {"distribution": "simplex", **c}  # what the strategy's trial 1 asks
-        try:
-            ConditioningConfig.from_dict(c, prefix="conditioning.")
-        except ConditioningConfigError as exc:
-            bad(exc.field, exc.reason)
+    def _validate_sections(self, bad: Any) -> None:
+        """Every strategy's section checks its own fields; the study's own strategy's section
+        also checks them against the rest of the study (:meth:`mobo.settings.Settings.validate`)."""
+        for section in dict.fromkeys(STRATEGY_SETTINGS.values()):
+            chosen = section is STRATEGY_SETTINGS[self.strategy]
+            section.from_study(self).validate(self, bad, chosen=chosen)
+
+    @property
+    def settings(self) -> Settings:
+        """The typed section of the study's strategy (:mod:`mobo.settings`)."""
+        return STRATEGY_SETTINGS[self.strategy].from_study(self)
 
     @property
     def warm_starts(self) -> bool:
         """Whether trials of this study may start from another trial's policy."""
-        return self.warm_start != "none" or (self.strategy == "conditioned" and self.budget > 1)
+        return self.warm_start != "none" or self.settings.warm_starts(self)
 
     def _validate_fronts(self, bad: Any) -> None:
-        """``min_spacing`` and the metrics' normalization (``ideal_point``, ``nadir_point``, ``reference_front``)."""
-        d = self.min_spacing
-        if isinstance(d, bool) or not isinstance(d, (int, float)) or not (0 < d <= 0.5):
-            bad("min_spacing", f"must be a number in (0, 0.5], got {d!r}")
+        """The metrics' normalization (``ideal_point``, ``nadir_point``, ``reference_front``)."""
         points = {}
         for name in ("ideal_point", "nadir_point"):
             v = getattr(self, name)
@@ -482,55 +421,12 @@ class StudyConfig:
         if f is not None and (not isinstance(f, str) or not f):
             bad("reference_front", f"must be a path string, got {f!r}")
 
-    def _validate_guard(self, bad: Any) -> None:
-        """``feasibility_guard``: a known value, with constraints and the tracking objective."""
-        g = self.feasibility_guard
-        if g not in FEASIBILITY_GUARDS:
-            bad("feasibility_guard", f"must be one of {', '.join(FEASIBILITY_GUARDS)}, got {g!r}")
-        if g == "none":
-            return
-        if not self.constraints:
-            bad("feasibility_guard", f"{g!r} keeps trials feasible under constraints: set some")
-        if "tracking_error_deg" not in self.objectives:
-            bad(
-                "feasibility_guard",
-                "needs tracking_error_deg among the objectives: the guard raises the "
-                "weights of the others",
-            )
-
-    def _validate_reseed(self, bad: Any) -> None:
-        """``reseed``: an integer in [0, budget), not with a budget in env steps."""
-        r = self.reseed
-        if isinstance(r, bool) or not isinstance(r, int) or r < 0:
-            bad("reseed", f"must be an integer >= 0 (trials), got {r!r}")
-        if r and r >= self.budget:
-            bad(
-                "reseed",
-                f"{r} re-seeded trials leave none of the budget of {self.budget} to choose",
-            )
-        if r and self.budget_steps is not None:
-            bad(
-                "reseed",
-                "counts the last trials of budget; it cannot be combined with budget_steps",
-            )
-        if r and self.warm_start != "none":
-            bad(
-                "reseed",
-                "re-seeded trials train from scratch; it cannot be combined with warm_start",
-            )
-
     def _validate_plant(self, bad: Any) -> None:
         """A plant other than the 1-DoF pitch twin: its trials do not do warm starts or the
         saturation constraint (``rl.plant_trial``), so its ``conditioned`` study is the
-        conditioned trial alone (``finetunes = 0``), and they report only its objectives, which
+        conditioned trial alone (``finetunes = 0``, :class:`mobo.settings.ConditionedSettings`), and they report only its objectives, which
         are all a constraint may bound."""
         why = f"is not supported on plant {self.plant!r} (the 1-DoF plant only)"
-        if self.strategy == "conditioned" and self.finetunes != 0:
-            bad(
-                "finetunes",
-                f"must be 0 on plant {self.plant!r}: its trials do not warm-start, so its "
-                "conditioned study is the conditioned trial alone",
-            )
         if self.warm_start != "none":
             bad("warm_start", why)
         own = plant_metrics(self.plant)
@@ -540,7 +436,7 @@ class StudyConfig:
                 bad(f"constraints[{i}]", f"plant {self.plant!r} reports {', '.join(own)} only")
 
     def _validate_objectives(self, bad: Any) -> None:
-        """``objectives``, ``constraints`` (each parsed: ``constraints[i]`` names a bad entry), ``grid_points``."""
+        """``objectives`` and ``constraints`` (each parsed: ``constraints[i]`` names a bad entry)."""
         p = self.plant
         if p is not None and p not in PLANT_OBJECTIVES:
             bad("plant", f"must be one of {', '.join(PLANT_OBJECTIVES)}, got {p!r}")
@@ -559,22 +455,35 @@ class StudyConfig:
                 bad(f"constraints[{i}]", str(exc))
             if c.op == ">=" and c.metric in self.objectives:
                 bad(f"constraints[{i}]", f"{c.metric} is a minimized objective: bound it with <=")
-        self._validate_guard(bad)
-        self._validate_reseed(bad)
-        g, k = self.grid_points, len(self.objectives)
-        if g is not None and (isinstance(g, bool) or not isinstance(g, int) or g < 2):
-            bad("grid_points", f"must be an integer >= 2 (points per edge), got {g!r}")
-        if not self.strategy.startswith("grid"):
-            return
-        if g is not None and self.budget > lattice_size(k, g):
-            bad("budget", f"exceeds the {lattice_size(k, g)} points of the grid ({g} per edge)")
-        sizes = [lattice_size(k, n) for n in range(2, 40)]
-        if g is None and k > 2 and self.budget not in sizes:
-            bad(
-                "budget",
-                f"{self.budget} is not the size of a lattice over {k} objectives "
-                f"({', '.join(map(str, sizes[:10]))}, ...): set grid_points, or budget to one of them",
+
+
+def _flatten_sections(data: dict[str, Any], source: str | Path | None) -> dict[str, Any]:
+    """``data`` with each strategy's table (``[conditioned]``, ``[mobo]``, ...) merged into the
+    top level, where ``study.json`` keeps its fields; a field a table does not hold, or one
+    given twice, is an error naming it as ``<table>.<field>``."""
+    out = {k: v for k, v in data.items() if k not in STRATEGY_SETTINGS}
+    for name in STRATEGY_SETTINGS:
+        table = data.get(name)
+        if name not in data:
+            continue
+        own = section_fields(STRATEGY_SETTINGS[name])
+        if not isinstance(table, dict):
+            raise StudyConfigError(
+                name, f"must be a table of the {name} strategy's fields ({', '.join(own)})", source
             )
+        for key, value in table.items():
+            if key not in own:
+                raise StudyConfigError(
+                    f"{name}.{key}",
+                    f"not a field of the {name} strategy (its: {', '.join(own)})",
+                    source,
+                )
+            if key in out and out[key] != value:
+                raise StudyConfigError(
+                    f"{name}.{key}", f"given twice, also as {out[key]!r}: keep one", source
+                )
+            out[key] = value
+    return out
 
 
 def comparable_train(train: dict[str, Any]) -> dict[str, Any]:

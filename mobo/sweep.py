@@ -394,7 +394,7 @@ def check_executor(config: StudyConfig, executor: Executor | None) -> None:
         return
     if config.warm_start != "none":
         raise StudyConfigError("warm_start", why, config.source)
-    if config.strategy == "conditioned":
+    if config.settings.lineage:
         raise StudyConfigError("strategy", why, config.source)
 
 

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..config import STRATEGY_FIELDS, StudyConfig
+from ..settings import ConditionedSettings
 from .ax_mobo import BO_OPTIMIZER, BO_TORCH_THREADS, MoboExtremesStrategy, MoboStrategy
 from .base import Observed, Strategy, Suggestion, free_points
 from .conditioned import ConditionedStrategy
@@ -91,13 +92,15 @@ class StrategyInfo:
 #: names a study config may choose and the config fields each reads), in its order.
 STRATEGIES: dict[str, StrategyInfo] = {
     "grid": StrategyInfo(
-        lambda c, r, d: GridStrategy(c.budget, k=len(c.objectives), points_per_edge=c.grid_points),
+        lambda c, r, d: GridStrategy(
+            c.budget, k=len(c.objectives), points_per_edge=c.settings.grid_points
+        ),
         STRATEGY_FIELDS["grid"],
         "the paper's grid: budget equally spaced alpha in [0, 1], ascending (a simplex lattice)",
     ),
     "grid-coarse": StrategyInfo(
         lambda c, r, d: GridStrategy(
-            c.budget, "coarse-to-fine", len(c.objectives), points_per_edge=c.grid_points
+            c.budget, "coarse-to-fine", len(c.objectives), points_per_edge=c.settings.grid_points
         ),
         STRATEGY_FIELDS["grid-coarse"],
         "the same grid values, coarse to fine (0, 1, 0.5, ...)",
@@ -108,13 +111,13 @@ STRATEGIES: dict[str, StrategyInfo] = {
         "the paper's MOBO: Ax, n_sobol Sobol then qLogNEHVI, the fixed reference point",
     ),
     "extremes": StrategyInfo(
-        lambda c, r, d: ExtremesStrategy(c.min_spacing, k=len(c.objectives)),
+        lambda c, r, d: ExtremesStrategy(c.settings.min_spacing, k=len(c.objectives)),
         STRATEGY_FIELDS["extremes"],
         "alpha 0 and 1, then bisect the largest normalized gap between front points",
     ),
     "ols": StrategyInfo(
         lambda c, r, d: OLSStrategy(
-            c.min_spacing, objectives=c.objectives, dt=float(c.env.get("dt", 0.1))
+            c.settings.min_spacing, objectives=c.objectives, dt=float(c.env.get("dt", 0.1))
         ),
         STRATEGY_FIELDS["ols"],
         "alpha 0 and 1, then optimistic linear support corner weights (then gaps)",
@@ -125,22 +128,28 @@ STRATEGIES: dict[str, StrategyInfo] = {
         "alpha 0 and 1, then qLogNEHVI on normalized objectives (reference from the data)",
     ),
     "conditioned": StrategyInfo(
-        lambda c, r, d: ConditionedStrategy(
-            c.conditioning,
-            c.finetune_strategy,
-            c.finetune_timesteps,
-            c.min_spacing,
-            dt=float(c.env.get("dt", 0.1)),
-            objectives=c.objectives,
-            lowend_timesteps=c.lowend_timesteps,
-            restarts=c.restarts,
-            restart_error_deg=c.restart_error_deg,
-            finetunes=c.finetunes,
-        ),
+        lambda c, r, d: _conditioned(c),
         STRATEGY_FIELDS["conditioned"],
         "one alpha-conditioned training (its union front), then warm-started fine-tuning trials",
     ),
 }
+
+
+def _conditioned(c: StudyConfig) -> ConditionedStrategy:
+    s = c.settings
+    assert isinstance(s, ConditionedSettings)
+    return ConditionedStrategy(
+        s.conditioning,
+        s.finetune_strategy,
+        s.finetune_timesteps,
+        s.min_spacing,
+        dt=float(c.env.get("dt", 0.1)),
+        objectives=c.objectives,
+        lowend_timesteps=s.lowend_timesteps,
+        restarts=s.restarts,
+        restart_error_deg=s.restart_error_deg,
+        finetunes=s.finetunes,
+    )
 
 
 def make_strategy(
@@ -150,16 +159,12 @@ def make_strategy(
     behind the feasibility guard when ``config.feasibility_guard`` asks for one, and with its
     last trials re-seeded when ``config.reseed`` asks for that."""
     strategy = STRATEGIES[config.strategy].build(config, reference, study_dir)
-    if (
-        config.feasibility_guard != "none"
-        and "feasibility_guard" in STRATEGIES[config.strategy].fields
-    ):
+    own = config.settings  # the guard and re-seeding apply where the strategy's section has them
+    guard = getattr(own, "feasibility_guard", "none")
+    if guard != "none":
         strategy = GuardedStrategy(
-            strategy,
-            config.objectives,
-            config.min_spacing,
-            refute=config.feasibility_guard == "unrefuted",
+            strategy, config.objectives, config.min_spacing, refute=guard == "unrefuted"
         )
-    if config.reseed and "reseed" in STRATEGIES[config.strategy].fields:
+    if getattr(own, "reseed", 0):
         strategy = ReseedStrategy(strategy, config)
     return strategy
