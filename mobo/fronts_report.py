@@ -35,6 +35,7 @@ import numpy as np
 
 from records import (
     DEFAULT_PLANT,
+    PLANT_OBJECTIVES,
     BaselineFront,
     ScoredOn,
     atomic_text_file,
@@ -56,6 +57,7 @@ __all__ = [
     "error_at_power",
     "fronts_report",
     "load_front",
+    "load_plant_front",
     "table_normalizations",
 ]
 
@@ -81,12 +83,15 @@ class Front:
         title: the front in words (legend).
         kind: ``"rl"`` (a study), or a baseline kind (``pid``, ``lqr``, ``mpc``,
             ``open_loop``).
-        points: ``n x 2`` test objectives (tracking error [deg], power [W]) of every point.
+        points: ``n x k`` test objectives of every point, in ``objectives``' order (for
+            the fronts report ``n x 2``: tracking error [deg], power [W]).
         env_steps: every env step it cost (training and evaluation; selection and test).
         eval_steps: the part of ``env_steps`` spent on evaluation or test scoring.
         scored_on: the plant (``None``: a record that does not say).
         reference_set: the set the points were scored on.
         source: the folder or file it was read from.
+        objectives: the names of the columns of ``points``.
+        plant: the plant it ran on (:data:`records.PLANT_OBJECTIVES`).
     """
 
     name: str
@@ -99,12 +104,14 @@ class Front:
     reference_set: str | None
     source: str = ""
     notes: tuple[str, ...] = field(default=())
+    objectives: tuple[str, ...] = PLANT_OBJECTIVES[DEFAULT_PLANT]
+    plant: str = DEFAULT_PLANT
 
     @property
     def front(self) -> np.ndarray:
-        """The non-dominated points, ascending power."""
+        """The non-dominated points, ascending power (the last objective)."""
         f = pareto_front(self.points)
-        return f[np.argsort(f[:, 1], kind="stable")] if len(f) else f
+        return f[np.argsort(f[:, -1], kind="stable")] if len(f) else f
 
     @property
     def plant_key(self) -> tuple[Any, ...]:
@@ -191,11 +198,9 @@ def _study_front(path: Path) -> Front:
             f"{path}: trials {', '.join(missing)} have no test-set objectives (records made "
             "before the held-out test set); re-run them (mobo sweep --fresh) to report them"
         )
-    if len(study.objective_names) != 2:
-        raise FrontsError(f"{path}: a fronts report has two objectives; the study has "
-                          f"{len(study.objective_names)}")  # fmt: skip
     from .cost import trial_points
 
+    names = tuple(study.objective_names)
     pts = [p.objectives for r in completed for p in trial_points(r)]
     train = sum(int(r.result.training_steps or 0) for r in recs if r.result is not None)
     evals = sum(int(r.result.evaluation_steps or 0) for r in recs if r.result is not None)
@@ -208,37 +213,38 @@ def _study_front(path: Path) -> Front:
         name=path.name,
         title=f"{strategy} ({path.name})",
         kind="rl",
-        points=np.array(pts, dtype=float).reshape(-1, 2),
+        points=np.array(pts, dtype=float).reshape(-1, len(names)),
         env_steps=train + evals,
         eval_steps=evals,
         scored_on=next(iter(plants)) if plants else None,
         reference_set=next(iter(sets)) if len(sets) == 1 else None,
         source=str(path),
+        objectives=names,
+        plant=str(study.meta.get("config", {}).get("plant") or DEFAULT_PLANT),
     )
 
 
 def _baseline_front(path: Path, record: BaselineFront) -> Front:
-    if record.plant_name != DEFAULT_PLANT:
-        raise FrontsError(
-            f"{path}: a baseline front of plant {record.plant_name!r} (three objectives); the "
-            f"fronts report and mobo compare draw the {DEFAULT_PLANT} plant's two"
-        )
     sets = {p.test.reference_set for p in record.points}
+    names = PLANT_OBJECTIVES[record.plant_name]
     return Front(
         name=record.name,
         title=record.title,
         kind=record.kind,
-        points=np.array(record.test_objectives, dtype=float).reshape(-1, 2),
+        points=np.array(record.test_values, dtype=float).reshape(-1, len(names)),
         env_steps=record.env_steps,
         eval_steps=record.test_env_steps,
         scored_on=record.scored_on,
         reference_set=next(iter(sets)) if len(sets) == 1 else None,
         source=str(path),
+        objectives=names,
+        plant=record.plant_name,
     )
 
 
-def load_front(path: str | Path) -> Front:
-    """A study folder or a baseline front record as a :class:`Front`.
+def load_plant_front(path: str | Path) -> Front:
+    """A study folder or a baseline front record as a :class:`Front` in its plant's
+    objectives (three for the 2-DoF plant: pitch error, yaw error, power).
 
     Raises:
         FrontsError: neither, or a study with records scored before the test set.
@@ -254,6 +260,27 @@ def load_front(path: str | Path) -> Front:
         except RecordError as exc:
             raise FrontsError(str(exc)) from None
     raise FrontsError(f"{path}: neither a study folder nor a baseline front record")
+
+
+def load_front(path: str | Path) -> Front:
+    """A study folder or a baseline front record as a :class:`Front` of the fronts report's
+    two objectives (tracking error, power).
+
+    Raises:
+        FrontsError: neither, a study with records scored before the test set, or a front of
+            other objectives (the 2-DoF plant's three: :func:`load_plant_front`).
+    """
+    front = load_plant_front(path)
+    if front.kind != "rl" and front.plant != DEFAULT_PLANT:
+        raise FrontsError(
+            f"{path}: a baseline front of plant {front.plant!r} ({len(front.objectives)} "
+            f"objectives); the fronts report and mobo compare draw the {DEFAULT_PLANT} "
+            "plant's two"
+        )
+    if len(front.objectives) != 2:
+        raise FrontsError(f"{path}: a fronts report has two objectives; the study has "
+                          f"{len(front.objectives)}")  # fmt: skip
+    return front
 
 
 def _check_comparable(fronts: Sequence[Front], mix: bool) -> None:

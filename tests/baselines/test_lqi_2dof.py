@@ -201,12 +201,18 @@ def test_an_unknown_plant_or_front_is_refused(tmp_path):
 
 
 def test_fronts_and_compare_refuse_a_2dof_record_in_one_line(tmp_path):
-    from mobo.fronts_report import FrontsError, load_front
+    from mobo.fronts_report import FrontsError, load_front, load_plant_front
 
     path = write_baseline(tmp_path / "lqi-2dof.json", _record([_point()]))
     with pytest.raises(FrontsError) as exc:
         load_front(path)
     assert "\n" not in str(exc.value) and "aero2-2dof" in str(exc.value)
+    # in its plant's objectives it is one point: the means of its two test episodes
+    front = load_plant_front(path)
+    assert front.plant == "aero2-2dof" and front.kind == "lqr"
+    assert front.objectives == ("pitch_error_deg", "yaw_error_deg", "power_w")
+    assert front.points.tolist() == [[2.0, 3.0, 4.0]]
+    assert (front.env_steps, front.eval_steps) == (800 + 10, 10)  # selection + test
 
 
 def test_select_reads_a_2dof_record_as_2dof_points(tmp_path):
