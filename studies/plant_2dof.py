@@ -203,6 +203,17 @@ def verdicts(data: dict) -> list[str]:
         orders[k] = [r["name"] for r in order]
         text = " > ".join(f"{r['name']} {r['hv'][k]:.4f}" for r in order)
         out.append(f"- HV under the {k} normalization: {text}.")
+    first = next(iter(data["normalizations"]))
+    rl = [r for r in rows if r["kind"] == "rl"]
+    if rl:
+        best = max(rl, key=lambda r: r["hv"][first])
+        most = max(rl, key=lambda r: r["adds_to_classical"][first])
+        out.append(
+            f"- Under the {first} normalization the best RL front is {best['name']} (HV "
+            f"{best['hv'][first]:.4f}); adding the LQI front raises its HV by "
+            f"{best['classical_adds'][first]:.4f}, while the most any RL front adds to the "
+            f"LQI front's is {most['adds_to_classical'][first]:.4f} ({most['name']})."
+        )
     if len({tuple(o) for o in orders.values()}) > 1:
         out.append("- The normalization changes the order of the fronts.")
     else:
@@ -218,7 +229,10 @@ def verdicts(data: dict) -> list[str]:
             says = f"does not dominate the LQI front under either normalization (adding it: {adds})"
         else:
             yes = ", ".join(k for k, v in held.items() if v)
-            says = f"dominates the LQI front only under the {yes} normalization ({adds})"
+            says = (
+                f"weakly dominates the LQI front (adding it raises the HV by at most {tol}) "
+                f"only under the {yes} normalization (adding it: {adds})"
+            )
         back = ", ".join(f"{k} +{v:.4f}" for k, v in r["adds_to_classical"].items())
         out.append(f"- **{r['name']}** {says}; added to the LQI front it raises its HV by {back}.")
     return out

@@ -66,8 +66,8 @@ def test_results_index_is_at_most_200_lines() -> None:
 
 def test_results_index_links_one_page_per_study() -> None:
     """Each study page the index links exists and says near its top which reference set its
-    numbers are scored on: the held-out test-v1, or validation-v1 (the episode that also
-    selected the policies)."""
+    numbers are scored on: the held-out test-v1 (test-2dof-v1 on the 2-DoF plant), or
+    validation-v1 (the episode that also selected the policies)."""
     pages = {
         (RESULTS_INDEX.parent / t).resolve()
         for t in relative_links(RESULTS_INDEX.read_text(encoding="utf-8"))
@@ -77,7 +77,7 @@ def test_results_index_links_one_page_per_study() -> None:
     assert len(pages) >= 5
     for page in sorted(pages):
         top = "\n".join(page.read_text(encoding="utf-8").splitlines()[:15])
-        assert "validation-v1" in top or "test-v1" in top, (
+        assert any(s in top for s in ("validation-v1", "test-v1", "test-2dof-v1")), (
             f"{page.relative_to(ROOT)} does not name the set it is scored on at its top"
         )
 
