@@ -85,3 +85,15 @@ def test_the_lqi_adds_under_the_normalizations_of_both_fronts(script, monkeypatc
     says = script.verdicts(data)
     assert "useful normalization: lqi-2dof 0.1210 > grid 0.0110" in says[0]
     assert any("**grid** does not dominate the LQI front under either" in v for v in says)
+
+
+def test_the_committed_page_renders_from_the_committed_records(script, tmp_path):
+    """The page, its table and verdicts, from the records committed beside it (the zero
+    action is scored again on the built-in FMU)."""
+    docs = STUDIES.parent / "docs" / "results"
+    rec = docs / "plant-2dof"
+    out = tmp_path / "plant-2dof"
+    studies = [str(rec / "records" / n) for n in ("grid", "mobo", "conditioned")]
+    base = str(rec / "baselines" / "lqi-2dof.json")
+    assert script.main(["--studies", *studies, "--baselines", base, "--out", str(out)]) == 0
+    assert (tmp_path / "plant-2dof.md").read_text() == (docs / "plant-2dof.md").read_text()
