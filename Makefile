@@ -30,7 +30,7 @@ ADDRESS    ?= auto
 # make twin PLANT=aero2-2dof: the 2-DoF pitch-yaw twin under its LQI, into runs/twin-aero2-2dof.
 PLANT      ?= aero2-1dof
 
-.PHONY: help venv test test-fast lint twin baselines front fronts sweep sweep-grid sweep-mobo compare report benchmark bench repeat dense clean
+.PHONY: help venv test test-fast lint twin baselines front fronts sweep sweep-grid sweep-mobo compare report benchmark bench repeat dense clean sweep-2dof
 
 help:
 	@echo "make twin         build + validate the FMU, run the 80 s validation profile under PID, plot"
@@ -38,6 +38,7 @@ help:
 	@echo "make baselines    the PID, LQI, NMPC and open-loop limit fronts on the test set (cached by plant)"
 	@echo "make sweep-grid   the paper's 11-point grid over alpha (real PPO)"
 	@echo "make sweep-mobo   the paper's MOBO sweep: 5 Sobol + 6 qLogNEHVI trials (real PPO)"
+	@echo "make sweep-2dof   a short grid on the 2-DoF pitch-yaw plant (6 PPO trials, configs/2dof-short.toml)"
 	@echo "make sweep        any strategy, STRATEGY=grid|grid-coarse|mobo|extremes|ols|mobo-extremes|conditioned (runs/<name>, CONFIG=study.toml)"
 	@echo "make front        the whole job: sweep, PID + open-loop baselines, choice for MAX_POWER=3 W, datasheet, ONNX/FMU export, cosim (runs/front)"
 	@echo "make compare      report (Table 1 + figures) from the grid and MOBO studies"
@@ -84,6 +85,10 @@ sweep-grid: $(STAMP)
 
 sweep-mobo: $(STAMP)
 	$(BIN)/python -m mobo sweep --strategy mobo --study $(STUDY_MOBO) --workers $(WORKERS)
+
+# A short grid over the weight simplex on the 2-DoF pitch-yaw plant (docs/plant-2dof.md).
+sweep-2dof: $(STAMP)
+	$(BIN)/python -m mobo sweep --config configs/2dof-short.toml --study runs/2dof-short --workers $(WORKERS)
 
 # The whole job in one command (docs/deploy.md, "One command"): the sweep of STRATEGY into STUDY
 # (resumed), the pid-ff and open-loop baselines (cached), the choice under MAX_POWER, its
