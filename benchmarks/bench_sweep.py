@@ -33,7 +33,7 @@ sys.path.insert(0, str(ROOT / "tests" / "mobo"))
 from mobo_helpers import FAKE_TRIAL, fake_objectives, make_study  # noqa: E402
 
 from mobo.config import StudyConfig  # noqa: E402
-from mobo.strategies import BO_OPTIMIZER, MoboStrategy  # noqa: E402
+from mobo.strategies import MoboStrategy, bo_optimizer  # noqa: E402
 from mobo.study import Study  # noqa: E402
 from mobo.sweep import run_sweep  # noqa: E402
 from records import write_json_atomic  # noqa: E402
@@ -81,7 +81,7 @@ def bench_suggestions(tmp: Path, repeats: int) -> dict:
         "bo_mean_s": statistics.mean(flat),
         "bo_max_s": max(flat),
         "sobol_median_s": statistics.median(sobol),
-        "optimizer": dict(BO_OPTIMIZER),
+        "optimizer": bo_optimizer(),
     }
 
 

@@ -86,6 +86,26 @@ def _sb3_log_dir(tmp_path_factory):
         os.environ["SB3_LOGDIR"] = old
 
 
+#: The acquisition optimizer of the tests' MOBO sweeps (``$AERO2_BO_OPTIMIZER``, read by
+#: ``mobo.strategies.bo_optimizer``): lighter than the default (8 restarts, 256 raw samples),
+#: which most of a fake sweep's time went to. Tests comparing suggestions with values
+#: recorded under the default unset it; set ``AERO2_BO_OPTIMIZER=""`` to run every test with
+#: the default.
+TEST_BO_OPTIMIZER = "num_restarts=2,raw_samples=32"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _light_bo_optimizer():
+    """``$AERO2_BO_OPTIMIZER`` = :data:`TEST_BO_OPTIMIZER` unless set: for the sweeps run in
+    the test process and in the subprocesses it starts."""
+    old = os.environ.get("AERO2_BO_OPTIMIZER")
+    if old is None:
+        os.environ["AERO2_BO_OPTIMIZER"] = TEST_BO_OPTIMIZER
+    yield
+    if old is None:
+        os.environ.pop("AERO2_BO_OPTIMIZER", None)
+
+
 @pytest.fixture
 def tiny_train() -> dict[str, Any]:
     """A fresh copy of :data:`TINY_TRAIN`, the smallest real training."""

@@ -27,7 +27,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..config import STRATEGY_FIELDS, StudyConfig
-from .ax_mobo import BO_OPTIMIZER, BO_TORCH_THREADS, MoboExtremesStrategy, MoboStrategy
+from .ax_mobo import (
+    BO_OPTIMIZER,
+    BO_OPTIMIZER_ENV,
+    BO_TORCH_THREADS,
+    MoboExtremesStrategy,
+    MoboStrategy,
+    bo_optimizer,
+)
 from .base import Observed, Strategy, Suggestion, free_points
 from .conditioned import ConditionedStrategy
 from .extremes import ExtremesStrategy, front_gaps
@@ -39,6 +46,7 @@ from .simplex import Points, corner_weights_simplex
 
 __all__ = [
     "BO_OPTIMIZER",
+    "BO_OPTIMIZER_ENV",
     "BO_TORCH_THREADS",
     "STRATEGIES",
     "ConditionedStrategy",
@@ -54,6 +62,7 @@ __all__ = [
     "Strategy",
     "StrategyInfo",
     "Suggestion",
+    "bo_optimizer",
     "coarse_to_fine",
     "corner_weights",
     "corner_weights_simplex",

@@ -51,16 +51,61 @@ from .base import EPS, Observed, Strategy, Suggestion
 from .extremes import select_extreme, select_fill
 from .torch_extensions import prepare_kernel
 
-__all__ = ["BO_OPTIMIZER", "BO_TORCH_THREADS", "MoboExtremesStrategy", "MoboStrategy"]
+__all__ = [
+    "BO_OPTIMIZER",
+    "BO_OPTIMIZER_ENV",
+    "BO_TORCH_THREADS",
+    "MoboExtremesStrategy",
+    "MoboStrategy",
+    "bo_optimizer",
+]
 
 #: Acquisition optimizer settings. BoTorch's defaults (20 restarts, 1024 raw
 #: samples) are sized for many parameters; alpha is one, and these settings
 #: give the same candidates faster (docs/benchmarks.md, "## Sweep").
 BO_OPTIMIZER = {"num_restarts": 8, "raw_samples": 256}
+#: The environment variable that overrides :data:`BO_OPTIMIZER` (:func:`bo_optimizer`).
+BO_OPTIMIZER_ENV = "AERO2_BO_OPTIMIZER"
 #: torch threads during a suggestion. The GP fit and the acquisition are tiny;
 #: with the cores busy (trials, other jobs) more threads made a suggestion
 #: slower, not faster (docs/benchmarks.md, "## Sweep").
 BO_TORCH_THREADS = 1
+
+
+def bo_optimizer(environ: dict[str, str] | None = None) -> dict[str, int]:
+    """The acquisition optimizer settings: :data:`BO_OPTIMIZER`, with the keys given in
+    ``$AERO2_BO_OPTIMIZER`` (``"num_restarts=2,raw_samples=32"``; a key left out keeps its
+    default; empty or unset: the defaults).
+
+    Other settings give other candidates: a study suggests the same weights only under the
+    same settings (the test suite sets lighter ones, see ``tests/conftest.py``).
+
+    Raises:
+        ValueError: an unknown key, a value that is not a positive integer, or fewer raw
+            samples than restarts.
+    """
+    env = os.environ if environ is None else environ
+    out = dict(BO_OPTIMIZER)
+    text = env.get(BO_OPTIMIZER_ENV, "").strip()
+    for item in filter(None, (x.strip() for x in text.split(","))):
+        key, sep, value = (x.strip() for x in item.partition("="))
+        if not sep or key not in BO_OPTIMIZER:
+            raise ValueError(
+                f"{BO_OPTIMIZER_ENV}: {item!r} is not <key>=<int> with a key of "
+                f"{', '.join(BO_OPTIMIZER)}"
+            )
+        try:
+            n = int(value)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise ValueError(f"{BO_OPTIMIZER_ENV}: {key} must be a positive integer, got {value!r}")
+        out[key] = n
+    if out["raw_samples"] < out["num_restarts"]:  # the restarts start from raw samples
+        raise ValueError(
+            f"{BO_OPTIMIZER_ENV}: raw_samples must be at least num_restarts, got {out}"
+        )
+    return out
 
 
 def parameter_names(objectives: Sequence[str]) -> tuple[str, ...]:
@@ -107,6 +152,7 @@ class MoboStrategy(Strategy):
         self.k = len(self.objectives)
         self.constraints = tuple(parse_constraint(c) for c in config.constraints)
         self.params = parameter_names(self.objectives)
+        self.optimizer = bo_optimizer()  # read once: every suggestion of a sweep uses the same
 
     def build_client(self, records: Sequence[TrialRecord]) -> Any:
         """A fresh Ax ``Client`` holding every record (completed, failed, pending)."""
@@ -168,7 +214,7 @@ class MoboStrategy(Strategy):
                     generator_kwargs={"seed": self.seed, "init_position": n_sobol_done},
                     use_all_trials_in_exp=True,  # count the attached (rebuilt) trials
                 ),
-                _bo_step(),
+                _bo_step(self.optimizer),
             ],
         )
         client.set_generation_strategy(gs)
@@ -270,8 +316,8 @@ class MoboStrategy(Strategy):
         return out
 
 
-def _bo_step() -> Any:
-    """The qLogNEHVI generation step, with :data:`BO_OPTIMIZER`."""
+def _bo_step(optimizer: dict[str, int]) -> Any:
+    """The qLogNEHVI generation step, with the acquisition optimizer settings ``optimizer``."""
     from ax.adapter.registry import Generators
     from ax.generation_strategy.generation_node import GenerationStep
     from botorch.acquisition.multi_objective.logei import qLogNoisyExpectedHypervolumeImprovement
@@ -280,7 +326,7 @@ def _bo_step() -> Any:
         generator=Generators.BOTORCH_MODULAR,
         num_trials=-1,
         generator_kwargs={"botorch_acqf_class": qLogNoisyExpectedHypervolumeImprovement},
-        generator_gen_kwargs={"model_gen_options": {"optimizer_kwargs": dict(BO_OPTIMIZER)}},
+        generator_gen_kwargs={"model_gen_options": {"optimizer_kwargs": dict(optimizer)}},
     )
 
 
@@ -339,7 +385,9 @@ class MoboExtremesStrategy(MoboStrategy):
                 dict.fromkeys(self.objectives, t), suffix="_norm"
             ),
         )
-        client.set_generation_strategy(GenerationStrategy(name="qLogNEHVI", nodes=[_bo_step()]))
+        client.set_generation_strategy(
+            GenerationStrategy(name="qLogNEHVI", nodes=[_bo_step(self.optimizer)])
+        )
 
     def _scaled(self, name: str, value: float) -> float:
         i = self.objectives.index(name)

@@ -12,7 +12,14 @@ import pytest
 from mobo_helpers import calls, fake_objectives, make_study
 
 import mobo.sweep
-from mobo.strategies import GridStrategy, MoboStrategy
+from mobo.strategies import (
+    BO_OPTIMIZER,
+    BO_OPTIMIZER_ENV,
+    GridStrategy,
+    MoboExtremesStrategy,
+    MoboStrategy,
+    bo_optimizer,
+)
 from mobo.study import Study
 from mobo.sweep import run_sweep
 
@@ -66,6 +73,47 @@ def test_ax_client_rebuilt_from_records(tmp_path):
         for t in client._experiment.optimization_config.objective_thresholds
     }
     assert thresholds == {"tracking_error_deg": 22.0, "power_w": 105.6}
+
+
+def test_the_acquisition_optimizer_is_the_default_unless_the_environment_sets_it():
+    assert BO_OPTIMIZER == {"num_restarts": 8, "raw_samples": 256}
+    assert BO_OPTIMIZER_ENV == "AERO2_BO_OPTIMIZER"
+    assert bo_optimizer({}) == bo_optimizer({BO_OPTIMIZER_ENV: " "}) == BO_OPTIMIZER
+    assert bo_optimizer({BO_OPTIMIZER_ENV: "raw_samples=32"}) == {
+        "num_restarts": 8,
+        "raw_samples": 32,
+    }
+    assert bo_optimizer({BO_OPTIMIZER_ENV: " raw_samples = 16 , num_restarts=3,"}) == {
+        "num_restarts": 3,
+        "raw_samples": 16,
+    }
+    for bad, match in (
+        ("restarts=2", "'restarts=2' is not <key>=<int>"),
+        ("num_restarts", "is not <key>=<int>"),
+        ("num_restarts=0", "num_restarts must be a positive integer, got '0'"),
+        ("raw_samples=1.5", "raw_samples must be a positive integer"),
+        ("num_restarts=4,raw_samples=2", "raw_samples must be at least num_restarts"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            bo_optimizer({BO_OPTIMIZER_ENV: bad})
+
+
+def test_the_acquisition_optimizer_reaches_the_qlognehvi_step(tmp_path, monkeypatch):
+    """Read when the strategy is made, given to Ax's BoTorch step of both Ax strategies."""
+    make_study(tmp_path / "s", "mobo", [])
+    config = Study.load(tmp_path / "s").config
+    monkeypatch.setenv(BO_OPTIMIZER_ENV, "num_restarts=3,raw_samples=16")
+    made = [MoboStrategy(config, (22.0, 105.6)), MoboExtremesStrategy(config, (22.0, 105.6))]
+    monkeypatch.delenv(BO_OPTIMIZER_ENV)
+    made.append(MoboStrategy(config, (22.0, 105.6)))
+    given = []
+    for strategy in made:
+        (node,) = [
+            n for n in strategy.build_client([])._generation_strategy._nodes if "BoTorch" in n.name
+        ]
+        given.append(node.generator_specs[0].generator_gen_kwargs["model_gen_options"])
+    light = {"optimizer_kwargs": {"num_restarts": 3, "raw_samples": 16}}
+    assert given == [light, light, {"optimizer_kwargs": BO_OPTIMIZER}]
 
 
 @pytest.fixture(scope="module")

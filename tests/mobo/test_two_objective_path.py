@@ -16,6 +16,7 @@ import pytest
 from mobo_helpers import FAKE_TRIAL
 
 from mobo.config import StudyConfig
+from mobo.strategies import BO_OPTIMIZER_ENV
 from mobo.study import Study
 from mobo.sweep import run_sweep
 
@@ -106,7 +107,8 @@ def _config(tmp_path, strategy: str, budget: int, fail_ids=()) -> StudyConfig:
         for key in BEFORE
     ],
 )
-def test_two_objective_sweeps_suggest_what_they_did_before(tmp_path, case):
+def test_two_objective_sweeps_suggest_what_they_did_before(tmp_path, case, monkeypatch):
+    monkeypatch.delenv(BO_OPTIMIZER_ENV, raising=False)  # the literals are the default optimizer's
     strategy, budget, fail_ids = case
     run_sweep(tmp_path / "s", _config(tmp_path, strategy, budget, fail_ids), out=None)
     recs = Study.load(tmp_path / "s").records()
