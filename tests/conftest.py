@@ -86,12 +86,12 @@ def _sb3_log_dir(tmp_path_factory):
         os.environ["SB3_LOGDIR"] = old
 
 
-#: The acquisition optimizer of the tests' MOBO sweeps (``$AERO2_BO_OPTIMIZER``, read by
-#: ``mobo.strategies.bo_optimizer``): lighter than the default (8 restarts, 256 raw samples),
-#: which most of a fake sweep's time went to. Tests comparing suggestions with values
-#: recorded under the default unset it; set ``AERO2_BO_OPTIMIZER=""`` to run every test with
-#: the default.
-TEST_BO_OPTIMIZER = "num_restarts=2,raw_samples=32"
+#: The acquisition settings of the tests' MOBO sweeps (``$AERO2_BO_OPTIMIZER``, read by
+#: ``mobo.strategies.bo_optimizer``): lighter than the default (8 restarts, 256 raw samples,
+#: BoTorch's 10000 burn-in steps in the simplex and 128 MC samples), which most of a fake
+#: sweep's time went to. Tests comparing suggestions with values recorded under the default
+#: unset it; set ``AERO2_BO_OPTIMIZER=""`` to run every test with the default.
+TEST_BO_OPTIMIZER = "num_restarts=2,raw_samples=32,n_burnin=500,mc_samples=32"
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -52,6 +52,7 @@ from .extremes import select_extreme, select_fill
 from .torch_extensions import prepare_kernel
 
 __all__ = [
+    "BO_EXTRA_KEYS",
     "BO_OPTIMIZER",
     "BO_OPTIMIZER_ENV",
     "BO_TORCH_THREADS",
@@ -66,6 +67,10 @@ __all__ = [
 BO_OPTIMIZER = {"num_restarts": 8, "raw_samples": 256}
 #: The environment variable that overrides :data:`BO_OPTIMIZER` (:func:`bo_optimizer`).
 BO_OPTIMIZER_ENV = "AERO2_BO_OPTIMIZER"
+#: Settings ``$AERO2_BO_OPTIMIZER`` may add, left to BoTorch otherwise: the burn-in of the
+#: hit-and-run sampler drawing the raw samples inside the weight simplex (``k > 2``; 10000),
+#: and the MC samples of qLogNEHVI (128; each one decomposes the baseline's front into boxes).
+BO_EXTRA_KEYS = ("n_burnin", "mc_samples")
 #: torch threads during a suggestion. The GP fit and the acquisition are tiny;
 #: with the cores busy (trials, other jobs) more threads made a suggestion
 #: slower, not faster (docs/benchmarks.md, "## Sweep").
@@ -73,9 +78,9 @@ BO_TORCH_THREADS = 1
 
 
 def bo_optimizer(environ: dict[str, str] | None = None) -> dict[str, int]:
-    """The acquisition optimizer settings: :data:`BO_OPTIMIZER`, with the keys given in
+    """The acquisition settings: :data:`BO_OPTIMIZER`, with the keys given in
     ``$AERO2_BO_OPTIMIZER`` (``"num_restarts=2,raw_samples=32"``; a key left out keeps its
-    default; empty or unset: the defaults).
+    default; empty or unset: the defaults), and any of :data:`BO_EXTRA_KEYS` it sets.
 
     Other settings give other candidates: a study suggests the same weights only under the
     same settings (the test suite sets lighter ones, see ``tests/conftest.py``).
@@ -89,10 +94,10 @@ def bo_optimizer(environ: dict[str, str] | None = None) -> dict[str, int]:
     text = env.get(BO_OPTIMIZER_ENV, "").strip()
     for item in filter(None, (x.strip() for x in text.split(","))):
         key, sep, value = (x.strip() for x in item.partition("="))
-        if not sep or key not in BO_OPTIMIZER:
+        if not sep or key not in (*BO_OPTIMIZER, *BO_EXTRA_KEYS):
             raise ValueError(
                 f"{BO_OPTIMIZER_ENV}: {item!r} is not <key>=<int> with a key of "
-                f"{', '.join(BO_OPTIMIZER)}"
+                f"{', '.join((*BO_OPTIMIZER, *BO_EXTRA_KEYS))}"
             )
         try:
             n = int(value)
@@ -316,17 +321,23 @@ class MoboStrategy(Strategy):
         return out
 
 
-def _bo_step(optimizer: dict[str, int]) -> Any:
-    """The qLogNEHVI generation step, with the acquisition optimizer settings ``optimizer``."""
+def _bo_step(settings: dict[str, int]) -> Any:
+    """The qLogNEHVI generation step with the acquisition settings of :func:`bo_optimizer`."""
     from ax.adapter.registry import Generators
     from ax.generation_strategy.generation_node import GenerationStep
     from botorch.acquisition.multi_objective.logei import qLogNoisyExpectedHypervolumeImprovement
 
+    optimizer: dict[str, Any] = {k: settings[k] for k in BO_OPTIMIZER}
+    if "n_burnin" in settings:
+        optimizer["options"] = {"n_burnin": settings["n_burnin"]}
+    generator: dict[str, Any] = {"botorch_acqf_class": qLogNoisyExpectedHypervolumeImprovement}
+    if "mc_samples" in settings:
+        generator["botorch_acqf_options"] = {"mc_samples": settings["mc_samples"]}
     return GenerationStep(
         generator=Generators.BOTORCH_MODULAR,
         num_trials=-1,
-        generator_kwargs={"botorch_acqf_class": qLogNoisyExpectedHypervolumeImprovement},
-        generator_gen_kwargs={"model_gen_options": {"optimizer_kwargs": dict(optimizer)}},
+        generator_kwargs=generator,
+        generator_gen_kwargs={"model_gen_options": {"optimizer_kwargs": optimizer}},
     )
 
 

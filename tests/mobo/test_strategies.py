@@ -87,6 +87,11 @@ def test_the_acquisition_optimizer_is_the_default_unless_the_environment_sets_it
         "num_restarts": 3,
         "raw_samples": 16,
     }
+    assert bo_optimizer({BO_OPTIMIZER_ENV: "n_burnin=500,mc_samples=32"}) == {
+        **BO_OPTIMIZER,
+        "n_burnin": 500,
+        "mc_samples": 32,
+    }
     for bad, match in (
         ("restarts=2", "'restarts=2' is not <key>=<int>"),
         ("num_restarts", "is not <key>=<int>"),
@@ -99,10 +104,11 @@ def test_the_acquisition_optimizer_is_the_default_unless_the_environment_sets_it
 
 
 def test_the_acquisition_optimizer_reaches_the_qlognehvi_step(tmp_path, monkeypatch):
-    """Read when the strategy is made, given to Ax's BoTorch step of both Ax strategies."""
+    """Read when the strategy is made, given to Ax's BoTorch step of both Ax strategies; the
+    default passes BoTorch nothing else (its own burn-in and MC samples)."""
     make_study(tmp_path / "s", "mobo", [])
     config = Study.load(tmp_path / "s").config
-    monkeypatch.setenv(BO_OPTIMIZER_ENV, "num_restarts=3,raw_samples=16")
+    monkeypatch.setenv(BO_OPTIMIZER_ENV, "num_restarts=3,raw_samples=16,n_burnin=7,mc_samples=9")
     made = [MoboStrategy(config, (22.0, 105.6)), MoboExtremesStrategy(config, (22.0, 105.6))]
     monkeypatch.delenv(BO_OPTIMIZER_ENV)
     made.append(MoboStrategy(config, (22.0, 105.6)))
@@ -111,9 +117,11 @@ def test_the_acquisition_optimizer_reaches_the_qlognehvi_step(tmp_path, monkeypa
         (node,) = [
             n for n in strategy.build_client([])._generation_strategy._nodes if "BoTorch" in n.name
         ]
-        given.append(node.generator_specs[0].generator_gen_kwargs["model_gen_options"])
-    light = {"optimizer_kwargs": {"num_restarts": 3, "raw_samples": 16}}
-    assert given == [light, light, {"optimizer_kwargs": BO_OPTIMIZER}]
+        (spec,) = node.generator_specs
+        acqf = spec.generator_kwargs.get("botorch_acqf_options")
+        given.append((spec.generator_gen_kwargs["model_gen_options"]["optimizer_kwargs"], acqf))
+    light = ({"num_restarts": 3, "raw_samples": 16, "options": {"n_burnin": 7}}, {"mc_samples": 9})
+    assert given == [light, light, (BO_OPTIMIZER, None)]
 
 
 @pytest.fixture(scope="module")
