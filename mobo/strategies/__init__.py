@@ -28,7 +28,14 @@ from pathlib import Path
 
 from ..config import STRATEGY_FIELDS, StudyConfig
 from ..settings import ConditionedSettings
-from .ax_mobo import BO_OPTIMIZER, BO_TORCH_THREADS, MoboExtremesStrategy, MoboStrategy
+from .ax_mobo import (
+    BO_OPTIMIZER,
+    BO_OPTIMIZER_ENV,
+    BO_TORCH_THREADS,
+    MoboExtremesStrategy,
+    MoboStrategy,
+    bo_optimizer,
+)
 from .base import Observed, Strategy, Suggestion, free_points
 from .conditioned import ConditionedStrategy
 from .extremes import ExtremesStrategy, front_gaps
@@ -40,6 +47,7 @@ from .simplex import Points, corner_weights_simplex
 
 __all__ = [
     "BO_OPTIMIZER",
+    "BO_OPTIMIZER_ENV",
     "BO_TORCH_THREADS",
     "STRATEGIES",
     "ConditionedStrategy",
@@ -55,6 +63,7 @@ __all__ = [
     "Strategy",
     "StrategyInfo",
     "Suggestion",
+    "bo_optimizer",
     "coarse_to_fine",
     "corner_weights",
     "corner_weights_simplex",
