@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 from .errors import TrainConfigError, config_from_mapping
 
-__all__ = ["EXECUTION_FIELDS", "TrainConfig"]
+__all__ = ["EXECUTION_FIELDS", "OFF_POLICY_FIELDS", "PPO_FIELDS", "TrainConfig"]
 
 #: Fields that say how a trial runs, not what it computes: how progress is shown, torch's
 #: thread count, the wall-time bound. A study's identity leaves them out, so they may change
@@ -36,11 +36,39 @@ Progress = Literal["auto", "bar", "log", "none"]
 _PROGRESS = ("auto", "bar", "log", "none")
 Backend = Literal["numpy", "sb3"]
 _BACKENDS = ("numpy", "sb3")
+Algorithm = Literal["ppo", "sac"]
+_ALGORITHMS = ("ppo", "sac")
+
+#: Fields only PPO reads: with ``algorithm = "sac"`` each must keep its default (a value given
+#: for one is refused, so a config never seems to set something the training ignores).
+PPO_FIELDS: tuple[str, ...] = (
+    "n_steps",
+    "n_epochs",
+    "gae_lambda",
+    "clip_range",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+    "log_std_init",
+    "use_sde",
+    "sde_sample_freq",
+    "saturation_share_limit",
+    "lagrange_lr",
+)
+#: Fields only the off-policy algorithms read: with ``algorithm = "ppo"`` each must keep its
+#: default.
+OFF_POLICY_FIELDS: tuple[str, ...] = (
+    "learning_starts",
+    "buffer_size",
+    "tau",
+    "train_freq",
+    "gradient_steps",
+)
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """How one PPO policy is trained (stable-baselines3 ``PPO``, ``MlpPolicy``)."""
+    """How one policy is trained (stable-baselines3 ``PPO`` by default, or ``SAC``; ``MlpPolicy``)."""
 
     total_timesteps: int = 471_040
     """Environment steps of training (rounded up to whole rollouts of ``n_envs * n_steps``).
@@ -112,6 +140,23 @@ class TrainConfig:
     """Wall-time bound of training [s]; exceeding it fails the trial. ``None`` = bounded by steps only."""
     progress: Progress = "auto"
     """``"bar"`` (tqdm), ``"log"`` (a log line every 10 %), ``"none"``; ``"auto"`` = bar on a TTY, else log."""
+    algorithm: Algorithm = "ppo"
+    """The RL algorithm: ``"ppo"`` (on-policy, every field above) or ``"sac"`` (stable-baselines3's
+    off-policy ``SAC``, ``backend = "sb3"`` only, entropy coefficient tuned automatically). SAC
+    shares ``total_timesteps``, ``n_envs``, ``batch_size``, ``learning_rate``, ``gamma``,
+    ``net_arch`` (actor and each of its two Q-networks), ``normalize``, ``eval_every`` and the
+    execution fields, and reads the five off-policy fields below; the PPO-only fields
+    (:data:`PPO_FIELDS`) must keep their defaults with it. ``fast_update`` has no effect on SAC."""
+    learning_starts: int = 100
+    """SAC: env steps of uniformly random actions before the first gradient step (SB3 default)."""
+    buffer_size: int = 1_000_000
+    """SAC: transitions the replay buffer keeps (SB3 default)."""
+    tau: float = 0.005
+    """SAC: Polyak coefficient of the target Q-networks' soft update (SB3 default)."""
+    train_freq: int = 1
+    """SAC: steps per env between two updates; each collects ``n_envs * train_freq`` env steps."""
+    gradient_steps: int = 1
+    """SAC: gradient steps per update (-1: as many as env steps collected since the last one)."""
 
     def __post_init__(self) -> None:
         positive_int = (
@@ -121,6 +166,8 @@ class TrainConfig:
             "batch_size",
             "n_epochs",
             "torch_threads",
+            "buffer_size",
+            "train_freq",
         )
         for name in positive_int:
             v = getattr(self, name)
@@ -131,6 +178,12 @@ class TrainConfig:
             raise TrainConfigError(
                 "sde_sample_freq", f"must be a positive integer or -1, got {f!r}"
             )
+        g = self.gradient_steps
+        if isinstance(g, bool) or not isinstance(g, int) or (g < 1 and g != -1):
+            raise TrainConfigError("gradient_steps", f"must be a positive integer or -1, got {g!r}")
+        ls = self.learning_starts
+        if isinstance(ls, bool) or not isinstance(ls, int) or ls < 0:
+            raise TrainConfigError("learning_starts", f"must be a non-negative integer, got {ls!r}")
         if (
             isinstance(self.eval_every, bool)
             or not isinstance(self.eval_every, int)
@@ -149,6 +202,7 @@ class TrainConfig:
             "max_grad_norm": (0.0, math.inf, False),
             "log_std_init": (-20.0, 2.0, True),
             "lagrange_lr": (0.0, math.inf, False),
+            "tau": (0.0, 1.0, False),
         }
         for name, (lo, hi, lo_ok) in floats.items():
             v = getattr(self, name)
@@ -197,6 +251,18 @@ class TrainConfig:
             raise TrainConfigError(
                 "backend", f"must be one of {', '.join(_BACKENDS)}, got {self.backend!r}"
             )
+        if self.algorithm not in _ALGORITHMS:
+            raise TrainConfigError(
+                "algorithm", f"must be one of {', '.join(_ALGORITHMS)}, got {self.algorithm!r}"
+            )
+        if self.algorithm != "ppo":
+            self._check_off_policy()
+            return
+        for name in OFF_POLICY_FIELDS:
+            if getattr(self, name) != _DEFAULTS[name]:
+                raise TrainConfigError(
+                    name, 'an off-policy field: algorithm "ppo" does not read it (leave it out)'
+                )
         if self.use_sde and self.backend == "numpy":
             raise TrainConfigError(
                 "use_sde",
@@ -216,14 +282,35 @@ class TrainConfig:
                 "n_steps", "n_envs * n_steps must be at least 2 (advantage normalization)"
             )
 
+    def _check_off_policy(self) -> None:
+        algo = self.algorithm
+        if self.backend != "sb3":
+            raise TrainConfigError(
+                "backend",
+                f'algorithm "{algo}" runs on backend "sb3" only (the numpy backend computes PPO): '
+                'set backend = "sb3"',
+            )
+        for name in PPO_FIELDS:
+            if getattr(self, name) != _DEFAULTS[name]:
+                raise TrainConfigError(
+                    name, f'a PPO field: algorithm "{algo}" does not read it (leave it out)'
+                )
+        if self.progress not in _PROGRESS:
+            raise TrainConfigError(
+                "progress", f"must be one of {', '.join(_PROGRESS)}, got {self.progress!r}"
+            )
+
     @property
     def rollout_size(self) -> int:
-        """Samples per PPO iteration, ``n_envs * n_steps``."""
-        return self.n_envs * self.n_steps
+        """Env steps between two updates: ``n_envs * n_steps`` (PPO's rollout) or
+        ``n_envs * train_freq`` (SAC's)."""
+        per_env = self.n_steps if self.algorithm == "ppo" else self.train_freq
+        return self.n_envs * per_env
 
     @property
     def trained_timesteps(self) -> int:
-        """Steps actually trained: ``total_timesteps`` rounded up to whole rollouts."""
+        """Steps actually trained: ``total_timesteps`` rounded up to whole rollouts (SAC: to whole
+        collections of ``n_envs * train_freq``)."""
         return -(-self.total_timesteps // self.rollout_size) * self.rollout_size
 
     @classmethod
@@ -275,11 +362,20 @@ class TrainConfig:
         return config_from_mapping(cls, data, prefix, TrainConfigError, "train")
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready mapping of every field (``from_dict`` inverts it)."""
+        """JSON-ready mapping of the fields the algorithm reads (``from_dict`` inverts it).
+
+        A PPO config leaves out ``algorithm`` and the off-policy fields, so its mapping (and every
+        PPO record's ``train_config``) is what it was before SAC; a SAC config leaves out the
+        PPO-only fields (:data:`PPO_FIELDS`, at their defaults)."""
         d = dataclasses.asdict(self)
         d["net_arch"] = list(self.net_arch)
+        for name in OFF_POLICY_FIELDS + ("algorithm",) if self.algorithm == "ppo" else PPO_FIELDS:
+            del d[name]
         return d
 
     def replace(self, **changes: Any) -> TrainConfig:
         """A copy with some fields changed (validated)."""
         return dataclasses.replace(self, **changes)
+
+
+_DEFAULTS: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(TrainConfig)}

@@ -13,6 +13,9 @@ name     module                                  model
 ``sb3``  :mod:`rl.sb3_backend`                   stock ``stable_baselines3.PPO`` (torch)
 ``numpy`` :mod:`rl.numpy_backend.backend`        :class:`rl.numpy_backend.NumpyPPO`
 ======== ======================================= ===========================================
+
+``TrainConfig.algorithm = "sac"`` (backend ``sb3`` only) is built by :mod:`rl.sac_backend`
+instead (:func:`backend_for`): stock ``stable_baselines3.SAC`` on ``DummyVecEnv``.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from typing import Any, Protocol
 from .config import TrainConfig
 from .errors import TrialConfigError
 
-__all__ = ["BACKENDS", "Backend", "get_backend", "ppo_kwargs"]
+__all__ = ["BACKENDS", "Backend", "backend_for", "get_backend", "ppo_kwargs"]
 
 
 class Backend(Protocol):
@@ -59,6 +62,14 @@ def get_backend(name: str) -> Backend:
             "train.backend", f"must be one of {', '.join(BACKENDS)}, got {name!r}"
         )
     return importlib.import_module(BACKENDS[name]).BACKEND
+
+
+def backend_for(cfg: TrainConfig) -> Backend:
+    """The backend that trains ``cfg``: :mod:`rl.sac_backend` for ``algorithm = "sac"``, else the
+    PPO backend ``cfg.backend`` names."""
+    if cfg.algorithm == "sac":
+        return importlib.import_module("rl.sac_backend").BACKEND
+    return get_backend(cfg.backend)
 
 
 def ppo_kwargs(cfg: TrainConfig, seed: int) -> dict[str, Any]:

@@ -70,6 +70,10 @@ def new_student(cfg: Any, env_cfg: Any, seed: int) -> Any:
     from .backends import get_backend
 
     torch.set_num_threads(cfg.torch_threads)  # as train_policy: the trial's thread count
+    if cfg.algorithm != "ppo":
+        raise TrialConfigError(
+            "train.algorithm", 'a cloned student is a PPO actor: needs algorithm "ppo"'
+        )
     if cfg.normalize:
         raise TrialConfigError(
             "train.normalize", "a cloned policy is fitted on raw observations: needs false"

@@ -147,7 +147,9 @@ def deterministic_actor(model: Any) -> Callable[[np.ndarray], np.ndarray]:
     features, actor MLP, ``action_net``: the distribution's mode is that mean;
     then clipping to the action space) without ``predict``'s per-call
     bookkeeping, so its actions are bit for bit ``predict``'s
-    (``tests/rl/test_evaluate.py``). Any other policy falls back to ``predict``.
+    (``tests/rl/test_evaluate.py``). SAC's ``SACPolicy`` runs its ``predict``'s operations too
+    (actor MLP, ``mu``, ``tanh``, the action space's unscaling); any other policy falls back to
+    ``predict``.
     """
     import torch
     from stable_baselines3.common.distributions import DiagGaussianDistribution
@@ -162,7 +164,7 @@ def deterministic_actor(model: Any) -> Callable[[np.ndarray], np.ndarray]:
         and not policy.squash_output
     )
     if not plain:
-        return lambda obs: model.predict(obs, deterministic=True)[0]
+        return _squashed_actor(model) or (lambda obs: model.predict(obs, deterministic=True)[0])
     low, high = policy.action_space.low, policy.action_space.high
     features = policy.pi_features_extractor
     actor, head = policy.mlp_extractor.forward_actor, policy.action_net
@@ -174,6 +176,31 @@ def deterministic_actor(model: Any) -> Callable[[np.ndarray], np.ndarray]:
             # BaseModel.extract_features, as get_distribution calls it (preprocess, then features)
             mean = head(actor(BaseModel.extract_features(policy, x, features)))
         return np.clip(mean.numpy().reshape(policy.action_space.shape), low, high)
+
+    return act
+
+
+def _squashed_actor(model: Any) -> Callable[[np.ndarray], np.ndarray] | None:
+    """SAC's deterministic action as its ``predict`` computes it (``tanh`` of the actor's mean,
+    unscaled to the action space in float32), for a plain ``SACPolicy`` without gSDE; else None."""
+    import torch
+    from stable_baselines3.common.policies import BaseModel
+    from stable_baselines3.sac.policies import Actor, SACPolicy
+
+    policy = model.policy
+    if not (type(policy) is SACPolicy and type(policy.actor) is Actor and not policy.actor.use_sde):
+        return None
+    actor = policy.actor
+    low, high = policy.action_space.low, policy.action_space.high
+    policy.set_training_mode(False)
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            x = torch.as_tensor(np.asarray(obs), dtype=torch.float32).reshape(1, -1)
+            features = BaseModel.extract_features(actor, x, actor.features_extractor)
+            a = torch.tanh(actor.mu(actor.latent_pi(features)))
+        a = a.numpy().reshape(policy.action_space.shape)
+        return low + (0.5 * (a + 1.0) * (high - low))  # BasePolicy.unscale_action
 
     return act
 

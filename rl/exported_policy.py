@@ -178,6 +178,8 @@ def read_exported_policy(
     saved = read_policy(slot)
     meta = saved.meta
     where = slot / "policy.json"
+    if meta.algorithm != "PPO":
+        raise ExportError(where, f"a {meta.algorithm} policy: only PPO policies are exported")
     layout = observation_layout(env_cfg)
     if tuple(meta.observation_space.shape) != (len(layout),):
         raise ExportError(

@@ -38,7 +38,16 @@ from pydantic import ValidationError
 from records import atomic_text_file
 
 from .errors import PickledPolicyError, PolicyFileError, PolicyNotFoundError
-from .policy_meta import DAMAGED, FORMAT, PolicyMeta, describe, first_error, parse_meta
+from .policy_meta import (
+    DAMAGED,
+    FORMAT,
+    PolicyMeta,
+    SACPolicyMeta,
+    describe,
+    first_error,
+    meta_model,
+    parse_meta,
+)
 
 __all__ = [
     "META_FILE",
@@ -79,7 +88,7 @@ class SavedPolicy:
     """A slot's policy as read: its description, tensors, and the sha256 of ``policy.safetensors``."""
 
     slot: Path
-    meta: PolicyMeta
+    meta: PolicyMeta | SACPolicyMeta
     policy_state: dict[str, Any]
     optimizer_state: dict[str, Any]
     sha256: str
@@ -110,6 +119,8 @@ class SavedPolicy:
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         m = self.meta
+        if m.algorithm == "SAC":
+            return self._build_sac()
         obs, act = m.observation_space.to_box(), m.action_space.to_box()
         p = m.policy.model_dump()
         p["activation_fn"] = getattr(torch.nn, p["activation_fn"])
@@ -144,6 +155,43 @@ class SavedPolicy:
         model.num_timesteps = steps
         if model.use_sde:
             model.policy.reset_noise()
+        return model
+
+    def _build_sac(self) -> Any:
+        """An SB3 ``SAC`` with this policy's actor and Q-networks and ``num_timesteps`` (a replay
+        buffer of one transition: the model is for prediction)."""
+        import torch
+        from stable_baselines3 import SAC
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        m = self.meta
+        obs, act = m.observation_space.to_box(), m.action_space.to_box()
+        p = m.policy.model_dump()
+        p["activation_fn"] = getattr(torch.nn, p["activation_fn"])
+        p["optimizer_kwargs"] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in p["optimizer_kwargs"].items()
+        }
+        for k in ("features_extractor", "optimizer"):
+            del p[k]  # allow-listed to SB3's defaults: FlattenExtractor, Adam
+        hyper = m.sac.model_dump()
+        steps, n_envs = hyper.pop("num_timesteps"), hyper.pop("n_envs")
+        for k in ("buffer_size", "target_entropy", "ent_coef"):
+            hyper.pop(k)
+        if hyper["learning_rate"] is None:
+            hyper.pop("learning_rate")
+        venv = DummyVecEnv([lambda: _spaces_only(obs, act) for _ in range(n_envs)])
+        try:
+            model = SAC("MlpPolicy", venv, policy_kwargs=p, buffer_size=1, device="cpu", **hyper)
+            model.policy.load_state_dict(self.parameters()["policy"], strict=True)
+        except (AssertionError, KeyError, RuntimeError, TypeError, ValueError) as exc:
+            why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise PolicyFileError(
+                self.slot / POLICY_FILE, f"does not fit its {META_FILE}: {why}; {DAMAGED}"
+            ) from None
+        finally:
+            venv.close()
+        model.env = None
+        model.num_timesteps = steps
         return model
 
     def load_normalization(self, vecnorm: Any) -> None:
@@ -285,7 +333,7 @@ def save_policy_files(
     d = Path(slot)
     data = describe(model, vecnormalize, converted_from)
     try:
-        PolicyMeta.model_validate(data)
+        meta_model(data).model_validate(data)
     except ValidationError as exc:
         raise PolicyFileError(
             d / META_FILE, f"cannot describe the model: {first_error(exc)}"
@@ -294,7 +342,8 @@ def save_policy_files(
     tensors = {
         f"policy/{k}": v.detach().cpu().contiguous() for k, v in model.policy.state_dict().items()
     }
-    for i, s in model.policy.optimizer.state_dict()["state"].items():
+    adam = model.policy.optimizer.state_dict()["state"] if data["algorithm"] == "PPO" else {}
+    for i, s in adam.items():  # SAC's Adam states are not saved (rl.policy_meta)
         tensors.update({f"optimizer/{i}/{k}": v.detach().cpu().contiguous() for k, v in s.items()})
     header = {"format": FORMAT, META_FILE: hashlib.sha256(text.encode("utf-8")).hexdigest()}
     blob = safetensors.torch.save(tensors, metadata=header)

@@ -7,8 +7,10 @@ optimizer allow-listed to SB3's defaults), the observation and action
 spaces, PPO's hyperparameters and ``num_timesteps``, the ``VecNormalize``
 settings and statistics (float64, exact through JSON's shortest round-trip
 decimals) or ``null``, Adam's parameter groups, and for a converted slot
-the sha256 of the pickled files it came from. :func:`describe` writes it
-from a model, :func:`parse_meta` reads it: unknown keys, unknown names,
+the sha256 of the pickled files it came from. :class:`SACPolicyMeta` is the same for a
+SAC policy (``algorithm "SAC"``: the ``SACPolicy``'s arguments and SAC's hyperparameters under
+``sac``, no Adam state). :func:`describe` writes either from a model, :func:`parse_meta` reads
+it: unknown keys, unknown names,
 duplicate keys, wrong types and non-finite numbers are refused with one
 line naming the field. Nothing here imports torch.
 """
@@ -33,8 +35,10 @@ __all__ = [
     "PolicyMeta",
     "PolicySpec",
     "RMSSpec",
+    "SACPolicyMeta",
     "describe",
     "first_error",
+    "meta_model",
     "parse_meta",
 ]
 
@@ -100,6 +104,46 @@ class PolicySpec(_Data):
     features_extractor: Literal["FlattenExtractor"]
     optimizer: Literal["Adam"]
     optimizer_kwargs: dict[str, bool | float | None | list[float]]
+
+
+class QNetArch(_Data):
+    pi: list[Width]
+    qf: list[Width]
+
+
+class SACPolicySpec(_Data):
+    """The ``SACPolicy`` arguments besides the spaces (SB3's names)."""
+
+    net_arch: list[Width] | QNetArch
+    activation_fn: Literal[ACTIVATIONS]  # type: ignore[valid-type]
+    use_sde: Literal[False]
+    log_std_init: float
+    use_expln: bool
+    clip_mean: float
+    n_critics: Width
+    share_features_extractor: bool
+    normalize_images: bool
+    features_extractor: Literal["FlattenExtractor"]
+    optimizer: Literal["Adam"]
+    optimizer_kwargs: dict[str, bool | float | None | list[float]]
+
+
+class SACSpec(_Data):
+    """SAC's hyperparameters, its entropy coefficient when saved, and ``num_timesteps``."""
+
+    n_envs: Width
+    buffer_size: Width
+    learning_starts: Count
+    batch_size: Width
+    tau: float
+    gamma: float
+    train_freq: Width
+    gradient_steps: int
+    target_update_interval: Width
+    target_entropy: float
+    ent_coef: Annotated[float, Field(gt=0.0)]
+    learning_rate: float | None
+    num_timesteps: Count
 
 
 class PPOSpec(_Data):
@@ -188,6 +232,31 @@ class PolicyMeta(_Data):
     converted_from: ConvertedFrom | None = None
 
 
+class SACPolicyMeta(_Data):
+    """``policy.json`` of a SAC policy (``algorithm "SAC"``): its actor and Q-networks, SAC's
+    hyperparameters; no Adam state (``optimizer.param_groups`` is empty: an off-policy policy is
+    saved to be evaluated, not trained further)."""
+
+    format: Literal["rl-policy"]
+    version: Literal[1]
+    algorithm: Literal["SAC"]
+    policy_class: Literal["SACPolicy"]
+    policy: SACPolicySpec
+    observation_space: BoxSpec
+    action_space: BoxSpec
+    sac: SACSpec
+    normalization: NormSpec | None
+    optimizer: OptimizerSpec
+    converted_from: None = None
+
+
+def meta_model(data: Any) -> type[PolicyMeta] | type[SACPolicyMeta]:
+    """The schema of a ``policy.json`` mapping: by its ``algorithm`` (PPO's unless ``"SAC"``)."""
+    return (
+        SACPolicyMeta if isinstance(data, dict) and data.get("algorithm") == "SAC" else PolicyMeta
+    )
+
+
 def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     out = dict(pairs)
     if len(out) != len(pairs):
@@ -207,7 +276,7 @@ def first_error(exc: ValidationError) -> str:
     return f"field {where}: {e['msg']}{more}"
 
 
-def parse_meta(path: Path, raw: bytes) -> PolicyMeta:
+def parse_meta(path: Path, raw: bytes) -> PolicyMeta | SACPolicyMeta:
     """The ``policy.json`` in ``raw`` (read from ``path``), checked.
 
     Raises:
@@ -217,7 +286,7 @@ def parse_meta(path: Path, raw: bytes) -> PolicyMeta:
         data = json.loads(
             raw.decode("utf-8"), object_pairs_hook=_no_duplicates, parse_constant=_no_constant
         )
-        return PolicyMeta.model_validate(data)
+        return meta_model(data).model_validate(data)
     except ValidationError as exc:
         reason = first_error(exc)
     except (UnicodeDecodeError, ValueError) as exc:  # JSONDecodeError is a ValueError
@@ -257,26 +326,89 @@ def _rms_spec(rms: Any) -> dict[str, Any]:
     }
 
 
+def _norm_spec(vecnorm: Any | None) -> dict[str, Any] | None:
+    if vecnorm is None:
+        return None
+    obs_rms = getattr(vecnorm, "obs_rms", None) if vecnorm.norm_obs else None
+    return {
+        "norm_obs": bool(vecnorm.norm_obs),
+        "norm_reward": bool(vecnorm.norm_reward),
+        "clip_obs": float(vecnorm.clip_obs),
+        "clip_reward": float(vecnorm.clip_reward),
+        "gamma": float(vecnorm.gamma),
+        "epsilon": float(vecnorm.epsilon),
+        "obs_rms": _rms_spec(obs_rms) if obs_rms is not None else None,
+        "ret_rms": _rms_spec(vecnorm.ret_rms),
+    }
+
+
+def _optimizer_kwargs(p: Any) -> dict[str, Any]:
+    return {
+        k: list(v) if isinstance(v, tuple) else v for k, v in (p.optimizer_kwargs or {}).items()
+    }
+
+
+def describe_sac(model: Any, vecnorm: Any | None) -> dict:
+    """The ``policy.json`` data of an SB3 ``SAC`` ``model`` (no Adam state: an off-policy policy
+    is saved to be evaluated, not trained further)."""
+    p = model.policy
+    if model.ent_coef_optimizer is not None:  # tuned: exp(log_ent_coef)
+        ent = model.log_ent_coef.detach().exp().item()
+    else:
+        ent = model.ent_coef_tensor.item()
+    return {
+        "format": FORMAT,
+        "version": 1,
+        "algorithm": "SAC",
+        "policy_class": type(p).__name__,
+        "policy": {
+            "net_arch": p.net_arch,
+            "activation_fn": p.activation_fn.__name__,
+            "use_sde": bool(p.actor.use_sde),
+            "log_std_init": float(p.actor.log_std_init),
+            "use_expln": bool(p.actor.use_expln),
+            "clip_mean": float(p.actor.clip_mean),
+            "n_critics": int(p.critic_kwargs["n_critics"]),
+            "share_features_extractor": bool(p.share_features_extractor),
+            "normalize_images": bool(p.normalize_images),
+            "features_extractor": type(p.actor.features_extractor).__name__,
+            "optimizer": p.optimizer_class.__name__,
+            "optimizer_kwargs": _optimizer_kwargs(p),
+        },
+        "observation_space": _box_spec(model.observation_space),
+        "action_space": _box_spec(model.action_space),
+        "sac": {
+            "n_envs": int(model.n_envs),
+            **{
+                k: int(getattr(model, k))
+                for k in ("buffer_size", "learning_starts", "batch_size", "gradient_steps")
+            },
+            "tau": float(model.tau),
+            "gamma": float(model.gamma),
+            "train_freq": int(model.train_freq.frequency),
+            "target_update_interval": int(model.target_update_interval),
+            "target_entropy": float(model.target_entropy),
+            "ent_coef": float(ent),
+            "learning_rate": _constant(model.learning_rate),
+            "num_timesteps": int(model.num_timesteps),
+        },
+        "normalization": _norm_spec(vecnorm),
+        "optimizer": {"name": "Adam", "param_groups": []},
+        "converted_from": None,
+    }
+
+
 def describe(model: Any, vecnorm: Any | None, converted_from: dict[str, Any] | None) -> dict:
-    """The ``policy.json`` data of an SB3 PPO ``model`` and its ``VecNormalize`` (or ``None``);
-    check it with ``PolicyMeta.model_validate``."""
+    """The ``policy.json`` data of an SB3 PPO or SAC ``model`` and its ``VecNormalize`` (or
+    ``None``); check it with ``PolicyMeta.model_validate``."""
+    from stable_baselines3 import SAC
     from stable_baselines3.common.policies import ActorCriticPolicy
 
+    if isinstance(model, SAC):
+        return describe_sac(model, vecnorm)
     p = model.policy
     dist = p.dist_kwargs or {}
-    norm = None
-    if vecnorm is not None:
-        obs_rms = getattr(vecnorm, "obs_rms", None) if vecnorm.norm_obs else None
-        norm = {
-            "norm_obs": bool(vecnorm.norm_obs),
-            "norm_reward": bool(vecnorm.norm_reward),
-            "clip_obs": float(vecnorm.clip_obs),
-            "clip_reward": float(vecnorm.clip_reward),
-            "gamma": float(vecnorm.gamma),
-            "epsilon": float(vecnorm.epsilon),
-            "obs_rms": _rms_spec(obs_rms) if obs_rms is not None else None,
-            "ret_rms": _rms_spec(vecnorm.ret_rms),
-        }
+    norm = _norm_spec(vecnorm)
     groups = p.optimizer.state_dict()["param_groups"]
     return {
         "format": FORMAT,
@@ -298,10 +430,7 @@ def describe(model: Any, vecnorm: Any | None, converted_from: dict[str, Any] | N
             "normalize_images": bool(p.normalize_images),
             "features_extractor": type(p.features_extractor).__name__,
             "optimizer": p.optimizer_class.__name__,
-            "optimizer_kwargs": {
-                k: list(v) if isinstance(v, tuple) else v
-                for k, v in (p.optimizer_kwargs or {}).items()
-            },
+            "optimizer_kwargs": _optimizer_kwargs(p),
         },
         "observation_space": _box_spec(model.observation_space),
         "action_space": _box_spec(model.action_space),

@@ -147,13 +147,13 @@ def train_policy(
 
     from twin.plants import plant_of_config
 
-    from .backends import get_backend
+    from .backends import backend_for
     from .evaluate import validation_env_config
 
     out = Path(out_dir)
     make_env = plant_of_config(env_cfg).make_env  # the 1-DoF: twin.env.Aero2PitchEnv
     torch.set_num_threads(cfg.torch_threads)
-    backend = get_backend(cfg.backend)  # rl/backends.py: builds the model, names its VecEnv class
+    backend = backend_for(cfg)  # rl/backends.py: builds the model, names its VecEnv class
     vec_cls = backend.vec_env_class()
     constrained = cfg.saturation_share_limit is not None
     # each training env's wrapper: the Lagrangian penalty (per weight cell when conditioned)

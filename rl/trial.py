@@ -203,7 +203,7 @@ def run_trial(
                 request.seed,
                 cfg.trained_timesteps,
                 cfg.n_envs,
-                cfg.n_steps,
+                cfg.rollout_size // cfg.n_envs,
             )
             outcome = (trainer or train_policy)(
                 cfg, env_cfg, request.seed, d, stop, show_bar=show_bar, **plan.train_kwargs()

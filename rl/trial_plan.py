@@ -174,6 +174,10 @@ def plan_trial(
     if conditioning is not None and "total_timesteps" not in request.train:
         cfg = cfg.replace(total_timesteps=CONDITIONED_TOTAL_TIMESTEPS)
     parent = None
+    if request.parent is not None and cfg.algorithm != "ppo":
+        raise TrialConfigError(
+            "parent", f'warm starts continue PPO policies: algorithm "{cfg.algorithm}" starts cold'
+        )
     if request.parent is not None:
         from .warmstart import resolve_parent
 

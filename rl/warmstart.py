@@ -164,6 +164,14 @@ def resolve_parent(
             actual=actual,
         )
     assert saved is not None
+    if saved.meta.algorithm != "PPO":
+        raise ParentPolicyError(
+            policy,
+            "network",
+            f"a {saved.meta.algorithm} policy: warm starts continue PPO policies only",
+            expected="PPO",
+            actual=saved.meta.algorithm,
+        )
     try:
         result = read_result(trial)
     except RecordError as exc:
