@@ -65,6 +65,10 @@ PICKLE_FILES = ("policy.zip", "vecnormalize.pkl")
 """The old format's files: never loaded (only :mod:`rl.convert` reads them)."""
 
 
+_UNFIT = (AssertionError, KeyError, RuntimeError, TypeError, ValueError)
+"""What SB3's constructor or ``set_parameters`` raises for tensors that do not fit the network."""
+
+
 def _trial_of(slot: Path) -> Path:
     return slot.parent.parent if slot.parent.name == "checkpoints" else slot
 
@@ -107,14 +111,32 @@ class SavedPolicy:
             },
         }
 
+    def _policy_kwargs(self) -> dict[str, Any]:
+        """The policy's constructor arguments as SB3 takes them (torch classes, tuples)."""
+        import torch
+
+        p = self.meta.policy.model_dump()
+        p["activation_fn"] = getattr(torch.nn, p["activation_fn"])
+        p["optimizer_kwargs"] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in p["optimizer_kwargs"].items()
+        }
+        for k in ("features_extractor", "optimizer"):
+            del p[k]  # allow-listed to SB3's defaults: FlattenExtractor, Adam
+        return p
+
+    def _unfit(self, exc: BaseException) -> PolicyFileError:
+        why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return PolicyFileError(
+            self.slot / POLICY_FILE, f"does not fit its {META_FILE}: {why}; {DAMAGED}"
+        )
+
     def build_model(self) -> Any:
         """An SB3 ``PPO`` with this policy's network, weights, Adam state and ``num_timesteps``
-        (no env: for prediction, or for ``set_env`` and more training).
+        (no env: for prediction, or for ``set_env`` and more training); a SAC policy's ``SAC``.
 
         Raises:
             PolicyFileError: ``policy.json`` and the tensors do not describe one policy.
         """
-        import torch
         from stable_baselines3 import PPO
         from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -122,14 +144,8 @@ class SavedPolicy:
         if m.algorithm == "SAC":
             return self._build_sac()
         obs, act = m.observation_space.to_box(), m.action_space.to_box()
-        p = m.policy.model_dump()
-        p["activation_fn"] = getattr(torch.nn, p["activation_fn"])
-        p["optimizer_kwargs"] = {
-            k: tuple(v) if isinstance(v, list) else v for k, v in p["optimizer_kwargs"].items()
-        }
+        p = self._policy_kwargs()
         use_sde = p.pop("use_sde")
-        for k in ("features_extractor", "optimizer"):
-            del p[k]  # allow-listed to SB3's defaults: FlattenExtractor, Adam
         hyper = m.ppo.model_dump()
         steps = hyper.pop("num_timesteps")
         n_envs = hyper.pop("n_envs")
@@ -145,11 +161,8 @@ class SavedPolicy:
                         f"{mine[k].dtype} {tuple(mine[k].shape)}"
                     )
             model.set_parameters(self.parameters(), exact_match=True, device="cpu")
-        except (AssertionError, KeyError, RuntimeError, TypeError, ValueError) as exc:
-            why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise PolicyFileError(
-                self.slot / POLICY_FILE, f"does not fit its {META_FILE}: {why}; {DAMAGED}"
-            ) from None
+        except _UNFIT as exc:
+            raise self._unfit(exc) from None
         venv.close()
         model.env = None
         model.num_timesteps = steps
@@ -160,19 +173,12 @@ class SavedPolicy:
     def _build_sac(self) -> Any:
         """An SB3 ``SAC`` with this policy's actor and Q-networks and ``num_timesteps`` (a replay
         buffer of one transition: the model is for prediction)."""
-        import torch
         from stable_baselines3 import SAC
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         m = self.meta
         obs, act = m.observation_space.to_box(), m.action_space.to_box()
-        p = m.policy.model_dump()
-        p["activation_fn"] = getattr(torch.nn, p["activation_fn"])
-        p["optimizer_kwargs"] = {
-            k: tuple(v) if isinstance(v, list) else v for k, v in p["optimizer_kwargs"].items()
-        }
-        for k in ("features_extractor", "optimizer"):
-            del p[k]  # allow-listed to SB3's defaults: FlattenExtractor, Adam
+        p = self._policy_kwargs()
         hyper = m.sac.model_dump()
         steps, n_envs = hyper.pop("num_timesteps"), hyper.pop("n_envs")
         for k in ("buffer_size", "target_entropy", "ent_coef"):
@@ -183,11 +189,8 @@ class SavedPolicy:
         try:
             model = SAC("MlpPolicy", venv, policy_kwargs=p, buffer_size=1, device="cpu", **hyper)
             model.policy.load_state_dict(self.parameters()["policy"], strict=True)
-        except (AssertionError, KeyError, RuntimeError, TypeError, ValueError) as exc:
-            why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise PolicyFileError(
-                self.slot / POLICY_FILE, f"does not fit its {META_FILE}: {why}; {DAMAGED}"
-            ) from None
+        except _UNFIT as exc:
+            raise self._unfit(exc) from None
         finally:
             venv.close()
         model.env = None
