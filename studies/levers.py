@@ -2,17 +2,18 @@
 held-out test set, beside the tuned PID, the causal NMPC and the open-loop limit.
 
     make baselines
-    for s in 0 1 2; do for c in grid residual obs; do
+    for s in 0 1 2; do for c in grid residual obs cond sac sac-g4; do
       python -m mobo sweep --config studies/levers/$c.toml --study runs/levers/$c-s$s --seed $s
     done; done
     python studies/levers.py --runs runs/levers --baselines runs/baselines --out docs/results/levers
 
 Each lever is an 11-point grid over alpha with one change to the default trial
-(``studies/levers/<lever>.toml``); ``grid`` is the reference. Public commands and records
-only: the fronts are read from the study folders' records (test-set objectives) and the
+(``studies/levers/<lever>.toml``), or one training conditioned on alpha (``cond``: PPO, ``sac``:
+SAC); ``grid`` is the reference of every lever, ``cond`` also of ``sac``. Public commands and
+records only: the fronts are read from the study folders' records (test-set objectives) and the
 baseline records, every HV under one normalization shared by every front of the table
 (ideal and nadir of the union of all of them, seeds, PID and limit included). A lever's
-effect is its difference to the grid of the same seed, with a 95 % t-interval over seeds.
+effect is its difference to its reference of the same seed, with a 95 % t-interval over seeds.
 Writes ``<out>.md`` (the study's page) and ``<out>/levers.json``.
 """
 
@@ -36,7 +37,22 @@ LEVERS = {
     "grid": "the default trial (reference)",
     "residual": "a bounded correction (±6 V) on top of the PID with feed-forward",
     "obs": "observes the error's integral, its previous action and the rotor speeds",
+    "cond": "one PPO training conditioned on alpha (drawn uniformly), 1.5M steps",
+    "sac": "cond with SAC: 100k steps, 4 envs, a gradient step of 256 per step of the 4 envs",
+    "sac-g4": "sac with 4 gradient steps per step of the 4 envs (one per env step), 50k steps",
 }
+#: (lever, reference): the paired differences of the second table.
+PAIRS = [(lv, "grid") for lv in LEVERS if lv != "grid"] + [("sac", "cond"), ("sac-g4", "cond")]
+
+
+def _verdict(lo: float, hi: float, m: float, ref: str) -> str:
+    if math.isnan(lo):  # one seed: no interval
+        return f"{'higher' if m > 0 else 'lower'} HV than {ref} (one seed)"
+    if hi < 0:
+        return f"lower HV than {ref}"
+    if lo > 0:
+        return f"higher HV than {ref}"
+    return "no HV difference shown"
 
 
 def _hv(points: np.ndarray, norm: Normalization) -> float:
@@ -54,6 +70,18 @@ def _ci(x: list[float]) -> tuple[float, float, float]:
 
 def _f(v: float | None, nd: int = 2) -> str:
     return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{nd}f}"
+
+
+def _trial_minutes(study: Path) -> float | None:
+    """The study's trials' own wall times, summed [min] (each trial is one process)."""
+    from records import read_result
+
+    secs = [
+        read_result(d).wall_seconds or 0.0
+        for d in sorted((study / "trials").iterdir())
+        if (d / "result.json").is_file()
+    ]
+    return sum(secs) / 60.0 if secs else None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
             "limit_share": hv / _hv(limit.points, norm) if limit is not None else None,
             "pid_raises_hv": add_raises_hv(f.points, pid.points, norm) if pid is not None else None,
             "error_at_power_deg": {f"{p:g}": error_at_power(f.points, p) for p in POWERS},
+            "trial_minutes": _trial_minutes(studies[(lever, seed)]),
         }
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -115,14 +144,21 @@ def main(argv: list[str] | None = None) -> int:
         "",
         *__doc__.split("\n")[3:8],
         "",
+        "| lever | what |",
+        "|---|---|",
+        *(f"| {k} | {v} |" for k, v in LEVERS.items()),
+        "",
         "HV under one normalization shared by every front of the table (ideal "
         f"{_f(norm.ideal[0])} deg, {_f(norm.ideal[1])} W; nadir {_f(norm.nadir[0])} deg, "
         f"{_f(norm.nadir[1])} W; reference at nadir + 10 %). 'PID adds' is how much adding "
         "the tuned PID front (pid-ff) raises the lever's HV: at most "
-        f"{DOMINATES_TOLERANCE} means the front weakly dominates the PID.",
+        f"{DOMINATES_TOLERANCE} means the front weakly dominates the PID. Env steps count "
+        "training and every evaluation rollout (validation and test); trial time is the "
+        "study's trials' wall times summed (one process each, on a shared machine).",
         "",
-        "| lever | seed | error at 2 / 4 / 6 W [deg] | HV | share of the limit | PID adds | env steps |",
-        "|---|---:|---|---:|---:|---:|---:|",
+        "| lever | seed | error at 2 / 4 / 6 W [deg] | HV | share of the limit | PID adds "
+        "| env steps | trial time [min] |",
+        "|---|---:|---|---:|---:|---:|---:|---:|",
     ]
     for (lever, seed), r in sorted(
         rows.items(), key=lambda kv: (list(LEVERS).index(kv[0][0]), kv[0][1])
@@ -130,36 +166,49 @@ def main(argv: list[str] | None = None) -> int:
         e = " / ".join(_f(v) for v in r["error_at_power_deg"].values())
         lines.append(
             f"| {lever} | {seed} | {e} | {_f(r['hv'], 4)} | {_f(r['limit_share'], 3)} | "
-            f"{_f(r['pid_raises_hv'], 4)} | {r['env_steps']:,} |"
+            f"{_f(r['pid_raises_hv'], 4)} | {r['env_steps']:,} | {_f(r['trial_minutes'], 1)} |"
         )
     for b in base.values():
         e = " / ".join(_f(error_at_power(b.points, p)) for p in POWERS)
         hv = _hv(b.points, norm)
         share = hv / _hv(limit.points, norm) if limit is not None else None
         lines.append(
-            f"| {b.title} | — | {e} | {_f(hv, 4)} | {_f(share, 3)} | — | {b.env_steps:,} |"
+            f"| {b.title} | — | {e} | {_f(hv, 4)} | {_f(share, 3)} | — | {b.env_steps:,} | — |"
         )
-    lines += ["", "## Paired against the grid of the same seed (mean, 95 % t-interval)", ""]
-    lines += ["| lever | ΔHV | Δ error at 4 W [deg] | seeds |", "|---|---|---|---:|"]
+    lines += ["", "## Paired against the reference of the same seed (mean, 95 % t-interval)", ""]
+    lines += [
+        "| lever | against | ΔHV | Δ error at 4 W [deg] | seeds | env steps, % of the reference's "
+        "| verdict |",
+        "|---|---|---|---|---:|---:|---|",
+    ]
     summary = {}
-    for lever in LEVERS:
-        both = [s for s in seeds if (lever, s) in rows]
-        if lever == "grid" or not both:
+    for lever, ref in PAIRS:
+        both = [s for (lv, s) in sorted(rows) if lv == lever and (ref, s) in rows]
+        if not both:
             continue
-        dhv = [rows[(lever, s)]["hv"] - rows[("grid", s)]["hv"] for s in both]
+        dhv = [rows[(lever, s)]["hv"] - rows[(ref, s)]["hv"] for s in both]
         de = [
-            rows[(lever, s)]["error_at_power_deg"]["4"]
-            - rows[("grid", s)]["error_at_power_deg"]["4"]
+            rows[(lever, s)]["error_at_power_deg"]["4"] - rows[(ref, s)]["error_at_power_deg"]["4"]
             for s in both
             if rows[(lever, s)]["error_at_power_deg"]["4"] is not None
-            and rows[("grid", s)]["error_at_power_deg"]["4"] is not None
+            and rows[(ref, s)]["error_at_power_deg"]["4"] is not None
         ]
         m, lo, hi = _ci(dhv)
         me, loe, hie = _ci(de) if de else (math.nan,) * 3
-        summary[lever] = {"d_hv": [m, lo, hi], "d_error_4w": [me, loe, hie], "seeds": both}
+        cost = float(
+            np.mean([rows[(lever, s)]["env_steps"] / rows[(ref, s)]["env_steps"] for s in both])
+        )
+        key = lever if ref == "grid" else f"{lever}-vs-{ref}"
+        summary[key] = {
+            "d_hv": [m, lo, hi],
+            "d_error_4w": [me, loe, hie],
+            "seeds": both,
+            "env_steps_share": cost,
+        }
         lines.append(
-            f"| {lever} | {m:+.4f} [{_f(lo, 4)}, {_f(hi, 4)}] | {me:+.2f} [{_f(loe)}, {_f(hie)}] | "
-            f"{len(both)} |"
+            f"| {lever} | {ref} | {m:+.4f} [{_f(lo, 4)}, {_f(hi, 4)}] | "
+            f"{_f(me) if math.isnan(me) else f'{me:+.2f}'} [{_f(loe)}, {_f(hie)}] | {len(both)} | "
+            f"{100 * cost:.1f} % | {_verdict(lo, hi, m, ref)} |"
         )
     lines.append("")
     (out / "levers.json").write_text(
