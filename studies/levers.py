@@ -72,16 +72,19 @@ def _f(v: float | None, nd: int = 2) -> str:
     return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{nd}f}"
 
 
-def _trial_minutes(study: Path) -> float | None:
-    """The study's trials' own wall times, summed [min] (each trial is one process)."""
+def _trial_time(study: Path) -> tuple[float | None, str]:
+    """The study's trials' own wall times summed [min] (each trial is one process), and the UTC
+    date its last trial finished."""
     from records import read_result
 
-    secs = [
-        read_result(d).wall_seconds or 0.0
+    results = [
+        read_result(d)
         for d in sorted((study / "trials").iterdir())
         if (d / "result.json").is_file()
     ]
-    return sum(secs) / 60.0 if secs else None
+    secs = [r.wall_seconds or 0.0 for r in results]
+    last = max((r.finished_at or "" for r in results), default="")
+    return (sum(secs) / 60.0 if secs else None), last[:10]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -119,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     limit = base.get("open-loop")
     pid = base.get("pid-ff")
     rows = {}
+    finished: dict[tuple[str, int], str] = {}
     for (lever, seed), f in fronts.items():
         hv = _hv(f.points, norm)
         rows[(lever, seed)] = {
@@ -130,15 +134,18 @@ def main(argv: list[str] | None = None) -> int:
             "limit_share": hv / _hv(limit.points, norm) if limit is not None else None,
             "pid_raises_hv": add_raises_hv(f.points, pid.points, norm) if pid is not None else None,
             "error_at_power_deg": {f"{p:g}": error_at_power(f.points, p) for p in POWERS},
-            "trial_minutes": _trial_minutes(studies[(lever, seed)]),
         }
+        rows[(lever, seed)]["trial_minutes"], finished[(lever, seed)] = _trial_time(
+            studies[(lever, seed)]
+        )
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     lines = [
         "# The lever study: what each change to the trial does to the front (test set, paired "
         "over seeds)",
         "",
-        f"aero2-mobo-rl {version('aero2-mobo-rl')}, built-in twin, test-v1 (16 episodes). "
+        f"aero2-mobo-rl {version('aero2-mobo-rl')}, built-in twin, test-v1 (16 episodes), "
+        f"trials finished by {max(finished.values(), default='?')}. "
         f"Seeds of the reference grid: {', '.join(map(str, seeds)) or 'none'}; each lever is "
         "paired with the grid on the seeds both ran. Made by:",
         "",
