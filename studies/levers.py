@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         f"aero2-mobo-rl {version('aero2-mobo-rl')}, built-in twin, test-v1 (16 episodes), "
         f"trials finished by {max(finished.values(), default='?')}. "
         f"Seeds of the reference grid: {', '.join(map(str, seeds)) or 'none'}; each lever is "
-        "paired with the grid on the seeds both ran. Made by:",
+        "paired with its reference on the seeds both ran. Made by:",
         "",
         *__doc__.split("\n")[3:8],
         "",
