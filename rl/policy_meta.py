@@ -88,22 +88,27 @@ class NetArch(_Data):
     vf: list[Width]
 
 
-class PolicySpec(_Data):
-    """The ``ActorCriticPolicy`` arguments besides the spaces (SB3's names)."""
+class _PolicyArgs(_Data):
+    """The arguments every saved policy class has (SB3's names)."""
 
-    net_arch: list[Width] | NetArch
     activation_fn: Literal[ACTIVATIONS]  # type: ignore[valid-type]
-    ortho_init: bool
-    use_sde: bool
     log_std_init: float
-    squash_output: bool
-    full_std: bool
     use_expln: bool
     share_features_extractor: bool
     normalize_images: bool
     features_extractor: Literal["FlattenExtractor"]
     optimizer: Literal["Adam"]
     optimizer_kwargs: dict[str, bool | float | None | list[float]]
+
+
+class PolicySpec(_PolicyArgs):
+    """The ``ActorCriticPolicy`` arguments besides the spaces (SB3's names)."""
+
+    net_arch: list[Width] | NetArch
+    ortho_init: bool
+    use_sde: bool
+    squash_output: bool
+    full_std: bool
 
 
 class QNetArch(_Data):
@@ -111,21 +116,13 @@ class QNetArch(_Data):
     qf: list[Width]
 
 
-class SACPolicySpec(_Data):
+class SACPolicySpec(_PolicyArgs):
     """The ``SACPolicy`` arguments besides the spaces (SB3's names)."""
 
     net_arch: list[Width] | QNetArch
-    activation_fn: Literal[ACTIVATIONS]  # type: ignore[valid-type]
     use_sde: Literal[False]
-    log_std_init: float
-    use_expln: bool
     clip_mean: float
     n_critics: Width
-    share_features_extractor: bool
-    normalize_images: bool
-    features_extractor: Literal["FlattenExtractor"]
-    optimizer: Literal["Adam"]
-    optimizer_kwargs: dict[str, bool | float | None | list[float]]
 
 
 class SACSpec(_Data):
