@@ -45,14 +45,24 @@ LEVERS = {
 PAIRS = [(lv, "grid") for lv in LEVERS if lv != "grid"] + [("sac", "cond"), ("sac-g4", "cond")]
 
 
-def _verdict(lo: float, hi: float, m: float, ref: str) -> str:
-    if math.isnan(lo):  # one seed: no interval
-        return f"{'higher' if m > 0 else 'lower'} HV than {ref} (one seed)"
-    if hi < 0:
-        return f"lower HV than {ref}"
-    if lo > 0:
-        return f"higher HV than {ref}"
-    return "no HV difference shown"
+def _verdict(hv: tuple[float, float, float], err: tuple[float, float, float], ref: str) -> str:
+    """What the paired differences (mean, low, high) show: HV, then the error at 4 W."""
+
+    def side(d: tuple[float, float, float], what: str, better: str, worse: str) -> str | None:
+        m, lo, hi = d
+        if math.isnan(m):
+            return None
+        if math.isnan(lo):  # one seed: no interval
+            return f"{worse if m > 0 else better} {what} than {ref} (one seed)"
+        if lo > 0:
+            return f"{worse} {what} than {ref}"
+        if hi < 0:
+            return f"{better} {what} than {ref}"
+        return f"no {what} difference shown"
+
+    hv_side = side((-hv[0], -hv[2], -hv[1]), "HV", "higher", "lower")
+    err_side = side(err, "error at 4 W", "lower", "higher")
+    return "; ".join(x for x in (hv_side, err_side) if x)
 
 
 def _hv(points: np.ndarray, norm: Normalization) -> float:
@@ -215,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(
             f"| {lever} | {ref} | {m:+.4f} [{_f(lo, 4)}, {_f(hi, 4)}] | "
             f"{_f(me) if math.isnan(me) else f'{me:+.2f}'} [{_f(loe)}, {_f(hie)}] | {len(both)} | "
-            f"{100 * cost:.1f} % | {_verdict(lo, hi, m, ref)} |"
+            f"{100 * cost:.1f} % | {_verdict((m, lo, hi), (me, loe, hie), ref)} |"
         )
     lines.append("")
     (out / "levers.json").write_text(
