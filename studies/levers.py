@@ -225,7 +225,8 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(
             f"| {lever} | {ref} | {m:+.4f} [{_f(lo, 4)}, {_f(hi, 4)}] | "
             f"{_f(me) if math.isnan(me) else f'{me:+.2f}'} [{_f(loe)}, {_f(hie)}] | {len(both)} | "
-            f"{100 * cost:.1f} % | {_verdict((m, lo, hi), (me, loe, hie), ref)} |"
+            f"{100 * cost:.1f} % | {_verdict((m, lo, hi), (me, loe, hie), ref)}; HV lower in "
+            f"{sum(d < 0 for d in dhv)} of {len(dhv)} seeds |"
         )
     lines.append("")
     (out / "levers.json").write_text(
