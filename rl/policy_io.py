@@ -316,6 +316,24 @@ def load_policy(
     return saved.build_model(), saved.normalizer(env), saved
 
 
+def canonical_safetensors(blob: bytes) -> bytes:
+    """``blob`` (a safetensors file) with its JSON header's keys in sorted order.
+
+    safetensors writes the header from a hash map, so the same tensors and metadata come out
+    in another key order from one call to the next, and the file's sha256 (a result's
+    ``policy_sha256``) with it. The library has no option for a fixed order, so the header is
+    rewritten here: the same JSON, keys sorted, padded with spaces to its length (the format's
+    own padding), so every tensor's offset is unchanged and any reader reads the same file.
+    """
+    n = int.from_bytes(blob[:8], "little")
+    header = json.loads(blob[8 : 8 + n])
+    text = json.dumps(header, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    raw = text.encode("utf-8")
+    if len(raw) > n:  # cannot happen for the same JSON written compactly; keep the original
+        return blob
+    return blob[:8] + raw.ljust(n, b" ") + blob[8 + n :]
+
+
 def save_policy_files(
     model: Any,
     vecnormalize: Any | None,
@@ -349,7 +367,7 @@ def save_policy_files(
     for i, s in adam.items():  # SAC's Adam states are not saved (rl.policy_meta)
         tensors.update({f"optimizer/{i}/{k}": v.detach().cpu().contiguous() for k, v in s.items()})
     header = {"format": FORMAT, META_FILE: hashlib.sha256(text.encode("utf-8")).hexdigest()}
-    blob = safetensors.torch.save(tensors, metadata=header)
+    blob = canonical_safetensors(safetensors.torch.save(tensors, metadata=header))
     with atomic_text_file(d / META_FILE) as f:
         f.write(text)
     with atomic_text_file(d / POLICY_FILE, binary=True) as f:

@@ -307,3 +307,33 @@ def test_a_model_the_format_cannot_describe_is_refused_before_writing(tmp_path):
     with pytest.raises(PolicyFileError, match="policy.activation_fn"):
         save_policy_files(model, None, tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_saving_the_same_model_again_writes_the_same_bytes(tmp_path):
+    """safetensors writes its header from a hash map (key order varies per call); the saved
+    file is canonical, so its sha256 (``policy_sha256``) is a function of the model alone, and
+    safetensors' own reader reads the same tensors and metadata from it."""
+    import hashlib
+
+    import safetensors
+    import safetensors.torch
+
+    model, vec = _trained("NumpyPPO")
+    digests = set()
+    for i in range(6):
+        save_policy_files(model, vec, tmp_path / str(i))
+        digests.add(
+            hashlib.sha256((tmp_path / str(i) / "policy.safetensors").read_bytes()).hexdigest()
+        )
+    assert len(digests) == 1
+    path = tmp_path / "0" / "policy.safetensors"
+    tensors = safetensors.torch.load_file(path)
+    expected = model.policy.state_dict()
+    assert all(torch.equal(tensors[f"policy/{k}"], v) for k, v in expected.items())
+    with safetensors.safe_open(path, "pt") as f:
+        meta = f.metadata()
+    assert meta["format"] and len(meta["policy.json"]) == 64
+    n = int.from_bytes(path.read_bytes()[:8], "little")
+    header = json.loads(path.read_bytes()[8 : 8 + n])
+    assert list(header) == sorted(header)
+    assert list(header["__metadata__"]) == sorted(header["__metadata__"])
